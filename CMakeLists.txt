@@ -1,0 +1,47 @@
+cmake_minimum_required(VERSION 3.16)
+project(cas_surveillance VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+# Reproducibility: no fused multiply-add contraction, so every build of the
+# same source on the same ISA computes the same bits.
+add_compile_options(-Wall -Wextra -Wpedantic -ffp-contract=off)
+
+option(CAS_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(CAS_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(CAS_BUILD_DDS "Build the Fast DDS nodes" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(fmt REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
+
+add_subdirectory(common)
+add_subdirectory(robot_agent)
+add_subdirectory(channel_emulator)
+add_subdirectory(base_station)
+add_subdirectory(apps)
+
+if(CAS_BUILD_DDS)
+  add_subdirectory(dds)
+endif()
+
+if(CAS_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  add_subdirectory(tests)
+endif()
+if(CAS_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,1 @@
+# Fast DDS layer: filled in by the distributed-system work.
