@@ -30,6 +30,7 @@ add_subdirectory(common)
 add_subdirectory(robot_agent)
 add_subdirectory(channel_emulator)
 add_subdirectory(base_station)
+add_subdirectory(sim)
 add_subdirectory(apps)
 
 if(CAS_BUILD_DDS)

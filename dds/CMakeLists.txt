@@ -1,1 +1,85 @@
-# Fast DDS layer: filled in by the distributed-system work.
+# Fast DDS layer: IDL type support (cas_idl), RAII helpers (cas_dds), the
+# ping-pong benchmark and a self test. Everything here is loopback-safe by
+# default: cas_dds loads dds/profiles/loopback.xml unless told otherwise.
+#
+# Targets:
+#   cas_idl        static lib, fastddsgen output of idl/cas.idl (generated at
+#                  build time into ${CMAKE_CURRENT_BINARY_DIR}/generated; never
+#                  committed). Include as <cas_idl/cas.h>, <cas_idl/casPubSubTypes.h>.
+#   cas_dds        static lib, include <cas_dds/...>; links cas_idl.
+#   dds_pingpong   round-trip benchmark (dds/bench_pingpong.sh runs it).
+#   dds_selftest   end-to-end checks of the helpers over loopback.
+
+find_package(fastcdr REQUIRED)
+find_package(fastrtps 2.9 REQUIRED)
+find_package(Threads REQUIRED)
+find_program(FASTDDSGEN_EXECUTABLE fastddsgen)
+if(NOT FASTDDSGEN_EXECUTABLE)
+  message(FATAL_ERROR "fastddsgen not found (Debian: apt-get install fastddsgen default-jre-headless)")
+endif()
+
+# --- cas_idl: type support generated at build time ---------------------------
+get_filename_component(CAS_IDL_FILE "${CMAKE_CURRENT_SOURCE_DIR}/../idl/cas.idl" ABSOLUTE)
+set(CAS_IDL_GEN_ROOT "${CMAKE_CURRENT_BINARY_DIR}/generated")
+set(CAS_IDL_GEN_DIR "${CAS_IDL_GEN_ROOT}/cas_idl")
+set(CAS_IDL_GENERATED
+  "${CAS_IDL_GEN_DIR}/cas.h"
+  "${CAS_IDL_GEN_DIR}/cas.cxx"
+  "${CAS_IDL_GEN_DIR}/casPubSubTypes.h"
+  "${CAS_IDL_GEN_DIR}/casPubSubTypes.cxx")
+# fastddsgen fails if the -d directory does not exist: create it at configure
+# time (so WORKING_DIRECTORY is valid) and again in the command (a user may
+# wipe the generated tree between builds).
+file(MAKE_DIRECTORY "${CAS_IDL_GEN_DIR}")
+add_custom_command(
+  OUTPUT ${CAS_IDL_GENERATED}
+  COMMAND "${CMAKE_COMMAND}" -E make_directory "${CAS_IDL_GEN_DIR}"
+  COMMAND "${FASTDDSGEN_EXECUTABLE}" -replace -d "${CAS_IDL_GEN_DIR}" "${CAS_IDL_FILE}"
+  DEPENDS "${CAS_IDL_FILE}"
+  WORKING_DIRECTORY "${CAS_IDL_GEN_DIR}"
+  COMMENT "fastddsgen: generating C++ type support for idl/cas.idl"
+  VERBATIM)
+
+add_library(cas_idl STATIC ${CAS_IDL_GENERATED})
+target_include_directories(cas_idl SYSTEM PUBLIC "${CAS_IDL_GEN_ROOT}")
+target_link_libraries(cas_idl PUBLIC fastrtps fastcdr)
+# Generated code is not ours to lint.
+target_compile_options(cas_idl PRIVATE -Wno-pedantic -Wno-unused-parameter)
+
+# --- cas_dds: RAII helpers -----------------------------------------------------
+add_library(cas_dds STATIC
+  src/domain.cpp
+  src/participant.cpp
+  src/endpoint.cpp
+  src/convert.cpp
+  src/presence.cpp)
+target_include_directories(cas_dds PUBLIC
+  "${CMAKE_CURRENT_SOURCE_DIR}/include"
+  # cas/messages.hpp (header only) for the plain <-> wire conversions.
+  "${CMAKE_CURRENT_SOURCE_DIR}/../common/include")
+target_link_libraries(cas_dds PUBLIC cas_idl Threads::Threads)
+# Fallback profile file when neither a path nor FASTRTPS_DEFAULT_PROFILES_FILE
+# is given: the loopback profiles in the source tree (absolute path).
+target_compile_definitions(cas_dds PRIVATE
+  CAS_DDS_DEFAULT_PROFILES_FILE="${CMAKE_CURRENT_SOURCE_DIR}/profiles/loopback.xml")
+
+# --- programs -------------------------------------------------------------------
+add_executable(dds_pingpong apps/pingpong.cpp)
+target_link_libraries(dds_pingpong PRIVATE cas_dds)
+
+add_executable(dds_selftest tests/selftest.cpp)
+target_link_libraries(dds_selftest PRIVATE cas_dds)
+
+# Registered only when the top level builds tests. Each test uses its own DDS
+# domain so the tests can run in parallel with each other (ctest -j) without
+# cross-talk, and runs under check_loopback.sh so a profile regression that
+# leaks traffic off the loopback fails the suite.
+if(CAS_BUILD_TESTS)
+  enable_testing()
+  add_test(NAME dds_selftest
+    COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/check_loopback.sh" $<TARGET_FILE:dds_selftest> --domain 87)
+  add_test(NAME dds_pingpong_loopback
+    COMMAND "${CMAKE_CURRENT_SOURCE_DIR}/check_loopback.sh"
+            $<TARGET_FILE:dds_pingpong> --role both --domain 88 --samples 200)
+  set_tests_properties(dds_selftest dds_pingpong_loopback PROPERTIES LABELS dds TIMEOUT 120)
+endif()

@@ -1,0 +1,5 @@
+add_executable(cas_sim cas_sim.cpp)
+target_link_libraries(cas_sim PRIVATE cas_simulation CLI11::CLI11 fmt::fmt)
+
+add_executable(cas_channel cas_channel.cpp)
+target_link_libraries(cas_channel PRIVATE cas_common CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)

@@ -1,0 +1,3 @@
+add_library(cas_base STATIC base_station.cpp results_writer.cpp)
+target_include_directories(cas_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cas_base PUBLIC cas_common cas_emulator PRIVATE fmt::fmt nlohmann_json::nlohmann_json)

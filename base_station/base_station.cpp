@@ -1,0 +1,242 @@
+#include "base_station.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "cas/channel.hpp"
+#include "cas/fusion.hpp"
+#include "cas/world.hpp"
+#include "channel_emulator.hpp"  // InvalidMessage, validate_runs
+
+namespace cas {
+namespace {
+constexpr double kFixedScale = 1099511627776.0;  // 2^40
+}
+
+BaseStation::BaseStation(const Scenario& s)
+    : scenario_(s),
+      grid_(s.workspace),
+      sensing_(s.sensing, grid_),
+      t_(decision_threshold(s.prior)),
+      prior_(s.prior),
+      noise_var_(LinkModel(s.channel).noise_variance()),
+      truth_(make_targets(s, grid_)),
+      decision_(grid_.size(), 0.0 > t_ ? 1 : 0),
+      robots_(s.robots.size()),
+      records_(s.robots.size()),
+      outcome_(s.robots.size()),
+      delivered_(s.robots.size()),
+      bound_q_(grid_.size()),
+      changed_stamp_(grid_.size(), 0),
+      touched_stamp_(grid_.size(), 0),
+      scratch_stamp_(grid_.size(), 0) {
+  for (auto& r : robots_) r.slot.assign(grid_.size(), -1);
+  // No map yet: L_b = 1 everywhere, the bound is pi0^1/2 (1 - pi0)^1/2.
+  const auto q0 = static_cast<std::int64_t>(std::llround(std::exp(log_error_bound(prior_, 0.0)) * kFixedScale));
+  std::fill(bound_q_.begin(), bound_q_.end(), q0);
+  bound_sum_q_ = q0 * static_cast<std::int64_t>(grid_.size());
+  for (Cell c = 0; c < grid_.size(); ++c) mismatches_ += decision_[c] != truth_[c];
+}
+
+void BaseStation::on_outcome(const LinkReport& r) {
+  if (r.robot >= robots_.size()) throw InvalidMessage("outcome for unknown robot " + std::to_string(r.robot));
+  if (r.step != open_step_)
+    throw InvalidMessage("outcome of robot " + std::to_string(r.robot) + " for step " + std::to_string(r.step) +
+                         " while step " + std::to_string(open_step_) + " is open");
+  if (!grid_.valid(r.cell)) throw InvalidMessage("outcome cell " + std::to_string(r.cell) + " outside the grid");
+  if (!std::isfinite(r.power_db)) throw InvalidMessage("outcome with a non-finite power");
+  outcome_[r.robot] = r;
+}
+
+void BaseStation::on_delivered(const DeliveredMap& m) {
+  if (m.robot >= robots_.size()) throw InvalidMessage("map from unknown robot " + std::to_string(m.robot));
+  if (m.step != open_step_)
+    throw InvalidMessage("map of robot " + std::to_string(m.robot) + " for step " + std::to_string(m.step) +
+                         " while step " + std::to_string(open_step_) + " is open");
+  if (!(m.amplitude > 0) || !std::isfinite(m.amplitude)) throw InvalidMessage("map with a non-positive amplitude");
+  if (m.poses.empty()) throw InvalidMessage("map without poses");
+  for (Cell p : m.poses)
+    if (!grid_.valid(p)) throw InvalidMessage("pose cell " + std::to_string(p) + " outside the grid");
+  const std::size_t n = validate_runs(m.cells, grid_);
+  if (m.soft.size() != n)
+    throw InvalidMessage("map has " + std::to_string(m.soft.size()) + " soft values for " + std::to_string(n) +
+                         " cells");
+  for (float z : m.soft)
+    if (!std::isfinite(z)) throw InvalidMessage("map with a non-finite soft value");
+  delivered_[m.robot] = m;
+}
+
+bool BaseStation::ready_to_close(const std::vector<std::uint32_t>& live) const {
+  for (auto i : live) {
+    if (i >= robots_.size() || !outcome_[i]) return false;
+    if (outcome_[i]->kept && !delivered_[i]) return false;
+  }
+  return true;
+}
+
+void BaseStation::mark(std::vector<std::uint32_t>& stamp, std::vector<Cell>& list, Cell c) {
+  if (stamp[c] != stamp_) {
+    stamp[c] = stamp_;
+    list.push_back(c);
+  }
+}
+
+// The map must cover exactly the cells its poses sensed, and its poses must be
+// every step since the robot's last kept map.
+bool BaseStation::consistent(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>& expected) {
+  const Robot& r = robots_[i];
+  const auto& out = outcome_[i];
+  if (!out || !out->kept || out->cell != m.poses.back()) return false;
+  if (m.poses.size() != m.step - records_[i].kept_step) return false;
+  std::vector<Cell> fresh;
+  for (Cell p : m.poses)
+    sensing_.for_each(grid_, p, [&](Cell c, const DiskCell&) {
+      if (r.slot[c] < 0 && scratch_stamp_[c] != stamp_) {
+        scratch_stamp_[c] = stamp_;
+        fresh.push_back(c);
+      }
+    });
+  for (Cell c : fresh) scratch_stamp_[c] = 0;
+  std::sort(fresh.begin(), fresh.end());
+  expected.clear();
+  expected.reserve(r.visited.size() + fresh.size());
+  std::merge(r.visited.begin(), r.visited.end(), fresh.begin(), fresh.end(), std::back_inserter(expected));
+  std::size_t j = 0;
+  for (const auto& run : m.cells)
+    for (Cell c = run.start; c < run.start + run.length; ++c, ++j)
+      if (j >= expected.size() || expected[j] != c) return false;
+  return j == expected.size();
+}
+
+void BaseStation::fuse(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>& expected) {
+  Robot& r = robots_[i];
+  std::vector<Cell> changed;
+  for (Cell p : m.poses)
+    sensing_.for_each(grid_, p, [&](Cell c, const DiskCell& d) {
+      if (r.slot[c] < 0) {
+        r.slot[c] = static_cast<std::int32_t>(r.cell.size());
+        r.cell.push_back(c);
+        r.S.push_back(0.0);
+        r.log_b.push_back(0.0);
+        r.log_l.push_back(0.0);
+        r.logs.push_back({});
+      }
+      r.S[r.slot[c]] += d.weight;
+      if (scratch_stamp_[c] != stamp_) {
+        scratch_stamp_[c] = stamp_;
+        changed.push_back(c);
+      }
+    });
+  for (Cell c : changed) {
+    scratch_stamp_[c] = 0;
+    const auto s = static_cast<std::size_t>(r.slot[c]);
+    r.logs[s] = detection_logs(r.S[s], t_);
+    r.log_b[s] = log_bhattacharyya(r.logs[s]);
+  }
+  for (Cell c : changed) mark(changed_stamp_, changed_list_, c);
+  r.visited.swap(expected);
+  // Eq. 9 for every cell of the map, a = 2 h z / sigma_th^2.
+  const double scale = 2.0 * m.amplitude / noise_var_;
+  std::size_t j = 0;
+  for (const auto& run : m.cells)
+    for (Cell c = run.start; c < run.start + run.length; ++c, ++j) {
+      const auto s = static_cast<std::size_t>(r.slot[c]);
+      r.log_l[s] = log_lr_received(r.logs[s], scale * static_cast<double>(m.soft[j]));
+      mark(touched_stamp_, touched_list_, c);
+    }
+  records_[i].kept_step = m.step;
+}
+
+StepStatus BaseStation::close_step() {
+  const std::uint32_t k = open_step_;
+  ++stamp_;
+  changed_list_.clear();
+  touched_list_.clear();
+  rows_.clear();
+  StepStatus st;
+  st.step = k;
+  std::vector<Cell> expected;
+  for (std::uint32_t i = 0; i < robots_.size(); ++i) {
+    RobotRecord& rec = records_[i];
+    if (delivered_[i]) {
+      if (consistent(i, *delivered_[i], expected))
+        fuse(i, *delivered_[i], expected);
+      else
+        ++rejected_;
+    }
+    if (outcome_[i]) {
+      const LinkReport& o = *outcome_[i];
+      const Point2 p = grid_.centre(o.cell);
+      rows_.push_back({k, i, p[0], p[1], o.kept, o.power_db});
+      ++rec.outcomes;
+      if (rec.first_connected_step) {
+        ++rec.steps_after_first;
+        rec.connected_after_first += o.kept;
+      } else if (o.kept) {
+        rec.first_connected_step = k;
+      }
+      rec.connected += o.kept;
+      st.robots_connected += o.kept;
+    } else if (!rec.lost_at_step) {
+      rec.lost_at_step = k;
+    }
+    outcome_[i].reset();
+    delivered_[i].reset();
+  }
+  // Fused decision where any map changed (robot-id order: reproducible sums).
+  for (Cell c : touched_list_) {
+    const std::uint8_t d = fused_log_lr(c) > t_ ? 1 : 0;
+    mismatches_ += (d != truth_[c]) - (decision_[c] != truth_[c]);
+    decision_[c] = d;
+  }
+  // Bound where any robot's S changed.
+  for (Cell c : changed_list_) {
+    double sum_log_b = 0.0;
+    for (const auto& r : robots_)
+      if (r.slot[c] >= 0) sum_log_b += r.log_b[static_cast<std::size_t>(r.slot[c])];
+    const auto q = static_cast<std::int64_t>(std::llround(std::exp(log_error_bound(prior_, sum_log_b)) * kFixedScale));
+    bound_sum_q_ += q - bound_q_[c];
+    bound_q_[c] = q;
+  }
+  const double n = static_cast<double>(grid_.size());
+  st.error_bound = static_cast<double>(bound_sum_q_) / kFixedScale / n;
+  st.empirical_error = static_cast<double>(mismatches_) / n;
+  st.lost_robots = lost_robots();
+  sum_bound_ += st.error_bound;
+  sum_empirical_ += st.empirical_error;
+  ++steps_closed_;
+  ++open_step_;
+  return st;
+}
+
+void BaseStation::mark_lost(std::uint32_t robot) {
+  if (robot < records_.size() && !records_[robot].lost_at_step) records_[robot].lost_at_step = open_step_;
+}
+
+std::vector<std::uint32_t> BaseStation::lost_robots() const {
+  std::vector<std::uint32_t> out;
+  for (std::uint32_t i = 0; i < records_.size(); ++i)
+    if (records_[i].lost_at_step) out.push_back(i);
+  return out;
+}
+
+double BaseStation::fused_log_lr(Cell c) const {
+  double sum = 0.0;
+  for (const auto& r : robots_)
+    if (r.slot[c] >= 0) sum += r.log_l[static_cast<std::size_t>(r.slot[c])];
+  return sum;
+}
+
+double BaseStation::information_sum(std::uint32_t robot, Cell c) const {
+  const auto& r = robots_.at(robot);
+  return r.slot[c] >= 0 ? r.S[static_cast<std::size_t>(r.slot[c])] : 0.0;
+}
+
+std::vector<double> BaseStation::error_bound_map() const {
+  std::vector<double> out(grid_.size());
+  for (Cell c = 0; c < grid_.size(); ++c) out[c] = static_cast<double>(bound_q_[c]) / kFixedScale;
+  return out;
+}
+
+}  // namespace cas

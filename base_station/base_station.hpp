@@ -1,0 +1,112 @@
+// The base station's logic (no middleware): keeps each robot's last kept map,
+// fuses them by the likelihood ratio of eq. 9 in the log domain, and scores
+// the fused map each step (the s = 1/2 bound of eqs. 10-11 and the empirical
+// error against the ground truth).
+//
+// pi_d and pi_f of each robot's last kept map are those of the robot's
+// information sums S at that time. The base station rebuilds S exactly: every
+// map carries the poses the robot sensed from since its last kept map, and the
+// sensing model is shared, so S here is the same sum of the same doubles in the
+// same order as in the robot.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "cas/config.hpp"
+#include "cas/detection.hpp"
+#include "cas/grid.hpp"
+#include "cas/messages.hpp"
+
+namespace cas {
+
+struct TrajectoryRow {
+  std::uint32_t step = 0, robot = 0;
+  double x_m = 0, y_m = 0;
+  bool connected = false;
+  double power_db = 0;
+};
+
+struct RobotRecord {
+  std::uint32_t outcomes = 0, connected = 0;
+  std::optional<std::uint32_t> first_connected_step;
+  std::uint32_t connected_after_first = 0, steps_after_first = 0;
+  std::optional<std::uint32_t> lost_at_step;  // the first step without its outcome
+  std::uint32_t kept_step = 0;                // kappa
+};
+
+class BaseStation {
+ public:
+  explicit BaseStation(const Scenario& s);
+
+  // The emulator's outcome of a robot's transmission. Throws InvalidMessage
+  // if it cannot belong to the open step.
+  void on_outcome(const LinkReport& r);
+  // A kept, delivered map. Shape errors throw InvalidMessage at once; a map
+  // inconsistent with the robot's history is dropped (and counted) when the
+  // step closes.
+  void on_delivered(const DeliveredMap& m);
+
+  std::uint32_t open_step() const { return open_step_; }
+  // All robots in `live` have an outcome for the open step, and every kept
+  // outcome has its delivered map.
+  bool ready_to_close(const std::vector<std::uint32_t>& live) const;
+  // Fuses the open step's maps (robot-id order), scores, and opens the next.
+  StepStatus close_step();
+  // A robot that stopped responding: its last kept map stays in the fusion.
+  void mark_lost(std::uint32_t robot);
+  std::vector<std::uint32_t> lost_robots() const;
+
+  const std::vector<TrajectoryRow>& last_rows() const { return rows_; }
+  const std::vector<RobotRecord>& records() const { return records_; }
+  std::uint64_t rejected_messages() const { return rejected_; }
+  void count_rejected() { ++rejected_; }
+  double mean_error_bound() const { return steps_closed_ ? sum_bound_ / steps_closed_ : 0.0; }
+  double mean_empirical_error() const { return steps_closed_ ? sum_empirical_ / steps_closed_ : 0.0; }
+
+  // Maps of the current fused state (for figures and tests).
+  const std::vector<std::uint8_t>& fused_decisions() const { return decision_; }
+  const std::vector<std::uint8_t>& ground_truth() const { return truth_; }
+  std::vector<double> error_bound_map() const;
+  double fused_log_lr(Cell c) const;
+  // S of robot `robot`'s last kept map at cell c (0 if never sensed).
+  double information_sum(std::uint32_t robot, Cell c) const;
+
+ private:
+  struct Robot {
+    std::vector<std::int32_t> slot;  // cell -> slot, -1 if never sensed by a kept map
+    std::vector<Cell> cell;          // slot -> cell
+    std::vector<double> S, log_b, log_l;
+    std::vector<DetectionLogs> logs;
+    std::vector<Cell> visited;  // sorted
+  };
+  bool consistent(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>& expected);
+  void fuse(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>& expected);
+  void mark(std::vector<std::uint32_t>& stamp, std::vector<Cell>& list, Cell c);
+
+  Scenario scenario_;
+  Grid grid_;
+  SensingModel sensing_;
+  double t_, prior_, noise_var_;
+  std::vector<std::uint8_t> truth_, decision_;
+  std::vector<Robot> robots_;
+  std::vector<RobotRecord> records_;
+  std::vector<std::optional<LinkReport>> outcome_;
+  std::vector<std::optional<DeliveredMap>> delivered_;
+  std::uint32_t open_step_ = 1;
+  // Bound per cell in fixed point (2^-40 units): the spatial sum is exact and
+  // independent of update order, and updates cost only the changed cells.
+  std::vector<std::int64_t> bound_q_;
+  std::int64_t bound_sum_q_ = 0;
+  std::int64_t mismatches_ = 0;
+  std::vector<std::uint32_t> changed_stamp_, touched_stamp_, scratch_stamp_;
+  std::vector<Cell> changed_list_, touched_list_;
+  std::uint32_t stamp_ = 0;
+  std::vector<TrajectoryRow> rows_;
+  std::uint64_t rejected_ = 0;
+  double sum_bound_ = 0, sum_empirical_ = 0;
+  std::uint32_t steps_closed_ = 0;
+};
+
+}  // namespace cas

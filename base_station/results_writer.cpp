@@ -1,0 +1,91 @@
+#include "results_writer.hpp"
+
+#include <fmt/format.h>
+
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+namespace cas {
+
+void write_file_atomically(const std::filesystem::path& path, const std::string& text) {
+  const auto tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error("cannot write " + tmp);
+    out << text;
+    out.flush();
+    if (!out) throw std::runtime_error("error writing " + tmp);
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+ResultsWriter::ResultsWriter(const std::filesystem::path& dir, bool flush_each_step) : dir_(dir), flush_(flush_each_step) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir_, ec);
+  if (ec) throw std::runtime_error("cannot create the results folder " + dir_.string() + ": " + ec.message());
+  metrics_.open(dir_ / "metrics.csv", std::ios::binary | std::ios::trunc);
+  traj_.open(dir_ / "trajectories.csv", std::ios::binary | std::ios::trunc);
+  if (!metrics_ || !traj_) throw std::runtime_error("cannot write the results in " + dir_.string());
+  metrics_ << "step,error_bound,empirical_error,robots_connected\n";
+  traj_ << "step,robot,x_m,y_m,connected,power_db\n";
+}
+
+void ResultsWriter::write_step(const StepStatus& st, const std::vector<TrajectoryRow>& rows) {
+  metrics_ << fmt::format("{},{},{},{}\n", st.step, st.error_bound, st.empirical_error, st.robots_connected);
+  for (const auto& r : rows)
+    traj_ << fmt::format("{},{},{},{},{},{}\n", r.step, r.robot, r.x_m, r.y_m, r.connected ? 1 : 0, r.power_db);
+  if (flush_) {
+    metrics_.flush();
+    traj_.flush();
+  }
+  if (!metrics_ || !traj_) throw std::runtime_error("error writing the results in " + dir_.string());
+  last_ = st;
+}
+
+void ResultsWriter::write_summary(const Scenario& s, const BaseStation& bs, double wall_seconds,
+                                  const std::string& extra_json) {
+  metrics_.flush();
+  traj_.flush();
+  using nlohmann::json;
+  json j;
+  j["scenario"] = s.name;
+  j["seed"] = s.seed;
+  j["steps"] = last_.step;
+  j["strategy"] = s.planner.strategy;
+  j["robots"] = s.robots.size();
+  j["final_error_bound"] = last_.error_bound;
+  j["final_empirical_error"] = last_.empirical_error;
+  j["time_averaged_error_bound"] = bs.mean_error_bound();
+  j["time_averaged_empirical_error"] = bs.mean_empirical_error();
+  std::uint64_t outcomes = 0, connected = 0;
+  json per = json::array();
+  double after_sum = 0;
+  int after_n = 0;
+  for (std::size_t i = 0; i < bs.records().size(); ++i) {
+    const auto& r = bs.records()[i];
+    outcomes += r.outcomes, connected += r.connected;
+    json e;
+    e["robot"] = i;
+    e["connected_fraction"] = r.outcomes ? double(r.connected) / r.outcomes : 0.0;
+    e["first_connected_step"] = r.first_connected_step ? json(*r.first_connected_step) : json(nullptr);
+    if (r.steps_after_first) {
+      const double f = double(r.connected_after_first) / r.steps_after_first;
+      e["connected_after_first_fraction"] = f;
+      after_sum += f, ++after_n;
+    } else {
+      e["connected_after_first_fraction"] = nullptr;
+    }
+    e["lost_at_step"] = r.lost_at_step ? json(*r.lost_at_step) : json(nullptr);
+    per.push_back(e);
+  }
+  j["connected_fraction"] = outcomes ? double(connected) / outcomes : 0.0;
+  j["connected_after_first_fraction"] = after_n ? json(after_sum / after_n) : json(nullptr);
+  j["lost_robots"] = bs.lost_robots();
+  j["rejected_messages"] = bs.rejected_messages();
+  j["per_robot"] = per;
+  j["wall_seconds"] = wall_seconds;
+  j.update(json::parse(extra_json));
+  write_file_atomically(dir_ / "summary.json", j.dump(2) + "\n");
+}
+
+}  // namespace cas

@@ -1,0 +1,36 @@
+// Writes a run's results: metrics.csv and trajectories.csv row by row (each
+// step appended and, if asked, flushed as it closes), summary.json at the end
+// (written to a temporary name and renamed, so it is never half-written).
+// Numbers are written in the shortest form that reads back to the same double.
+#pragma once
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "base_station.hpp"
+#include "cas/config.hpp"
+
+namespace cas {
+
+class ResultsWriter {
+ public:
+  // Creates `dir` (and parents). Throws std::runtime_error if it cannot.
+  ResultsWriter(const std::filesystem::path& dir, bool flush_each_step);
+  void write_step(const StepStatus& st, const std::vector<TrajectoryRow>& rows);
+  // Writes summary.json; `extra` is merged into the object (JSON text).
+  void write_summary(const Scenario& s, const BaseStation& bs, double wall_seconds, const std::string& extra_json = "{}");
+  const std::filesystem::path& dir() const { return dir_; }
+
+ private:
+  std::filesystem::path dir_;
+  bool flush_;
+  std::ofstream metrics_, traj_;
+  StepStatus last_{};
+};
+
+// Writes `text` to `path` atomically (temporary file + rename).
+void write_file_atomically(const std::filesystem::path& path, const std::string& text);
+
+}  // namespace cas

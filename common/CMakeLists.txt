@@ -1,0 +1,13 @@
+add_library(cas_common STATIC
+  src/config.cpp
+  src/detection.cpp
+  src/channel.cpp
+  src/predictor.cpp
+  src/planner.cpp
+  src/world.cpp
+  src/csv.cpp
+)
+target_include_directories(cas_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(cas_common
+  PUBLIC Eigen3::Eigen
+  PRIVATE yaml-cpp PkgConfig::FFTW3 fmt::fmt nlohmann_json::nlohmann_json)

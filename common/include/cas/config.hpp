@@ -1,0 +1,164 @@
+// Scenario configuration: plain structs with defaults (units in the names),
+// loaded from YAML by load_scenario(). Every field is listed once, in the
+// struct's visit() function, which both the YAML reader and the YAML writer use,
+// so a scenario round-trips YAML -> struct -> YAML.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace cas {
+
+using Point2 = std::array<double, 2>;
+
+struct WorkspaceConfig {
+  double width_m = 30.0;
+  double height_m = 30.0;
+  double cell_m = 0.5;
+  template <class A> void visit(A& a) {
+    a("width_m", width_m);
+    a("height_m", height_m);
+    a("cell_m", cell_m);
+  }
+};
+
+struct BaseStationConfig {
+  Point2 position_m{15.0, 15.0};
+  template <class A> void visit(A& a) { a("position_m", position_m); }
+};
+
+// Exactly one of `density` (i.i.d. Bernoulli per cell) or `positions_m` is used;
+// an explicit list takes precedence when given.
+struct TargetsConfig {
+  double density = 0.05;
+  std::vector<Point2> positions_m;
+  template <class A> void visit(A& a) {
+    a("density", density);
+    a("positions_m", positions_m);
+  }
+};
+
+struct RobotConfig {
+  Point2 start_m{0.0, 0.0};
+  template <class A> void visit(A& a) { a("start_m", start_m); }
+};
+
+struct MotionConfig {
+  double d_max_m = 2.0;  // ||x_k|| <= d_max (Sec. V)
+  template <class A> void visit(A& a) { a("d_max_m", d_max_m); }
+};
+
+// Eq. 1 and 16: y = A*target + v, var(v) = nu d^2 + epsilon inside range_m.
+struct SensingConfig {
+  double A = 5.0;
+  double nu = 0.5;
+  double epsilon = 1.0;
+  double range_m = 3.0;
+  template <class A_> void visit(A_& a) {
+    a("A", A);
+    a("nu", nu);
+    a("epsilon", epsilon);
+    a("range_m", range_m);
+  }
+};
+
+// Sec. II-B: P_dB = K_dB - 10 n_PL log10 d + shadowing + multipath.
+struct ChannelConfig {
+  double K_db = -40.0;
+  double n_pl = 2.0;
+  double xi_db = 4.0;        // shadowing standard deviation
+  double beta_m = 4.0;       // shadowing decorrelation (1/e) distance
+  double omega_db = 1.9975;  // multipath standard deviation
+  double noise_db = -80.0;   // receiver thermal noise power sigma_th^2
+  double snr_threshold_db = 22.0;
+  double min_distance_m = 0.1;  // path-loss distance floor (log10 d at d -> 0)
+  template <class A> void visit(A& a) {
+    a("K_db", K_db);
+    a("n_pl", n_pl);
+    a("xi_db", xi_db);
+    a("beta_m", beta_m);
+    a("omega_db", omega_db);
+    a("noise_db", noise_db);
+    a("snr_threshold_db", snr_threshold_db);
+    a("min_distance_m", min_distance_m);
+  }
+};
+
+// Sec. IV-A: channel assessment by each robot.
+struct AssessmentConfig {
+  double prior_fraction = 0.01;     // fraction of cells in the a-priori survey
+  bool share_measurements = false;  // robots also learn from each other's reports
+  bool estimate_parameters = true;  // estimate xi, beta, omega, theta (else true values)
+  int neighbourhood = 32;           // kriging uses the nearest samples beyond this many
+  int max_trend_samples = 1024;     // samples in the incremental GLS trend fit
+  template <class A> void visit(A& a) {
+    a("prior_fraction", prior_fraction);
+    a("share_measurements", share_measurements);
+    a("estimate_parameters", estimate_parameters);
+    a("neighbourhood", neighbourhood);
+    a("max_trend_samples", max_trend_samples);
+  }
+};
+
+struct PlannerConfig {
+  std::string strategy = "comm_aware";
+  double lane_spacing_m = 0.0;  // lawnmower lane spacing; 0 = 1.5 x sensing range
+  template <class A> void visit(A& a) {
+    a("strategy", strategy);
+    a("lane_spacing_m", lane_spacing_m);
+  }
+};
+
+struct Scenario {
+  std::string name = "scenario";  // file stem; not a YAML key
+  std::uint64_t seed = 1;
+  int steps = 150;
+  WorkspaceConfig workspace;
+  BaseStationConfig base_station;
+  TargetsConfig targets;
+  double prior = 0.5;
+  std::vector<RobotConfig> robots{{{5.0, 5.0}}, {{25.0, 5.0}}, {{15.0, 27.0}}};
+  MotionConfig motion;
+  SensingConfig sensing;
+  ChannelConfig channel;
+  AssessmentConfig assessment;
+  PlannerConfig planner;
+  template <class A> void visit(A& a) {
+    a("seed", seed);
+    a("steps", steps);
+    a("workspace", workspace);
+    a("base_station", base_station);
+    a("targets", targets);
+    a("prior", prior);
+    a("robots", robots);
+    a("motion", motion);
+    a("sensing", sensing);
+    a("channel", channel);
+    a("assessment", assessment);
+    a("planner", planner);
+  }
+};
+
+// A bad scenario: `what()` names the file, line and dotted key.
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Loads and validates a scenario. `overrides` are "dotted.key=yaml_value"
+// strings (the --set flag), applied before validation. Throws ConfigError.
+Scenario load_scenario(const std::string& path, const std::vector<std::string>& overrides = {});
+// Parses a scenario from YAML text (`origin` names it in messages).
+Scenario parse_scenario(const std::string& yaml_text, const std::string& origin,
+                        const std::vector<std::string>& overrides = {});
+// The scenario as YAML, every key written (defaults included).
+std::string to_yaml(const Scenario& s);
+
+// Names of the planner strategies known to the registry (for validation).
+std::vector<std::string> known_strategies();
+
+}  // namespace cas

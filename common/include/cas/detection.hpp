@@ -1,0 +1,105 @@
+// Sequential detection at a robot and its performance (eqs. 3-8, 11, 16 and
+// the KL sensing objective of Sec. IV-B), computed in the log domain so that
+// information sums S from 0 to 1e6 and beyond stay finite and accurate.
+//
+// Notation: S = sum over the instants a cell was sensed of A^2 / sigma^2 (the
+// "information"); t = log((1 - pi0) / pi0) the decision threshold of eq. 4/6.
+#pragma once
+
+#include <vector>
+
+#include "cas/config.hpp"
+#include "cas/grid.hpp"
+
+namespace cas {
+
+// Q(x) = P(N(0, 1) > x) = erfc(x / sqrt 2) / 2.
+double q_function(double x);
+// log Q(x) for every finite x: erfc in the bulk, log1p(-Q(-x)) for x << 0 and
+// a continued fraction for x > 25, where erfc underflows.
+double log_q(double x);
+// The decision threshold t = log((1 - pi0) / pi0) of eq. 4.
+inline double decision_threshold(double prior) { return std::log1p(-prior) - std::log(prior); }
+
+// log pi_d, log(1 - pi_d), log pi_f, log(1 - pi_f) of eq. 7 for information S:
+// pi_d = Q((t - S/2)/sqrt S), pi_f = Q((t + S/2)/sqrt S). For S = 0 the decision
+// is the prior's: pi_d = pi_f = 1 if t < 0 (pi0 > 1/2), else 0 (ties go to
+// "absent", as in the robots' strict test llr > t).
+struct DetectionLogs {
+  double log_pd, log_1m_pd, log_pf, log_1m_pf;
+};
+DetectionLogs detection_logs(double S, double t);
+
+// Eq. 8: pi_e = pi0 (1 - pi_d) + (1 - pi0) pi_f.
+double local_error_probability(double S, double prior);
+
+// log of the s = 1/2 factor of eq. 11: B = sqrt(pi_d pi_f) + sqrt((1-pi_d)(1-pi_f)).
+double log_bhattacharyya(const DetectionLogs& d);
+
+// The information a map carries about a cell, I(S) = -log B(S). With pi0 = 1/2
+// it is exactly the paper's KL(pi_d) = -log(2 sqrt(pi_d (1 - pi_d))) (Sec. IV-B);
+// for pi0 != 1/2 it is the same Bhattacharyya exponent that eq. 11 sums.
+double information(double S, double t);
+// dI/du at u = sqrt(S) (for the interpolation table; tested by finite differences).
+double information_du(double u, double t);
+// The paper's KL(pi_d) computed directly from pi_d (valid for pi_d in (0, 1)).
+double kl_from_half(double pd);
+
+// I(S) by cubic Hermite interpolation in u = sqrt(S) on a fine table (step
+// 1/128 up to u = 128, i.e. S = 16384), exact formula beyond. Absolute error
+// below 1e-11 (tested); about ten times faster than information().
+class InformationTable {
+ public:
+  explicit InformationTable(double t);
+  double operator()(double S) const {
+    const double u = std::sqrt(S) * kPerUnit;
+    if (u >= kNodes - 1) return information(S, t_);
+    const int k = static_cast<int>(u);
+    const double s = u - k;
+    const Node& a = nodes_[k];
+    const Node& b = nodes_[k + 1];
+    const double s2 = s * s, s3 = s2 * s;
+    return (2 * s3 - 3 * s2 + 1) * a.v + (s3 - 2 * s2 + s) * a.d + (-2 * s3 + 3 * s2) * b.v + (s3 - s2) * b.d;
+  }
+  double threshold() const { return t_; }
+
+ private:
+  static constexpr int kPerUnit = 128;
+  static constexpr int kNodes = 128 * kPerUnit + 1;
+  struct Node {
+    double v, d;  // value and derivative times the node spacing
+  };
+  double t_;
+  std::vector<Node> nodes_;
+};
+
+// One cell of the sensing disk: offset and its information weight A^2/sigma^2.
+struct DiskCell {
+  int dx, dy;
+  double weight;     // A^2 / sigma^2(d)
+  double noise_std;  // sigma(d)
+};
+
+// Eq. 16: sigma^2(d) = nu d^2 + epsilon for d < range_m, infinite beyond.
+class SensingModel {
+ public:
+  SensingModel(const SensingConfig& cfg, const Grid& grid);
+  const std::vector<DiskCell>& disk() const { return disk_; }
+  double A() const { return A_; }
+  double noise_variance(double d_m) const { return nu_ * d_m * d_m + epsilon_; }
+  // Calls f(cell, disk_cell) for every in-grid cell of the disk around `pose`,
+  // in the disk's fixed order.
+  template <class F> void for_each(const Grid& g, Cell pose, F&& f) const {
+    const int px = g.ix(pose), py = g.iy(pose);
+    for (const auto& d : disk_) {
+      const int x = px + d.dx, y = py + d.dy;
+      if (g.contains(x, y)) f(g.index(x, y), d);
+    }
+  }
+
+ private:
+  double A_, nu_, epsilon_;
+  std::vector<DiskCell> disk_;
+};
+
+}  // namespace cas

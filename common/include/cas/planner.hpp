@@ -1,0 +1,56 @@
+// Motion planning (eqs. 12-15) and baselines, chosen by name through a registry.
+//
+// The robot evaluates candidate next cells (centres within d_max of the
+// current one, staying put included, in a fixed row-major order). For the
+// paper's strategy
+//   J(c) = E[lambda](c) * (backlog + gain(c))                      (eq. 14)
+//   E[lambda](c) = Q((P_TH - P^(c)) / delta(c))                     (eq. 13)
+// where backlog = int KL(S_k) - int KL(S_kappa) and gain(c) the KL the
+// robot's map gains by sensing from c. The argmax is taken on log J, since
+// E[lambda] underflows far from the base station; ties go to the first
+// candidate in the fixed order (eq. 15).
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cas/config.hpp"
+#include "cas/grid.hpp"
+
+namespace cas {
+
+struct PlanInput {
+  const Grid* grid = nullptr;
+  Cell current = 0;
+  const std::vector<Cell>* candidates = nullptr;
+  std::uint32_t robot = 0;
+  std::uint32_t step = 0;  // the step being planned for
+  std::uint64_t seed = 0;
+  // Computed on demand (a strategy that does not need one never pays for it):
+  // backlog + gain(c) >= 0 per candidate, and log E[lambda](c) per candidate.
+  std::function<const std::vector<double>&()> sensing;
+  std::function<const std::vector<double>&()> log_connect;
+};
+
+class Planner {
+ public:
+  virtual ~Planner() = default;
+  // Index into *input.candidates of the next cell.
+  virtual std::size_t choose(const PlanInput& input) = 0;
+};
+
+using PlannerFactory =
+    std::function<std::unique_ptr<Planner>(const Scenario&, const Grid&, std::uint32_t robot)>;
+
+// Registry: the built-in strategies are comm_aware, sensing_only, comm_only,
+// lawnmower and random. Throws std::invalid_argument listing the known names.
+std::unique_ptr<Planner> make_planner(const std::string& name, const Scenario& s, const Grid& g,
+                                      std::uint32_t robot);
+void register_planner(const std::string& name, PlannerFactory factory);
+
+// Index of the first maximum (the fixed tie-break of eq. 15).
+std::size_t first_argmax(const std::vector<double>& v);
+
+}  // namespace cas

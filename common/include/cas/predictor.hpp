@@ -1,0 +1,102 @@
+// Probabilistic channel assessment of Sec. IV-A ([5], [14]): from a few
+// measurements Y = Gamma theta + Xi + Omega, the MMSE prediction of P_dB at any
+// position and its error variance,
+//   P^(q)     = gamma^T theta^ + phi^T U^-1 (Y - Gamma theta^)
+//   delta^2(q) = xi^2 + omega^2 - phi^T U^-1 phi + r^T Delta_theta r,
+//   r = gamma - Gamma^T U^-1 phi,  U = R + omega^2 I,  Delta_theta = (Gamma^T U^-1 Gamma)^-1.
+// theta^ is the GLS estimate, kept current incrementally: each new sample adds
+// one row to a Cholesky factor of U (O(N^2)) and one term to the 2x2 normal
+// equations, never a refactorization. xi, beta, omega come from an exponential
+// semivariogram with nugget fitted to the trend residuals (or are the true
+// values), refitted when the sample count doubles. Once the set is larger than
+// the neighbourhood, kriging uses the nearest `neighbourhood` samples only.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "cas/channel.hpp"
+#include "cas/config.hpp"
+#include "cas/grid.hpp"
+
+namespace cas {
+
+struct ChannelParams {
+  double K_db = 0.0, n_pl = 0.0, xi_db = 0.0, beta_m = 1.0, omega_db = 1.0;
+  static ChannelParams from(const ChannelConfig& c) { return {c.K_db, c.n_pl, c.xi_db, c.beta_m, c.omega_db}; }
+};
+
+// Ordinary least-squares trend [K_dB, n_PL] and the semivariogram fit of
+// (xi, beta, omega) to its residuals. `cell_m` bounds the smallest beta tried.
+// Needs at least 3 samples at 2 or more distinct distances.
+ChannelParams estimate_channel_params(const std::vector<Point2>& positions, const std::vector<double>& power_db,
+                                      const PathLoss& path_loss, double cell_m);
+
+struct Prediction {
+  double mean_db = 0.0;
+  double std_db = 0.0;
+};
+
+class ChannelPredictor {
+ public:
+  // With `true_params` the covariance parameters are fixed to them (theta is
+  // still estimated by GLS); otherwise they are estimated from the samples.
+  ChannelPredictor(const Grid& grid, PathLoss path_loss, const AssessmentConfig& cfg,
+                   std::optional<ChannelParams> true_params);
+
+  // Adds a measurement; a cell already sampled is ignored (its value is static).
+  bool add_sample(Cell cell, double power_db);
+  // Adds a measurement at any point of the workspace (not deduplicated).
+  // Throws std::out_of_range for a point outside it.
+  void add_sample_at(const Point2& position, double power_db);
+  std::size_t size() const { return pos_.size(); }
+
+  // Predictions at `queries`, all using the neighbourhood of `anchor` when the
+  // set is large (the planner passes its current cell and its candidates).
+  void predict(const Point2& anchor, const std::vector<Point2>& queries, std::vector<Prediction>& out);
+  Prediction predict(const Point2& q);
+
+  // Current estimates: theta^ (GLS) and the covariance parameters.
+  ChannelParams params();
+  // Delta_theta, the error covariance of theta^ (row-major 2x2).
+  std::array<double, 4> trend_covariance();
+
+ private:
+  struct Neighbourhood;
+  void refresh();
+  void rebuild_factor();
+  void extend_factor(std::size_t i);
+  double cov(const Point2& a, const Point2& b) const;
+  void nearest(const Point2& q, std::size_t k, std::vector<std::uint32_t>& ids) const;
+  void predict_global(const std::vector<Point2>& queries, std::vector<Prediction>& out);
+  void predict_local(const Point2& anchor, const std::vector<Point2>& queries, std::vector<Prediction>& out);
+
+  Grid grid_;
+  PathLoss path_loss_;
+  AssessmentConfig cfg_;
+  bool estimate_;
+  ChannelParams p_;
+  // Samples in arrival order.
+  std::vector<Point2> pos_;
+  std::vector<double> y_, g_;  // value and path-loss regressor -10 log10 d
+  std::vector<bool> sampled_;
+  // Buckets of sample ids for nearest-neighbour search.
+  int bucket_cells_ = 8, nbx_ = 1, nby_ = 1;
+  std::vector<std::vector<std::uint32_t>> buckets_;
+  // Incremental GLS over the first max_trend_samples samples: packed lower
+  // Cholesky factor L of U, Gw = L^-1 Gamma, yw = L^-1 Y, and the normal
+  // equations A = Gw^T Gw, b = Gw^T yw.
+  std::vector<double> L_;
+  std::vector<double> gw0_, gw1_, yw_;
+  double a00_ = 0, a01_ = 0, a11_ = 0, b0_ = 0, b1_ = 0;
+  std::size_t factored_ = 0;
+  std::size_t fitted_at_ = 0;
+  bool fitted_ = false;
+  // alpha = U^-1 (Y - Gamma theta^) for the global mode, valid while clean.
+  std::vector<double> alpha_;
+  bool alpha_valid_ = false;
+  double theta0_ = 0, theta1_ = 0, d00_ = 0, d01_ = 0, d11_ = 0;
+};
+
+}  // namespace cas

@@ -1,0 +1,92 @@
+#include "cas/detection.hpp"
+
+#include <cmath>
+#include <limits>
+
+namespace cas {
+namespace {
+constexpr double kInvSqrt2 = 0.70710678118654752440;
+constexpr double kLogSqrt2Pi = 0.91893853320467274178;  // log sqrt(2 pi)
+constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+
+double log_add_exp(double a, double b) {
+  if (a < b) std::swap(a, b);
+  if (b == kNegInf) return a;
+  return a + std::log1p(std::exp(b - a));
+}
+}  // namespace
+
+double q_function(double x) { return 0.5 * std::erfc(x * kInvSqrt2); }
+
+double log_q(double x) {
+  if (std::isnan(x)) return x;
+  if (x == std::numeric_limits<double>::infinity()) return kNegInf;
+  if (x < -5.0) return std::log1p(-q_function(-x));
+  if (x <= 25.0) return std::log(q_function(x));
+  // Q(x) = phi(x) / (x + 1/(x + 2/(x + 3/(x + ...)))), evaluated backwards;
+  // 40 terms are exact to rounding for x > 25.
+  double t = x;
+  for (int k = 40; k >= 1; --k) t = x + k / t;
+  return -0.5 * x * x - kLogSqrt2Pi - std::log(t);
+}
+
+DetectionLogs detection_logs(double S, double t) {
+  if (!(S > 0)) {
+    // No observation: the decision is the prior's (eq. 4 with L = 1).
+    const bool present = 0.0 > t;
+    return present ? DetectionLogs{0.0, kNegInf, 0.0, kNegInf} : DetectionLogs{kNegInf, 0.0, kNegInf, 0.0};
+  }
+  const double r = std::sqrt(S);
+  const double ad = (t - 0.5 * S) / r;  // pi_d = Q(ad)
+  const double af = (t + 0.5 * S) / r;  // pi_f = Q(af)
+  return {log_q(ad), log_q(-ad), log_q(af), log_q(-af)};
+}
+
+double local_error_probability(double S, double prior) {
+  const auto d = detection_logs(S, decision_threshold(prior));
+  return prior * std::exp(d.log_1m_pd) + (1 - prior) * std::exp(d.log_pf);
+}
+
+double log_bhattacharyya(const DetectionLogs& d) {
+  return log_add_exp(0.5 * (d.log_pd + d.log_pf), 0.5 * (d.log_1m_pd + d.log_1m_pf));
+}
+
+double information(double S, double t) {
+  if (!(S > 0)) return 0.0;
+  return -log_bhattacharyya(detection_logs(S, t));
+}
+
+double information_du(double u, double t) {
+  if (!(u > 0)) return 0.0;
+  const double ad = t / u - 0.5 * u, af = t / u + 0.5 * u;
+  const double dad = -t / (u * u) - 0.5, daf = -t / (u * u) + 0.5;
+  const double lpd = log_q(ad), l1pd = log_q(-ad), lpf = log_q(af), l1pf = log_q(-af);
+  // d/du log Q(a) = -phi(a)/Q(a) a'; the ratio in the log domain.
+  auto mills = [](double a, double logq) { return std::exp(-0.5 * a * a - kLogSqrt2Pi - logq); };
+  const double d_lpd = -mills(ad, lpd) * dad, d_l1pd = mills(-ad, l1pd) * dad;
+  const double d_lpf = -mills(af, lpf) * daf, d_l1pf = mills(-af, l1pf) * daf;
+  const double a1 = 0.5 * (lpd + lpf), a2 = 0.5 * (l1pd + l1pf);
+  const double w1 = 1.0 / (1.0 + std::exp(a2 - a1));
+  const double w2 = 1.0 - w1;
+  return -(w1 * 0.5 * (d_lpd + d_lpf) + w2 * 0.5 * (d_l1pd + d_l1pf));
+}
+
+double kl_from_half(double pd) { return -std::log(2.0 * std::sqrt(pd * (1.0 - pd))); }
+
+InformationTable::InformationTable(double t) : t_(t), nodes_(kNodes) {
+  const double h = 1.0 / kPerUnit;
+  for (int k = 0; k < kNodes; ++k) {
+    const double u = k * h;
+    nodes_[k] = {information(u * u, t), information_du(u, t) * h};
+  }
+}
+
+SensingModel::SensingModel(const SensingConfig& cfg, const Grid& grid)
+    : A_(cfg.A), nu_(cfg.nu), epsilon_(cfg.epsilon) {
+  for (const auto& o : grid.disk(cfg.range_m, /*inclusive=*/false)) {
+    const double var = noise_variance(o.distance_m);
+    disk_.push_back({o.dx, o.dy, A_ * A_ / var, std::sqrt(var)});
+  }
+}
+
+}  // namespace cas

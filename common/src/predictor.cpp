@@ -1,0 +1,373 @@
+#include "cas/predictor.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace cas {
+namespace {
+
+struct Trend {
+  double K = 0, n = 0;
+};
+
+// Ordinary least squares of y on [1, g].
+Trend ols(const std::vector<double>& g, const std::vector<double>& y) {
+  const std::size_t N = y.size();
+  double sg = 0, sy = 0;
+  for (std::size_t i = 0; i < N; ++i) sg += g[i], sy += y[i];
+  const double mg = sg / N, my = sy / N;
+  double sgg = 0, sgy = 0;
+  for (std::size_t i = 0; i < N; ++i) sgg += (g[i] - mg) * (g[i] - mg), sgy += (g[i] - mg) * (y[i] - my);
+  Trend t;
+  t.n = sgg > 1e-12 * std::max(1.0, mg * mg) * N ? sgy / sgg : 0.0;
+  t.K = my - t.n * mg;
+  return t;
+}
+
+// Weighted least squares of gamma_b ~ c0 + c1 f_b with c0, c1 >= 0.
+// Returns the residual sum of squares; writes c0, c1.
+double fit_nugget_sill(const std::vector<double>& f, const std::vector<double>& gam, const std::vector<double>& w,
+                       double& c0, double& c1) {
+  double sw = 0, sf = 0, sff = 0, sgm = 0, sfg = 0;
+  for (std::size_t b = 0; b < f.size(); ++b) {
+    sw += w[b], sf += w[b] * f[b], sff += w[b] * f[b] * f[b];
+    sgm += w[b] * gam[b], sfg += w[b] * f[b] * gam[b];
+  }
+  auto sse = [&](double a0, double a1) {
+    double s = 0;
+    for (std::size_t b = 0; b < f.size(); ++b) {
+      const double r = gam[b] - a0 - a1 * f[b];
+      s += w[b] * r * r;
+    }
+    return s;
+  };
+  double best = std::numeric_limits<double>::infinity();
+  const double det = sw * sff - sf * sf;
+  if (det > 1e-14 * sw * sff) {
+    const double a0 = (sff * sgm - sf * sfg) / det, a1 = (sw * sfg - sf * sgm) / det;
+    if (a0 >= 0 && a1 >= 0) {
+      c0 = a0, c1 = a1;
+      return sse(a0, a1);
+    }
+  }
+  if (sff > 0) {  // no nugget
+    const double a1 = std::max(0.0, sfg / sff);
+    const double s = sse(0.0, a1);
+    if (s < best) best = s, c0 = 0.0, c1 = a1;
+  }
+  {  // pure nugget
+    const double a0 = std::max(0.0, sgm / sw);
+    const double s = sse(a0, 0.0);
+    if (s < best) best = s, c0 = a0, c1 = 0.0;
+  }
+  return best;
+}
+
+}  // namespace
+
+ChannelParams estimate_channel_params(const std::vector<Point2>& positions, const std::vector<double>& power_db,
+                                      const PathLoss& path_loss, double cell_m) {
+  const std::size_t N = power_db.size();
+  if (N != positions.size()) throw std::invalid_argument("estimate_channel_params: positions and values differ in size");
+  if (N < 3) throw std::invalid_argument("estimate_channel_params: need at least 3 samples, got " + std::to_string(N));
+  std::vector<double> g(N);
+  for (std::size_t i = 0; i < N; ++i) g[i] = path_loss.log_term(positions[i]);
+  const Trend t = ols(g, power_db);
+  std::vector<double> e(N);
+  for (std::size_t i = 0; i < N; ++i) e[i] = power_db[i] - t.K - t.n * g[i];
+
+  // Empirical semivariogram of the residuals (at most 2000 samples: 2e6 pairs).
+  const std::size_t M = std::min<std::size_t>(N, 2000);
+  double xmin = 1e300, xmax = -1e300, ymin = 1e300, ymax = -1e300;
+  for (std::size_t i = 0; i < M; ++i) {
+    xmin = std::min(xmin, positions[i][0]), xmax = std::max(xmax, positions[i][0]);
+    ymin = std::min(ymin, positions[i][1]), ymax = std::max(ymax, positions[i][1]);
+  }
+  const double max_lag = 0.5 * std::hypot(xmax - xmin, ymax - ymin);
+  ChannelParams p;
+  p.K_db = t.K;
+  p.n_pl = t.n;
+  double var = 0;
+  for (double r : e) var += r * r;
+  var /= std::max<std::size_t>(N - 2, 1);
+  if (!(max_lag > 0)) {  // all samples in one place: no spatial information
+    p.xi_db = std::sqrt(0.5 * var), p.omega_db = std::sqrt(0.5 * var), p.beta_m = 10 * cell_m;
+    p.omega_db = std::max(p.omega_db, 0.05);
+    return p;
+  }
+  constexpr int kBins = 24;
+  const double width = max_lag / kBins;
+  std::vector<double> sum(kBins, 0), cnt(kBins, 0), dsum(kBins, 0);
+  for (std::size_t i = 0; i < M; ++i)
+    for (std::size_t j = i + 1; j < M; ++j) {
+      const double d = std::hypot(positions[i][0] - positions[j][0], positions[i][1] - positions[j][1]);
+      if (d <= 0 || d > max_lag) continue;
+      const int b = std::min(kBins - 1, static_cast<int>(d / width));
+      const double de = e[i] - e[j];
+      sum[b] += 0.5 * de * de, cnt[b] += 1, dsum[b] += d;
+    }
+  std::vector<double> dbar, gam, w;
+  for (int b = 0; b < kBins; ++b)
+    if (cnt[b] > 0) dbar.push_back(dsum[b] / cnt[b]), gam.push_back(sum[b] / cnt[b]), w.push_back(cnt[b]);
+  double best = std::numeric_limits<double>::infinity(), c0 = 0.5 * var, c1 = 0.5 * var, beta = 10 * cell_m;
+  const double bmin = std::max(0.25 * cell_m, 1e-3), bmax = 4 * max_lag;
+  constexpr int kBetas = 160;
+  std::vector<double> f(dbar.size());
+  for (int k = 0; k < kBetas && dbar.size() >= 2; ++k) {
+    const double b = bmin * std::pow(bmax / bmin, static_cast<double>(k) / (kBetas - 1));
+    for (std::size_t i = 0; i < dbar.size(); ++i) f[i] = 1.0 - std::exp(-dbar[i] / b);
+    double a0 = 0, a1 = 0;
+    const double s = fit_nugget_sill(f, gam, w, a0, a1);
+    if (s < best) best = s, c0 = a0, c1 = a1, beta = b;
+  }
+  p.xi_db = std::sqrt(c1);
+  p.beta_m = beta;
+  // A floor on the nugget keeps U well conditioned when samples are adjacent.
+  p.omega_db = std::max({std::sqrt(c0), 0.05, 0.02 * p.xi_db});
+  return p;
+}
+
+ChannelPredictor::ChannelPredictor(const Grid& grid, PathLoss path_loss, const AssessmentConfig& cfg,
+                                   std::optional<ChannelParams> true_params)
+    : grid_(grid), path_loss_(path_loss), cfg_(cfg), estimate_(!true_params), sampled_(grid.size(), false) {
+  if (true_params) p_ = *true_params;
+  nbx_ = (grid.nx() + bucket_cells_ - 1) / bucket_cells_;
+  nby_ = (grid.ny() + bucket_cells_ - 1) / bucket_cells_;
+  buckets_.resize(static_cast<std::size_t>(nbx_) * nby_);
+}
+
+bool ChannelPredictor::add_sample(Cell cell, double power_db) {
+  if (!grid_.valid(cell)) throw std::out_of_range("channel sample outside the grid: cell " + std::to_string(cell));
+  if (sampled_[cell]) return false;
+  sampled_[cell] = true;
+  add_sample_at(grid_.centre(cell), power_db);
+  return true;
+}
+
+void ChannelPredictor::add_sample_at(const Point2& position, double power_db) {
+  const double bm = bucket_cells_ * grid_.cell_m();
+  if (!(position[0] >= 0 && position[1] >= 0 && position[0] <= grid_.nx() * grid_.cell_m() &&
+        position[1] <= grid_.ny() * grid_.cell_m()))
+    throw std::out_of_range("channel sample outside the workspace");
+  if (!std::isfinite(power_db)) throw std::invalid_argument("channel sample with a non-finite power");
+  const auto id = static_cast<std::uint32_t>(pos_.size());
+  pos_.push_back(position);
+  y_.push_back(power_db);
+  g_.push_back(path_loss_.log_term(position));
+  const int bx = std::min(static_cast<int>(position[0] / bm), nbx_ - 1);
+  const int by = std::min(static_cast<int>(position[1] / bm), nby_ - 1);
+  buckets_[static_cast<std::size_t>(by) * nbx_ + bx].push_back(id);
+  alpha_valid_ = false;
+}
+
+double ChannelPredictor::cov(const Point2& a, const Point2& b) const {
+  const double d = std::hypot(a[0] - b[0], a[1] - b[1]);
+  return p_.xi_db * p_.xi_db * std::exp(-d / p_.beta_m);
+}
+
+void ChannelPredictor::rebuild_factor() {
+  L_.clear(), gw0_.clear(), gw1_.clear(), yw_.clear();
+  a00_ = a01_ = a11_ = b0_ = b1_ = 0;
+  factored_ = 0;
+}
+
+void ChannelPredictor::extend_factor(std::size_t i) {
+  // New row l of L solves L_{<i} l = u, u_j = cov(q_j, q_i); then
+  // l_ii = sqrt(xi^2 + omega^2 - l.l), and one forward-substitution step gives
+  // the new entries of L^-1 Gamma and L^-1 Y.
+  const std::size_t off = i * (i + 1) / 2;
+  L_.resize(off + i + 1);
+  double* row = &L_[off];
+  double ll = 0, s0 = 0, s1 = 0, sy = 0;
+  for (std::size_t j = 0; j < i; ++j) {
+    const double* rj = &L_[j * (j + 1) / 2];
+    double acc = cov(pos_[j], pos_[i]);
+    for (std::size_t k = 0; k < j; ++k) acc -= rj[k] * row[k];
+    row[j] = acc / rj[j];
+    ll += row[j] * row[j];
+    s0 += row[j] * gw0_[j], s1 += row[j] * gw1_[j], sy += row[j] * yw_[j];
+  }
+  const double diag2 = p_.xi_db * p_.xi_db + p_.omega_db * p_.omega_db - ll;
+  const double diag = std::sqrt(std::max(diag2, 1e-12 * (p_.omega_db * p_.omega_db)));
+  row[i] = diag;
+  const double w0 = (1.0 - s0) / diag, w1 = (g_[i] - s1) / diag, wy = (y_[i] - sy) / diag;
+  gw0_.push_back(w0), gw1_.push_back(w1), yw_.push_back(wy);
+  a00_ += w0 * w0, a01_ += w0 * w1, a11_ += w1 * w1;
+  b0_ += w0 * wy, b1_ += w1 * wy;
+  factored_ = i + 1;
+}
+
+void ChannelPredictor::refresh() {
+  const std::size_t N = pos_.size();
+  if (N == 0) throw std::logic_error("ChannelPredictor: no channel samples to predict from");
+  if (estimate_ && (!fitted_ || (N >= 2 * fitted_at_ && N > fitted_at_))) {
+    if (N >= 3) {
+      const ChannelParams q = estimate_channel_params(pos_, y_, path_loss_, grid_.cell_m());
+      p_.xi_db = q.xi_db, p_.beta_m = q.beta_m, p_.omega_db = q.omega_db;
+    } else {
+      // Too few samples for a variogram: a vague covariance until there are.
+      p_.xi_db = 4.0, p_.beta_m = 10 * grid_.cell_m(), p_.omega_db = 2.0;
+    }
+    fitted_ = true;
+    fitted_at_ = N;
+    rebuild_factor();
+  }
+  fitted_ = true;
+  const std::size_t target = std::min<std::size_t>(N, static_cast<std::size_t>(cfg_.max_trend_samples));
+  const bool grew = factored_ < target;
+  for (std::size_t i = factored_; i < target; ++i) extend_factor(i);
+  if (grew || !alpha_valid_) {
+    const double det = a00_ * a11_ - a01_ * a01_;
+    if (det > 1e-12 * std::max(1.0, a00_ * a11_)) {
+      d00_ = a11_ / det, d01_ = -a01_ / det, d11_ = a00_ / det;
+      theta0_ = d00_ * b0_ + d01_ * b1_;
+      theta1_ = d01_ * b0_ + d11_ * b1_;
+    } else {
+      // Samples at a single distance: n_PL is not identifiable; fit K alone.
+      d00_ = 1.0 / std::max(a00_, 1e-300), d01_ = 0, d11_ = 0;
+      theta0_ = b0_ / std::max(a00_, 1e-300), theta1_ = 0;
+    }
+    alpha_valid_ = false;
+  }
+  p_.K_db = theta0_;
+  p_.n_pl = theta1_;
+}
+
+ChannelParams ChannelPredictor::params() {
+  refresh();
+  return p_;
+}
+
+std::array<double, 4> ChannelPredictor::trend_covariance() {
+  refresh();
+  return {d00_, d01_, d01_, d11_};
+}
+
+void ChannelPredictor::nearest(const Point2& q, std::size_t k, std::vector<std::uint32_t>& ids) const {
+  ids.clear();
+  const double bm = bucket_cells_ * grid_.cell_m();
+  const int bx = std::clamp(static_cast<int>(std::floor(q[0] / bm)), 0, nbx_ - 1);
+  const int by = std::clamp(static_cast<int>(std::floor(q[1] / bm)), 0, nby_ - 1);
+  std::vector<std::pair<double, std::uint32_t>> found;
+  const int rmax = std::max(nbx_, nby_);
+  for (int r = 0; r <= rmax; ++r) {
+    for (int j = by - r; j <= by + r; ++j) {
+      if (j < 0 || j >= nby_) continue;
+      const bool edge_row = j == by - r || j == by + r;
+      for (int i = bx - r; i <= bx + r; i += (edge_row ? 1 : 2 * r)) {
+        if (i >= 0 && i < nbx_)
+          for (std::uint32_t id : buckets_[static_cast<std::size_t>(j) * nbx_ + i]) {
+            const double dx = pos_[id][0] - q[0], dy = pos_[id][1] - q[1];
+            found.emplace_back(dx * dx + dy * dy, id);
+          }
+        if (r == 0) break;
+      }
+    }
+    if (found.size() >= k) {
+      std::nth_element(found.begin(), found.begin() + static_cast<std::ptrdiff_t>(k - 1), found.end());
+      const double kth = found[k - 1].first;
+      // Every sample of ring r + 1 is at least r bucket widths away.
+      if (kth <= (r * bm) * (r * bm)) break;
+    }
+  }
+  const std::size_t m = std::min(k, found.size());
+  std::partial_sort(found.begin(), found.begin() + static_cast<std::ptrdiff_t>(m), found.end());
+  for (std::size_t i = 0; i < m; ++i) ids.push_back(found[i].second);
+}
+
+void ChannelPredictor::predict_global(const std::vector<Point2>& queries, std::vector<Prediction>& out) {
+  const std::size_t N = factored_;
+  if (!alpha_valid_) {
+    // alpha = L^-T (yw - Gw theta^)
+    alpha_.assign(N, 0.0);
+    for (std::size_t i = 0; i < N; ++i) alpha_[i] = yw_[i] - gw0_[i] * theta0_ - gw1_[i] * theta1_;
+    for (std::size_t ii = N; ii-- > 0;) {
+      double acc = alpha_[ii];
+      for (std::size_t j = ii + 1; j < N; ++j) acc -= L_[j * (j + 1) / 2 + ii] * alpha_[j];
+      alpha_[ii] = acc / L_[ii * (ii + 1) / 2 + ii];
+    }
+    alpha_valid_ = true;
+  }
+  const double sill = p_.xi_db * p_.xi_db + p_.omega_db * p_.omega_db;
+  std::vector<double> phi(N), v(N);
+  out.resize(queries.size());
+  for (std::size_t qi = 0; qi < queries.size(); ++qi) {
+    const Point2& q = queries[qi];
+    const double g = path_loss_.log_term(q);
+    double mean = theta0_ + theta1_ * g, vv = 0, r0 = 1.0, r1 = g;
+    for (std::size_t j = 0; j < N; ++j) {
+      phi[j] = cov(pos_[j], q);
+      mean += phi[j] * alpha_[j];
+      const double* rj = &L_[j * (j + 1) / 2];
+      double acc = phi[j];
+      for (std::size_t k = 0; k < j; ++k) acc -= rj[k] * v[k];
+      v[j] = acc / rj[j];
+      vv += v[j] * v[j];
+      r0 -= gw0_[j] * v[j], r1 -= gw1_[j] * v[j];
+    }
+    const double var = sill - vv + r0 * (d00_ * r0 + d01_ * r1) + r1 * (d01_ * r0 + d11_ * r1);
+    out[qi] = {mean, std::sqrt(std::max(var, 1e-12))};
+  }
+}
+
+void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Point2>& queries,
+                                     std::vector<Prediction>& out) {
+  std::vector<std::uint32_t> ids;
+  nearest(anchor, static_cast<std::size_t>(cfg_.neighbourhood), ids);
+  const Eigen::Index K = static_cast<Eigen::Index>(ids.size());
+  Eigen::MatrixXd U(K, K);
+  const double omega2 = p_.omega_db * p_.omega_db;
+  for (Eigen::Index i = 0; i < K; ++i)
+    for (Eigen::Index j = 0; j <= i; ++j) {
+      U(i, j) = cov(pos_[ids[i]], pos_[ids[j]]) + (i == j ? omega2 : 0.0);
+      U(j, i) = U(i, j);
+    }
+  Eigen::LLT<Eigen::MatrixXd> llt(U);
+  if (llt.info() != Eigen::Success) throw std::runtime_error("ChannelPredictor: local covariance not positive definite");
+  Eigen::MatrixXd G(K, 2);
+  Eigen::VectorXd res(K);
+  for (Eigen::Index i = 0; i < K; ++i) {
+    G(i, 0) = 1.0, G(i, 1) = g_[ids[i]];
+    res(i) = y_[ids[i]] - theta0_ - theta1_ * g_[ids[i]];
+  }
+  const auto Lk = llt.matrixL();
+  Lk.solveInPlace(G);  // L^-1 Gamma_K
+  Eigen::VectorXd alpha = llt.solve(res);
+  const Eigen::Index Q = static_cast<Eigen::Index>(queries.size());
+  Eigen::MatrixXd Phi(K, Q);
+  for (Eigen::Index c = 0; c < Q; ++c)
+    for (Eigen::Index i = 0; i < K; ++i) Phi(i, c) = cov(pos_[ids[i]], queries[c]);
+  const Eigen::VectorXd means = Phi.transpose() * alpha;
+  Lk.solveInPlace(Phi);  // V = L^-1 Phi
+  const Eigen::MatrixXd GtV = G.transpose() * Phi;
+  const double sill = p_.xi_db * p_.xi_db + omega2;
+  out.resize(queries.size());
+  for (Eigen::Index c = 0; c < Q; ++c) {
+    const double g = path_loss_.log_term(queries[c]);
+    const double r0 = 1.0 - GtV(0, c), r1 = g - GtV(1, c);
+    const double var =
+        sill - Phi.col(c).squaredNorm() + r0 * (d00_ * r0 + d01_ * r1) + r1 * (d01_ * r0 + d11_ * r1);
+    out[c] = {theta0_ + theta1_ * g + means(c), std::sqrt(std::max(var, 1e-12))};
+  }
+}
+
+void ChannelPredictor::predict(const Point2& anchor, const std::vector<Point2>& queries,
+                               std::vector<Prediction>& out) {
+  refresh();
+  const std::size_t N = pos_.size();
+  if (N <= static_cast<std::size_t>(cfg_.neighbourhood) && N == factored_)
+    predict_global(queries, out);
+  else
+    predict_local(anchor, queries, out);
+}
+
+Prediction ChannelPredictor::predict(const Point2& q) {
+  std::vector<Prediction> out;
+  predict(q, {q}, out);
+  return out[0];
+}
+
+}  // namespace cas

@@ -1,0 +1,64 @@
+// The wire types of idl/cas.idl, their Fast DDS type support, and the topics
+// of the system with the QoS profile each one uses.
+#pragma once
+
+#include <string>
+
+#include <fastdds/dds/topic/TypeSupport.hpp>
+
+#include <cas_idl/cas.h>
+#include <cas_idl/casPubSubTypes.h>
+
+#include "cas_dds/participant.hpp"
+
+namespace cas_dds {
+
+// Maps a generated wire type to the TopicDataType fastddsgen made for it.
+template <class T>
+struct TypeSupportTraits;
+
+#define CAS_DDS_WIRE_TYPE(T)                  \
+  template <>                                 \
+  struct TypeSupportTraits<cas_idl::T> {      \
+    using PubSubType = cas_idl::T##PubSubType; \
+  };
+CAS_DDS_WIRE_TYPE(StepCommand)
+CAS_DDS_WIRE_TYPE(DecisionMap)
+CAS_DDS_WIRE_TYPE(DeliveredMap)
+CAS_DDS_WIRE_TYPE(LinkReport)
+CAS_DDS_WIRE_TYPE(ChannelSurvey)
+CAS_DDS_WIRE_TYPE(StepStatus)
+CAS_DDS_WIRE_TYPE(Hello)
+#undef CAS_DDS_WIRE_TYPE
+
+template <class T>
+eprosima::fastdds::dds::TypeSupport make_type_support() {
+  // TypeSupport takes ownership of the TopicDataType (it wraps a shared_ptr).
+  return eprosima::fastdds::dds::TypeSupport(new typename TypeSupportTraits<T>::PubSubType());
+}
+
+// A topic and the writer/reader profile (same name on both sides) it uses.
+struct TopicSpec {
+  const char* name;
+  const char* profile;
+};
+
+namespace topics {
+// Base station -> everyone. Volatile: the base station must wait until the
+// writer matched every node (Writer::wait_for_matched) before step 1.
+inline constexpr TopicSpec kStepCommand{"cas_step_command", profiles::kStep};
+// Robot -> channel emulator, keyed by robot.
+inline constexpr TopicSpec kDecisionMap{"cas_decision_map", profiles::kStep};
+// Channel emulator -> base station, keyed by robot.
+inline constexpr TopicSpec kDeliveredMap{"cas_delivered_map", profiles::kStep};
+// Channel emulator -> robots and base station, keyed by robot.
+inline constexpr TopicSpec kLinkReport{"cas_link_report", profiles::kStep};
+// Channel emulator -> robots; latched so robots that start late still get it.
+inline constexpr TopicSpec kChannelSurvey{"cas_channel_survey", profiles::kLatched};
+// Base station -> everyone.
+inline constexpr TopicSpec kStepStatus{"cas_step_status", profiles::kStep};
+// Everyone -> everyone (see presence.hpp), keyed by (role, id), latched.
+inline constexpr TopicSpec kHello{"cas_hello", profiles::kLatched};
+}  // namespace topics
+
+}  // namespace cas_dds

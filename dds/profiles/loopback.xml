@@ -1,0 +1,163 @@
+<?xml version="1.0" encoding="UTF-8" ?>
+<!--
+  Fast DDS 2.9 profiles for running every node on one machine with all DDS
+  traffic on the loopback: shared memory for data, UDPv4 bound to 127.0.0.1 for
+  discovery (and as the fallback data path), unicast discovery to 127.0.0.1.
+  Nothing leaves through an external interface (dds/check_loopback.sh proves
+  it for the ping-pong and the self test).
+
+  Loaded by cas_dds::Participant (explicitly, by path); plain Fast DDS
+  programs read it when FASTRTPS_DEFAULT_PROFILES_FILE names it.
+
+  Profile names used by code (cas_dds/participant.hpp):
+    participant  cas_participant
+    data_writer / data_reader  cas_latched, cas_step
+-->
+<dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>cas_shm</transport_id>
+        <type>SHM</type>
+      </transport_descriptor>
+      <transport_descriptor>
+        <transport_id>cas_udp_loopback</transport_id>
+        <type>UDPv4</type>
+        <!-- Bind and send only on 127.0.0.1: no socket on eth0 at all. -->
+        <interfaceWhiteList>
+          <address>127.0.0.1</address>
+        </interfaceWhiteList>
+        <!-- Unicast discovery reaches the participants whose id is below
+             this range (each process takes the next free id per domain), and
+             two participants both above it never meet. The default (4) is
+             too small for 1 base station + 1 channel emulator + N robots. -->
+        <maxInitialPeersRange>32</maxInitialPeersRange>
+      </transport_descriptor>
+    </transport_descriptors>
+
+    <participant profile_name="cas_participant" is_default_profile="true">
+      <rtps>
+        <name>cas_node</name>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <userTransports>
+          <transport_id>cas_shm</transport_id>
+          <transport_id>cas_udp_loopback</transport_id>
+        </userTransports>
+        <builtin>
+          <discovery_config>
+            <!-- A killed process is dropped after 3 s, not the default 20 s;
+                 writers' liveliness (1 s below) notices it sooner. -->
+            <leaseDuration>
+              <sec>3</sec>
+            </leaseDuration>
+            <leaseAnnouncement>
+              <nanosec>500000000</nanosec>
+            </leaseAnnouncement>
+          </discovery_config>
+          <!-- Announce to 127.0.0.1 (ports of participant ids 0..31) instead
+               of the default multicast group 239.255.0.1. -->
+          <initialPeersList>
+            <locator>
+              <udpv4>
+                <address>127.0.0.1</address>
+              </udpv4>
+            </locator>
+          </initialPeersList>
+          <metatrafficUnicastLocatorList>
+            <locator>
+              <udpv4>
+                <address>127.0.0.1</address>
+              </udpv4>
+            </locator>
+          </metatrafficUnicastLocatorList>
+        </builtin>
+      </rtps>
+    </participant>
+
+    <!-- Latched state: reliable, transient local, last value per instance.
+         Late joiners receive it on matching (channel survey, Hello). -->
+    <data_writer profile_name="cas_latched">
+      <topic>
+        <historyQos>
+          <kind>KEEP_LAST</kind>
+          <depth>1</depth>
+        </historyQos>
+      </topic>
+      <qos>
+        <reliability>
+          <kind>RELIABLE</kind>
+          <max_blocking_time><sec>1</sec></max_blocking_time>
+        </reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+        <liveliness>
+          <kind>AUTOMATIC</kind>
+          <lease_duration><sec>1</sec></lease_duration>
+          <announcement_period><nanosec>250000000</nanosec></announcement_period>
+        </liveliness>
+      </qos>
+      <!-- Lost samples are repaired after a heartbeat; the 3 s default would
+           stall a step for seconds. -->
+      <times>
+        <heartbeatPeriod><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
+      <!-- Unbounded sequences: payloads grow as needed. -->
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_writer>
+    <data_reader profile_name="cas_latched">
+      <topic>
+        <historyQos>
+          <kind>KEEP_LAST</kind>
+          <depth>1</depth>
+        </historyQos>
+      </topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+        <liveliness>
+          <kind>AUTOMATIC</kind>
+          <lease_duration><sec>1</sec></lease_duration>
+        </liveliness>
+      </qos>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_reader>
+
+    <!-- Per-step traffic: reliable, keep all, volatile. Writers must wait for
+         their readers to match before the first step (volatile: a reader
+         that matches later does not get older samples). -->
+    <data_writer profile_name="cas_step">
+      <topic>
+        <historyQos><kind>KEEP_ALL</kind></historyQos>
+      </topic>
+      <qos>
+        <reliability>
+          <kind>RELIABLE</kind>
+          <max_blocking_time><sec>1</sec></max_blocking_time>
+        </reliability>
+        <durability><kind>VOLATILE</kind></durability>
+        <liveliness>
+          <kind>AUTOMATIC</kind>
+          <lease_duration><sec>1</sec></lease_duration>
+          <announcement_period><nanosec>250000000</nanosec></announcement_period>
+        </liveliness>
+      </qos>
+      <times>
+        <heartbeatPeriod><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_writer>
+    <data_reader profile_name="cas_step">
+      <topic>
+        <historyQos><kind>KEEP_ALL</kind></historyQos>
+      </topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>VOLATILE</kind></durability>
+        <liveliness>
+          <kind>AUTOMATIC</kind>
+          <lease_duration><sec>1</sec></lease_duration>
+        </liveliness>
+      </qos>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_reader>
+  </profiles>
+</dds>

@@ -1,0 +1,3 @@
+add_library(cas_robot STATIC robot_agent.cpp)
+target_include_directories(cas_robot PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cas_robot PUBLIC cas_common)

@@ -1,0 +1,197 @@
+#include "robot_agent.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "cas/rng.hpp"
+#include "cas/world.hpp"
+
+namespace cas {
+namespace {
+std::optional<ChannelParams> known_params(const Scenario& s) {
+  if (s.assessment.estimate_parameters) return std::nullopt;
+  return ChannelParams::from(s.channel);
+}
+}  // namespace
+
+RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id)
+    : scenario_(s),
+      id_(id),
+      grid_(s.workspace),
+      sensing_(s.sensing, grid_),
+      info_(decision_threshold(s.prior)),
+      t_(decision_threshold(s.prior)),
+      power_threshold_db_(LinkModel(s.channel).power_threshold_db()),
+      targets_(make_targets(s, grid_)),
+      moves_(grid_.disk(s.motion.d_max_m, /*inclusive=*/true)),
+      predictor_(grid_, PathLoss{s.base_station.position_m, s.channel.min_distance_m}, s.assessment, known_params(s)),
+      planner_(make_planner(s.planner.strategy, s, grid_, id)),
+      llr_(grid_.size(), 0.0),
+      S_(grid_.size(), 0.0),
+      I_(grid_.size(), 0.0) {
+  if (id >= s.robots.size())
+    throw std::invalid_argument("robot id " + std::to_string(id) + " out of range: the scenario has " +
+                                std::to_string(s.robots.size()) + " robots (ids 0.." +
+                                std::to_string(s.robots.size() - 1) + ")");
+  position_ = start_cells(s, grid_)[id];
+}
+
+void RobotAgent::on_survey(const ChannelSurvey& survey) {
+  if (survey.cells.size() != survey.power_db.size())
+    throw std::invalid_argument("channel survey: cells and power_db differ in size");
+  for (std::size_t i = 0; i < survey.cells.size(); ++i) {
+    if (!grid_.valid(survey.cells[i])) throw std::invalid_argument("channel survey: cell outside the grid");
+    predictor_.add_sample(survey.cells[i], survey.power_db[i]);
+  }
+  has_survey_ = true;
+}
+
+void RobotAgent::on_link_report(const LinkReport& r) {
+  if (r.robot != id_ && !scenario_.assessment.share_measurements) return;
+  if (!grid_.valid(r.cell) || r.step <= applied_through_) return;
+  reports_[{r.step, r.robot}] = r;
+}
+
+bool RobotAgent::has_reports(std::uint32_t step, const std::vector<std::uint32_t>& robots) const {
+  if (step <= applied_through_) return true;
+  if (!reports_.count({step, id_})) return false;
+  if (!scenario_.assessment.share_measurements) return true;
+  for (auto r : robots)
+    if (!reports_.count({step, r})) return false;
+  return true;
+}
+
+void RobotAgent::apply_reports(std::uint32_t step) {
+  if (step <= applied_through_) return;
+  if (!reports_.count({step, id_}))
+    throw std::logic_error("robot " + std::to_string(id_) + ": no link report for step " + std::to_string(step));
+  // std::map order: by step, then robot id, so samples enter in a fixed order.
+  for (auto it = reports_.begin(); it != reports_.end() && it->first.first <= step;) {
+    const LinkReport& r = it->second;
+    if (r.step == step) {
+      if (r.robot == id_ && r.kept) {
+        kept_step_ = step;
+        info_at_kept_ = info_total_;
+        pending_poses_.clear();
+      }
+      predictor_.add_sample(r.cell, r.power_db);
+    }
+    it = reports_.erase(it);
+  }
+  applied_through_ = step;
+}
+
+DecisionMap RobotAgent::act(std::uint32_t step) {
+  if (step != last_step_ + 1)
+    throw std::logic_error("robot " + std::to_string(id_) + ": step " + std::to_string(step) + " after step " +
+                           std::to_string(last_step_));
+  if (step > 1) {
+    apply_reports(step - 1);
+    plan(step);
+  }
+  sense(step);
+  last_step_ = step;
+  pending_poses_.push_back(position_);
+
+  DecisionMap m;
+  m.robot = id_;
+  m.step = step;
+  m.poses = pending_poses_;
+  m.bits.assign((visited_.size() + 7) / 8, 0);
+  for (std::size_t j = 0; j < visited_.size(); ++j) {
+    const Cell c = visited_[j];
+    if (m.cells.empty() || m.cells.back().start + m.cells.back().length != c)
+      m.cells.push_back({c, 1});
+    else
+      ++m.cells.back().length;
+    if (llr_[c] > t_) m.bits[j >> 3] |= static_cast<std::uint8_t>(1u << (j & 7));
+  }
+  return m;
+}
+
+void RobotAgent::sense(std::uint32_t step) {
+  // Eq. 1 and 3: y = A target + v, log L = (2 A y - A^2) / (2 sigma^2); the
+  // information S grows by A^2 / sigma^2 (eq. 6-7).
+  Rng rng(scenario_.seed, Purpose::sensing, id_, step);
+  const double A = sensing_.A(), area = grid_.cell_area_m2();
+  std::vector<Cell> fresh;
+  sensing_.for_each(grid_, position_, [&](Cell c, const DiskCell& d) {
+    const double y = A * targets_[c] + d.noise_std * rng.normal();
+    llr_[c] += (A * y - 0.5 * A * A) / (d.noise_std * d.noise_std);
+    if (S_[c] == 0.0) fresh.push_back(c);
+    S_[c] += d.weight;
+    const double i_new = info_(S_[c]);
+    info_total_ += area * (i_new - I_[c]);
+    I_[c] = i_new;
+  });
+  if (!fresh.empty()) {
+    std::sort(fresh.begin(), fresh.end());
+    std::vector<Cell> merged;
+    merged.reserve(visited_.size() + fresh.size());
+    std::merge(visited_.begin(), visited_.end(), fresh.begin(), fresh.end(), std::back_inserter(merged));
+    visited_.swap(merged);
+  }
+}
+
+const std::vector<double>& RobotAgent::sensing_objective(const std::vector<Cell>& cells) {
+  // backlog + gain(c): the bracket of eq. 14, with the integral over W as a
+  // sum over cells times the cell area. Only the disk around c changes.
+  const double backlog = info_total_ - info_at_kept_, area = grid_.cell_area_m2();
+  sensing_buf_.resize(cells.size());
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    double gain = 0.0;
+    sensing_.for_each(grid_, cells[i], [&](Cell c, const DiskCell& d) { gain += info_(S_[c] + d.weight) - I_[c]; });
+    sensing_buf_[i] = backlog + area * gain;
+  }
+  return sensing_buf_;
+}
+
+const std::vector<double>& RobotAgent::log_connect(const std::vector<Cell>& cells) {
+  if (predictor_.size() == 0)
+    throw std::logic_error("robot " + std::to_string(id_) + ": no channel samples (survey missing?)");
+  query_buf_.resize(cells.size());
+  for (std::size_t i = 0; i < cells.size(); ++i) query_buf_[i] = grid_.centre(cells[i]);
+  predictor_.predict(grid_.centre(position_), query_buf_, pred_buf_);
+  connect_buf_.resize(cells.size());
+  for (std::size_t i = 0; i < cells.size(); ++i)
+    connect_buf_[i] = log_q((power_threshold_db_ - pred_buf_[i].mean_db) / pred_buf_[i].std_db);  // eq. 13
+  return connect_buf_;
+}
+
+void RobotAgent::plan(std::uint32_t step) {
+  candidates_.clear();
+  const int px = grid_.ix(position_), py = grid_.iy(position_);
+  for (const auto& o : moves_)
+    if (grid_.contains(px + o.dx, py + o.dy)) candidates_.push_back(grid_.index(px + o.dx, py + o.dy));
+  PlanInput in;
+  in.grid = &grid_;
+  in.current = position_;
+  in.candidates = &candidates_;
+  in.robot = id_;
+  in.step = step;
+  in.seed = scenario_.seed;
+  in.sensing = [this]() -> const std::vector<double>& { return sensing_objective(candidates_); };
+  in.log_connect = [this]() -> const std::vector<double>& { return log_connect(candidates_); };
+  const std::size_t k = planner_->choose(in);
+  if (k >= candidates_.size()) throw std::logic_error("planner chose a candidate out of range");
+  position_ = candidates_[k];
+}
+
+ObjectiveDump RobotAgent::objective_window(double radius_m) {
+  if (last_step_ > 0 && has_reports(last_step_, {})) apply_reports(last_step_);
+  ObjectiveDump d;
+  d.robot = id_;
+  d.step = last_step_;
+  d.current = position_;
+  const int px = grid_.ix(position_), py = grid_.iy(position_);
+  for (const auto& o : grid_.disk(radius_m, true))
+    if (grid_.contains(px + o.dx, py + o.dy)) d.cells.push_back(grid_.index(px + o.dx, py + o.dy));
+  d.sensing = sensing_objective(d.cells);
+  const auto& lc = log_connect(d.cells);
+  for (double v : lc) d.comm.push_back(std::exp(v));
+  return d;
+}
+
+}  // namespace cas

@@ -1,0 +1,103 @@
+// A robot's logic (no middleware): sequential detection over its own map
+// (eqs. 3-8), channel assessment from the survey and its link reports
+// (Sec. IV-A), and motion planning (eqs. 13-15). Driven by plain messages, so
+// the same object runs inside cas_sim and behind a DDS node.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "cas/config.hpp"
+#include "cas/detection.hpp"
+#include "cas/grid.hpp"
+#include "cas/messages.hpp"
+#include "cas/planner.hpp"
+#include "cas/predictor.hpp"
+
+namespace cas {
+
+// Both parts of eq. 14 over a window of cells around a robot (Fig. 3).
+struct ObjectiveDump {
+  std::uint32_t robot = 0, step = 0;
+  Cell current = 0;
+  std::vector<Cell> cells;
+  std::vector<double> comm;     // E[lambda] (eq. 13)
+  std::vector<double> sensing;  // backlog + gain (bracket of eq. 14)
+};
+
+class RobotAgent {
+ public:
+  RobotAgent(const Scenario& s, std::uint32_t id);
+  RobotAgent(const RobotAgent&) = delete;
+  RobotAgent& operator=(const RobotAgent&) = delete;
+
+  std::uint32_t id() const { return id_; }
+  Cell position() const { return position_; }
+
+  // The a-priori survey; required before the first planning decision.
+  void on_survey(const ChannelSurvey& survey);
+  bool has_survey() const { return has_survey_; }
+  // A link report of any robot (the own one always matters; others only when
+  // measurements are shared). Reports are buffered and applied, in robot-id
+  // order, at the start of the next act().
+  void on_link_report(const LinkReport& r);
+  // Whether the reports of `step` from all `robots` are in (own included).
+  bool has_reports(std::uint32_t step, const std::vector<std::uint32_t>& robots) const;
+
+  // Step `step`: apply the reports of step - 1, plan and move (from step 2 on),
+  // sense from the new cell, and return the decision map to transmit.
+  DecisionMap act(std::uint32_t step);
+
+  // Both parts of the objective over every cell within `radius_m` of the
+  // robot, as the planner would see them for the next move (after act(step)
+  // and the reports of that step).
+  ObjectiveDump objective_window(double radius_m);
+
+  // State, for tests and tools.
+  const std::vector<double>& information_sums() const { return S_; }
+  const std::vector<double>& log_likelihood_ratios() const { return llr_; }
+  std::uint32_t last_kept_step() const { return kept_step_; }
+  ChannelPredictor& predictor() { return predictor_; }
+
+ private:
+  void apply_reports(std::uint32_t step);
+  void plan(std::uint32_t step);
+  void sense(std::uint32_t step);
+  const std::vector<double>& sensing_objective(const std::vector<Cell>& cells);
+  const std::vector<double>& log_connect(const std::vector<Cell>& cells);
+
+  Scenario scenario_;
+  std::uint32_t id_;
+  Grid grid_;
+  SensingModel sensing_;
+  InformationTable info_;
+  double t_;
+  double power_threshold_db_;
+  std::vector<std::uint8_t> targets_;
+  std::vector<Offset> moves_;
+  ChannelPredictor predictor_;
+  std::unique_ptr<Planner> planner_;
+
+  Cell position_;
+  bool has_survey_ = false;
+  std::vector<double> llr_, S_, I_;  // per cell: LLR sum, information sum, I(S)
+  std::vector<Cell> visited_;        // sorted cells with S > 0
+  double info_total_ = 0.0;          // area * sum I(S) now
+  double info_at_kept_ = 0.0;        // ... at the last kept message (C_k)
+  std::uint32_t kept_step_ = 0;      // kappa
+  std::uint32_t last_step_ = 0;
+  std::uint32_t applied_through_ = 0;  // reports applied up to this step
+  std::vector<Cell> pending_poses_;  // poses since the last kept message
+  std::map<std::pair<std::uint32_t, std::uint32_t>, LinkReport> reports_;  // (step, robot)
+
+  // Scratch.
+  std::vector<Cell> candidates_;
+  std::vector<double> sensing_buf_, connect_buf_;
+  std::vector<Point2> query_buf_;
+  std::vector<Prediction> pred_buf_;
+};
+
+}  // namespace cas

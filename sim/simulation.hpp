@@ -1,0 +1,41 @@
+// The single-process simulator: the three roles wired through an in-memory
+// bus, step by step in the same lockstep order as the distributed system. It
+// is the reference the DDS system reproduces bit for bit, and the fast path
+// for batch studies.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "base_station.hpp"
+#include "channel_emulator.hpp"
+#include "robot_agent.hpp"
+
+namespace cas {
+
+class Simulation {
+ public:
+  explicit Simulation(const Scenario& s);
+  // Runs one step (1-based, in order) and returns its metrics;
+  // trajectory rows are in base_station().last_rows().
+  StepStatus step();
+  std::uint32_t steps_done() const { return done_; }
+  const Scenario& scenario() const { return scenario_; }
+
+  BaseStation& base_station() { return base_; }
+  ChannelEmulator& emulator() { return emulator_; }
+  RobotAgent& robot(std::uint32_t i) { return *robots_.at(i); }
+  std::size_t robot_count() const { return robots_.size(); }
+
+ private:
+  Scenario scenario_;
+  ChannelEmulator emulator_;
+  BaseStation base_;
+  std::vector<std::unique_ptr<RobotAgent>> robots_;
+  std::uint32_t done_ = 0;
+  std::vector<LinkReport> reports_;
+};
+
+}  // namespace cas
