@@ -9,6 +9,11 @@
 #
 # The binary is $DDS_PINGPONG if set, else DIR/dds/dds_pingpong (DIR defaults
 # to the repo's build/). Domain: --domain N, else $CAS_DOMAIN, else 42.
+#
+# With 2+ CPUs and taskset available, pong runs on CPU 0 and ping on CPU 1
+# (CAS_BENCH_PIN=0 disables): the scheduler otherwise moves the two busy
+# processes between cores and the median varies between ~115 and ~155 us on a
+# 2-core machine; pinned, it is stable. Sharing one core costs ~+25 us.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -33,10 +38,17 @@ if [ "${CAS_BENCH_PAIR:-0}" = 1 ]; then
   pong_pid=""
   # Only the pong this script started, by pid, if ping fails early.
   trap '[ -n "$pong_pid" ] && kill "$pong_pid" 2>/dev/null || true' EXIT
-  "$bin" --role pong "${args[@]}" &
+  pin_pong=()
+  pin_ping=()
+  if [ "${CAS_BENCH_PIN:-1}" != 0 ] && command -v taskset >/dev/null 2>&1 &&
+     [ "$(nproc)" -ge 2 ]; then
+    pin_pong=(taskset -c 0)
+    pin_ping=(taskset -c 1)
+  fi
+  "${pin_pong[@]+"${pin_pong[@]}"}" "$bin" --role pong "${args[@]}" &
   pong_pid=$!
   rc=0
-  "$bin" --role ping "${args[@]}" || rc=$?
+  "${pin_ping[@]+"${pin_ping[@]}"}" "$bin" --role ping "${args[@]}" || rc=$?
   prc=0
   wait "$pong_pid" || prc=$?
   pong_pid=""

@@ -21,7 +21,8 @@ RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id)
       id_(id),
       grid_(s.workspace),
       sensing_(s.sensing, grid_),
-      info_(decision_threshold(s.prior)),
+      table_(InformationTable::shared(decision_threshold(s.prior))),
+      info_(*table_),
       t_(decision_threshold(s.prior)),
       power_threshold_db_(LinkModel(s.channel).power_threshold_db()),
       targets_(make_targets(s, grid_)),
@@ -36,6 +37,10 @@ RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id)
                                 std::to_string(s.robots.size()) + " robots (ids 0.." +
                                 std::to_string(s.robots.size() - 1) + ")");
   position_ = start_cells(s, grid_)[id];
+  for (const auto& d : sensing_.disk()) {
+    disk_linear_.push_back(static_cast<std::ptrdiff_t>(d.dy) * grid_.nx() + d.dx);
+    disk_radius_cells_ = std::max({disk_radius_cells_, std::abs(d.dx), std::abs(d.dy)});
+  }
 }
 
 void RobotAgent::on_survey(const ChannelSurvey& survey) {
@@ -139,10 +144,24 @@ const std::vector<double>& RobotAgent::sensing_objective(const std::vector<Cell>
   // backlog + gain(c): the bracket of eq. 14, with the integral over W as a
   // sum over cells times the cell area. Only the disk around c changes.
   const double backlog = info_total_ - info_at_kept_, area = grid_.cell_area_m2();
+  const auto& disk = sensing_.disk();
+  const int r = disk_radius_cells_;
   sensing_buf_.resize(cells.size());
   for (std::size_t i = 0; i < cells.size(); ++i) {
+    const Cell c0 = cells[i];
+    const int x = grid_.ix(c0), y = grid_.iy(c0);
     double gain = 0.0;
-    sensing_.for_each(grid_, cells[i], [&](Cell c, const DiskCell& d) { gain += info_(S_[c] + d.weight) - I_[c]; });
+    if (x >= r && y >= r && x + r < grid_.nx() && y + r < grid_.ny()) {
+      // Interior: the whole disk is in the grid; linear offsets, no checks.
+      const double* S = S_.data() + c0;
+      const double* I = I_.data() + c0;
+      for (std::size_t k = 0; k < disk.size(); ++k) {
+        const std::ptrdiff_t o = disk_linear_[k];
+        gain += info_(S[o] + disk[k].weight) - I[o];
+      }
+    } else {
+      sensing_.for_each(grid_, c0, [&](Cell c, const DiskCell& d) { gain += info_(S_[c] + d.weight) - I_[c]; });
+    }
     sensing_buf_[i] = backlog + area * gain;
   }
   return sensing_buf_;

@@ -73,11 +73,14 @@ class RobotAgent {
   std::uint32_t id_;
   Grid grid_;
   SensingModel sensing_;
-  InformationTable info_;
+  std::shared_ptr<const InformationTable> table_;
+  const InformationTable& info_;
   double t_;
   double power_threshold_db_;
   std::vector<std::uint8_t> targets_;
   std::vector<Offset> moves_;
+  std::vector<std::ptrdiff_t> disk_linear_;  // disk offsets as linear index steps
+  int disk_radius_cells_ = 0;
   ChannelPredictor predictor_;
   std::unique_ptr<Planner> planner_;
 

@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <limits>
+#include <map>
+#include <mutex>
 
 namespace cas {
 namespace {
@@ -79,6 +81,15 @@ InformationTable::InformationTable(double t) : t_(t), nodes_(kNodes) {
     const double u = k * h;
     nodes_[k] = {information(u * u, t), information_du(u, t) * h};
   }
+}
+
+std::shared_ptr<const InformationTable> InformationTable::shared(double t) {
+  static std::mutex mutex;
+  static std::map<double, std::shared_ptr<const InformationTable>> cache;
+  std::lock_guard<std::mutex> lock(mutex);
+  auto& slot = cache[t];
+  if (!slot) slot = std::make_shared<const InformationTable>(t);
+  return slot;
 }
 
 SensingModel::SensingModel(const SensingConfig& cfg, const Grid& grid)

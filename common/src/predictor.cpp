@@ -164,7 +164,8 @@ void ChannelPredictor::add_sample_at(const Point2& position, double power_db) {
 }
 
 double ChannelPredictor::cov(const Point2& a, const Point2& b) const {
-  const double d = std::hypot(a[0] - b[0], a[1] - b[1]);
+  const double dx = a[0] - b[0], dy = a[1] - b[1];
+  const double d = std::sqrt(dx * dx + dy * dy);
   return p_.xi_db * p_.xi_db * std::exp(-d / p_.beta_m);
 }
 
@@ -318,13 +319,17 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
   std::vector<std::uint32_t> ids;
   nearest(anchor, static_cast<std::size_t>(cfg_.neighbourhood), ids);
   const Eigen::Index K = static_cast<Eigen::Index>(ids.size());
-  Eigen::MatrixXd U(K, K);
+  // Covariances through Eigen's vectorised exp: this is the planner's hot loop.
+  const double xi2 = p_.xi_db * p_.xi_db, inv_beta = 1.0 / p_.beta_m;
   const double omega2 = p_.omega_db * p_.omega_db;
-  for (Eigen::Index i = 0; i < K; ++i)
-    for (Eigen::Index j = 0; j <= i; ++j) {
-      U(i, j) = cov(pos_[ids[i]], pos_[ids[j]]) + (i == j ? omega2 : 0.0);
-      U(j, i) = U(i, j);
+  Eigen::ArrayXXd D(K, K);
+  for (Eigen::Index j = 0; j < K; ++j)
+    for (Eigen::Index i = 0; i < K; ++i) {
+      const double dx = pos_[ids[i]][0] - pos_[ids[j]][0], dy = pos_[ids[i]][1] - pos_[ids[j]][1];
+      D(i, j) = -std::sqrt(dx * dx + dy * dy) * inv_beta;
     }
+  Eigen::MatrixXd U = (xi2 * D.exp()).matrix();
+  U.diagonal().array() += omega2;
   Eigen::LLT<Eigen::MatrixXd> llt(U);
   if (llt.info() != Eigen::Success) throw std::runtime_error("ChannelPredictor: local covariance not positive definite");
   Eigen::MatrixXd G(K, 2);
@@ -337,13 +342,17 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
   Lk.solveInPlace(G);  // L^-1 Gamma_K
   Eigen::VectorXd alpha = llt.solve(res);
   const Eigen::Index Q = static_cast<Eigen::Index>(queries.size());
-  Eigen::MatrixXd Phi(K, Q);
+  Eigen::ArrayXXd Dq(K, Q);
   for (Eigen::Index c = 0; c < Q; ++c)
-    for (Eigen::Index i = 0; i < K; ++i) Phi(i, c) = cov(pos_[ids[i]], queries[c]);
+    for (Eigen::Index i = 0; i < K; ++i) {
+      const double dx = pos_[ids[i]][0] - queries[c][0], dy = pos_[ids[i]][1] - queries[c][1];
+      Dq(i, c) = -std::sqrt(dx * dx + dy * dy) * inv_beta;
+    }
+  Eigen::MatrixXd Phi = (xi2 * Dq.exp()).matrix();
   const Eigen::VectorXd means = Phi.transpose() * alpha;
   Lk.solveInPlace(Phi);  // V = L^-1 Phi
   const Eigen::MatrixXd GtV = G.transpose() * Phi;
-  const double sill = p_.xi_db * p_.xi_db + omega2;
+  const double sill = xi2 + omega2;
   out.resize(queries.size());
   for (Eigen::Index c = 0; c < Q; ++c) {
     const double g = path_loss_.log_term(queries[c]);

@@ -10,6 +10,7 @@
 #include <optional>
 #include <random>
 #include <stdexcept>
+#include <iostream>
 
 #include "cas_dds/endpoint.hpp"
 #include "cas_dds/types.hpp"
@@ -79,6 +80,7 @@ struct Presence::State {
           peer.nonce = hello.instance_nonce();
           peer.pid = hello.pid();
           peer.publication = info.publication_handle;
+          std::cerr << "DEBUG hello " << id.role << id.id << " h=" << info.publication_handle << std::endl;
           peer.alive = true;
         }
       }
@@ -148,6 +150,7 @@ Presence::Presence(const Participant& p, std::string role, std::uint32_t id,
   detail::ReaderHooksErased hooks;
   hooks.on_data_available = [s = &st](dds::DataReader& r) { s->on_data(r); };
   hooks.on_liveliness_changed = [s = &st](const dds::LivelinessChangedStatus& status) {
+    std::cerr << "DEBUG liveliness alive=" << status.alive_count << " notalive=" << status.not_alive_count << " dA=" << status.alive_count_change << " dN=" << status.not_alive_count_change << " h=" << status.last_publication_handle << std::endl;
     if (status.not_alive_count_change > 0) s->on_writer_gone(status.last_publication_handle);
     if (status.alive_count_change > 0) s->on_writer_back(status.last_publication_handle);
   };

@@ -1,1 +1,441 @@
-int main() { return 0; }
+// End-to-end checks of cas_dds over the loopback profiles. Plain executable
+// (no test framework, so dds/ stays self-contained); prints PASS/FAIL lines
+// and "N passed, N failed", exits non-zero on any failure.
+//
+//   dds_selftest [--domain N]
+//
+// Cross-process checks re-execute this binary (`--child ...`) with
+// posix_spawn: samples between participants of one process are delivered
+// intra-process and would not exercise the transports, and fork() is unsafe
+// once Fast DDS threads run.
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <functional>
+#include <iostream>
+#include <mutex>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "cas_dds/convert.hpp"
+#include "cas_dds/domain.hpp"
+#include "cas_dds/endpoint.hpp"
+#include "cas_dds/participant.hpp"
+#include "cas_dds/presence.hpp"
+#include "cas_dds/types.hpp"
+
+extern char** environ;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using std::chrono::milliseconds;
+using namespace std::chrono_literals;
+
+int g_domain = 0;
+int g_passed = 0;
+int g_failed = 0;
+
+void check(bool ok, const std::string& name, const std::string& detail = {}) {
+  if (ok) {
+    ++g_passed;
+    std::cout << "PASS " << name << (detail.empty() ? "" : " (" + detail + ")") << std::endl;
+  } else {
+    ++g_failed;
+    std::cout << "FAIL " << name << (detail.empty() ? "" : ": " + detail) << std::endl;
+  }
+}
+
+template <class F>
+bool throws(F f) {
+  try {
+    f();
+  } catch (const std::exception&) {
+    return true;
+  }
+  return false;
+}
+
+// Polls `pred` every 5 ms until true or timeout.
+bool eventually(const std::function<bool()>& pred, milliseconds timeout) {
+  const auto deadline = Clock::now() + timeout;
+  while (!pred()) {
+    if (Clock::now() > deadline) return false;
+    std::this_thread::sleep_for(5ms);
+  }
+  return true;
+}
+
+// ---------------------------------------------------------------- children --
+std::atomic<bool> g_stop{false};
+extern "C" void on_term(int) { g_stop = true; }
+
+// Lives until SIGTERM (clean exit) or 30 s.
+void idle_until_stopped() {
+  const auto deadline = Clock::now() + 30s;
+  while (!g_stop && Clock::now() < deadline) std::this_thread::sleep_for(10ms);
+}
+
+cas_dds::Participant participant(const char* name) {
+  cas_dds::Participant::Options o;
+  o.name = name;
+  return cas_dds::Participant(g_domain, o);
+}
+
+int child_presence(const std::string& role, std::uint32_t id) {
+  auto p = participant("selftest_presence");
+  cas_dds::Presence presence(p, role, id);
+  try {
+    presence.ensure_unique(1500ms);
+  } catch (const std::exception& e) {
+    std::cerr << "child " << role << " " << id << ": " << e.what() << std::endl;
+    return 4;  // the duplicate check expects exactly this code
+  }
+  idle_until_stopped();
+  return 0;
+}
+
+int child_big(std::size_t floats) {
+  auto p = participant("selftest_big");
+  cas_dds::Writer<cas_idl::DeliveredMap> w(p, "selftest_big", cas_dds::profiles::kStep);
+  if (!w.wait_for_matched(1, 10s)) return 5;
+  cas_idl::DeliveredMap m;
+  m.robot(7);
+  m.step(1);
+  m.amplitude(0.5);
+  std::vector<float> soft(floats);
+  for (std::size_t i = 0; i < floats; ++i) soft[i] = static_cast<float>(i) * 0.25f;
+  m.soft(std::move(soft));
+  if (!w.write(m)) return 6;
+  if (!w.wait_for_acknowledgments(20s)) return 7;
+  idle_until_stopped();  // stay matched until the parent has taken the sample
+  return 0;
+}
+
+int run_child(int argc, char** argv) {
+  signal(SIGTERM, on_term);
+  const std::string kind = argv[2];
+  if (kind == "presence" && argc >= 5) {
+    return child_presence(argv[3], static_cast<std::uint32_t>(std::stoul(argv[4])));
+  }
+  if (kind == "big" && argc >= 4) return child_big(std::stoul(argv[3]));
+  std::cerr << "unknown child " << kind << std::endl;
+  return 2;
+}
+
+class Child {
+ public:
+  explicit Child(std::vector<std::string> args) {
+    std::vector<std::string> all{"/proc/self/exe", "--domain", std::to_string(g_domain),
+                                 "--child"};
+    all.insert(all.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (auto& a : all) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    if (posix_spawn(&pid_, "/proc/self/exe", nullptr, nullptr, argv.data(), environ) != 0) {
+      throw std::runtime_error("posix_spawn failed");
+    }
+  }
+  ~Child() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+  }
+  Child(const Child&) = delete;
+  Child& operator=(const Child&) = delete;
+
+  void signal(int sig) { ::kill(pid_, sig); }
+  // Exit code (128 + signal if killed); nullopt if still running at timeout.
+  std::optional<int> wait(milliseconds timeout) {
+    const auto deadline = Clock::now() + timeout;
+    for (;;) {
+      int status = 0;
+      const pid_t r = ::waitpid(pid_, &status, WNOHANG);
+      if (r == pid_) {
+        pid_ = -1;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+      }
+      if (Clock::now() > deadline) return std::nullopt;
+      std::this_thread::sleep_for(10ms);
+    }
+  }
+  int stop() {
+    signal(SIGTERM);
+    auto rc = wait(10s);
+    return rc ? *rc : -1;
+  }
+
+ private:
+  pid_t pid_ = -1;
+};
+
+// ------------------------------------------------------------------ checks --
+void test_domain() {
+  check(cas_dds::resolve_domain(7) == 7, "resolve_domain: --domain wins");
+  setenv("CAS_DOMAIN", "12", 1);
+  const bool env_ok = cas_dds::resolve_domain(std::nullopt) == 12;
+  setenv("CAS_DOMAIN", "12x", 1);
+  const bool bad_env = throws([] { cas_dds::resolve_domain(std::nullopt); });
+  unsetenv("CAS_DOMAIN");
+  check(env_ok, "resolve_domain: CAS_DOMAIN");
+  check(bad_env, "resolve_domain: malformed CAS_DOMAIN throws");
+  check(cas_dds::resolve_domain(std::nullopt) == 0, "resolve_domain: default 0");
+  check(throws([] { cas_dds::resolve_domain(233); }), "resolve_domain: out of range throws");
+}
+
+void test_errors() {
+  cas_dds::Participant::Options missing;
+  missing.profiles_file = "/nonexistent/profiles.xml";
+  check(throws([&] { cas_dds::Participant p(g_domain, missing); }),
+        "Participant: missing profile file throws");
+  cas_dds::Participant::Options bad_profile;
+  bad_profile.participant_profile = "no_such_profile";
+  check(throws([&] { cas_dds::Participant p(g_domain, bad_profile); }),
+        "Participant: unknown participant profile throws");
+  auto p = participant("selftest_errors");
+  check(throws([&] { cas_dds::Writer<cas_idl::StepStatus> w(p, "selftest_err", "nope"); }),
+        "Writer: unknown profile throws");
+  cas_dds::Writer<cas_idl::StepStatus> w(p, "selftest_err", cas_dds::profiles::kStep);
+  check(throws([&] { cas_dds::Reader<cas_idl::LinkReport> r(p, "selftest_err", "cas_step"); }),
+        "Reader: topic reused with another type throws");
+}
+
+void test_convert() {
+  cas::StepCommand sc{5, {1, 2, 9}, true};
+  auto sc2 = cas_dds::from_wire(cas_dds::to_wire(sc));
+  check(sc2.step == 5 && sc2.reported_robots == sc.reported_robots && sc2.final,
+        "convert: StepCommand round trip");
+
+  cas::DecisionMap dm{3, 8, {4, 5, 6}, {{0, 10}, {20, 3}}, {0xff, 0x01}};
+  auto dm2 = cas_dds::from_wire(cas_dds::to_wire(dm));
+  check(dm2.robot == 3 && dm2.step == 8 && dm2.poses == dm.poses && dm2.cells == dm.cells &&
+            dm2.bits == dm.bits,
+        "convert: DecisionMap round trip");
+  cas::DecisionMap moved = dm;
+  auto wire = cas_dds::to_wire(std::move(moved));
+  auto back = cas_dds::from_wire(std::move(wire));
+  check(back.bits == dm.bits && back.cells == dm.cells && wire.bits().empty(),
+        "convert: DecisionMap moves vectors");
+
+  cas::DeliveredMap del{2, 4, 1.5, {7}, {{3, 2}}, {0.5f, -1.25f}};
+  auto del2 = cas_dds::from_wire(cas_dds::to_wire(del));
+  check(del2.robot == 2 && del2.step == 4 && del2.amplitude == 1.5 && del2.poses == del.poses &&
+            del2.cells == del.cells && del2.soft == del.soft,
+        "convert: DeliveredMap round trip");
+
+  cas::LinkReport lr{1, 2, 33, -71.5, true};
+  auto lr2 = cas_dds::from_wire(cas_dds::to_wire(lr));
+  check(lr2.robot == 1 && lr2.step == 2 && lr2.cell == 33 && lr2.power_db == -71.5 && lr2.kept,
+        "convert: LinkReport round trip");
+
+  cas::ChannelSurvey cs{{1, 100}, {-60.0, -80.5}};
+  auto cs2 = cas_dds::from_wire(cas_dds::to_wire(cs));
+  check(cs2.cells == cs.cells && cs2.power_db == cs.power_db, "convert: ChannelSurvey round trip");
+
+  cas::StepStatus ss{9, 0.1, 0.05, 4, {2}};
+  auto ss2 = cas_dds::from_wire(cas_dds::to_wire(ss));
+  check(ss2.step == 9 && ss2.error_bound == 0.1 && ss2.empirical_error == 0.05 &&
+            ss2.robots_connected == 4 && ss2.lost_robots == ss.lost_robots,
+        "convert: StepStatus round trip");
+}
+
+void test_step_delivery() {
+  auto a = participant("selftest_a");
+  auto b = participant("selftest_b");
+  std::mutex m;
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> got;  // (robot, step)
+  cas_dds::Reader<cas_idl::DecisionMap> r(
+      b, cas_dds::topics::kDecisionMap, [&](const cas_idl::DecisionMap& s) {
+        std::lock_guard<std::mutex> lock(m);
+        got.emplace_back(s.robot(), s.step());
+      });
+  cas_dds::Writer<cas_idl::DecisionMap> w(a, cas_dds::topics::kDecisionMap);
+  check(w.wait_for_matched(1, 5s) && r.wait_for_matched(1, 5s), "step: writer/reader match");
+  constexpr std::uint32_t kRobots = 4, kSteps = 50;
+  bool all_written = true;
+  for (std::uint32_t s = 1; s <= kSteps; ++s) {
+    for (std::uint32_t rb = 0; rb < kRobots; ++rb) {
+      all_written &= w.write(cas_dds::to_wire(cas::DecisionMap{rb, s, {s}, {{0, s}}, {1}}));
+    }
+  }
+  const bool complete = eventually(
+      [&] {
+        std::lock_guard<std::mutex> lock(m);
+        return got.size() >= kRobots * kSteps;
+      },
+      5s);
+  // Keep-all per key: every (robot, step) arrives, and in step order per robot.
+  bool ordered = true;
+  {
+    std::lock_guard<std::mutex> lock(m);
+    std::vector<std::uint32_t> last(kRobots, 0);
+    for (auto [rb, s] : got) {
+      ordered &= rb < kRobots && s == last[rb] + 1;
+      if (rb < kRobots) last[rb] = s;
+    }
+  }
+  check(all_written && complete && ordered, "step: keyed keep-all delivers every sample in order",
+        std::to_string(got.size()) + " samples");
+
+  // take() path of a Reader without callback.
+  cas_dds::Reader<cas_idl::StepStatus> polled(b, cas_dds::topics::kStepStatus);
+  cas_dds::Writer<cas_idl::StepStatus> sw(a, cas_dds::topics::kStepStatus);
+  sw.wait_for_matched(1, 5s);
+  sw.write(cas_dds::to_wire(cas::StepStatus{3, 0.2, 0.1, 4, {}}));
+  auto one = polled.take_one(2s);
+  check(one && one->step() == 3, "step: take_one without callback");
+}
+
+void test_latched_late_joiner() {
+  auto a = participant("selftest_survey_pub");
+  cas_dds::Writer<cas_idl::ChannelSurvey> w(a, cas_dds::topics::kChannelSurvey);
+  w.write(cas_dds::to_wire(cas::ChannelSurvey{{1, 2}, {-60.0, -61.0}}));
+  w.write(cas_dds::to_wire(cas::ChannelSurvey{{5, 6, 7}, {-70.0, -71.0, -72.0}}));
+  // A reader that appears after the writes gets the latest survey only.
+  auto b = participant("selftest_survey_sub");
+  cas_dds::Reader<cas_idl::ChannelSurvey> r(b, cas_dds::topics::kChannelSurvey);
+  auto s = r.take_one(3s);
+  check(s && s->cells().size() == 3 && s->power_db().back() == -72.0,
+        "latched: late joiner gets the latest survey");
+  check(!r.take_one(200ms), "latched: keep-last 1 replays only the latest");
+}
+
+void test_lifetime() {
+  std::optional<cas_dds::Participant> p(participant("selftest_lifetime"));
+  cas_dds::Writer<cas_idl::LinkReport> w(*p, cas_dds::topics::kLinkReport);
+  p.reset();  // the writer keeps the DDS entities alive
+  check(w.write(cas_dds::to_wire(cas::LinkReport{1, 1, 1, -50.0, true})),
+        "lifetime: writer outlives its Participant object");
+}
+
+void test_presence_and_liveliness() {
+  auto base = participant("selftest_base");
+  std::mutex m;
+  std::vector<std::pair<cas_dds::PeerId, Clock::time_point>> lost_at;
+  cas_dds::Presence presence(base, "base", 0, [&](const cas_dds::PeerId& id, bool joined) {
+    if (joined) return;
+    std::lock_guard<std::mutex> lock(m);
+    lost_at.emplace_back(id, Clock::now());
+  });
+
+  // More processes than the default maxInitialPeersRange (4): unicast discovery
+  // must still connect every pair.
+  constexpr int kRobots = 6;
+  std::vector<std::unique_ptr<Child>> robots;
+  for (int i = 0; i < kRobots; ++i) {
+    robots.push_back(std::make_unique<Child>(
+        std::vector<std::string>{"presence", "robot", std::to_string(i)}));
+  }
+  const auto t0 = Clock::now();
+  const bool all = presence.wait_for_count("robot", kRobots, 15s);
+  const auto join_ms = std::chrono::duration_cast<milliseconds>(Clock::now() - t0).count();
+  check(all, "presence: base sees " + std::to_string(kRobots) + " robot processes",
+        std::to_string(join_ms) + " ms; " + std::to_string(presence.count("robot")) + " seen");
+
+  // A second process claiming robot 3 must fail its ensure_unique().
+  Child dup({"presence", "robot", "3"});
+  auto dup_rc = dup.wait(10s);
+  check(dup_rc && *dup_rc == 4, "presence: duplicate robot id detected",
+        dup_rc ? "exit " + std::to_string(*dup_rc) : "still running");
+  // The original robot 3 sees the duplicate too.
+  robots[3]->signal(SIGTERM);
+  auto r3 = robots[3]->wait(10s);
+  check(r3 && *r3 == 4, "presence: original robot also detects the duplicate",
+        r3 ? "exit " + std::to_string(*r3) : "still running");
+
+  // Killing a robot with SIGKILL: noticed through liveliness (1 s lease).
+  const auto kill_time = Clock::now();
+  robots[1]->signal(SIGKILL);
+  robots[1]->wait(5s);
+  const bool noticed = eventually(
+      [&] {
+        std::lock_guard<std::mutex> lock(m);
+        for (auto& [id, t] : lost_at) {
+          if (id.role == "robot" && id.id == 1) return true;
+        }
+        return false;
+      },
+      6s);
+  long lag_ms = -1;
+  {
+    std::lock_guard<std::mutex> lock(m);
+    for (auto& [id, t] : lost_at) {
+      if (id.role == "robot" && id.id == 1) {
+        lag_ms = static_cast<long>(
+            std::chrono::duration_cast<milliseconds>(t - kill_time).count());
+      }
+    }
+  }
+  check(noticed && lag_ms < 3000, "presence: SIGKILLed robot noticed as lost",
+        std::to_string(lag_ms) + " ms after the kill");
+
+  // Clean exit (SIGTERM): noticed at once via unmatch.
+  const auto term_time = Clock::now();
+  const int rc0 = robots[0]->stop();
+  const bool gone0 = eventually([&] { return presence.count("robot") == kRobots - 3; }, 5s);
+  check(rc0 == 0 && gone0, "presence: cleanly exited robot noticed as lost",
+        std::to_string(std::chrono::duration_cast<milliseconds>(Clock::now() - term_time).count()) +
+            " ms");
+  for (int i = 2; i < kRobots; ++i) {
+    if (i == 3) continue;
+    robots[i]->stop();
+  }
+}
+
+void test_big_samples() {
+  auto p = participant("selftest_big_sub");
+  for (std::size_t floats : {std::size_t{16000}, std::size_t{100000}, std::size_t{400000}}) {
+    cas_dds::Reader<cas_idl::DeliveredMap> r(p, "selftest_big", cas_dds::profiles::kStep);
+    Child c({"big", std::to_string(floats)});
+    auto s = r.take_one(20s);
+    bool intact = s && s->soft().size() == floats;
+    for (std::size_t i = 0; intact && i < floats; i += 997) {
+      intact = s->soft()[i] == static_cast<float>(i) * 0.25f;
+    }
+    const int rc = c.stop();
+    check(intact && rc == 0,
+          "big sample across processes: " + std::to_string(floats * 4 / 1000) + " KB",
+          "child exit " + std::to_string(rc));
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::optional<int> cli_domain;
+  for (int i = 1; i + 1 < argc; ++i) {
+    if (std::strcmp(argv[i], "--domain") == 0) cli_domain = std::atoi(argv[i + 1]);
+  }
+  try {
+    g_domain = cas_dds::resolve_domain(cli_domain);
+    if (argc >= 5 && std::strcmp(argv[3], "--child") == 0) {
+      // argv: exe --domain N --child KIND ARGS...
+      return run_child(argc - 2, argv + 2);
+    }
+    test_domain();
+    test_errors();
+    test_convert();
+    test_step_delivery();
+    test_latched_late_joiner();
+    test_lifetime();
+    test_presence_and_liveliness();
+    test_big_samples();
+  } catch (const std::exception& e) {
+    check(false, "unexpected exception", e.what());
+  }
+  std::cout << g_passed << " passed, " << g_failed << " failed" << std::endl;
+  return g_failed == 0 ? 0 : 1;
+}

@@ -6,6 +6,7 @@
 // "information"); t = log((1 - pi0) / pi0) the decision threshold of eq. 4/6.
 #pragma once
 
+#include <memory>
 #include <vector>
 
 #include "cas/config.hpp"
@@ -46,11 +47,13 @@ double information_du(double u, double t);
 double kl_from_half(double pd);
 
 // I(S) by cubic Hermite interpolation in u = sqrt(S) on a fine table (step
-// 1/128 up to u = 128, i.e. S = 16384), exact formula beyond. Absolute error
-// below 1e-11 (tested); about ten times faster than information().
+// 1/64 up to u = 64, i.e. S = 4096), exact formula beyond. Absolute error
+// below 1e-10 (tested); about ten times faster than information().
 class InformationTable {
  public:
   explicit InformationTable(double t);
+  // One table per threshold, built once per process and shared (thread-safe).
+  static std::shared_ptr<const InformationTable> shared(double t);
   double operator()(double S) const {
     const double u = std::sqrt(S) * kPerUnit;
     if (u >= kNodes - 1) return information(S, t_);
@@ -64,8 +67,8 @@ class InformationTable {
   double threshold() const { return t_; }
 
  private:
-  static constexpr int kPerUnit = 128;
-  static constexpr int kNodes = 128 * kPerUnit + 1;
+  static constexpr int kPerUnit = 64;
+  static constexpr int kNodes = 64 * kPerUnit + 1;
   struct Node {
     double v, d;  // value and derivative times the node spacing
   };
