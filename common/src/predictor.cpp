@@ -103,7 +103,8 @@ ChannelParams estimate_channel_params(const std::vector<Point2>& positions, cons
   std::vector<double> sum(kBins, 0), cnt(kBins, 0), dsum(kBins, 0);
   for (std::size_t i = 0; i < M; ++i)
     for (std::size_t j = i + 1; j < M; ++j) {
-      const double d = std::hypot(positions[i][0] - positions[j][0], positions[i][1] - positions[j][1]);
+      const double dx = positions[i][0] - positions[j][0], dy = positions[i][1] - positions[j][1];
+      const double d = std::sqrt(dx * dx + dy * dy);
       if (d <= 0 || d > max_lag) continue;
       const int b = std::min(kBins - 1, static_cast<int>(d / width));
       const double de = e[i] - e[j];
@@ -170,35 +171,72 @@ double ChannelPredictor::cov(const Point2& a, const Point2& b) const {
 }
 
 void ChannelPredictor::rebuild_factor() {
-  L_.clear(), gw0_.clear(), gw1_.clear(), yw_.clear();
+  L_.resize(0, 0);
+  gw_.resize(0, 2);
+  yw_.resize(0);
   a00_ = a01_ = a11_ = b0_ = b1_ = 0;
   factored_ = 0;
 }
 
-void ChannelPredictor::extend_factor(std::size_t i) {
-  // New row l of L solves L_{<i} l = u, u_j = cov(q_j, q_i); then
-  // l_ii = sqrt(xi^2 + omega^2 - l.l), and one forward-substitution step gives
-  // the new entries of L^-1 Gamma and L^-1 Y.
-  const std::size_t off = i * (i + 1) / 2;
-  L_.resize(off + i + 1);
-  double* row = &L_[off];
-  double ll = 0, s0 = 0, s1 = 0, sy = 0;
-  for (std::size_t j = 0; j < i; ++j) {
-    const double* rj = &L_[j * (j + 1) / 2];
-    double acc = cov(pos_[j], pos_[i]);
-    for (std::size_t k = 0; k < j; ++k) acc -= rj[k] * row[k];
-    row[j] = acc / rj[j];
-    ll += row[j] * row[j];
-    s0 += row[j] * gw0_[j], s1 += row[j] * gw1_[j], sy += row[j] * yw_[j];
+void ChannelPredictor::extend_factor(std::size_t n_new) {
+  // Block extension of the Cholesky factor by samples [n, n + m):
+  //   L21 = U21 L11^-T,  L22 L22^T = U22 - L21 L21^T,
+  // and one block of forward substitution for L^-1 Gamma and L^-1 Y.
+  // With m = 1 this is the usual O(n^2) row update; the first survey comes in
+  // as one block, so it costs a blocked factorisation, not n row updates.
+  const Eigen::Index n = static_cast<Eigen::Index>(factored_), m = static_cast<Eigen::Index>(n_new);
+  if (m == 0) return;
+  if (L_.rows() < n + m) {
+    const Eigen::Index cap = std::max<Eigen::Index>(n + m, std::min<Eigen::Index>(2 * L_.rows(), cfg_.max_trend_samples));
+    L_.conservativeResize(cap, cap);
   }
-  const double diag2 = p_.xi_db * p_.xi_db + p_.omega_db * p_.omega_db - ll;
-  const double diag = std::sqrt(std::max(diag2, 1e-12 * (p_.omega_db * p_.omega_db)));
-  row[i] = diag;
-  const double w0 = (1.0 - s0) / diag, w1 = (g_[i] - s1) / diag, wy = (y_[i] - sy) / diag;
-  gw0_.push_back(w0), gw1_.push_back(w1), yw_.push_back(wy);
-  a00_ += w0 * w0, a01_ += w0 * w1, a11_ += w1 * w1;
-  b0_ += w0 * wy, b1_ += w1 * wy;
-  factored_ = i + 1;
+  const double xi2 = p_.xi_db * p_.xi_db, inv_beta = 1.0 / p_.beta_m, omega2 = p_.omega_db * p_.omega_db;
+  auto block_cov = [&](Eigen::Index r0, Eigen::Index rows, Eigen::Index c0, Eigen::Index cols) {
+    Eigen::ArrayXXd D(rows, cols);
+    for (Eigen::Index j = 0; j < cols; ++j)
+      for (Eigen::Index i = 0; i < rows; ++i) {
+        const auto& a = pos_[static_cast<std::size_t>(r0 + i)];
+        const auto& b = pos_[static_cast<std::size_t>(c0 + j)];
+        const double dx = a[0] - b[0], dy = a[1] - b[1];
+        D(i, j) = -std::sqrt(dx * dx + dy * dy) * inv_beta;
+      }
+    return Eigen::MatrixXd((xi2 * D.exp()).matrix());
+  };
+  Eigen::MatrixXd U22 = block_cov(n, m, n, m);
+  U22.diagonal().array() += omega2;
+  Eigen::MatrixXd G2(m, 2);
+  Eigen::VectorXd y2(m);
+  for (Eigen::Index i = 0; i < m; ++i) {
+    G2(i, 0) = 1.0, G2(i, 1) = g_[static_cast<std::size_t>(n + i)];
+    y2(i) = y_[static_cast<std::size_t>(n + i)];
+  }
+  if (n > 0) {
+    Eigen::MatrixXd L21t = block_cov(0, n, n, m);  // U12, n x m
+    L_.topLeftCorner(n, n).triangularView<Eigen::Lower>().solveInPlace(L21t);
+    L_.block(n, 0, m, n) = L21t.transpose();
+    U22.noalias() -= L21t.transpose() * L21t;
+    G2.noalias() -= L21t.transpose() * gw_;
+    y2.noalias() -= L21t.transpose() * yw_;
+  }
+  Eigen::LLT<Eigen::MatrixXd> llt(U22);
+  if (llt.info() != Eigen::Success) {
+    // Numerically semi-definite (coincident samples with a tiny nugget): a
+    // jitter of 1e-9 of the sill keeps the factor usable.
+    U22.diagonal().array() += 1e-9 * (xi2 + omega2);
+    llt.compute(U22);
+    if (llt.info() != Eigen::Success) throw std::runtime_error("ChannelPredictor: covariance not positive definite");
+  }
+  L_.block(n, n, m, m) = llt.matrixL();
+  L_.block(n, n, m, m).triangularView<Eigen::StrictlyUpper>().setZero();
+  llt.matrixL().solveInPlace(G2);
+  llt.matrixL().solveInPlace(y2);
+  gw_.conservativeResize(n + m, 2);
+  yw_.conservativeResize(n + m);
+  gw_.bottomRows(m) = G2;
+  yw_.tail(m) = y2;
+  a00_ += G2.col(0).squaredNorm(), a01_ += G2.col(0).dot(G2.col(1)), a11_ += G2.col(1).squaredNorm();
+  b0_ += G2.col(0).dot(y2), b1_ += G2.col(1).dot(y2);
+  factored_ = static_cast<std::size_t>(n + m);
 }
 
 void ChannelPredictor::refresh() {
@@ -219,7 +257,7 @@ void ChannelPredictor::refresh() {
   fitted_ = true;
   const std::size_t target = std::min<std::size_t>(N, static_cast<std::size_t>(cfg_.max_trend_samples));
   const bool grew = factored_ < target;
-  for (std::size_t i = factored_; i < target; ++i) extend_factor(i);
+  if (grew) extend_factor(target - factored_);
   if (grew || !alpha_valid_) {
     const double det = a00_ * a11_ - a01_ * a01_;
     if (det > 1e-12 * std::max(1.0, a00_ * a11_)) {
@@ -280,37 +318,36 @@ void ChannelPredictor::nearest(const Point2& q, std::size_t k, std::vector<std::
 }
 
 void ChannelPredictor::predict_global(const std::vector<Point2>& queries, std::vector<Prediction>& out) {
-  const std::size_t N = factored_;
+  const Eigen::Index N = static_cast<Eigen::Index>(factored_);
+  const auto L = L_.topLeftCorner(N, N).triangularView<Eigen::Lower>();
   if (!alpha_valid_) {
-    // alpha = L^-T (yw - Gw theta^)
-    alpha_.assign(N, 0.0);
-    for (std::size_t i = 0; i < N; ++i) alpha_[i] = yw_[i] - gw0_[i] * theta0_ - gw1_[i] * theta1_;
-    for (std::size_t ii = N; ii-- > 0;) {
-      double acc = alpha_[ii];
-      for (std::size_t j = ii + 1; j < N; ++j) acc -= L_[j * (j + 1) / 2 + ii] * alpha_[j];
-      alpha_[ii] = acc / L_[ii * (ii + 1) / 2 + ii];
-    }
+    // alpha = U^-1 (Y - Gamma theta^) = L^-T (yw - Gw theta^)
+    Eigen::VectorXd a = yw_ - gw_.col(0) * theta0_ - gw_.col(1) * theta1_;
+    L.transpose().solveInPlace(a);
+    alpha_.assign(a.data(), a.data() + N);
     alpha_valid_ = true;
   }
-  const double sill = p_.xi_db * p_.xi_db + p_.omega_db * p_.omega_db;
-  std::vector<double> phi(N), v(N);
-  out.resize(queries.size());
-  for (std::size_t qi = 0; qi < queries.size(); ++qi) {
-    const Point2& q = queries[qi];
-    const double g = path_loss_.log_term(q);
-    double mean = theta0_ + theta1_ * g, vv = 0, r0 = 1.0, r1 = g;
-    for (std::size_t j = 0; j < N; ++j) {
-      phi[j] = cov(pos_[j], q);
-      mean += phi[j] * alpha_[j];
-      const double* rj = &L_[j * (j + 1) / 2];
-      double acc = phi[j];
-      for (std::size_t k = 0; k < j; ++k) acc -= rj[k] * v[k];
-      v[j] = acc / rj[j];
-      vv += v[j] * v[j];
-      r0 -= gw0_[j] * v[j], r1 -= gw1_[j] * v[j];
+  const Eigen::Map<const Eigen::VectorXd> alpha(alpha_.data(), N);
+  const Eigen::Index Q = static_cast<Eigen::Index>(queries.size());
+  const double xi2 = p_.xi_db * p_.xi_db, inv_beta = 1.0 / p_.beta_m;
+  Eigen::ArrayXXd D(N, Q);
+  for (Eigen::Index c = 0; c < Q; ++c)
+    for (Eigen::Index i = 0; i < N; ++i) {
+      const double dx = pos_[static_cast<std::size_t>(i)][0] - queries[c][0];
+      const double dy = pos_[static_cast<std::size_t>(i)][1] - queries[c][1];
+      D(i, c) = -std::sqrt(dx * dx + dy * dy) * inv_beta;
     }
-    const double var = sill - vv + r0 * (d00_ * r0 + d01_ * r1) + r1 * (d01_ * r0 + d11_ * r1);
-    out[qi] = {mean, std::sqrt(std::max(var, 1e-12))};
+  Eigen::MatrixXd V = (xi2 * D.exp()).matrix();  // Phi
+  const Eigen::VectorXd means = V.transpose() * alpha;
+  L.solveInPlace(V);  // L^-1 Phi
+  const Eigen::MatrixXd GtV = gw_.topRows(N).transpose() * V;
+  const double sill = xi2 + p_.omega_db * p_.omega_db;
+  out.resize(queries.size());
+  for (Eigen::Index c = 0; c < Q; ++c) {
+    const double g = path_loss_.log_term(queries[c]);
+    const double r0 = 1.0 - GtV(0, c), r1 = g - GtV(1, c);
+    const double var = sill - V.col(c).squaredNorm() + r0 * (d00_ * r0 + d01_ * r1) + r1 * (d01_ * r0 + d11_ * r1);
+    out[c] = {theta0_ + theta1_ * g + means(c), std::sqrt(std::max(var, 1e-12))};
   }
 }
 

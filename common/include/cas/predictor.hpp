@@ -16,6 +16,8 @@
 #include <optional>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "cas/channel.hpp"
 #include "cas/config.hpp"
 #include "cas/grid.hpp"
@@ -66,7 +68,7 @@ class ChannelPredictor {
   struct Neighbourhood;
   void refresh();
   void rebuild_factor();
-  void extend_factor(std::size_t i);
+  void extend_factor(std::size_t n_new);
   double cov(const Point2& a, const Point2& b) const;
   void nearest(const Point2& q, std::size_t k, std::vector<std::uint32_t>& ids) const;
   void predict_global(const std::vector<Point2>& queries, std::vector<Prediction>& out);
@@ -84,11 +86,13 @@ class ChannelPredictor {
   // Buckets of sample ids for nearest-neighbour search.
   int bucket_cells_ = 8, nbx_ = 1, nby_ = 1;
   std::vector<std::vector<std::uint32_t>> buckets_;
-  // Incremental GLS over the first max_trend_samples samples: packed lower
-  // Cholesky factor L of U, Gw = L^-1 Gamma, yw = L^-1 Y, and the normal
-  // equations A = Gw^T Gw, b = Gw^T yw.
-  std::vector<double> L_;
-  std::vector<double> gw0_, gw1_, yw_;
+  // Incremental GLS over the first max_trend_samples samples: lower Cholesky
+  // factor L of U (the top-left factored_ x factored_ block of L_), Gw =
+  // L^-1 Gamma, yw = L^-1 Y, and the normal equations A = Gw^T Gw, b = Gw^T yw.
+  // New samples extend L by a block (one row in the usual case).
+  Eigen::MatrixXd L_;
+  Eigen::MatrixXd gw_;  // factored_ x 2
+  Eigen::VectorXd yw_;
   double a00_ = 0, a01_ = 0, a11_ = 0, b0_ = 0, b1_ = 0;
   std::size_t factored_ = 0;
   std::size_t fitted_at_ = 0;

@@ -1,0 +1,218 @@
+// Scenario loading: the schema of the issue, defaults, YAML round trip,
+// --set overrides, and one test per class of bad input (the message must name
+// the key and the file line).
+#include <gtest/gtest.h>
+
+#include "cas/config.hpp"
+#include "test_util.hpp"
+
+namespace cas {
+namespace {
+
+// The example of the issue, verbatim.
+const char* kIssueExample = R"(seed: 1
+steps: 150
+workspace: {width_m: 30, height_m: 30, cell_m: 0.5}
+base_station: {position_m: [15, 15]}
+targets: {density: 0.05}        # or  positions_m: [[x, y], ...]
+prior: 0.5
+robots: [{start_m: [5, 5]}, {start_m: [25, 5]}, {start_m: [15, 27]}]
+motion: {d_max_m: 2.0}
+sensing: {A: 5.0, nu: 0.5, epsilon: 1.0, range_m: 3.0}
+channel: {K_db: -40, n_pl: 2.0, xi_db: 4.0, beta_m: 4.0, omega_db: 1.9975,
+          noise_db: -80, snr_threshold_db: 22}
+assessment: {prior_fraction: 0.01, share_measurements: false, estimate_parameters: true}
+planner: {strategy: comm_aware}  # comm_aware | sensing_only | comm_only | lawnmower | random
+)";
+
+std::string error_of(const std::string& yaml, const std::vector<std::string>& overrides = {}) {
+  try {
+    parse_scenario(yaml, "s.yaml", overrides);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Config, AcceptsTheIssueSchema) {
+  const Scenario s = parse_scenario(kIssueExample, "example.yaml");
+  EXPECT_EQ(s.seed, 1u);
+  EXPECT_EQ(s.steps, 150);
+  EXPECT_DOUBLE_EQ(s.workspace.cell_m, 0.5);
+  ASSERT_EQ(s.robots.size(), 3u);
+  EXPECT_DOUBLE_EQ(s.robots[2].start_m[1], 27.0);
+  EXPECT_DOUBLE_EQ(s.channel.omega_db, 1.9975);
+  EXPECT_EQ(s.planner.strategy, "comm_aware");
+  EXPECT_TRUE(s.assessment.estimate_parameters);
+}
+
+TEST(Config, PaperScenarioHasThePaperValues) {
+  const Scenario s = test::paper_scenario();
+  EXPECT_EQ(s.name, "paper");
+  EXPECT_EQ(s.robots.size(), 3u);
+  EXPECT_DOUBLE_EQ(s.motion.d_max_m, 2.0);
+  EXPECT_DOUBLE_EQ(s.sensing.A, 5.0);
+  EXPECT_DOUBLE_EQ(s.sensing.nu, 0.5);
+  EXPECT_DOUBLE_EQ(s.sensing.epsilon, 1.0);
+  EXPECT_DOUBLE_EQ(s.sensing.range_m, 3.0);
+  EXPECT_DOUBLE_EQ(s.channel.K_db, -40);
+  EXPECT_DOUBLE_EQ(s.channel.n_pl, 2);
+  EXPECT_DOUBLE_EQ(s.channel.xi_db, 4);
+  EXPECT_DOUBLE_EQ(s.channel.beta_m, 4);
+  EXPECT_DOUBLE_EQ(s.channel.omega_db, 1.9975);
+  EXPECT_DOUBLE_EQ(s.channel.noise_db, -80);
+  EXPECT_DOUBLE_EQ(s.channel.snr_threshold_db, 22);
+  EXPECT_DOUBLE_EQ(s.prior, 0.5);
+  EXPECT_DOUBLE_EQ(s.assessment.prior_fraction, 0.01);
+}
+
+TEST(Config, EveryShippedScenarioLoads) {
+  for (const char* f : {"scenarios/paper.yaml", "scenarios/corner_base.yaml", "scenarios/large.yaml"})
+    EXPECT_NO_THROW(load_scenario(test::source_path(f))) << f;
+}
+
+TEST(Config, LargeScenarioIsLarge) {
+  const Scenario s = load_scenario(test::source_path("scenarios/large.yaml"));
+  EXPECT_GE(std::lround(s.workspace.width_m / s.workspace.cell_m) * std::lround(s.workspace.height_m / s.workspace.cell_m),
+            1000 * 1000);
+  EXPECT_GE(s.robots.size(), 16u);
+}
+
+TEST(Config, EmptyFileGivesDefaults) {
+  const Scenario s = parse_scenario("", "empty.yaml");
+  const Scenario d;
+  EXPECT_EQ(to_yaml(s), to_yaml(d));
+}
+
+TEST(Config, YamlRoundTrip) {
+  Scenario s = parse_scenario(kIssueExample, "example.yaml");
+  s.targets.positions_m = {{1.25, 2.5}, {10, 20}};
+  s.assessment.share_measurements = true;
+  s.planner.strategy = "lawnmower";
+  s.channel.omega_db = 0.1 + 0.2;  // not exactly representable in short decimal
+  const std::string y1 = to_yaml(s);
+  const Scenario back = parse_scenario(y1, "roundtrip.yaml");
+  EXPECT_EQ(to_yaml(back), y1);
+  EXPECT_EQ(back.channel.omega_db, s.channel.omega_db);
+  EXPECT_EQ(back.targets.positions_m.size(), 2u);
+  EXPECT_TRUE(back.assessment.share_measurements);
+}
+
+TEST(Config, SetOverridesAnyKey) {
+  const Scenario s = parse_scenario(kIssueExample, "x.yaml",
+                                    {"workspace.cell_m=0.25", "robots.1.start_m=[7, 8]", "planner.strategy=random",
+                                     "assessment.share_measurements=true", "targets.positions_m=[[1, 1]]"});
+  EXPECT_DOUBLE_EQ(s.workspace.cell_m, 0.25);
+  EXPECT_DOUBLE_EQ(s.robots[1].start_m[0], 7);
+  EXPECT_DOUBLE_EQ(s.robots[1].start_m[1], 8);
+  EXPECT_EQ(s.planner.strategy, "random");
+  EXPECT_TRUE(s.assessment.share_measurements);
+  ASSERT_EQ(s.targets.positions_m.size(), 1u);
+  // A key absent from the file is created.
+  EXPECT_DOUBLE_EQ(parse_scenario("seed: 3\n", "x.yaml", {"channel.xi_db=6"}).channel.xi_db, 6);
+}
+
+// --- one test per class of error -------------------------------------------
+
+TEST(ConfigErrors, UnknownKeyNamesKeyAndLine) {
+  const auto e = error_of("seed: 1\nchannel:\n  K_db: -40\n  betta_m: 4\n");
+  EXPECT_NE(e.find("s.yaml:4"), std::string::npos) << e;
+  EXPECT_NE(e.find("channel.betta_m"), std::string::npos) << e;
+  EXPECT_NE(e.find("unknown key"), std::string::npos) << e;
+  EXPECT_NE(e.find("beta_m"), std::string::npos) << e;  // lists the known keys
+}
+
+TEST(ConfigErrors, UnknownTopLevelKey) {
+  const auto e = error_of("seed: 1\nstepz: 10\n");
+  EXPECT_NE(e.find("s.yaml:2"), std::string::npos) << e;
+  EXPECT_NE(e.find("'stepz'"), std::string::npos) << e;
+}
+
+TEST(ConfigErrors, WrongType) {
+  const auto e = error_of("steps: many\n");
+  EXPECT_NE(e.find("s.yaml:1"), std::string::npos) << e;
+  EXPECT_NE(e.find("'steps'"), std::string::npos) << e;
+  EXPECT_NE(e.find("integer"), std::string::npos) << e;
+  EXPECT_NE(error_of("workspace: 5\n").find("mapping"), std::string::npos);
+  EXPECT_NE(error_of("base_station: {position_m: [1, 2, 3]}\n").find("[x, y]"), std::string::npos);
+  EXPECT_NE(error_of("seed: -4\n").find("non-negative"), std::string::npos);
+}
+
+TEST(ConfigErrors, NegativeCellSize) {
+  const auto e = error_of("workspace: {width_m: 30, height_m: 30, cell_m: -0.5}\n");
+  EXPECT_NE(e.find("s.yaml:1"), std::string::npos) << e;
+  EXPECT_NE(e.find("workspace.cell_m"), std::string::npos) << e;
+  EXPECT_NE(e.find("> 0"), std::string::npos) << e;
+}
+
+TEST(ConfigErrors, WorkspaceNotWholeCells) {
+  const auto e = error_of("workspace:\n  width_m: 30.2\n  height_m: 30\n  cell_m: 0.5\n");
+  EXPECT_NE(e.find("s.yaml:2"), std::string::npos) << e;
+  EXPECT_NE(e.find("workspace.width_m"), std::string::npos) << e;
+}
+
+TEST(ConfigErrors, RobotOutsideWorkspace) {
+  const auto e = error_of("robots:\n  - start_m: [5, 5]\n  - start_m: [31, 5]\n");
+  EXPECT_NE(e.find("s.yaml:3"), std::string::npos) << e;
+  EXPECT_NE(e.find("robots.1.start_m"), std::string::npos) << e;
+  EXPECT_NE(e.find("outside"), std::string::npos) << e;
+}
+
+TEST(ConfigErrors, StepsBelowOne) {
+  const auto e = error_of("seed: 2\nsteps: 0\n");
+  EXPECT_NE(e.find("s.yaml:2"), std::string::npos) << e;
+  EXPECT_NE(e.find("'steps'"), std::string::npos) << e;
+}
+
+TEST(ConfigErrors, ProbabilityOutOfRange) {
+  EXPECT_NE(error_of("prior: 1.5\n").find("'prior'"), std::string::npos);
+  EXPECT_NE(error_of("prior: 0\n").find("(0, 1)"), std::string::npos);
+  EXPECT_NE(error_of("targets: {density: -0.1}\n").find("targets.density"), std::string::npos);
+  EXPECT_NE(error_of("assessment: {prior_fraction: 2}\n").find("assessment.prior_fraction"), std::string::npos);
+}
+
+TEST(ConfigErrors, NonPositiveModelParameters) {
+  EXPECT_NE(error_of("channel: {beta_m: 0}\n").find("channel.beta_m"), std::string::npos);
+  EXPECT_NE(error_of("channel: {omega_db: -1}\n").find("channel.omega_db"), std::string::npos);
+  EXPECT_NE(error_of("sensing: {range_m: 0}\n").find("sensing.range_m"), std::string::npos);
+  EXPECT_NE(error_of("sensing: {epsilon: 0}\n").find("sensing.epsilon"), std::string::npos);
+  EXPECT_NE(error_of("motion: {d_max_m: 0.1}\n").find("motion.d_max_m"), std::string::npos);
+}
+
+TEST(ConfigErrors, UnknownStrategyListsKnownOnes) {
+  const auto e = error_of("planner: {strategy: greedy}\n");
+  EXPECT_NE(e.find("s.yaml:1"), std::string::npos) << e;
+  EXPECT_NE(e.find("greedy"), std::string::npos) << e;
+  for (const char* k : {"comm_aware", "sensing_only", "comm_only", "lawnmower", "random"})
+    EXPECT_NE(e.find(k), std::string::npos) << e;
+}
+
+TEST(ConfigErrors, TargetOutsideWorkspace) {
+  const auto e = error_of("targets:\n  positions_m: [[1, 1], [40, 1]]\n");
+  EXPECT_NE(e.find("targets.positions_m.1"), std::string::npos) << e;
+}
+
+TEST(ConfigErrors, NotYaml) {
+  const auto e = error_of("seed: 1\nchannel: {K_db: -40\n");
+  EXPECT_NE(e.find("s.yaml:"), std::string::npos) << e;
+  EXPECT_NE(e.find("not valid YAML"), std::string::npos) << e;
+}
+
+TEST(ConfigErrors, BadOverride) {
+  EXPECT_NE(error_of("seed: 1\n", {"workspace.cel_m=0.3"}).find("--set workspace.cel_m"), std::string::npos);
+  EXPECT_NE(error_of("seed: 1\n", {"steps=-3"}).find("--set steps"), std::string::npos);
+  EXPECT_NE(error_of("seed: 1\n", {"noequals"}).find("KEY=VALUE"), std::string::npos);
+  EXPECT_NE(error_of("seed: 1\n", {"robots.7.start_m=[1, 1]"}).find("past the end"), std::string::npos);
+}
+
+TEST(ConfigErrors, MissingFile) {
+  try {
+    load_scenario("/nonexistent/x.yaml");
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/x.yaml"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace cas
