@@ -69,6 +69,8 @@ target_link_libraries(dds_pingpong PRIVATE cas_dds)
 
 add_executable(dds_selftest tests/selftest.cpp)
 target_link_libraries(dds_selftest PRIVATE cas_dds)
+target_compile_definitions(dds_selftest PRIVATE
+  CAS_DDS_SHM_CLEAN="${CMAKE_CURRENT_SOURCE_DIR}/shm_clean.sh")
 
 # Registered only when the top level builds tests. Each test uses its own DDS
 # domain so the tests can run in parallel with each other (ctest -j) without

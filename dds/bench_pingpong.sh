@@ -58,7 +58,7 @@ fi
 
 rc=0
 CAS_BENCH_PAIR=1 DDS_PINGPONG="$bin" "$here/check_loopback.sh" "${BASH_SOURCE[0]}" "${args[@]}" || rc=$?
-# Segments of processes that died by a signal stay in /dev/shm otherwise; the
-# cleaner removes only segments that no live process holds.
-if command -v fastdds >/dev/null 2>&1; then fastdds shm clean >/dev/null 2>&1 || true; fi
+# Files of processes that died by a signal stay in /dev/shm otherwise; the
+# cleaner removes only files that no live process holds.
+"$here/shm_clean.sh"
 exit "$rc"

@@ -11,7 +11,7 @@
 
   Profile names used by code (cas_dds/participant.hpp):
     participant  cas_participant
-    data_writer / data_reader  cas_latched, cas_step
+    data_writer / data_reader  cas_latched, cas_step, cas_presence
 -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
@@ -45,8 +45,10 @@
         </userTransports>
         <builtin>
           <discovery_config>
-            <!-- A killed process is dropped after 3 s, not the default 20 s;
-                 writers' liveliness (1 s below) notices it sooner. -->
+            <!-- A killed process is dropped after 3 s, not the default 20 s.
+                 In Fast DDS 2.9 this lease, not the writers' AUTOMATIC
+                 liveliness, is what reliably reports a killed process on the
+                 cas_step/cas_latched topics (see cas_presence below). -->
             <leaseDuration>
               <sec>3</sec>
             </leaseDuration>
@@ -75,7 +77,7 @@
     </participant>
 
     <!-- Latched state: reliable, transient local, last value per instance.
-         Late joiners receive it on matching (channel survey, Hello). -->
+         Late joiners receive it on matching (channel survey). -->
     <data_writer profile_name="cas_latched">
       <topic>
         <historyQos>
@@ -115,6 +117,52 @@
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
         <liveliness>
           <kind>AUTOMATIC</kind>
+          <lease_duration><sec>1</sec></lease_duration>
+        </liveliness>
+      </qos>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_reader>
+
+    <!-- Presence (Hello): latched like cas_latched, but with per-writer
+         MANUAL_BY_TOPIC liveliness that cas_dds::Presence asserts every
+         250 ms. AUTOMATIC liveliness in Fast DDS 2.9 is shared between all
+         writers of the remote participants (eProsima/Fast-DDS#4373), so a
+         killed process would only be noticed after the participant lease. -->
+    <data_writer profile_name="cas_presence">
+      <topic>
+        <historyQos>
+          <kind>KEEP_LAST</kind>
+          <depth>1</depth>
+        </historyQos>
+      </topic>
+      <qos>
+        <reliability>
+          <kind>RELIABLE</kind>
+          <max_blocking_time><sec>1</sec></max_blocking_time>
+        </reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+        <liveliness>
+          <kind>MANUAL_BY_TOPIC</kind>
+          <lease_duration><sec>1</sec></lease_duration>
+        </liveliness>
+      </qos>
+      <times>
+        <heartbeatPeriod><nanosec>100000000</nanosec></heartbeatPeriod>
+      </times>
+      <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
+    </data_writer>
+    <data_reader profile_name="cas_presence">
+      <topic>
+        <historyQos>
+          <kind>KEEP_LAST</kind>
+          <depth>1</depth>
+        </historyQos>
+      </topic>
+      <qos>
+        <reliability><kind>RELIABLE</kind></reliability>
+        <durability><kind>TRANSIENT_LOCAL</kind></durability>
+        <liveliness>
+          <kind>MANUAL_BY_TOPIC</kind>
           <lease_duration><sec>1</sec></lease_duration>
         </liveliness>
       </qos>

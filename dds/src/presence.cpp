@@ -10,7 +10,9 @@
 #include <optional>
 #include <random>
 #include <stdexcept>
-#include <iostream>
+#include <thread>
+
+#include <fastdds/dds/publisher/DataWriter.hpp>
 
 #include "cas_dds/endpoint.hpp"
 #include "cas_dds/types.hpp"
@@ -35,11 +37,21 @@ std::uint64_t make_nonce() {
 }  // namespace
 
 struct Presence::State {
-  struct Peer {
-    std::uint64_t nonce = 0;
+  // One announcing process. Several may claim the same PeerId (a duplicate);
+  // the peer is alive while any of them is.
+  struct Instance {
     std::uint32_t pid = 0;
-    dds::InstanceHandle_t publication;  // writer that announced it
+    dds::InstanceHandle_t publication;  // the writer that announced it
     bool alive = false;
+  };
+  struct Peer {
+    std::map<std::uint64_t, Instance> by_nonce;
+    bool alive() const {
+      for (const auto& [nonce, inst] : by_nonce) {
+        if (inst.alive) return true;
+      }
+      return false;
+    }
   };
 
   PeerId self;
@@ -57,18 +69,12 @@ struct Presence::State {
     cas_idl::Hello hello;
     dds::SampleInfo info;
     while (reader.take_next_sample(&hello, &info) == ReturnCode_t::RETCODE_OK) {
-      if (!info.valid_data) {
-        // Instance disposed/unregistered (its writer went away): lost.
-        if (reader.get_key_value(&hello, info.instance_handle) == ReturnCode_t::RETCODE_OK) {
-          mark_lost_if([&](const PeerId& id, const Peer&) {
-            return id.role == hello.role() && id.id == hello.id();
-          });
-        }
-        continue;
-      }
-      PeerId id{hello.role(), hello.id()};
+      // Invalid samples only announce instance state changes; writer loss is
+      // tracked through liveliness and matching, which name the writer.
+      if (!info.valid_data) continue;
       if (hello.instance_nonce() == nonce) continue;  // our own Hello, via the local reader
-      std::optional<PeerId> joined;
+      PeerId id{hello.role(), hello.id()};
+      std::vector<PeerId> joined;
       {
         std::lock_guard<std::mutex> lock(mutex);
         if (id == self) {
@@ -76,40 +82,48 @@ struct Presence::State {
                       self.role + " " + std::to_string(self.id) + " on this DDS domain";
         } else {
           Peer& peer = peers[id];
-          if (!peer.alive) joined = id;
-          peer.nonce = hello.instance_nonce();
-          peer.pid = hello.pid();
-          peer.publication = info.publication_handle;
-          std::cerr << "DEBUG hello " << id.role << id.id << " h=" << info.publication_handle << std::endl;
-          peer.alive = true;
+          const bool was_alive = peer.alive();
+          Instance& inst = peer.by_nonce[hello.instance_nonce()];
+          inst.pid = hello.pid();
+          inst.publication = info.publication_handle;
+          inst.alive = true;
+          if (!was_alive) joined.push_back(id);
         }
       }
       cv.notify_all();
-      if (joined && on_change) on_change(*joined, true);
+      notify(joined, true);
     }
   }
 
-  void on_writer_gone(const dds::InstanceHandle_t& publication) {
-    mark_lost_if([&](const PeerId&, const Peer& p) { return p.publication == publication; });
-  }
-
-  // A writer that missed its liveliness lease (e.g. a starved process) and
-  // then asserted it again: its peer is back without a new Hello sample.
-  void on_writer_back(const dds::InstanceHandle_t& publication) {
-    std::vector<PeerId> back;
+  // Marks the instances announced by writer `publication` alive or not and
+  // reports the peers whose overall state changed.
+  void set_writer_alive(const dds::InstanceHandle_t& publication, bool alive) {
+    std::vector<PeerId> changed;
     {
       std::lock_guard<std::mutex> lock(mutex);
       for (auto& [id, peer] : peers) {
-        if (!peer.alive && peer.publication == publication) {
-          peer.alive = true;
-          back.push_back(id);
+        const bool was_alive = peer.alive();
+        for (auto& [n, inst] : peer.by_nonce) {
+          if (inst.publication == publication) inst.alive = alive;
+        }
+        if (peer.alive() != was_alive) {
+          changed.push_back(id);
+          if (!alive) lost.push_back(id);
         }
       }
     }
     cv.notify_all();
-    if (on_change) {
-      for (const auto& id : back) on_change(id, true);
-    }
+    notify(changed, alive);
+  }
+
+  void notify(const std::vector<PeerId>& ids, bool joined) const {
+    if (!on_change) return;
+    for (const auto& id : ids) on_change(id, joined);
+  }
+
+  // Unmatched writers never come back (a new one would be another writer).
+  void forget_writer(const dds::InstanceHandle_t& publication) {
+    set_writer_alive(publication, false);
   }
 
   // Declared last, so destroyed first: no callback into this State can run
@@ -117,24 +131,34 @@ struct Presence::State {
   std::unique_ptr<detail::ReaderImpl, detail::ReaderImplDeleter> reader;
   std::unique_ptr<Writer<cas_idl::Hello>> writer;
 
-  template <class Pred>
-  void mark_lost_if(Pred pred) {
-    std::vector<PeerId> gone;
+  // Asserts the Hello writer's MANUAL_BY_TOPIC liveliness. Why not AUTOMATIC:
+  // Fast DDS 2.9 keeps every AUTOMATIC writer alive as long as any remote
+  // participant asserts AUTOMATIC liveliness (eProsima/Fast-DDS#4373, fixed
+  // in 2.10.4+/2.13), so a killed peer would only be noticed when its
+  // participant lease ends. Per-writer manual liveliness has no such sharing,
+  // and it also catches a process that hangs without dying.
+  std::mutex asserter_mutex;
+  std::condition_variable asserter_cv;
+  bool asserter_stop = false;
+  std::thread asserter;
+
+  ~State() {
+    // Before any member goes: the thread uses `writer`.
     {
-      std::lock_guard<std::mutex> lock(mutex);
-      for (auto& [id, peer] : peers) {
-        if (peer.alive && pred(id, peer)) {
-          peer.alive = false;
-          lost.push_back(id);
-          gone.push_back(id);
-        }
-      }
+      std::lock_guard<std::mutex> lock(asserter_mutex);
+      asserter_stop = true;
     }
-    cv.notify_all();
-    if (on_change) {
-      for (const auto& id : gone) on_change(id, false);
+    asserter_cv.notify_all();
+    if (asserter.joinable()) asserter.join();
+  }
+
+  void assert_loop(std::chrono::milliseconds period) {
+    std::unique_lock<std::mutex> lock(asserter_mutex);
+    while (!asserter_cv.wait_for(lock, period, [&] { return asserter_stop; })) {
+      writer->native().assert_liveliness();
     }
   }
+
 };
 
 Presence::Presence(const Participant& p, std::string role, std::uint32_t id,
@@ -150,16 +174,20 @@ Presence::Presence(const Participant& p, std::string role, std::uint32_t id,
   detail::ReaderHooksErased hooks;
   hooks.on_data_available = [s = &st](dds::DataReader& r) { s->on_data(r); };
   hooks.on_liveliness_changed = [s = &st](const dds::LivelinessChangedStatus& status) {
-    std::cerr << "DEBUG liveliness alive=" << status.alive_count << " notalive=" << status.not_alive_count << " dA=" << status.alive_count_change << " dN=" << status.not_alive_count_change << " h=" << status.last_publication_handle << std::endl;
-    if (status.not_alive_count_change > 0) s->on_writer_gone(status.last_publication_handle);
-    if (status.alive_count_change > 0) s->on_writer_back(status.last_publication_handle);
+    // A writer that missed its lease (e.g. a starved process) and then
+    // asserted again counts as back.
+    if (status.not_alive_count_change > 0) s->set_writer_alive(status.last_publication_handle, false);
+    if (status.alive_count_change > 0) s->set_writer_alive(status.last_publication_handle, true);
   };
   hooks.on_matched = [s = &st](const dds::SubscriptionMatchedStatus& status) {
-    if (status.current_count_change < 0) s->on_writer_gone(status.last_publication_handle);
+    if (status.current_count_change < 0) s->forget_writer(status.last_publication_handle);
   };
   st.reader = detail::make_reader(p, topics::kHello.name, make_type_support<cas_idl::Hello>(),
                                   topics::kHello.profile, std::move(hooks));
   st.writer = std::make_unique<Writer<cas_idl::Hello>>(p, topics::kHello);
+  // A quarter of the 1 s lease of the cas_presence profile: three asserts may
+  // be late (a loaded 2-core machine) before peers declare us lost.
+  st.asserter = std::thread([s = &st] { s->assert_loop(std::chrono::milliseconds(250)); });
 
   cas_idl::Hello hello;
   hello.role(st.self.role);
@@ -178,7 +206,7 @@ std::vector<PeerId> Presence::peers() const {
   std::lock_guard<std::mutex> lock(state_->mutex);
   std::vector<PeerId> out;
   for (const auto& [id, peer] : state_->peers) {
-    if (peer.alive) out.push_back(id);
+    if (peer.alive()) out.push_back(id);
   }
   return out;
 }
@@ -187,7 +215,7 @@ std::size_t Presence::count(const std::string& role) const {
   std::lock_guard<std::mutex> lock(state_->mutex);
   return static_cast<std::size_t>(
       std::count_if(state_->peers.begin(), state_->peers.end(),
-                    [&](const auto& kv) { return kv.second.alive && kv.first.role == role; }));
+                    [&](const auto& kv) { return kv.second.alive() && kv.first.role == role; }));
 }
 
 bool Presence::wait_for_count(const std::string& role, std::size_t n,
@@ -195,7 +223,7 @@ bool Presence::wait_for_count(const std::string& role, std::size_t n,
   std::unique_lock<std::mutex> lock(state_->mutex);
   return state_->cv.wait_for(lock, timeout, [&] {
     std::size_t c = 0;
-    for (const auto& [id, peer] : state_->peers) c += (peer.alive && id.role == role) ? 1 : 0;
+    for (const auto& [id, peer] : state_->peers) c += (peer.alive() && id.role == role) ? 1 : 0;
     return c >= n;
   });
 }

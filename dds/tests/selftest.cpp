@@ -2,7 +2,7 @@
 // (no test framework, so dds/ stays self-contained); prints PASS/FAIL lines
 // and "N passed, N failed", exits non-zero on any failure.
 //
-//   dds_selftest [--domain N]
+//   dds_selftest [--domain N] [--only domain|errors|convert|step|latched|lifetime|presence|big]
 //
 // Cross-process checks re-execute this binary (`--child ...`) with
 // posix_spawn: samples between participants of one process are delivered
@@ -104,7 +104,7 @@ int child_presence(const std::string& role, std::uint32_t id) {
     return 4;  // the duplicate check expects exactly this code
   }
   idle_until_stopped();
-  return 0;
+  return presence.duplicate().empty() ? 0 : 4;
 }
 
 int child_big(std::size_t floats) {
@@ -135,16 +135,23 @@ int run_child(int argc, char** argv) {
   return 2;
 }
 
+// The real path, so children show up as dds_selftest in ps (not "exe").
+std::string self_path() {
+  char buf[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
+  if (n <= 0) throw std::runtime_error("readlink /proc/self/exe failed");
+  return std::string(buf, static_cast<std::size_t>(n));
+}
+
 class Child {
  public:
   explicit Child(std::vector<std::string> args) {
-    std::vector<std::string> all{"/proc/self/exe", "--domain", std::to_string(g_domain),
-                                 "--child"};
+    std::vector<std::string> all{self_path(), "--domain", std::to_string(g_domain), "--child"};
     all.insert(all.end(), args.begin(), args.end());
     std::vector<char*> argv;
     for (auto& a : all) argv.push_back(a.data());
     argv.push_back(nullptr);
-    if (posix_spawn(&pid_, "/proc/self/exe", nullptr, nullptr, argv.data(), environ) != 0) {
+    if (posix_spawn(&pid_, all[0].c_str(), nullptr, nullptr, argv.data(), environ) != 0) {
       throw std::runtime_error("posix_spawn failed");
     }
   }
@@ -345,54 +352,54 @@ void test_presence_and_liveliness() {
   check(all, "presence: base sees " + std::to_string(kRobots) + " robot processes",
         std::to_string(join_ms) + " ms; " + std::to_string(presence.count("robot")) + " seen");
 
-  // A second process claiming robot 3 must fail its ensure_unique().
+  // Let every robot finish its own ensure_unique() window (1.5 s) first: the
+  // newcomer claiming robot 3 must be the one that fails.
+  std::this_thread::sleep_for(1600ms);
   Child dup({"presence", "robot", "3"});
   auto dup_rc = dup.wait(10s);
-  check(dup_rc && *dup_rc == 4, "presence: duplicate robot id detected",
+  check(dup_rc && *dup_rc == 4, "presence: duplicate robot id detected by the newcomer",
         dup_rc ? "exit " + std::to_string(*dup_rc) : "still running");
-  // The original robot 3 sees the duplicate too.
-  robots[3]->signal(SIGTERM);
-  auto r3 = robots[3]->wait(10s);
-  check(r3 && *r3 == 4, "presence: original robot also detects the duplicate",
-        r3 ? "exit " + std::to_string(*r3) : "still running");
+  std::this_thread::sleep_for(300ms);
+  check(presence.count("robot") == kRobots, "presence: duplicate's exit leaves robot 3 present",
+        std::to_string(presence.count("robot")) + " robots");
+  // The incumbent robot 3 usually sees the newcomer too (it exits 4 on
+  // SIGTERM then), but not always: the newcomer may exit before its Hello
+  // reached the incumbent. Only the newcomer's detection is guaranteed (the
+  // incumbent's Hello is latched).
+  const int r3 = robots[3]->stop();
+  check(r3 == 0 || r3 == 4, "presence: incumbent robot exits cleanly",
+        r3 == 4 ? "it saw the duplicate too" : "exit " + std::to_string(r3));
+  check(eventually([&] { return presence.count("robot") == kRobots - 1; }, 2s),
+        "presence: cleanly exited robot noticed as lost at once");
 
-  // Killing a robot with SIGKILL: noticed through liveliness (1 s lease).
+  // SIGKILL: noticed through the writer's liveliness lease (1 s).
   const auto kill_time = Clock::now();
   robots[1]->signal(SIGKILL);
   robots[1]->wait(5s);
-  const bool noticed = eventually(
+  long lag_ms = -1;
+  eventually(
       [&] {
         std::lock_guard<std::mutex> lock(m);
         for (auto& [id, t] : lost_at) {
-          if (id.role == "robot" && id.id == 1) return true;
+          if (id.role == "robot" && id.id == 1) {
+            lag_ms = static_cast<long>(
+                std::chrono::duration_cast<milliseconds>(t - kill_time).count());
+            return true;
+          }
         }
         return false;
       },
       6s);
-  long lag_ms = -1;
-  {
-    std::lock_guard<std::mutex> lock(m);
-    for (auto& [id, t] : lost_at) {
-      if (id.role == "robot" && id.id == 1) {
-        lag_ms = static_cast<long>(
-            std::chrono::duration_cast<milliseconds>(t - kill_time).count());
-      }
-    }
-  }
-  check(noticed && lag_ms < 3000, "presence: SIGKILLed robot noticed as lost",
+  check(lag_ms >= 0 && lag_ms < 2000, "presence: SIGKILLed robot noticed as lost within 2 s",
         std::to_string(lag_ms) + " ms after the kill");
-
-  // Clean exit (SIGTERM): noticed at once via unmatch.
-  const auto term_time = Clock::now();
-  const int rc0 = robots[0]->stop();
-  const bool gone0 = eventually([&] { return presence.count("robot") == kRobots - 3; }, 5s);
-  check(rc0 == 0 && gone0, "presence: cleanly exited robot noticed as lost",
-        std::to_string(std::chrono::duration_cast<milliseconds>(Clock::now() - term_time).count()) +
-            " ms");
-  for (int i = 2; i < kRobots; ++i) {
-    if (i == 3) continue;
-    robots[i]->stop();
+  check(presence.count("robot") == kRobots - 2, "presence: remaining robots still present",
+        std::to_string(presence.count("robot")) + " robots");
+  for (int i : {0, 2, 4, 5}) {
+    const int rc = robots[i]->stop();
+    if (rc != 0) check(false, "presence: robot " + std::to_string(i) + " exit", std::to_string(rc));
   }
+  check(eventually([&] { return presence.count("robot") == 0; }, 2s),
+        "presence: all robots gone after stop");
 }
 
 void test_big_samples() {
@@ -416,8 +423,10 @@ void test_big_samples() {
 
 int main(int argc, char** argv) {
   std::optional<int> cli_domain;
+  std::string only;  // --only NAME runs one group of checks
   for (int i = 1; i + 1 < argc; ++i) {
     if (std::strcmp(argv[i], "--domain") == 0) cli_domain = std::atoi(argv[i + 1]);
+    if (std::strcmp(argv[i], "--only") == 0) only = argv[i + 1];
   }
   try {
     g_domain = cas_dds::resolve_domain(cli_domain);
@@ -425,16 +434,23 @@ int main(int argc, char** argv) {
       // argv: exe --domain N --child KIND ARGS...
       return run_child(argc - 2, argv + 2);
     }
-    test_domain();
-    test_errors();
-    test_convert();
-    test_step_delivery();
-    test_latched_late_joiner();
-    test_lifetime();
-    test_presence_and_liveliness();
-    test_big_samples();
+    const std::vector<std::pair<std::string, void (*)()>> tests{
+        {"domain", test_domain},     {"errors", test_errors},
+        {"convert", test_convert},   {"step", test_step_delivery},
+        {"latched", test_latched_late_joiner}, {"lifetime", test_lifetime},
+        {"presence", test_presence_and_liveliness}, {"big", test_big_samples}};
+    for (const auto& [name, fn] : tests) {
+      if (only.empty() || only == name) fn();
+    }
   } catch (const std::exception& e) {
     check(false, "unexpected exception", e.what());
+  }
+  // The SIGKILLed children leave shared-memory files in /dev/shm (theirs and
+  // their peers'); the cleaner removes only files no live process holds.
+  if (only.empty() || only == "presence") {
+    if (std::system(CAS_DDS_SHM_CLEAN) != 0) {
+      std::cout << "note: " << CAS_DDS_SHM_CLEAN << " failed; /dev/shm may hold stale files\n";
+    }
   }
   std::cout << g_passed << " passed, " << g_failed << " failed" << std::endl;
   return g_failed == 0 ? 0 : 1;

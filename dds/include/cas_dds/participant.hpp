@@ -34,10 +34,13 @@ namespace profiles {
 // separate namespaces in Fast DDS, so each name exists once for each side.
 inline constexpr const char* kParticipant = "cas_participant";
 // Reliable, transient local, keep last 1 (per instance): late joiners get the
-// latest value. For the channel survey and Hello.
+// latest value. For the channel survey.
 inline constexpr const char* kLatched = "cas_latched";
 // Reliable, volatile, keep all: per-step traffic, nothing may be dropped.
 inline constexpr const char* kStep = "cas_step";
+// As kLatched, with MANUAL_BY_TOPIC liveliness (1 s lease): Hello / Presence,
+// which asserts it from a thread.
+inline constexpr const char* kPresence = "cas_presence";
 }  // namespace profiles
 
 namespace detail {

@@ -5,8 +5,10 @@
 //   presence.ensure_unique(std::chrono::milliseconds(500));   // throws on a duplicate id
 //   presence.wait_for_count("robot", 4, std::chrono::seconds(10));
 //
-// A peer counts as lost when its Hello writer loses liveliness (process killed:
-// noticed after the 1 s lease of loopback.xml) or unmatches (clean exit).
+// A peer counts as lost when its Hello writer loses liveliness (process killed
+// or hung: noticed ~1 s later, the lease of the cas_presence profile) or
+// unmatches (clean exit: noticed at once). A peer that regains liveliness
+// counts as back. Presence runs one thread that asserts this node's liveliness.
 #pragma once
 
 #include <chrono>

@@ -58,7 +58,7 @@ inline constexpr TopicSpec kChannelSurvey{"cas_channel_survey", profiles::kLatch
 // Base station -> everyone.
 inline constexpr TopicSpec kStepStatus{"cas_step_status", profiles::kStep};
 // Everyone -> everyone (see presence.hpp), keyed by (role, id), latched.
-inline constexpr TopicSpec kHello{"cas_hello", profiles::kLatched};
+inline constexpr TopicSpec kHello{"cas_hello", profiles::kPresence};
 }  // namespace topics
 
 }  // namespace cas_dds
