@@ -3,6 +3,8 @@
 // the key and the file line).
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "cas/config.hpp"
 #include "test_util.hpp"
 
@@ -202,7 +204,7 @@ TEST(ConfigErrors, BadOverride) {
   EXPECT_NE(error_of("seed: 1\n", {"workspace.cel_m=0.3"}).find("--set workspace.cel_m"), std::string::npos);
   EXPECT_NE(error_of("seed: 1\n", {"steps=-3"}).find("--set steps"), std::string::npos);
   EXPECT_NE(error_of("seed: 1\n", {"noequals"}).find("KEY=VALUE"), std::string::npos);
-  EXPECT_NE(error_of("seed: 1\n", {"robots.7.start_m=[1, 1]"}).find("past the end"), std::string::npos);
+  EXPECT_NE(error_of(kIssueExample, {"robots.7.start_m=[1, 1]"}).find("past the end"), std::string::npos);
 }
 
 TEST(ConfigErrors, MissingFile) {

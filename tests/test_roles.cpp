@@ -1,0 +1,209 @@
+// The three roles' logic: the emulator's link decision and corruption
+// (eq. 2), message validation, and the base station's exact reconstruction of
+// each robot's information and its fused metrics (eqs. 9-11).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "base_station.hpp"
+#include "cas/fusion.hpp"
+#include "cas/world.hpp"
+#include "channel_emulator.hpp"
+#include "robot_agent.hpp"
+#include "simulation.hpp"
+#include "test_util.hpp"
+
+namespace cas {
+namespace {
+
+DecisionMap map_at(const Scenario& s, Cell pose) {
+  RobotAgent r(s, 0);
+  DecisionMap m = r.act(1);
+  m.poses = {pose};
+  return m;
+}
+
+TEST(Emulator, KeepsIffSnrAboveThreshold) {
+  const Scenario s = test::paper_scenario();
+  const ChannelEmulator em(s);
+  const Grid& g = em.grid();
+  const LinkModel link(s.channel);
+  int kept = 0, dropped = 0;
+  for (Cell c = 0; c < g.size(); c += 37) {
+    DecisionMap m = map_at(s, c);
+    const auto out = em.transmit(m);
+    const bool expect = em.field().power_db(c) - s.channel.noise_db > s.channel.snr_threshold_db;
+    EXPECT_EQ(out.report.kept, expect);
+    EXPECT_EQ(out.delivered.has_value(), expect);
+    EXPECT_EQ(out.report.cell, c);
+    EXPECT_DOUBLE_EQ(out.report.power_db, em.field().power_db(c));
+    (expect ? kept : dropped)++;
+  }
+  EXPECT_GT(kept, 0);
+  EXPECT_GT(dropped, 0);
+}
+
+// Eq. 2: z = h u + w. Near the base station (SNR ~ 40 dB) every z has the sign
+// of u and (z - h u) / sigma_th is standard normal.
+TEST(Emulator, SoftValuesFollowEquation2) {
+  const Scenario s = test::paper_scenario();
+  const ChannelEmulator em(s);
+  const Grid& g = em.grid();
+  const Cell near = *g.cell_at({15.2, 15.2});
+  RobotAgent r(s, 0);
+  DecisionMap m = r.act(1);
+  m.poses = {near};
+  const auto out = em.transmit(m);
+  ASSERT_TRUE(out.delivered);
+  const auto& d = *out.delivered;
+  EXPECT_DOUBLE_EQ(d.amplitude, std::pow(10.0, em.field().power_db(near) / 20));
+  const double sigma = LinkModel(s.channel).noise_std();
+  double sum = 0, sum2 = 0;
+  for (std::size_t j = 0; j < d.soft.size(); ++j) {
+    const double u = (m.bits[j >> 3] >> (j & 7)) & 1 ? 1.0 : -1.0;
+    EXPECT_GT(d.soft[j] * u, 0.0);
+    const double w = (d.soft[j] - d.amplitude * u) / sigma;
+    sum += w, sum2 += w * w;
+  }
+  const double n = static_cast<double>(d.soft.size());
+  EXPECT_NEAR(sum / n, 0.0, 5.0 / std::sqrt(n));
+  EXPECT_NEAR(sum2 / n, 1.0, 5.0 * std::sqrt(2.0 / n));
+}
+
+TEST(Emulator, RejectsMalformedMaps) {
+  const Scenario s = test::paper_scenario();
+  const ChannelEmulator em(s);
+  RobotAgent r(s, 0);
+  const DecisionMap good = r.act(1);
+  EXPECT_NO_THROW(em.transmit(good));
+  auto bad = [&](auto mutate) {
+    DecisionMap m = good;
+    mutate(m);
+    EXPECT_THROW(em.transmit(m), InvalidMessage);
+  };
+  bad([](DecisionMap& m) { m.robot = 9; });
+  bad([](DecisionMap& m) { m.step = 0; });
+  bad([](DecisionMap& m) { m.step = 151; });
+  bad([](DecisionMap& m) { m.poses.clear(); });
+  bad([](DecisionMap& m) { m.poses = {3600}; });
+  bad([](DecisionMap& m) { m.cells.back().length += 10000; });
+  bad([](DecisionMap& m) { m.cells.push_back(m.cells.front()); });
+  bad([](DecisionMap& m) { m.cells.front().length = 0; });
+  bad([](DecisionMap& m) { m.bits.push_back(0); });
+}
+
+TEST(BaseStation, RejectsMalformedAndInconsistentMaps) {
+  const Scenario s = test::paper_scenario();
+  const ChannelEmulator em(s);
+  BaseStation bs(s);
+  RobotAgent r(s, 2);  // starts connected
+  const DecisionMap m = r.act(1);
+  const auto out = em.transmit(m);
+  ASSERT_TRUE(out.delivered);
+  auto shape = [&](auto mutate) {
+    DeliveredMap d = *out.delivered;
+    mutate(d);
+    EXPECT_THROW(bs.on_delivered(d), InvalidMessage);
+  };
+  shape([](DeliveredMap& d) { d.robot = 3; });
+  shape([](DeliveredMap& d) { d.step = 2; });
+  shape([](DeliveredMap& d) { d.soft.pop_back(); });
+  shape([](DeliveredMap& d) { d.amplitude = -1; });
+  shape([](DeliveredMap& d) { d.cells.back().start = 3600; });
+  shape([](DeliveredMap& d) { d.soft[0] = NAN; });
+  EXPECT_THROW(bs.on_outcome({7, 1, 0, -50, true}), InvalidMessage);
+  EXPECT_THROW(bs.on_outcome({0, 5, 0, -50, true}), InvalidMessage);
+  // Consistent in shape, inconsistent with the robot's history (a pose moved):
+  // dropped and counted at close, the step still closes.
+  DeliveredMap d = *out.delivered;
+  d.poses = {d.poses[0] + 1};
+  bs.on_outcome(out.report);
+  bs.on_delivered(d);
+  const StepStatus st = bs.close_step();
+  EXPECT_EQ(bs.rejected_messages(), 1u);
+  EXPECT_EQ(st.robots_connected, 1u);
+  EXPECT_DOUBLE_EQ(bs.information_sum(2, m.poses[0]), 0.0);
+}
+
+// The base station's S of each robot's last kept map equals, bit for bit, the
+// robot's own S at that time; and its metrics equal a direct recomputation.
+TEST(BaseStation, ReconstructsInformationExactlyAndScoresCorrectly) {
+  Scenario s = test::paper_scenario();
+  Simulation sim(s);
+  const Grid g(s.workspace);
+  std::vector<std::vector<double>> S_at_kept(s.robots.size(), std::vector<double>(g.size(), 0.0));
+  StepStatus st;
+  for (int k = 0; k < 60; ++k) {
+    st = sim.step();
+    for (const auto& row : sim.base_station().last_rows())
+      if (row.connected) S_at_kept[row.robot] = sim.robot(row.robot).information_sums();
+  }
+  const BaseStation& bs = sim.base_station();
+  const double t = decision_threshold(s.prior);
+  double bound_sum = 0;
+  std::size_t wrong = 0;
+  for (Cell c = 0; c < g.size(); ++c) {
+    double prod = std::sqrt(s.prior * (1 - s.prior));
+    for (std::uint32_t i = 0; i < s.robots.size(); ++i) {
+      const double Si = bs.information_sum(i, c);
+      ASSERT_EQ(Si, S_at_kept[i][c]) << "robot " << i << " cell " << c;
+      if (Si > 0) {
+        // Eq. 7 and 11 in plain doubles: fine at these S (<= a few hundred).
+        const double pd = q_function((t - Si / 2) / std::sqrt(Si)), pf = q_function((t + Si / 2) / std::sqrt(Si));
+        prod *= std::sqrt(pd * pf) + std::sqrt((1 - pd) * (1 - pf));
+      }
+    }
+    bound_sum += prod;
+    const std::uint8_t fused = bs.fused_log_lr(c) > t ? 1 : 0;
+    EXPECT_EQ(fused, bs.fused_decisions()[c]);
+    wrong += fused != bs.ground_truth()[c];
+  }
+  EXPECT_NEAR(st.error_bound, bound_sum / g.size(), 1e-9);
+  EXPECT_DOUBLE_EQ(st.empirical_error, static_cast<double>(wrong) / g.size());
+}
+
+// Near the base station the received LLR is finite and equals the high-SNR
+// limit: with h^2/sigma^2 ~ 1e4, a = 2 h z / sigma^2 ~ +-2e4.
+TEST(BaseStation, FusionIsFiniteAtHighSnr) {
+  Scenario s = test::paper_scenario();
+  s.robots = {{{15.1, 15.1}}};
+  Simulation sim(s);
+  sim.step();
+  const Grid g(s.workspace);
+  const Cell c = *g.cell_at({15.1, 15.1});
+  const double llr = sim.base_station().fused_log_lr(c);
+  EXPECT_TRUE(std::isfinite(llr));
+  const double S = sim.base_station().information_sum(0, c);
+  const auto d = detection_logs(S, 0.0);
+  const bool u = sim.robot(0).log_likelihood_ratios()[c] > 0;
+  EXPECT_NEAR(llr, u ? d.log_pd - d.log_pf : d.log_1m_pd - d.log_1m_pf, 1e-9);
+}
+
+TEST(Robot, MapsCarryOnlySensedCellsAndPosesSinceLastKept) {
+  const Scenario s = test::paper_scenario();
+  RobotAgent r(s, 0);  // starts disconnected at (5, 5)
+  r.on_survey(ChannelEmulator(s).survey());
+  DecisionMap m = r.act(1);
+  std::size_t n = 0;
+  for (const auto& run : m.cells) n += run.length;
+  const SensingModel sm(s.sensing, Grid(s.workspace));
+  EXPECT_EQ(n, sm.disk().size());  // the whole disk is inside the grid
+  EXPECT_EQ(m.bits.size(), (n + 7) / 8);
+  EXPECT_EQ(m.poses.size(), 1u);
+  r.on_link_report({0, 1, m.poses[0], -70.0, false});
+  m = r.act(2);
+  EXPECT_EQ(m.poses.size(), 2u);
+  r.on_link_report({0, 2, m.poses[1], -50.0, true});
+  m = r.act(3);
+  EXPECT_EQ(m.poses.size(), 1u);
+  EXPECT_EQ(r.last_kept_step(), 2u);
+  EXPECT_THROW(r.act(5), std::logic_error);
+}
+
+TEST(Robot, UnknownIdIsRejected) {
+  const Scenario s = test::paper_scenario();
+  EXPECT_THROW(RobotAgent(s, 3), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace cas

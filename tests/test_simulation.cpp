@@ -1,0 +1,134 @@
+// Whole runs: determinism, the monotone bound, and the paper's Fig. 4 claim
+// (comm-aware robots stay connected once connected; sensing-only ones do not).
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "results_writer.hpp"
+#include "simulation.hpp"
+#include "test_util.hpp"
+
+namespace cas {
+namespace {
+
+struct RunOutput {
+  std::string metrics, trajectories;
+  nlohmann::json summary;
+};
+
+RunOutput run_to_files(const Scenario& s, const std::string& tag) {
+  const auto dir = test::temp_dir(tag);
+  {
+    Simulation sim(s);
+    ResultsWriter w(dir, false);
+    for (int k = 0; k < s.steps; ++k) {
+      const auto st = sim.step();
+      w.write_step(st, sim.base_station().last_rows());
+    }
+    w.write_summary(s, sim.base_station(), 0.0);
+  }
+  RunOutput out{test::read_file(dir / "metrics.csv"), test::read_file(dir / "trajectories.csv"),
+                nlohmann::json::parse(test::read_file(dir / "summary.json"))};
+  std::filesystem::remove_all(dir);
+  return out;
+}
+
+TEST(Simulation, SameSeedSameBytesOtherSeedDifferent) {
+  Scenario s = test::paper_scenario();
+  s.steps = 60;
+  const RunOutput a = run_to_files(s, "det_a"), b = run_to_files(s, "det_b");
+  EXPECT_EQ(a.metrics, b.metrics);
+  EXPECT_EQ(a.trajectories, b.trajectories);
+  EXPECT_EQ(a.summary.dump(), b.summary.dump());
+  s.seed = 2;
+  const RunOutput c = run_to_files(s, "det_c");
+  EXPECT_NE(a.metrics, c.metrics);
+  EXPECT_NE(a.trajectories, c.trajectories);
+}
+
+TEST(Simulation, OutputsHaveTheContractColumns) {
+  Scenario s = test::paper_scenario();
+  s.steps = 5;
+  const RunOutput a = run_to_files(s, "cols");
+  EXPECT_EQ(a.metrics.substr(0, a.metrics.find('\n')), "step,error_bound,empirical_error,robots_connected");
+  EXPECT_EQ(a.trajectories.substr(0, a.trajectories.find('\n')), "step,robot,x_m,y_m,connected,power_db");
+  EXPECT_EQ(std::count(a.metrics.begin(), a.metrics.end(), '\n'), 1 + 5);
+  EXPECT_EQ(std::count(a.trajectories.begin(), a.trajectories.end(), '\n'), 1 + 5 * 3);
+  for (const char* k : {"seed", "steps", "strategy", "robots", "final_error_bound", "final_empirical_error",
+                        "connected_fraction", "wall_seconds", "lost_robots"})
+    EXPECT_TRUE(a.summary.contains(k)) << k;
+  EXPECT_EQ(a.summary["steps"], 5);
+  EXPECT_EQ(a.summary["robots"], 3);
+}
+
+// The bound uses S at each robot's last kept map, which only grows, and B(S)
+// decreases in S: the spatial average of the bound never increases.
+TEST(Simulation, ErrorBoundNeverIncreases) {
+  Scenario s = test::paper_scenario();
+  Simulation sim(s);
+  double prev = 1.0;
+  for (int k = 0; k < s.steps; ++k) {
+    const double b = sim.step().error_bound;
+    EXPECT_LE(b, prev);
+    prev = b;
+  }
+  EXPECT_LT(prev, 0.45);
+}
+
+TEST(Simulation, EveryStrategyRuns) {
+  for (const char* name : {"comm_aware", "sensing_only", "comm_only", "lawnmower", "random"}) {
+    Scenario s = test::paper_scenario();
+    s.planner.strategy = name;
+    s.steps = 30;
+    Simulation sim(s);
+    StepStatus st;
+    for (int k = 0; k < s.steps; ++k) st = sim.step();
+    EXPECT_LT(st.error_bound, 0.5) << name;
+    EXPECT_EQ(st.step, 30u);
+  }
+}
+
+TEST(Simulation, SharedMeasurementsChangeTheRun) {
+  Scenario s = test::paper_scenario();
+  s.steps = 60;
+  const RunOutput a = run_to_files(s, "share_a");
+  s.assessment.share_measurements = true;
+  const RunOutput b = run_to_files(s, "share_b");
+  EXPECT_NE(a.trajectories, b.trajectories);
+  const RunOutput c = run_to_files(s, "share_c");
+  EXPECT_EQ(b.trajectories, c.trajectories);
+}
+
+TEST(Simulation, TrueParametersOptionRuns) {
+  Scenario s = test::paper_scenario();
+  s.steps = 40;
+  s.assessment.estimate_parameters = false;
+  const RunOutput a = run_to_files(s, "truep");
+  EXPECT_GT(a.summary["connected_fraction"].get<double>(), 0.5);
+}
+
+// Fig. 4: over 10 seeds of paper.yaml, comm-aware robots, once first
+// connected, stay connected >= 80 % of the remaining steps on average, while
+// sensing-only robots are connected far less often.
+TEST(Simulation, Figure4CommAwareStaysConnected) {
+  double comm_after = 0, comm_frac = 0, sens_frac = 0;
+  const int seeds = 10;
+  for (int seed = 1; seed <= seeds; ++seed) {
+    Scenario s = test::paper_scenario();
+    s.seed = static_cast<std::uint64_t>(seed);
+    const RunOutput a = run_to_files(s, "fig4a");
+    comm_after += a.summary["connected_after_first_fraction"].get<double>();
+    comm_frac += a.summary["connected_fraction"].get<double>();
+    s.planner.strategy = "sensing_only";
+    const RunOutput b = run_to_files(s, "fig4b");
+    sens_frac += b.summary["connected_fraction"].get<double>();
+  }
+  comm_after /= seeds, comm_frac /= seeds, sens_frac /= seeds;
+  RecordProperty("comm_aware_connected_after_first", std::to_string(comm_after));
+  RecordProperty("sensing_only_connected", std::to_string(sens_frac));
+  EXPECT_GE(comm_after, 0.8);
+  EXPECT_LT(sens_frac, 0.6 * comm_frac) << "comm-aware " << comm_frac << " vs sensing-only " << sens_frac;
+}
+
+}  // namespace
+}  // namespace cas
