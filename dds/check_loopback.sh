@@ -1,28 +1,36 @@
 #!/usr/bin/env bash
-# Runs CMD and fails if any non-loopback interface transmitted a packet
-# meanwhile: proof that DDS traffic stayed on the loopback / shared memory.
+# Runs CMD and fails if DDS traffic left through a non-loopback interface.
 #
 #   dds/check_loopback.sh CMD [ARGS...]
 #
-# Counters come from /sys/class/net/IFACE/statistics/tx_packets (no tcpdump
-# needed). They count every packet the machine sends, not only DDS, so any
-# other traffic during CMD also counts. To tell the two apart the script then
-# watches an idle window of the same length (capped at 3 s) and reports both
-# numbers: a leak shows up as packets during CMD and none while idle.
+# Two ways of looking, both reported:
+#  * counters: /sys/class/net/IFACE/statistics/tx_packets of every interface
+#    but lo, before and after CMD. They count everything the machine sends
+#    (the kernel's IPv6 router solicitations, other programs), so on their own
+#    they can only say "nothing at all left", and background traffic fails them.
+#  * sniffer (rtps_sniff.py, needs python3 and root for a raw socket): counts
+#    outgoing RTPS packets (UDP payload starting with "RTPS") separately from
+#    other traffic. When it runs, the verdict is on RTPS packets alone.
+# Without the sniffer the script also watches an idle window as long as CMD
+# (at most 3 s) after it: a leak shows up as packets during CMD and none idle.
 #
 # Environment:
-#   CAS_LOOPBACK_TOLERANCE  packets allowed per interface during CMD (default 0: strict)
-#   CAS_LOOPBACK_BASELINE   0 skips the idle window (default 1)
-# Exit status: CMD's own status if it failed, 3 if packets left the loopback,
-# else 0. The report goes to stderr so CMD's stdout stays machine-readable.
+#   CAS_LOOPBACK_TOLERANCE  packets allowed per interface (default 0: strict);
+#                           RTPS packets with the sniffer, all packets without
+#   CAS_LOOPBACK_SNIFF      0 disables the sniffer (counters only)
+#   CAS_LOOPBACK_BASELINE   0 skips the idle window, 1 forces it (default:
+#                           only without the sniffer)
+# Exit status: CMD's status if it failed, 3 if traffic left the loopback, 4 if
+# the sniffer was requested but could not run, else 0. The report goes to
+# stderr so that CMD's stdout stays machine-readable.
 set -u
 
 if [ $# -lt 1 ]; then
   echo "usage: $0 CMD [ARGS...]" >&2
   exit 2
 fi
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 tolerance="${CAS_LOOPBACK_TOLERANCE:-0}"
-baseline="${CAS_LOOPBACK_BASELINE:-1}"
 
 ifaces=()
 for d in /sys/class/net/*; do
@@ -32,11 +40,41 @@ for d in /sys/class/net/*; do
   ifaces+=("$name")
 done
 
-snapshot() {  # prints one tx_packets counter per interface, in ${ifaces[@]} order
+snapshot() {  # one tx_packets counter per interface, in ${ifaces[@]} order
   local i
   for i in "${ifaces[@]}"; do cat "/sys/class/net/$i/statistics/tx_packets"; done
 }
 
+# --- sniffer ---------------------------------------------------------------
+sniff=0
+sniff_pid=""
+tmp="$(mktemp -d /tmp/check_loopback.XXXXXX)"
+cleanup() {
+  if [ -n "$sniff_pid" ]; then kill "$sniff_pid" 2>/dev/null; wait "$sniff_pid" 2>/dev/null; fi
+  rm -rf "$tmp"
+}
+trap cleanup EXIT
+if [ "${CAS_LOOPBACK_SNIFF:-1}" != 0 ] && [ ${#ifaces[@]} -gt 0 ] &&
+   command -v python3 >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+  python3 "$here/rtps_sniff.py" "$tmp/ready" "$tmp/counts" "${ifaces[@]}" 2>"$tmp/sniff.err" &
+  sniff_pid=$!
+  for _ in $(seq 1 100); do  # up to 5 s for the sockets to be bound
+    [ -e "$tmp/ready" ] && break
+    kill -0 "$sniff_pid" 2>/dev/null || break
+    sleep 0.05
+  done
+  if [ -e "$tmp/ready" ]; then
+    sniff=1
+  else
+    echo "check_loopback: sniffer did not start ($(head -c 300 "$tmp/sniff.err")); counters only" >&2
+    kill "$sniff_pid" 2>/dev/null
+    wait "$sniff_pid" 2>/dev/null
+    sniff_pid=""
+  fi
+fi
+baseline="${CAS_LOOPBACK_BASELINE:-$((1 - sniff))}"
+
+# --- run ---------------------------------------------------------------------
 before=($(snapshot))
 t0=$(date +%s.%N)
 "$@"
@@ -44,7 +82,17 @@ rc=$?
 t1=$(date +%s.%N)
 after=($(snapshot))
 
-idle=()
+declare -A rtps other
+if [ "$sniff" = 1 ]; then
+  kill -TERM "$sniff_pid" 2>/dev/null
+  wait "$sniff_pid" 2>/dev/null
+  sniff_pid=""
+  while read -r name r o; do
+    rtps[$name]=$r
+    other[$name]=$o
+  done < "$tmp/counts"
+fi
+
 window=0
 if [ "$baseline" != 0 ] && [ ${#ifaces[@]} -gt 0 ]; then
   window=$(awk -v a="$t0" -v b="$t1" 'BEGIN { w = b - a; if (w > 3) w = 3; printf "%.2f", w }')
@@ -53,16 +101,23 @@ if [ "$baseline" != 0 ] && [ ${#ifaces[@]} -gt 0 ]; then
   idle_after=($(snapshot))
 fi
 
+# --- verdict -----------------------------------------------------------------
 leak=0
 report=""
 for k in "${!ifaces[@]}"; do
+  name="${ifaces[k]}"
   delta=$(( after[k] - before[k] ))
-  line="${ifaces[k]}: ${delta} tx packets during CMD"
-  if [ "$baseline" != 0 ]; then
-    idle_delta=$(( idle_after[k] - idle_before[k] ))
-    line+=", ${idle_delta} in an idle window of ${window} s"
+  line="${name}: ${delta} tx packets during CMD"
+  if [ "$sniff" = 1 ]; then
+    line+=" (${rtps[$name]:-?} RTPS, ${other[$name]:-?} other)"
+    judged="${rtps[$name]:-0}"
+  else
+    judged="$delta"
   fi
-  if [ "$delta" -gt "$tolerance" ]; then
+  if [ "$baseline" != 0 ]; then
+    line+=", $(( idle_after[k] - idle_before[k] )) in an idle window of ${window} s"
+  fi
+  if [ "$judged" -gt "$tolerance" ]; then
     leak=1
     line+="  <-- over tolerance ${tolerance}"
   fi
@@ -71,7 +126,9 @@ done
 
 duration=$(awk -v a="$t0" -v b="$t1" 'BEGIN { printf "%.2f", b - a }')
 {
-  echo "check_loopback: CMD exited ${rc} after ${duration} s; non-loopback interfaces:"
+  echo "check_loopback: CMD exited ${rc} after ${duration} s;" \
+       "$([ "$sniff" = 1 ] && echo "RTPS sniffer on" || echo "counters only");" \
+       "non-loopback interfaces:"
   if [ ${#ifaces[@]} -eq 0 ]; then echo "  (none)"; else printf '%s' "$report"; fi
 } >&2
 
@@ -80,9 +137,13 @@ if [ "$rc" -ne 0 ]; then
   exit "$rc"
 fi
 if [ "$leak" -ne 0 ]; then
-  echo "check_loopback: FAIL: packets left through a non-loopback interface" \
-       "(a DDS leak, or other traffic if the idle window also moved)" >&2
+  if [ "$sniff" = 1 ]; then
+    echo "check_loopback: FAIL: RTPS packets left through a non-loopback interface" >&2
+  else
+    echo "check_loopback: FAIL: packets left through a non-loopback interface" \
+         "(a DDS leak, or other traffic if the idle window also moved)" >&2
+  fi
   exit 3
 fi
-echo "check_loopback: PASS (no packet on any non-loopback interface)" >&2
+echo "check_loopback: PASS (no DDS packet on any non-loopback interface)" >&2
 exit 0

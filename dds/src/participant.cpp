@@ -1,11 +1,15 @@
 #include "cas_dds/participant.hpp"
 
+#include <memory>
+#include <mutex>
 #include <set>
 #include <stdexcept>
 #include <utility>
 
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
+#include <fastdds/dds/log/Log.hpp>
+#include <fastdds/dds/log/StdoutErrConsumer.hpp>
 
 #include "participant_core.hpp"
 
@@ -33,11 +37,25 @@ void load_profiles_once(const std::string& file) {
   loaded.insert(file);
 }
 
+// Fast DDS logs to stdout by default; nodes and benchmarks print results
+// (JSON) on stdout, so send all Fast DDS log output to stderr instead. Done
+// once per process, before the first participant exists.
+void route_fastdds_log_to_stderr() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    auto consumer = std::make_unique<dds::StdoutErrConsumer>();
+    consumer->stderr_threshold(dds::Log::Kind::Info);
+    dds::Log::ClearConsumers();
+    dds::Log::RegisterConsumer(std::move(consumer));
+  });
+}
+
 }  // namespace
 
 ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::string& profile,
                                  const std::string& name)
     : domain(domain_id), profiles_file(std::move(file)) {
+  route_fastdds_log_to_stderr();
   load_profiles_once(profiles_file);
   auto* factory = dds::DomainParticipantFactory::get_instance();
 
