@@ -37,6 +37,6 @@ assessment:
   share_measurements: false   # not given: each robot learns from its own reports
   estimate_parameters: true   # the robots estimate theta, xi, beta, omega
   neighbourhood: 32           # nearest samples used for kriging
-  max_trend_samples: 1024     # samples in the GLS trend fit
+  max_trend_samples: 512      # samples in the GLS trend fit (the first ones)
 planner:
   strategy: comm_aware        # eq. 15

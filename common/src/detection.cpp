@@ -75,12 +75,17 @@ double information_du(double u, double t) {
 
 double kl_from_half(double pd) { return -std::log(2.0 * std::sqrt(pd * (1.0 - pd))); }
 
-InformationTable::InformationTable(double t) : t_(t), nodes_(kNodes) {
+InformationTable::InformationTable(double t) : t_(t), cubic_(kNodes - 1) {
+  // Values and derivatives (times the spacing h) at the nodes u_k = k h.
   const double h = 1.0 / kPerUnit;
+  std::vector<double> v(kNodes), d(kNodes);
   for (int k = 0; k < kNodes; ++k) {
     const double u = k * h;
-    nodes_[k] = {information(u * u, t), information_du(u, t) * h};
+    v[k] = information(u * u, t);
+    d[k] = information_du(u, t) * h;
   }
+  for (int k = 0; k + 1 < kNodes; ++k)
+    cubic_[k] = {v[k], d[k], 3 * (v[k + 1] - v[k]) - 2 * d[k] - d[k + 1], 2 * (v[k] - v[k + 1]) + d[k] + d[k + 1]};
 }
 
 std::shared_ptr<const InformationTable> InformationTable::shared(double t) {

@@ -187,7 +187,9 @@ void ChannelPredictor::extend_factor(std::size_t n_new) {
   const Eigen::Index n = static_cast<Eigen::Index>(factored_), m = static_cast<Eigen::Index>(n_new);
   if (m == 0) return;
   if (L_.rows() < n + m) {
-    const Eigen::Index cap = std::max<Eigen::Index>(n + m, std::min<Eigen::Index>(2 * L_.rows(), cfg_.max_trend_samples));
+    // Geometric growth: the copy on resize is amortised over many rows.
+    const Eigen::Index cap = std::min<Eigen::Index>(std::max<Eigen::Index>(2 * L_.rows(), n + m + 64),
+                                                    std::max<Eigen::Index>(cfg_.max_trend_samples, n + m));
     L_.conservativeResize(cap, cap);
   }
   const double xi2 = p_.xi_db * p_.xi_db, inv_beta = 1.0 / p_.beta_m, omega2 = p_.omega_db * p_.omega_db;
@@ -210,13 +212,24 @@ void ChannelPredictor::extend_factor(std::size_t n_new) {
     G2(i, 0) = 1.0, G2(i, 1) = g_[static_cast<std::size_t>(n + i)];
     y2(i) = y_[static_cast<std::size_t>(n + i)];
   }
-  if (n > 0) {
+  if (n > 0 && m == 1) {
+    // The per-step case: a triangular solve with one vector (no blocked TRSM
+    // or GEMM packing, which dominate at this size).
+    Eigen::VectorXd l = block_cov(0, n, n, 1).col(0);
+    L_.topLeftCorner(n, n).triangularView<Eigen::Lower>().solveInPlace(l);
+    L_.block(n, 0, 1, n) = l.transpose();
+    U22(0, 0) -= l.squaredNorm();
+    G2.row(0).noalias() -= l.transpose() * gw_;
+    y2(0) -= l.dot(yw_);
+  } else if (n > 0) {
     Eigen::MatrixXd L21t = block_cov(0, n, n, m);  // U12, n x m
     L_.topLeftCorner(n, n).triangularView<Eigen::Lower>().solveInPlace(L21t);
     L_.block(n, 0, m, n) = L21t.transpose();
-    U22.noalias() -= L21t.transpose() * L21t;
-    G2.noalias() -= L21t.transpose() * gw_;
-    y2.noalias() -= L21t.transpose() * yw_;
+    {
+      U22.noalias() -= L21t.transpose() * L21t;
+      G2.noalias() -= L21t.transpose() * gw_;
+      y2.noalias() -= L21t.transpose() * yw_;
+    }
   }
   Eigen::LLT<Eigen::MatrixXd> llt(U22);
   if (llt.info() != Eigen::Success) {

@@ -59,21 +59,20 @@ class InformationTable {
     if (u >= kNodes - 1) return information(S, t_);
     const int k = static_cast<int>(u);
     const double s = u - k;
-    const Node& a = nodes_[k];
-    const Node& b = nodes_[k + 1];
-    const double s2 = s * s, s3 = s2 * s;
-    return (2 * s3 - 3 * s2 + 1) * a.v + (s3 - 2 * s2 + s) * a.d + (-2 * s3 + 3 * s2) * b.v + (s3 - s2) * b.d;
+    const Cubic& c = cubic_[k];
+    return c.c0 + s * (c.c1 + s * (c.c2 + s * c.c3));
   }
   double threshold() const { return t_; }
 
  private:
   static constexpr int kPerUnit = 64;
   static constexpr int kNodes = 64 * kPerUnit + 1;
-  struct Node {
-    double v, d;  // value and derivative times the node spacing
+  // The Hermite cubic of each interval in monomial form (Horner evaluation).
+  struct Cubic {
+    double c0, c1, c2, c3;
   };
   double t_;
-  std::vector<Node> nodes_;
+  std::vector<Cubic> cubic_;
 };
 
 // One cell of the sensing disk: offset and its information weight A^2/sigma^2.

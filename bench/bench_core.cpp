@@ -1,0 +1,167 @@
+// Benchmarks of the simulation core (Google Benchmark). Report medians:
+//   build/bench/bench_core --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include "cas/channel.hpp"
+#include "cas/config.hpp"
+#include "cas/detection.hpp"
+#include "cas/predictor.hpp"
+#include "cas/rng.hpp"
+#include "simulation.hpp"
+
+namespace {
+
+std::string source(const std::string& rel) { return std::string(CAS_SOURCE_DIR) + "/" + rel; }
+
+// Shadowing field by circulant embedding, n x n cells of 0.5 m.
+void BM_FieldGeneration(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const cas::Grid g(n, n, 0.5);
+  std::uint64_t seed = 1;
+  for (auto _ : state) benchmark::DoNotOptimize(cas::generate_shadowing(g, 4.0, 4.0, seed++));
+  state.counters["cells"] = static_cast<double>(g.size());
+}
+BENCHMARK(BM_FieldGeneration)->Arg(64)->Arg(256)->Arg(1000)->Arg(2000)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+struct PredictorFixture {
+  cas::Scenario s;
+  cas::Grid g{200, 200, 0.5};
+  cas::ChannelField field;
+  PredictorFixture() : s(make()), field(s, g) {}
+  static cas::Scenario make() {
+    cas::Scenario s;
+    s.workspace = {100, 100, 0.5};
+    s.base_station.position_m = {50, 50};
+    return s;
+  }
+  cas::ChannelPredictor predictor(std::size_t n) {
+    cas::ChannelPredictor p(g, {s.base_station.position_m, 0.1}, s.assessment, cas::ChannelParams::from(s.channel));
+    cas::Rng rng(7, cas::Purpose::survey);
+    while (p.size() < n) {
+      const auto c = static_cast<cas::Cell>(rng.below(g.size()));
+      p.add_sample(c, field.power_db(c));
+    }
+    return p;
+  }
+};
+
+// Adding one sample to a predictor holding N and bringing the GLS trend up to
+// date (one block row of the Cholesky factor, O(N^2)).
+void BM_PredictorUpdate(benchmark::State& state) {
+  PredictorFixture f;
+  auto base = f.predictor(static_cast<std::size_t>(state.range(0)));
+  base.params();
+  cas::Rng rng(9, cas::Purpose::survey);
+  for (auto _ : state) {
+    state.PauseTiming();
+    auto p = base;
+    p.params();
+    cas::Cell c;
+    do c = static_cast<cas::Cell>(rng.below(f.g.size()));
+    while (!p.add_sample(c, f.field.power_db(c)));
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(p.params());
+  }
+}
+BENCHMARK(BM_PredictorUpdate)->Arg(32)->Arg(128)->Arg(512)->Arg(1000)->Unit(benchmark::kMicrosecond)->Iterations(200);
+
+// Predicting the 49 candidate cells of one planning step.
+void BM_PredictorPredict(benchmark::State& state) {
+  PredictorFixture f;
+  auto p = f.predictor(static_cast<std::size_t>(state.range(0)));
+  std::vector<cas::Point2> q;
+  for (int dy = -4; dy <= 4; ++dy)
+    for (int dx = -4; dx <= 4; ++dx)
+      if (dx * dx + dy * dy <= 16) q.push_back({30 + 0.5 * dx, 30 + 0.5 * dy});
+  std::vector<cas::Prediction> out;
+  p.predict(q[0], q, out);
+  for (auto _ : state) {
+    p.predict({30, 30}, q, out);
+    benchmark::DoNotOptimize(out.data());
+  }
+  state.counters["queries"] = static_cast<double>(q.size());
+}
+BENCHMARK(BM_PredictorPredict)->Arg(16)->Arg(32)->Arg(128)->Arg(1000)->Arg(10000)->Unit(benchmark::kMicrosecond);
+
+// One simulated step (sense, transmit, fuse, plan) with R robots on a 100 m
+// square, after 20 warm-up steps.
+void BM_StepVsRobots(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  s.workspace = {100, 100, 0.5};
+  s.base_station.position_m = {50, 50};
+  s.channel.K_db = -20;
+  s.steps = 100000;
+  s.robots.clear();
+  const int R = static_cast<int>(state.range(0));
+  for (int i = 0; i < R; ++i) s.robots.push_back({{10.0 + 80.0 * i / std::max(1, R - 1), 20.0 + (i % 3) * 25.0}});
+  cas::Simulation sim(s);
+  for (int k = 0; k < 20; ++k) sim.step();
+  for (auto _ : state) benchmark::DoNotOptimize(sim.step());
+}
+BENCHMARK(BM_StepVsRobots)->Arg(1)->Arg(3)->Arg(8)->Arg(16)->Unit(benchmark::kMillisecond);
+
+// The same 3 robots on ever larger grids: a step costs what the robots touch.
+void BM_StepVsGrid(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  const double side = static_cast<double>(state.range(0)) * 0.5;
+  s.workspace = {side, side, 0.5};
+  s.base_station.position_m = {15, 15};
+  s.steps = 100000;
+  cas::Simulation sim(s);
+  for (int k = 0; k < 20; ++k) sim.step();
+  for (auto _ : state) benchmark::DoNotOptimize(sim.step());
+  state.counters["cells"] = static_cast<double>(state.range(0) * state.range(0));
+}
+BENCHMARK(BM_StepVsGrid)->Arg(60)->Arg(250)->Arg(1000)->Unit(benchmark::kMillisecond);
+
+// The full paper scenario, 150 steps in process (setup included).
+void BM_PaperRun(benchmark::State& state) {
+  const cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  for (auto _ : state) {
+    cas::Simulation sim(s);
+    for (int k = 0; k < s.steps; ++k) benchmark::DoNotOptimize(sim.step());
+  }
+}
+BENCHMARK(BM_PaperRun)->Unit(benchmark::kMillisecond);
+
+// One step of large.yaml (1000 x 1000 cells, 16 robots), after 10 steps.
+void BM_LargeStep(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/large.yaml"));
+  s.steps = 100000;
+  cas::Simulation sim(s);
+  for (int k = 0; k < 10; ++k) sim.step();
+  for (auto _ : state) benchmark::DoNotOptimize(sim.step());
+}
+BENCHMARK(BM_LargeStep)->Unit(benchmark::kMillisecond)->Iterations(40);
+
+// I(S) by the interpolation table vs the exact log-domain formula.
+void BM_InformationTable(benchmark::State& state) {
+  const auto table = cas::InformationTable::shared(0.0);
+  std::vector<double> S(4096);
+  cas::Rng rng(3, cas::Purpose::sensing);
+  for (auto& v : S) v = 400.0 * rng.uniform();
+  for (auto _ : state) {
+    double sum = 0;
+    for (double v : S) sum += (*table)(v);
+    benchmark::DoNotOptimize(sum);
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(S.size()));
+}
+BENCHMARK(BM_InformationTable);
+
+void BM_InformationExact(benchmark::State& state) {
+  std::vector<double> S(4096);
+  cas::Rng rng(3, cas::Purpose::sensing);
+  for (auto& v : S) v = 400.0 * rng.uniform();
+  for (auto _ : state) {
+    double sum = 0;
+    for (double v : S) sum += cas::information(v, 0.0);
+    benchmark::DoNotOptimize(sum);
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<std::int64_t>(S.size()));
+}
+BENCHMARK(BM_InformationExact);
+
+}  // namespace
+
+BENCHMARK_MAIN();
