@@ -72,7 +72,7 @@ void BM_PredictorPredict(benchmark::State& state) {
   std::vector<cas::Point2> q;
   for (int dy = -4; dy <= 4; ++dy)
     for (int dx = -4; dx <= 4; ++dx)
-      if (dx * dx + dy * dy <= 16) q.push_back({30 + 0.5 * dx, 30 + 0.5 * dy});
+      if (dx * dx + dy * dy <= 16) q.push_back({30.25 + 0.5 * dx, 30.25 + 0.5 * dy});  // cell centres
   std::vector<cas::Prediction> out;
   p.predict(q[0], q, out);
   for (auto _ : state) {

@@ -36,7 +36,7 @@ assessment:
   prior_fraction: 0.01        # 1 % a-priori channel samples (paper)
   share_measurements: false   # not given: each robot learns from its own reports
   estimate_parameters: true   # the robots estimate theta, xi, beta, omega
-  neighbourhood: 32           # nearest samples used for kriging
+  neighbourhood: 24           # nearest samples used for kriging
   max_trend_samples: 512      # samples in the GLS trend fit (the first ones)
 planner:
   strategy: comm_aware        # eq. 15

@@ -32,6 +32,24 @@ double log_q(double x) {
   return -0.5 * x * x - kLogSqrt2Pi - std::log(t);
 }
 
+namespace {
+// (log Q(x), log Q(-x)) from one evaluation of the smaller tail q = Q(|x|):
+// the other is log1p(-q), exact where 1 - q rounds.
+std::pair<double, double> log_q_pair(double x) {
+  const double ax = std::abs(x);
+  double q, log_small;
+  if (ax <= 25.0) {
+    q = q_function(ax);
+    log_small = std::log(q);
+  } else {
+    log_small = log_q(ax);
+    q = std::exp(log_small);
+  }
+  const double log_large = std::log1p(-q);
+  return x >= 0 ? std::pair{log_small, log_large} : std::pair{log_large, log_small};
+}
+}  // namespace
+
 DetectionLogs detection_logs(double S, double t) {
   if (!(S > 0)) {
     // No observation: the decision is the prior's (eq. 4 with L = 1).
@@ -41,7 +59,10 @@ DetectionLogs detection_logs(double S, double t) {
   const double r = std::sqrt(S);
   const double ad = (t - 0.5 * S) / r;  // pi_d = Q(ad)
   const double af = (t + 0.5 * S) / r;  // pi_f = Q(af)
-  return {log_q(ad), log_q(-ad), log_q(af), log_q(-af)};
+  const auto [lpd, l1pd] = log_q_pair(ad);
+  if (t == 0.0) return {lpd, l1pd, l1pd, lpd};  // pi0 = 1/2: pi_f = 1 - pi_d
+  const auto [lpf, l1pf] = log_q_pair(af);
+  return {lpd, l1pd, lpf, l1pf};
 }
 
 double local_error_probability(double S, double prior) {

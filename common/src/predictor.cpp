@@ -156,6 +156,7 @@ void ChannelPredictor::add_sample_at(const Point2& position, double power_db) {
   if (!std::isfinite(power_db)) throw std::invalid_argument("channel sample with a non-finite power");
   const auto id = static_cast<std::uint32_t>(pos_.size());
   pos_.push_back(position);
+  site_.push_back(site_of(position));
   y_.push_back(power_db);
   g_.push_back(path_loss_.log_term(position));
   const int bx = std::min(static_cast<int>(position[0] / bm), nbx_ - 1);
@@ -164,10 +165,33 @@ void ChannelPredictor::add_sample_at(const Point2& position, double power_db) {
   alpha_valid_ = false;
 }
 
-double ChannelPredictor::cov(const Point2& a, const Point2& b) const {
-  const double dx = a[0] - b[0], dy = a[1] - b[1];
-  const double d = std::sqrt(dx * dx + dy * dy);
-  return p_.xi_db * p_.xi_db * std::exp(-d / p_.beta_m);
+ChannelPredictor::Site ChannelPredictor::site_of(const Point2& p) const {
+  Site s{p};
+  if (const auto c = grid_.cell_at(p)) {
+    const Point2 centre = grid_.centre(*c);
+    if (centre[0] == p[0] && centre[1] == p[1]) s.ix = grid_.ix(*c), s.iy = grid_.iy(*c);
+  }
+  return s;
+}
+
+void ChannelPredictor::ensure_table() {
+  if (table_xi_ == p_.xi_db && table_beta_ == p_.beta_m) return;
+  const int n = kTableCells + 1;
+  cov_table_.resize(static_cast<std::size_t>(n) * n);
+  const double xi2 = p_.xi_db * p_.xi_db, h = grid_.cell_m();
+  for (int dy = 0; dy < n; ++dy)
+    for (int dx = 0; dx < n; ++dx)
+      cov_table_[static_cast<std::size_t>(dy) * n + dx] = xi2 * std::exp(-h * std::sqrt(double(dx * dx + dy * dy)) / p_.beta_m);
+  table_xi_ = p_.xi_db, table_beta_ = p_.beta_m;
+}
+
+double ChannelPredictor::cov(const Site& a, const Site& b) const {
+  if (a.ix != kOffGrid && b.ix != kOffGrid) {
+    const int dx = std::abs(a.ix - b.ix), dy = std::abs(a.iy - b.iy);
+    if (dx <= kTableCells && dy <= kTableCells) return cov_table_[static_cast<std::size_t>(dy) * (kTableCells + 1) + dx];
+  }
+  const double dx = a.p[0] - b.p[0], dy = a.p[1] - b.p[1];
+  return p_.xi_db * p_.xi_db * std::exp(-std::sqrt(dx * dx + dy * dy) / p_.beta_m);
 }
 
 void ChannelPredictor::rebuild_factor() {
@@ -192,17 +216,14 @@ void ChannelPredictor::extend_factor(std::size_t n_new) {
                                                     std::max<Eigen::Index>(cfg_.max_trend_samples, n + m));
     L_.conservativeResize(cap, cap);
   }
-  const double xi2 = p_.xi_db * p_.xi_db, inv_beta = 1.0 / p_.beta_m, omega2 = p_.omega_db * p_.omega_db;
+  const double xi2 = p_.xi_db * p_.xi_db, omega2 = p_.omega_db * p_.omega_db;
+  ensure_table();
   auto block_cov = [&](Eigen::Index r0, Eigen::Index rows, Eigen::Index c0, Eigen::Index cols) {
-    Eigen::ArrayXXd D(rows, cols);
+    Eigen::MatrixXd C(rows, cols);
     for (Eigen::Index j = 0; j < cols; ++j)
-      for (Eigen::Index i = 0; i < rows; ++i) {
-        const auto& a = pos_[static_cast<std::size_t>(r0 + i)];
-        const auto& b = pos_[static_cast<std::size_t>(c0 + j)];
-        const double dx = a[0] - b[0], dy = a[1] - b[1];
-        D(i, j) = -std::sqrt(dx * dx + dy * dy) * inv_beta;
-      }
-    return Eigen::MatrixXd((xi2 * D.exp()).matrix());
+      for (Eigen::Index i = 0; i < rows; ++i)
+        C(i, j) = cov(site_[static_cast<std::size_t>(r0 + i)], site_[static_cast<std::size_t>(c0 + j)]);
+    return C;
   };
   Eigen::MatrixXd U22 = block_cov(n, m, n, m);
   U22.diagonal().array() += omega2;
@@ -342,15 +363,13 @@ void ChannelPredictor::predict_global(const std::vector<Point2>& queries, std::v
   }
   const Eigen::Map<const Eigen::VectorXd> alpha(alpha_.data(), N);
   const Eigen::Index Q = static_cast<Eigen::Index>(queries.size());
-  const double xi2 = p_.xi_db * p_.xi_db, inv_beta = 1.0 / p_.beta_m;
-  Eigen::ArrayXXd D(N, Q);
-  for (Eigen::Index c = 0; c < Q; ++c)
-    for (Eigen::Index i = 0; i < N; ++i) {
-      const double dx = pos_[static_cast<std::size_t>(i)][0] - queries[c][0];
-      const double dy = pos_[static_cast<std::size_t>(i)][1] - queries[c][1];
-      D(i, c) = -std::sqrt(dx * dx + dy * dy) * inv_beta;
-    }
-  Eigen::MatrixXd V = (xi2 * D.exp()).matrix();  // Phi
+  const double xi2 = p_.xi_db * p_.xi_db;
+  ensure_table();
+  Eigen::MatrixXd V(N, Q);  // Phi
+  for (Eigen::Index c = 0; c < Q; ++c) {
+    const Site q = site_of(queries[static_cast<std::size_t>(c)]);
+    for (Eigen::Index i = 0; i < N; ++i) V(i, c) = cov(site_[static_cast<std::size_t>(i)], q);
+  }
   const Eigen::VectorXd means = V.transpose() * alpha;
   L.solveInPlace(V);  // L^-1 Phi
   const Eigen::MatrixXd GtV = gw_.topRows(N).transpose() * V;
@@ -369,16 +388,11 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
   std::vector<std::uint32_t> ids;
   nearest(anchor, static_cast<std::size_t>(cfg_.neighbourhood), ids);
   const Eigen::Index K = static_cast<Eigen::Index>(ids.size());
-  // Covariances through Eigen's vectorised exp: this is the planner's hot loop.
-  const double xi2 = p_.xi_db * p_.xi_db, inv_beta = 1.0 / p_.beta_m;
-  const double omega2 = p_.omega_db * p_.omega_db;
-  Eigen::ArrayXXd D(K, K);
+  const double xi2 = p_.xi_db * p_.xi_db, omega2 = p_.omega_db * p_.omega_db;
+  ensure_table();
+  Eigen::MatrixXd U(K, K);
   for (Eigen::Index j = 0; j < K; ++j)
-    for (Eigen::Index i = 0; i < K; ++i) {
-      const double dx = pos_[ids[i]][0] - pos_[ids[j]][0], dy = pos_[ids[i]][1] - pos_[ids[j]][1];
-      D(i, j) = -std::sqrt(dx * dx + dy * dy) * inv_beta;
-    }
-  Eigen::MatrixXd U = (xi2 * D.exp()).matrix();
+    for (Eigen::Index i = 0; i < K; ++i) U(i, j) = cov(site_[ids[i]], site_[ids[j]]);
   U.diagonal().array() += omega2;
   Eigen::LLT<Eigen::MatrixXd> llt(U);
   if (llt.info() != Eigen::Success) throw std::runtime_error("ChannelPredictor: local covariance not positive definite");
@@ -392,13 +406,11 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
   Lk.solveInPlace(G);  // L^-1 Gamma_K
   Eigen::VectorXd alpha = llt.solve(res);
   const Eigen::Index Q = static_cast<Eigen::Index>(queries.size());
-  Eigen::ArrayXXd Dq(K, Q);
-  for (Eigen::Index c = 0; c < Q; ++c)
-    for (Eigen::Index i = 0; i < K; ++i) {
-      const double dx = pos_[ids[i]][0] - queries[c][0], dy = pos_[ids[i]][1] - queries[c][1];
-      Dq(i, c) = -std::sqrt(dx * dx + dy * dy) * inv_beta;
-    }
-  Eigen::MatrixXd Phi = (xi2 * Dq.exp()).matrix();
+  Eigen::MatrixXd Phi(K, Q);
+  for (Eigen::Index c = 0; c < Q; ++c) {
+    const Site q = site_of(queries[static_cast<std::size_t>(c)]);
+    for (Eigen::Index i = 0; i < K; ++i) Phi(i, c) = cov(site_[ids[i]], q);
+  }
   const Eigen::VectorXd means = Phi.transpose() * alpha;
   Lk.solveInPlace(Phi);  // V = L^-1 Phi
   const Eigen::MatrixXd GtV = G.transpose() * Phi;

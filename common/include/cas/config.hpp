@@ -93,7 +93,7 @@ struct AssessmentConfig {
   double prior_fraction = 0.01;     // fraction of cells in the a-priori survey
   bool share_measurements = false;  // robots also learn from each other's reports
   bool estimate_parameters = true;  // estimate xi, beta, omega, theta (else true values)
-  int neighbourhood = 32;           // kriging uses the nearest samples beyond this many
+  int neighbourhood = 24;           // kriging uses the nearest samples beyond this many
   int max_trend_samples = 512;      // samples in the incremental GLS trend fit
   template <class A> void visit(A& a) {
     a("prior_fraction", prior_fraction);

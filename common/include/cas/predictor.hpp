@@ -69,7 +69,17 @@ class ChannelPredictor {
   void refresh();
   void rebuild_factor();
   void extend_factor(std::size_t n_new);
-  double cov(const Point2& a, const Point2& b) const;
+  // A point with its cell coordinates when it is a cell centre (robots only
+  // ever sample and query cell centres): their covariance is a table lookup.
+  struct Site {
+    Point2 p;
+    int ix = kOffGrid, iy = kOffGrid;
+  };
+  static constexpr int kOffGrid = -(1 << 30);
+  static constexpr int kTableCells = 64;
+  Site site_of(const Point2& p) const;
+  void ensure_table();
+  double cov(const Site& a, const Site& b) const;
   void nearest(const Point2& q, std::size_t k, std::vector<std::uint32_t>& ids) const;
   void predict_global(const std::vector<Point2>& queries, std::vector<Prediction>& out);
   void predict_local(const Point2& anchor, const std::vector<Point2>& queries, std::vector<Prediction>& out);
@@ -81,6 +91,9 @@ class ChannelPredictor {
   ChannelParams p_;
   // Samples in arrival order.
   std::vector<Point2> pos_;
+  std::vector<Site> site_;
+  std::vector<double> cov_table_;  // xi^2 exp(-h sqrt(dx^2 + dy^2) / beta), |dx|, |dy| <= kTableCells
+  double table_xi_ = -1, table_beta_ = -1;
   std::vector<double> y_, g_;  // value and path-loss regressor -10 log10 d
   std::vector<bool> sampled_;
   // Buckets of sample ids for nearest-neighbour search.

@@ -65,29 +65,63 @@ class Rng {
       if (lo >= n || lo >= (-n) % n) return static_cast<std::uint64_t>(m >> 64);
     }
   }
-  // Standard normal by the Marsaglia polar method.
-  double normal() {
-    if (has_spare_) {
-      has_spare_ = false;
-      return spare_;
-    }
-    double u, v, s;
-    do {
-      u = 2.0 * uniform() - 1.0;
-      v = 2.0 * uniform() - 1.0;
-      s = u * u + v * v;
-    } while (s >= 1.0 || s == 0.0);
-    const double f = std::sqrt(-2.0 * std::log(s) / s);
-    spare_ = v * f;
-    has_spare_ = true;
-    return u * f;
-  }
+  // Uniform in (0, 1), never 0 (for logarithms).
+  double open_uniform() { return (static_cast<double>(next() >> 11) + 0.5) * 0x1.0p-53; }
+  // Standard normal by the 128-layer ziggurat (Marsaglia & Tsang 2000, in
+  // Doornik's 2005 form): exact in distribution, one 64-bit draw in ~98 % of
+  // calls, no transcendental function on that path.
+  double normal();
 
  private:
   static std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
   std::uint64_t s_[4];
-  double spare_ = 0.0;
-  bool has_spare_ = false;
 };
+
+namespace detail {
+struct Ziggurat {
+  static constexpr int kLayers = 128;
+  static constexpr double kR = 3.442619855899;           // start of the tail
+  static constexpr double kV = 9.91256303526217e-3;      // area of each layer
+  double x[kLayers + 1];  // layer edges, x[0] = V / f(R)
+  double r[kLayers];      // x[i + 1] / x[i]
+  Ziggurat() {
+    double f = std::exp(-0.5 * kR * kR);
+    x[0] = kV / f;
+    x[1] = kR;
+    x[kLayers] = 0.0;
+    for (int i = 2; i < kLayers; ++i) {
+      x[i] = std::sqrt(-2.0 * std::log(kV / x[i - 1] + f));
+      f = std::exp(-0.5 * x[i] * x[i]);
+    }
+    for (int i = 0; i < kLayers; ++i) r[i] = x[i + 1] / x[i];
+  }
+  static const Ziggurat& get() {
+    static const Ziggurat z;
+    return z;
+  }
+};
+}  // namespace detail
+
+inline double Rng::normal() {
+  const auto& z = detail::Ziggurat::get();
+  for (;;) {
+    const std::uint64_t bits = next();
+    const int i = static_cast<int>(bits & 127u);
+    const double u = 2.0 * (static_cast<double>(bits >> 11) * 0x1.0p-53) - 1.0;
+    if (std::abs(u) < z.r[i]) return u * z.x[i];
+    if (i == 0) {  // the tail beyond R (Marsaglia 1964)
+      double a, b;
+      do {
+        a = std::log(open_uniform()) / detail::Ziggurat::kR;
+        b = std::log(open_uniform());
+      } while (-2.0 * b < a * a);
+      return u < 0 ? a - detail::Ziggurat::kR : detail::Ziggurat::kR - a;
+    }
+    const double xx = u * z.x[i];
+    const double f0 = std::exp(-0.5 * (z.x[i] * z.x[i] - xx * xx));
+    const double f1 = std::exp(-0.5 * (z.x[i + 1] * z.x[i + 1] - xx * xx));
+    if (f1 + uniform() * (f0 - f1) < 1.0) return xx;
+  }
+}
 
 }  // namespace cas
