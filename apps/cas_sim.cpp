@@ -62,6 +62,8 @@ int main(int argc, char** argv) {
   app.add_option("--out", out_dir, "results folder (default results/<scenario>-<seed>)");
   app.add_option("--set", sets, "override any scenario key: --set workspace.cell_m=0.25")->take_all();
   app.add_option("--dump-objective", dump_spec, "write objective_<ROBOT>_<STEP>.csv (Fig. 3): ROBOT:STEP");
+  bool describe = false;
+  app.add_flag("--describe", describe, "print the scenario (after overrides) as JSON and exit; runs nothing");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -83,6 +85,12 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (out_dir.empty()) out_dir = fmt::format("results/{}-{}", s.name, s.seed);
+  if (describe) {
+    std::cout << fmt::format(R"({{"name": "{}", "seed": {}, "steps": {}, "robots": {}, "strategy": "{}", "out": "{}"}})",
+                             s.name, s.seed, s.steps, s.robots.size(), s.planner.strategy, out_dir)
+              << "\n";
+    return 0;
+  }
 
   try {
     const auto t0 = std::chrono::steady_clock::now();

@@ -52,12 +52,13 @@ add_library(cas_dds STATIC
   src/participant.cpp
   src/endpoint.cpp
   src/convert.cpp
-  src/presence.cpp)
+  src/presence.cpp
+  src/node.cpp)
 target_include_directories(cas_dds PUBLIC
   "${CMAKE_CURRENT_SOURCE_DIR}/include"
   # cas/messages.hpp (header only) for the plain <-> wire conversions.
   "${CMAKE_CURRENT_SOURCE_DIR}/../common/include")
-target_link_libraries(cas_dds PUBLIC cas_idl Threads::Threads)
+target_link_libraries(cas_dds PUBLIC cas_idl Threads::Threads cas_common CLI11::CLI11 spdlog::spdlog)
 # Fallback profile file when neither a path nor FASTRTPS_DEFAULT_PROFILES_FILE
 # is given: the loopback profiles in the source tree (absolute path).
 target_compile_definitions(cas_dds PRIVATE

@@ -241,7 +241,7 @@ std::string Presence::duplicate() const {
 void Presence::ensure_unique(std::chrono::milliseconds settle) const {
   std::unique_lock<std::mutex> lock(state_->mutex);
   if (state_->cv.wait_for(lock, settle, [&] { return !state_->duplicate.empty(); })) {
-    throw std::runtime_error("cas_dds: duplicate identity: " + state_->duplicate);
+    throw DuplicateIdentity("duplicate identity: " + state_->duplicate);
   }
 }
 

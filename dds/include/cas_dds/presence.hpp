@@ -15,12 +15,19 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "cas_dds/participant.hpp"
 
 namespace cas_dds {
+
+// Thrown by Presence::ensure_unique when another process holds this identity.
+class DuplicateIdentity : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
 
 struct PeerId {
   std::string role;

@@ -1,0 +1,195 @@
+// base_station: coordinates the lockstep, fuses the maps (eq. 9) and writes
+// the results, as a Fast DDS node around BaseStation.
+//   base_station --scenario FILE --out DIR [--domain N] [--seed N] [--set K=V]...
+// It waits until every robot and the channel emulator are ready, then for
+// k = 1..steps: announces step k, collects every live robot's outcome (and the
+// delivered map of each kept one), closes the step and appends it to
+// metrics.csv / trajectories.csv. A robot that dies is noticed (liveliness, or
+// the step deadline), marked lost, and its last kept map stays in the fusion.
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "base_station.hpp"
+#include "cas_dds/convert.hpp"
+#include "cas_dds/endpoint.hpp"
+#include "cas_dds/node.hpp"
+#include "cas_dds/presence.hpp"
+#include "cas_dds/types.hpp"
+#include "channel_emulator.hpp"  // InvalidMessage
+#include "results_writer.hpp"
+
+namespace {
+
+std::string missing_peers(const cas_dds::Presence& presence, std::size_t robots) {
+  std::set<std::uint32_t> ready;
+  bool emulator = false;
+  for (const auto& peer : presence.peers()) {
+    if (peer.role == "robot_ready") ready.insert(peer.id);
+    if (peer.role == "emulator_ready") emulator = true;
+  }
+  std::string out;
+  for (std::uint32_t i = 0; i < robots; ++i)
+    if (!ready.count(i)) out += (out.empty() ? "robot " : ", robot ") + std::to_string(i);
+  if (!emulator) out += (out.empty() ? "" : ", ") + std::string("channel_emulator");
+  return out;
+}
+
+int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step_timeout_s) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const cas::Scenario s = opt.load();
+  const std::size_t n = s.robots.size();
+  cas::BaseStation bs(s);
+  const int domain = cas_dds::resolve_domain(opt.domain);
+  cas_dds::Participant::Options po;
+  po.name = "base_station";
+  po.profiles_file = opt.profiles;
+  cas_dds::Participant p(domain, po);
+  cas_dds::Presence presence(p, "base", 0);
+  presence.ensure_unique(std::chrono::milliseconds(500));
+
+  cas_dds::Inbox<cas_idl::LinkReport> outcomes;
+  cas_dds::Inbox<cas_idl::DeliveredMap> delivered;
+  cas_dds::Writer<cas_idl::StepCommand> command_writer(p, cas_dds::topics::kStepCommand);
+  cas_dds::Writer<cas_idl::StepStatus> status_writer(p, cas_dds::topics::kStepStatus);
+  cas_dds::Reader<cas_idl::LinkReport> outcome_reader(p, cas_dds::topics::kLinkReport,
+                                                      [&](const cas_idl::LinkReport& w) { outcomes.push(w); });
+  cas_dds::Reader<cas_idl::DeliveredMap> delivered_reader(p, cas_dds::topics::kDeliveredMap,
+                                                          [&](const cas_idl::DeliveredMap& w) { delivered.push(w); });
+
+  spdlog::info("on domain {}: waiting for {} robots and the channel emulator", domain, n);
+  const bool ready = cas_dds::wait_until(
+      [&] {
+        return presence.count("robot_ready") >= n && presence.count("emulator_ready") >= 1 &&
+               command_writer.matched() >= n + 1 && outcome_reader.matched() >= 1 && delivered_reader.matched() >= 1;
+      },
+      cas_dds::seconds_ms(opt.discovery_timeout_s));
+  if (!ready) {
+    if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
+    spdlog::error("these never became ready within {} s: {}", opt.discovery_timeout_s, missing_peers(presence, n));
+    return cas_dds::kExitFailure;
+  }
+  const double discovery_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  spdlog::info("all {} robots and the channel emulator ready after {:.2f} s; running {} steps", n, discovery_s, s.steps);
+
+  cas::ResultsWriter writer(out_dir, /*flush_each_step=*/true);
+  std::vector<std::uint32_t> live(n);
+  for (std::uint32_t i = 0; i < n; ++i) live[i] = i;
+  std::vector<std::uint32_t> reported;  // outcomes recorded in the previous step
+  const auto step_timeout = cas_dds::seconds_ms(step_timeout_s);
+  const auto run_start = std::chrono::steady_clock::now();
+
+  auto drop_lost = [&](const char* why, const std::vector<std::uint32_t>& ids) {
+    for (auto id : ids) {
+      auto it = std::find(live.begin(), live.end(), id);
+      if (it == live.end()) continue;
+      live.erase(it);
+      bs.mark_lost(id);
+      spdlog::warn("robot {} lost at step {} ({}); its last kept map stays in the fusion", id, bs.open_step(), why);
+    }
+  };
+
+  for (int k = 1; k <= s.steps; ++k) {
+    cas::StepCommand cmd;
+    cmd.step = static_cast<std::uint32_t>(k);
+    cmd.reported_robots = reported;
+    command_writer.write(cas_dds::to_wire(cmd));
+    const auto deadline = std::chrono::steady_clock::now() + step_timeout;
+    while (!bs.ready_to_close(live)) {
+      if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
+      // Outcomes come last from the emulator: wait on them, briefly.
+      for (auto& w : outcomes.drain(std::chrono::milliseconds(2))) try {
+          bs.on_outcome(cas_dds::from_wire(w));
+        } catch (const cas::InvalidMessage& e) {
+          bs.count_rejected();
+          spdlog::warn("dropped an outcome: {}", e.what());
+        }
+      for (auto& w : delivered.drain(std::chrono::milliseconds(0))) try {
+          bs.on_delivered(cas_dds::from_wire(std::move(w)));
+        } catch (const cas::InvalidMessage& e) {
+          bs.count_rejected();
+          spdlog::warn("dropped a delivered map: {}", e.what());
+        }
+      if (bs.ready_to_close(live)) break;
+      std::vector<std::uint32_t> gone;
+      bool emulator_lost = false;
+      for (const auto& peer : presence.lost()) {
+        if (peer.role == "robot") gone.push_back(peer.id);
+        if (peer.role == "emulator") emulator_lost = true;
+      }
+      if (emulator_lost) {
+        spdlog::error("the channel emulator was lost at step {}", k);
+        writer.write_summary(s, bs, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+                             R"({"aborted": "channel emulator lost"})");
+        return cas_dds::kExitFailure;
+      }
+      drop_lost("liveliness lost", gone);
+      if (std::chrono::steady_clock::now() > deadline) {
+        std::vector<std::uint32_t> late;
+        for (auto id : live)
+          if (!bs.ready_to_close({id})) late.push_back(id);
+        drop_lost("no outcome before the step deadline", late);
+      }
+    }
+    const cas::StepStatus st = bs.close_step();
+    writer.write_step(st, bs.last_rows());
+    status_writer.write(cas_dds::to_wire(st));
+    reported.clear();
+    for (const auto& row : bs.last_rows()) reported.push_back(row.robot);
+    spdlog::debug("step {}: bound {:.4f}, error {:.4f}, {} connected", k, st.error_bound, st.empirical_error,
+                  st.robots_connected);
+  }
+  const double run_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count();
+  cas::StepCommand fin;
+  fin.step = static_cast<std::uint32_t>(s.steps + 1);
+  fin.reported_robots = reported;
+  fin.final = true;
+  command_writer.write(cas_dds::to_wire(fin));
+  nlohmann::json extra;
+  extra["discovery_seconds"] = discovery_s;
+  extra["steps_per_second"] = s.steps / std::max(run_s, 1e-9);
+  extra["domain"] = domain;
+  writer.write_summary(s, bs, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), extra.dump());
+  command_writer.wait_for_acknowledgments(std::chrono::seconds(2));
+  spdlog::info("{} steps in {:.3f} s ({:.0f} steps/s); results in {}", s.steps, run_s, s.steps / std::max(run_s, 1e-9),
+               out_dir);
+  return cas_dds::kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"base_station: lockstep coordinator and likelihood-ratio fusion, as a Fast DDS node"};
+  cas_dds::NodeOptions opt;
+  opt.add_to(app);
+  std::string out_dir;
+  double step_timeout_s = 5.0;
+  app.add_option("--out", out_dir, "results folder")->required();
+  app.add_option("--step-timeout", step_timeout_s, "seconds a step may wait for a robot before it counts as lost")
+      ->check(CLI::PositiveNumber);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : cas_dds::kExitBadInput;
+  }
+  cas_dds::init_logging("base_station", opt.verbose, opt.quiet);
+  cas_dds::install_signal_handlers();
+  try {
+    return run(opt, out_dir, step_timeout_s);
+  } catch (const cas::ConfigError& e) {
+    spdlog::error("{}", e.what());
+    return cas_dds::kExitBadInput;
+  } catch (const std::invalid_argument& e) {
+    spdlog::error("{}", e.what());
+    return cas_dds::kExitBadInput;
+  } catch (const cas_dds::DuplicateIdentity& e) {
+    spdlog::error("{}", e.what());
+    return cas_dds::kExitDuplicate;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return cas_dds::kExitFailure;
+  }
+}

@@ -1,0 +1,122 @@
+// channel_emulator: owns the true channel field, as a Fast DDS node around
+// ChannelEmulator.
+//   channel_emulator --scenario FILE [--domain N] [--seed N] [--set K=V]...
+// Publishes the a-priori survey (latched, so late robots get it), then for
+// every decision map: drops it if the SNR at the robot's cell is below
+// threshold, else corrupts every bit (eq. 2) and forwards it to the base
+// station; reports every outcome to the robots and the base station. Malformed
+// maps are dropped and counted.
+#include <spdlog/spdlog.h>
+
+#include "cas_dds/convert.hpp"
+#include "cas_dds/endpoint.hpp"
+#include "cas_dds/node.hpp"
+#include "cas_dds/presence.hpp"
+#include "cas_dds/types.hpp"
+#include "channel_emulator.hpp"
+
+namespace {
+
+int run(const cas_dds::NodeOptions& opt) {
+  const cas::Scenario s = opt.load();
+  const std::size_t n = s.robots.size();
+  spdlog::info("generating the channel field ({} x {} cells)", cas::Grid(s.workspace).nx(), cas::Grid(s.workspace).ny());
+  const cas::ChannelEmulator em(s);
+  if (em.field().shadowing_stats().clipped_fraction > 0)
+    spdlog::warn("circulant embedding clipped {:.3g} of the eigenvalue mass", em.field().shadowing_stats().clipped_fraction);
+
+  const int domain = cas_dds::resolve_domain(opt.domain);
+  cas_dds::Participant::Options po;
+  po.name = "channel_emulator";
+  po.profiles_file = opt.profiles;
+  cas_dds::Participant p(domain, po);
+  cas_dds::Presence presence(p, "emulator", 0);
+  presence.ensure_unique(std::chrono::milliseconds(500));
+
+  cas_dds::Inbox<cas_idl::DecisionMap> maps;
+  cas_dds::Inbox<bool> finals;
+  cas_dds::Writer<cas_idl::ChannelSurvey> survey_writer(p, cas_dds::topics::kChannelSurvey);
+  cas_dds::Writer<cas_idl::DeliveredMap> delivered_writer(p, cas_dds::topics::kDeliveredMap);
+  cas_dds::Writer<cas_idl::LinkReport> report_writer(p, cas_dds::topics::kLinkReport);
+  cas_dds::Reader<cas_idl::DecisionMap> map_reader(p, cas_dds::topics::kDecisionMap,
+                                                   [&](const cas_idl::DecisionMap& w) { maps.push(w); });
+  cas_dds::Reader<cas_idl::StepCommand> command_reader(p, cas_dds::topics::kStepCommand, [&](const cas_idl::StepCommand& w) {
+    if (w.final()) finals.push(true);
+  });
+  survey_writer.write(cas_dds::to_wire(em.survey()));
+
+  spdlog::info("on domain {}: waiting for {} robots and the base station", domain, n);
+  const bool matched = cas_dds::wait_until(
+      [&] {
+        return map_reader.matched() >= n && report_writer.matched() >= n + 1 && delivered_writer.matched() >= 1 &&
+               command_reader.matched() >= 1;
+      },
+      cas_dds::seconds_ms(opt.discovery_timeout_s));
+  if (!matched) {
+    if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
+    spdlog::error("within {} s only {} of {} robots and {} base station appeared", opt.discovery_timeout_s,
+                  map_reader.matched(), n, delivered_writer.matched());
+    return cas_dds::kExitFailure;
+  }
+  cas_dds::Presence ready(p, "emulator_ready", 0);
+
+  std::uint64_t rejected = 0, forwarded = 0, dropped = 0;
+  for (;;) {
+    if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
+    if (!finals.drain(std::chrono::milliseconds(0)).empty()) break;
+    for (const auto& peer : presence.lost())
+      if (peer.role == "base") {
+        spdlog::error("the base station was lost");
+        return cas_dds::kExitFailure;
+      }
+    for (auto& w : maps.drain(std::chrono::milliseconds(50))) {
+      try {
+        const auto out = em.transmit(cas_dds::from_wire(std::move(w)));
+        if (out.delivered) {
+          delivered_writer.write(cas_dds::to_wire(*out.delivered));
+          ++forwarded;
+        } else {
+          ++dropped;
+        }
+        report_writer.write(cas_dds::to_wire(out.report));
+      } catch (const cas::InvalidMessage& e) {
+        ++rejected;
+        spdlog::warn("dropped a malformed decision map (robot {}, step {}): {}", w.robot(), w.step(), e.what());
+      }
+    }
+  }
+  spdlog::info("run finished: {} maps forwarded, {} dropped by the channel, {} malformed", forwarded, dropped, rejected);
+  delivered_writer.wait_for_acknowledgments(std::chrono::seconds(2));
+  report_writer.wait_for_acknowledgments(std::chrono::seconds(2));
+  return cas_dds::kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"channel_emulator: the radio channel between the robots and the base station, as a Fast DDS node"};
+  cas_dds::NodeOptions opt;
+  opt.add_to(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : cas_dds::kExitBadInput;
+  }
+  cas_dds::init_logging("channel_emulator", opt.verbose, opt.quiet);
+  cas_dds::install_signal_handlers();
+  try {
+    return run(opt);
+  } catch (const cas::ConfigError& e) {
+    spdlog::error("{}", e.what());
+    return cas_dds::kExitBadInput;
+  } catch (const std::invalid_argument& e) {
+    spdlog::error("{}", e.what());
+    return cas_dds::kExitBadInput;
+  } catch (const cas_dds::DuplicateIdentity& e) {
+    spdlog::error("{}", e.what());
+    return cas_dds::kExitDuplicate;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return cas_dds::kExitFailure;
+  }
+}

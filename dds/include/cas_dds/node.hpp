@@ -1,0 +1,85 @@
+// What every DDS node of the system shares: the common command line, logging
+// with time and role, a thread-safe inbox for samples that arrive on Fast DDS
+// threads, signal handling, and waiting with a deadline and a clear message.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "cas/config.hpp"
+
+namespace cas_dds {
+
+// Exit codes of the node programs (documented in the README).
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitFailure = 1;     // runtime failure (peer lost, timeout, I/O)
+inline constexpr int kExitBadInput = 2;    // bad scenario, flags or id
+inline constexpr int kExitDuplicate = 3;   // another process already has this identity
+inline constexpr int kExitInterrupted = 130;
+
+// Flags every node takes.
+struct NodeOptions {
+  std::string scenario_path;
+  std::optional<int> domain;
+  std::optional<std::uint64_t> seed;
+  std::vector<std::string> sets;
+  std::string profiles;  // XML profiles file (default: env, then loopback.xml)
+  double discovery_timeout_s = 30.0;
+  bool verbose = false, quiet = false;
+
+  void add_to(CLI::App& app);
+  // The scenario with --seed / --set applied. Throws cas::ConfigError.
+  cas::Scenario load() const;
+};
+
+// Sets up the global logger: "[time] [role] level: message" on stderr.
+void init_logging(const std::string& role, bool verbose, bool quiet);
+
+// SIGINT / SIGTERM set a flag that the node's loops poll.
+void install_signal_handlers();
+bool interrupted();
+
+// A queue filled by Fast DDS callbacks, drained by the node's thread.
+template <class T>
+class Inbox {
+ public:
+  void push(T v) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      items_.push_back(std::move(v));
+    }
+    cv_.notify_all();
+  }
+  // All queued items (possibly none after `timeout`).
+  std::vector<T> drain(std::chrono::milliseconds timeout) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    cv_.wait_for(lock, timeout, [&] { return !items_.empty(); });
+    std::vector<T> out(std::make_move_iterator(items_.begin()), std::make_move_iterator(items_.end()));
+    items_.clear();
+    return out;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<T> items_;
+};
+
+// Polls `ready` every 20 ms until it is true (returns true), the deadline
+// passes or a signal arrives (returns false).
+bool wait_until(const std::function<bool()>& ready, std::chrono::milliseconds timeout);
+
+inline std::chrono::milliseconds seconds_ms(double s) {
+  return std::chrono::milliseconds(static_cast<long long>(s * 1000.0));
+}
+
+}  // namespace cas_dds

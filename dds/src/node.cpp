@@ -1,0 +1,56 @@
+#include "cas_dds/node.hpp"
+
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <csignal>
+#include <thread>
+
+namespace cas_dds {
+namespace {
+std::atomic<bool> g_interrupted{false};
+extern "C" void on_signal(int) { g_interrupted.store(true); }
+}  // namespace
+
+void NodeOptions::add_to(CLI::App& app) {
+  app.add_option("--scenario", scenario_path, "scenario YAML file")->required();
+  app.add_option("--domain", domain, "DDS domain id (default: $CAS_DOMAIN, else 0)");
+  app.add_option("--seed", seed, "override the scenario seed");
+  app.add_option("--set", sets, "override a scenario key: --set channel.xi_db=6")->take_all();
+  app.add_option("--profiles", profiles, "Fast DDS XML profiles (default: $FASTRTPS_DEFAULT_PROFILES_FILE, else loopback)");
+  app.add_option("--discovery-timeout", discovery_timeout_s, "seconds to wait for the other nodes")
+      ->check(CLI::PositiveNumber);
+  app.add_flag("--verbose", verbose, "log every step");
+  app.add_flag("--quiet", quiet, "log warnings and errors only");
+}
+
+cas::Scenario NodeOptions::load() const {
+  std::vector<std::string> overrides = sets;
+  if (seed) overrides.push_back("seed=" + std::to_string(*seed));
+  return cas::load_scenario(scenario_path, overrides);
+}
+
+void init_logging(const std::string& role, bool verbose, bool quiet) {
+  auto logger = spdlog::stderr_color_mt(role);
+  logger->set_pattern("[%H:%M:%S.%e] [%n] %l: %v");
+  logger->set_level(verbose ? spdlog::level::debug : quiet ? spdlog::level::warn : spdlog::level::info);
+  spdlog::set_default_logger(logger);
+}
+
+void install_signal_handlers() {
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+}
+
+bool interrupted() { return g_interrupted.load(); }
+
+bool wait_until(const std::function<bool()>& ready, std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    if (ready()) return true;
+    if (interrupted() || std::chrono::steady_clock::now() >= deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+}
+
+}  // namespace cas_dds
