@@ -12,6 +12,7 @@
 #include <chrono>
 #include <nlohmann/json.hpp>
 #include <set>
+#include <variant>
 
 #include "base_station.hpp"
 #include "cas_dds/convert.hpp"
@@ -51,14 +52,15 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   cas_dds::Presence presence(p, "base", 0);
   presence.ensure_unique(std::chrono::milliseconds(500));
 
-  cas_dds::Inbox<cas_idl::LinkReport> outcomes;
-  cas_dds::Inbox<cas_idl::DeliveredMap> delivered;
+  // One inbox for outcomes and maps, so that any arrival wakes the loop at once.
+  using Event = std::variant<cas_idl::LinkReport, cas_idl::DeliveredMap>;
+  cas_dds::Inbox<Event> inbox;
   cas_dds::Writer<cas_idl::StepCommand> command_writer(p, cas_dds::topics::kStepCommand);
   cas_dds::Writer<cas_idl::StepStatus> status_writer(p, cas_dds::topics::kStepStatus);
   cas_dds::Reader<cas_idl::LinkReport> outcome_reader(p, cas_dds::topics::kLinkReport,
-                                                      [&](const cas_idl::LinkReport& w) { outcomes.push(w); });
+                                                      [&](const cas_idl::LinkReport& w) { inbox.push(w); });
   cas_dds::Reader<cas_idl::DeliveredMap> delivered_reader(p, cas_dds::topics::kDeliveredMap,
-                                                          [&](const cas_idl::DeliveredMap& w) { delivered.push(w); });
+                                                          [&](const cas_idl::DeliveredMap& w) { inbox.push(w); });
 
   spdlog::info("on domain {}: waiting for {} robots and the channel emulator", domain, n);
   const bool ready = cas_dds::wait_until(
@@ -81,6 +83,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   std::vector<std::uint32_t> reported;  // outcomes recorded in the previous step
   const auto step_timeout = cas_dds::seconds_ms(step_timeout_s);
   const auto run_start = std::chrono::steady_clock::now();
+  std::vector<double> step_seconds;  // command written -> step closed
 
   auto drop_lost = [&](const char* why, const std::vector<std::uint32_t>& ids) {
     for (auto id : ids) {
@@ -96,22 +99,19 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     cas::StepCommand cmd;
     cmd.step = static_cast<std::uint32_t>(k);
     cmd.reported_robots = reported;
+    const auto step_start = std::chrono::steady_clock::now();
     command_writer.write(cas_dds::to_wire(cmd));
-    const auto deadline = std::chrono::steady_clock::now() + step_timeout;
+    const auto deadline = step_start + step_timeout;
     while (!bs.ready_to_close(live)) {
       if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-      // Outcomes come last from the emulator: wait on them, briefly.
-      for (auto& w : outcomes.drain(std::chrono::milliseconds(2))) try {
-          bs.on_outcome(cas_dds::from_wire(w));
+      for (auto& ev : inbox.drain(std::chrono::milliseconds(50))) try {
+          if (auto* o = std::get_if<cas_idl::LinkReport>(&ev))
+            bs.on_outcome(cas_dds::from_wire(*o));
+          else
+            bs.on_delivered(cas_dds::from_wire(std::move(std::get<cas_idl::DeliveredMap>(ev))));
         } catch (const cas::InvalidMessage& e) {
           bs.count_rejected();
-          spdlog::warn("dropped an outcome: {}", e.what());
-        }
-      for (auto& w : delivered.drain(std::chrono::milliseconds(0))) try {
-          bs.on_delivered(cas_dds::from_wire(std::move(w)));
-        } catch (const cas::InvalidMessage& e) {
-          bs.count_rejected();
-          spdlog::warn("dropped a delivered map: {}", e.what());
+          spdlog::warn("dropped a malformed message: {}", e.what());
         }
       if (bs.ready_to_close(live)) break;
       std::vector<std::uint32_t> gone;
@@ -135,6 +135,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
       }
     }
     const cas::StepStatus st = bs.close_step();
+    step_seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - step_start).count());
     writer.write_step(st, bs.last_rows());
     status_writer.write(cas_dds::to_wire(st));
     reported.clear();
@@ -151,6 +152,8 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   nlohmann::json extra;
   extra["discovery_seconds"] = discovery_s;
   extra["steps_per_second"] = s.steps / std::max(run_s, 1e-9);
+  std::sort(step_seconds.begin(), step_seconds.end());
+  extra["step_seconds_median"] = step_seconds.empty() ? 0.0 : step_seconds[step_seconds.size() / 2];
   extra["domain"] = domain;
   writer.write_summary(s, bs, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), extra.dump());
   command_writer.wait_for_acknowledgments(std::chrono::seconds(2));

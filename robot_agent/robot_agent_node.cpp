@@ -7,7 +7,8 @@
 // measurements are shared), plan, move, sense and publish the decision map.
 #include <spdlog/spdlog.h>
 
-#include <map>
+#include <deque>
+#include <variant>
 
 #include "cas_dds/convert.hpp"
 #include "cas_dds/endpoint.hpp"
@@ -29,26 +30,35 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   cas_dds::Presence presence(p, "robot", id);
   presence.ensure_unique(std::chrono::milliseconds(500));
 
-  cas_dds::Inbox<cas::ChannelSurvey> surveys;
-  cas_dds::Inbox<cas::StepCommand> commands;
-  cas_dds::Inbox<cas::LinkReport> reports;
+  // One inbox for everything, so that any arrival wakes the loop at once.
+  using Event = std::variant<cas::ChannelSurvey, cas::StepCommand, cas::LinkReport>;
+  cas_dds::Inbox<Event> inbox;
   cas_dds::Reader<cas_idl::ChannelSurvey> survey_reader(
-      p, cas_dds::topics::kChannelSurvey, [&](const cas_idl::ChannelSurvey& w) { surveys.push(cas_dds::from_wire(w)); });
+      p, cas_dds::topics::kChannelSurvey, [&](const cas_idl::ChannelSurvey& w) { inbox.push(cas_dds::from_wire(w)); });
   cas_dds::Reader<cas_idl::StepCommand> command_reader(
-      p, cas_dds::topics::kStepCommand, [&](const cas_idl::StepCommand& w) { commands.push(cas_dds::from_wire(w)); });
+      p, cas_dds::topics::kStepCommand, [&](const cas_idl::StepCommand& w) { inbox.push(cas_dds::from_wire(w)); });
   cas_dds::Reader<cas_idl::LinkReport> report_reader(
-      p, cas_dds::topics::kLinkReport, [&](const cas_idl::LinkReport& w) { reports.push(cas_dds::from_wire(w)); });
+      p, cas_dds::topics::kLinkReport, [&](const cas_idl::LinkReport& w) { inbox.push(cas_dds::from_wire(w)); });
   cas_dds::Writer<cas_idl::DecisionMap> map_writer(p, cas_dds::topics::kDecisionMap);
 
   spdlog::info("robot {} on domain {}: waiting for the channel survey and the base station", id, domain);
   const auto discovery = cas_dds::seconds_ms(opt.discovery_timeout_s);
-  bool have_survey = cas_dds::wait_until(
+  std::deque<cas::StepCommand> pending;
+  auto dispatch = [&](std::vector<Event> events) {
+    for (auto& ev : events) {
+      if (auto* sv = std::get_if<cas::ChannelSurvey>(&ev)) {
+        if (!agent.has_survey()) agent.on_survey(*sv);
+      } else if (auto* c = std::get_if<cas::StepCommand>(&ev)) {
+        pending.push_back(std::move(*c));
+      } else {
+        agent.on_link_report(std::get<cas::LinkReport>(ev));
+      }
+    }
+  };
+  const bool have_survey = cas_dds::wait_until(
       [&] {
-        for (auto& sv : surveys.drain(std::chrono::milliseconds(0))) {
-          agent.on_survey(sv);
-          return true;
-        }
-        return false;
+        dispatch(inbox.drain(std::chrono::milliseconds(0)));
+        return agent.has_survey();
       },
       discovery);
   if (!have_survey) {
@@ -71,6 +81,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
 
   std::uint32_t last_step = 0;
   const auto step_timeout = cas_dds::seconds_ms(step_timeout_s);
+  auto waiting_since = std::chrono::steady_clock::now();
   for (;;) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
     for (const auto& peer : presence.lost())
@@ -78,28 +89,28 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
         spdlog::error("the base station was lost at step {}", last_step);
         return cas_dds::kExitFailure;
       }
-    for (auto& r : reports.drain(std::chrono::milliseconds(0))) agent.on_link_report(r);
-    for (auto& cmd : commands.drain(std::chrono::milliseconds(50))) {
+    dispatch(inbox.drain(std::chrono::milliseconds(50)));
+    while (!pending.empty()) {
+      const cas::StepCommand& cmd = pending.front();
       if (cmd.final) {
         spdlog::info("robot {}: run finished after step {}", id, last_step);
         return cas_dds::kExitOk;
       }
-      if (cmd.step <= last_step) continue;  // a repeat
+      if (cmd.step <= last_step) {  // a repeat
+        pending.pop_front();
+        continue;
+      }
       if (cmd.step != last_step + 1) {
         spdlog::error("step {} announced after step {}: steps were missed", cmd.step, last_step);
         return cas_dds::kExitFailure;
       }
-      // The reports of the previous step may trail the command (other topic).
-      const bool have = cas_dds::wait_until(
-          [&] {
-            for (auto& r : reports.drain(std::chrono::milliseconds(0))) agent.on_link_report(r);
-            return agent.has_reports(cmd.step - 1, cmd.reported_robots);
-          },
-          step_timeout);
-      if (!have) {
-        if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-        spdlog::error("no link report for step {} within {} s", cmd.step - 1, step_timeout_s);
-        return cas_dds::kExitFailure;
+      // The reports of the previous step may trail the command (another topic).
+      if (!agent.has_reports(cmd.step - 1, cmd.reported_robots)) {
+        if (std::chrono::steady_clock::now() - waiting_since > step_timeout) {
+          spdlog::error("no link report for step {} within {} s", cmd.step - 1, step_timeout_s);
+          return cas_dds::kExitFailure;
+        }
+        break;
       }
       const cas::DecisionMap m = agent.act(cmd.step);
       if (!map_writer.write(cas_dds::to_wire(m))) {
@@ -108,6 +119,8 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
       }
       spdlog::debug("step {}: at cell {}, map of {} runs", cmd.step, agent.position(), m.cells.size());
       last_step = cmd.step;
+      pending.pop_front();
+      waiting_since = std::chrono::steady_clock::now();
     }
   }
 }
