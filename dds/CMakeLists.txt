@@ -86,3 +86,6 @@ if(CAS_BUILD_TESTS)
             $<TARGET_FILE:dds_pingpong> --role both --domain 88 --samples 200)
   set_tests_properties(dds_selftest dds_pingpong_loopback PROPERTIES LABELS dds TIMEOUT 120)
 endif()
+
+add_executable(dds_inject tests/inject.cpp)
+target_link_libraries(dds_inject PRIVATE cas_dds)

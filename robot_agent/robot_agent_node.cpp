@@ -8,6 +8,7 @@
 #include <spdlog/spdlog.h>
 
 #include <deque>
+#include <optional>
 #include <variant>
 
 #include "cas_dds/convert.hpp"
@@ -81,7 +82,8 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
 
   std::uint32_t last_step = 0;
   const auto step_timeout = cas_dds::seconds_ms(step_timeout_s);
-  auto waiting_since = std::chrono::steady_clock::now();
+  // Since when the next step waits for its link reports (a zero epoch = not waiting).
+  std::chrono::steady_clock::time_point blocked_since{};
   for (;;) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
     for (const auto& peer : presence.lost())
@@ -106,7 +108,8 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
       }
       // The reports of the previous step may trail the command (another topic).
       if (!agent.has_reports(cmd.step - 1, cmd.reported_robots)) {
-        if (std::chrono::steady_clock::now() - waiting_since > step_timeout) {
+        if (blocked_since.time_since_epoch().count() == 0) blocked_since = std::chrono::steady_clock::now();
+        if (std::chrono::steady_clock::now() - blocked_since > step_timeout) {
           spdlog::error("no link report for step {} within {} s", cmd.step - 1, step_timeout_s);
           return cas_dds::kExitFailure;
         }
@@ -120,7 +123,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
       spdlog::debug("step {}: at cell {}, map of {} runs", cmd.step, agent.position(), m.cells.size());
       last_step = cmd.step;
       pending.pop_front();
-      waiting_since = std::chrono::steady_clock::now();
+      blocked_since = {};
     }
   }
 }

@@ -168,19 +168,12 @@ TEST(EstimateChannelParams, RecoversTrendAndSillOfAKnownField) {
   std::printf("trend: worst |error| / sd %.2f; xi: worst %.1f %%, mean %.3f\n", worst_z, 100 * worst_xi, mean_xi);
 }
 
-// KNOWN FAILURE (library inaccuracy, see the report): the semivariogram in
-// estimate_channel_params uses 24 equal bins up to half the sample diagonal
-// (here 1.46 m wide up to 35 m, i.e. 0.37 beta wide and out to 9 beta), so
-// the first bin already averages lags 0.5 .. 1.46 m and most of the weight is
-// on the flat part beyond the range; the nugget (omega) and the range (beta)
-// are then poorly identified. On these fields it returns omega (true 2.00 dB)
-// = 0.10 and 0.09 dB at seeds 102 and 103 (the nugget fitted as 0, left at
-// the 0.02 xi floor), 0.64 at 106, 1.20 at 101, 2.82 at 104 and 2.92 at 105
-// (6 of 8 outside 40 %), and beta = 9.06 and 9.47 m (true 4) at seeds 104, 105.
-// The same weighted fit on the same OLS residuals with 24 bins of 0.5 m (to
-// 12 m = 3 beta) gives omega in [1.37, 2.35] and beta in [3.05, 5.43] on all
-// 8 seeds (with the true trend: omega in [1.37, 2.32]), so the tolerances
-// below (omega 40 %, beta 50 % per field) are attainable from these samples.
+// The nugget (omega) and the range (beta) from 1500 samples of a 50 m field.
+// (This test first failed against a variogram of 24 equal bins out to half
+// the sample diagonal, which returned omega 0.09 .. 2.92 dB and beta up to
+// 9.5 m on these fields. With cell-wide bins out to a sixth of the diagonal,
+// Cressie weights and bins of >= 10 pairs it measures omega 1.85 .. 2.01 dB
+// and beta 3.0 .. 5.9 m.)
 TEST(EstimateChannelParams, RecoversNuggetAndRangeOfAKnownField) {
   for (const auto& e : recovery_runs()) {
     EXPECT_NEAR(e.omega, 1.9975, 0.40 * 1.9975);
@@ -343,14 +336,15 @@ TEST(ChannelPredictor, IncrementalUpdatesMatchDenseAndBatch) {
 
 TEST(ChannelPredictor, IncrementalMatchesBatchAtARefitWithEstimatedParameters) {
   // With estimated parameters the variogram is refitted when the sample count
-  // doubles (header), so a predictor fed one sample per prediction refits at
-  // N = 1, 2 (vague defaults), 4, 8, 16, 32. At N = 32 it has refitted on
-  // exactly the samples a batch predictor fits on, and rebuilt its factor:
-  // the two must agree (parameters and predictions to 1e-12). (Between
-  // refits the estimated parameters depend on when the samples arrived.)
+  // has grown by a quarter since the last fit (4 N >= 5 N_fit, header), so a
+  // predictor fed one sample per prediction refits at N = 1, 2, 3, 4, 5, 7, 9,
+  // 12, 15, 19, 24, 30. At N = 30 it has refitted on exactly the samples a
+  // batch predictor fits on, and rebuilt its factor: the two must agree
+  // (parameters and predictions to 1e-12). (Between refits the estimated
+  // parameters depend on when the samples arrived.)
   // Default neighbourhood: the predictions beyond it are in local mode.
   const Field f(paper_like(7));
-  const Samples smp = draw(f, 32, 79);
+  const Samples smp = draw(f, 30, 79);
   AssessmentConfig cfg;
   ChannelPredictor inc(f.grid, f.pl, cfg, std::nullopt), batch(f.grid, f.pl, cfg, std::nullopt);
   const Point2 probe = f.grid.centre(f.grid.index(10, 10));

@@ -93,10 +93,11 @@ TEST(Emulator, RejectsMalformedMaps) {
 }
 
 TEST(BaseStation, RejectsMalformedAndInconsistentMaps) {
-  const Scenario s = test::paper_scenario();
+  Scenario s = test::paper_scenario();
+  s.robots[2].start_m = {15.2, 15.8};  // next to the base station: connected
   const ChannelEmulator em(s);
   BaseStation bs(s);
-  RobotAgent r(s, 2);  // starts connected
+  RobotAgent r(s, 2);
   const DecisionMap m = r.act(1);
   const auto out = em.transmit(m);
   ASSERT_TRUE(out.delivered);

@@ -90,6 +90,7 @@ TEST(Simulation, EveryStrategyRuns) {
 
 TEST(Simulation, SharedMeasurementsChangeTheRun) {
   Scenario s = test::paper_scenario();
+  s.seed = 2;  // a seed where the robots keep moving (with seed 1 they settle early)
   s.steps = 60;
   const RunOutput a = run_to_files(s, "share_a");
   s.assessment.share_measurements = true;

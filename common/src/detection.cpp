@@ -23,7 +23,7 @@ double q_function(double x) { return 0.5 * std::erfc(x * kInvSqrt2); }
 double log_q(double x) {
   if (std::isnan(x)) return x;
   if (x == std::numeric_limits<double>::infinity()) return kNegInf;
-  if (x < -5.0) return std::log1p(-q_function(-x));
+  if (x < 0.0) return std::log1p(-q_function(-x));  // relative accuracy where Q is near 1
   if (x <= 25.0) return std::log(q_function(x));
   // Q(x) = phi(x) / (x + 1/(x + 2/(x + 3/(x + ...)))), evaluated backwards;
   // 40 terms are exact to rounding for x > 25.

@@ -86,7 +86,10 @@ ChannelParams estimate_channel_params(const std::vector<Point2>& positions, cons
     xmin = std::min(xmin, positions[i][0]), xmax = std::max(xmax, positions[i][0]);
     ymin = std::min(ymin, positions[i][1]), ymax = std::max(ymax, positions[i][1]);
   }
-  const double max_lag = 0.5 * std::hypot(xmax - xmin, ymax - ymin);
+  // The variogram is fitted out to a quarter of the sample extent's diagonal
+  // (beyond, pairs are few and the exponential has long saturated), in bins
+  // no wider than a cell, so the nugget and the range are resolved.
+  const double max_lag = std::hypot(xmax - xmin, ymax - ymin) / 6.0;
   ChannelParams p;
   p.K_db = t.K;
   p.n_pl = t.n;
@@ -98,7 +101,7 @@ ChannelParams estimate_channel_params(const std::vector<Point2>& positions, cons
     p.omega_db = std::max(p.omega_db, 0.05);
     return p;
   }
-  constexpr int kBins = 24;
+  const int kBins = std::clamp(static_cast<int>(std::ceil(max_lag / cell_m)), 8, 64);
   const double width = max_lag / kBins;
   std::vector<double> sum(kBins, 0), cnt(kBins, 0), dsum(kBins, 0);
   for (std::size_t i = 0; i < M; ++i)
@@ -111,10 +114,21 @@ ChannelParams estimate_channel_params(const std::vector<Point2>& positions, cons
       sum[b] += 0.5 * de * de, cnt[b] += 1, dsum[b] += d;
     }
   std::vector<double> dbar, gam, w;
+  // Bins with a handful of pairs are noise: with a small survey the first
+  // (shortest-lag) bins hold one or two pairs, and fitting them pins the
+  // nugget at whatever those pairs happen to say (often 0). The intercept is
+  // better extrapolated from the bins that carry weight.
+  const double min_pairs = 10.0;
   for (int b = 0; b < kBins; ++b)
-    if (cnt[b] > 0) dbar.push_back(dsum[b] / cnt[b]), gam.push_back(sum[b] / cnt[b]), w.push_back(cnt[b]);
+    if (cnt[b] >= min_pairs) {
+      // Cressie's weights N_b / gamma_b^2: a bin's semivariance has variance
+      // ~ 2 gamma^2 / N_b, so the short lags (small gamma), which carry the
+      // nugget and the range, are not drowned by the many pairs of the sill.
+      const double g = sum[b] / cnt[b];
+      dbar.push_back(dsum[b] / cnt[b]), gam.push_back(g), w.push_back(cnt[b] / std::max(g * g, 1e-12));
+    }
   double best = std::numeric_limits<double>::infinity(), c0 = 0.5 * var, c1 = 0.5 * var, beta = 10 * cell_m;
-  const double bmin = std::max(0.25 * cell_m, 1e-3), bmax = 4 * max_lag;
+  const double bmin = std::max(0.25 * cell_m, 1e-3), bmax = 2 * max_lag;
   constexpr int kBetas = 160;
   std::vector<double> f(dbar.size());
   for (int k = 0; k < kBetas && dbar.size() >= 2; ++k) {
@@ -276,7 +290,11 @@ void ChannelPredictor::extend_factor(std::size_t n_new) {
 void ChannelPredictor::refresh() {
   const std::size_t N = pos_.size();
   if (N == 0) throw std::logic_error("ChannelPredictor: no channel samples to predict from");
-  if (estimate_ && (!fitted_ || (N >= 2 * fitted_at_ && N > fitted_at_))) {
+  // Refit when the set has grown by a quarter since the last fit: often
+  // enough that a robot's own path samples (the short lags a sparse survey
+  // lacks) soon shape the estimate, rarely enough that rebuilding the factor
+  // stays cheap (geometric schedule, amortised O(N^2) per sample).
+  if (estimate_ && (!fitted_ || (4 * N >= 5 * fitted_at_ && N > fitted_at_))) {
     if (N >= 3) {
       const ChannelParams q = estimate_channel_params(pos_, y_, path_loss_, grid_.cell_m());
       p_.xi_db = q.xi_db, p_.beta_m = q.beta_m, p_.omega_db = q.omega_db;

@@ -60,7 +60,9 @@ struct LinkModel {
   explicit LinkModel(const ChannelConfig& c) : noise_db(c.noise_db), snr_threshold_db(c.snr_threshold_db) {}
   // P_TH,dB = 10 log10(sigma_th^2 SNR_TH)
   double power_threshold_db() const { return noise_db + snr_threshold_db; }
-  bool kept(double power_db) const { return power_db - noise_db > snr_threshold_db; }
+  // Compared in the power domain against P_TH (not SNR against SNR_TH), so
+  // kept(power_threshold_db()) is false for every (noise, threshold) pair.
+  bool kept(double power_db) const { return power_db > power_threshold_db(); }
   double noise_variance() const { return std::pow(10.0, noise_db / 10.0); }
   double noise_std() const { return std::pow(10.0, noise_db / 20.0); }
   static double amplitude(double power_db) { return std::pow(10.0, power_db / 20.0); }

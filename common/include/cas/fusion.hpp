@@ -20,10 +20,28 @@ inline double log_add_exp(double x, double y) {
 }
 
 // Eq. 9: log L_b = log(pi_d e^a + 1 - pi_d) - log(pi_f e^a + 1 - pi_f) with
-// a = 2 h z / sigma_th^2. Near the base station a exceeds 1e4, so the
-// exponentials are never formed.
+// a = 2 h z / sigma_th^2. Near the base station |a| exceeds 1e4, so the
+// exponentials are never formed; and the two log-sum-exps are differenced by
+// their dominant terms symbolically, so a itself cancels exactly instead of
+// leaving its rounding error (~1e-12 at a = 1e4) in the result.
 inline double log_lr_received(const DetectionLogs& d, double a) {
-  return log_add_exp(d.log_pd + a, d.log_1m_pd) - log_add_exp(d.log_pf + a, d.log_1m_pf);
+  constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+  // log(e^x + e^y) = m + log1p(e^-|x - y|), m = max(x, y); r is the log1p part.
+  auto tail = [](double x, double y) {
+    if (x == kNegInf && y == kNegInf) return 0.0;
+    const double d = -std::abs(x - y);
+    return d < -50.0 ? 0.0 : std::log1p(std::exp(d));
+  };
+  const double x1 = d.log_pd + a, y1 = d.log_1m_pd, x2 = d.log_pf + a, y2 = d.log_1m_pf;
+  const bool first_x = x1 >= y1, second_x = x2 >= y2;
+  double head;
+  if (first_x && second_x)
+    head = d.log_pd - d.log_pf;  // (log pd + a) - (log pf + a)
+  else if (!first_x && !second_x)
+    head = d.log_1m_pd - d.log_1m_pf;
+  else
+    head = (first_x ? x1 : y1) - (second_x ? x2 : y2);
+  return head + tail(x1, y1) - tail(x2, y2);
 }
 
 // Eq. 10-11 with s = 1/2: log of the bound pi0^1/2 (1 - pi0)^1/2 prod_i B_i,

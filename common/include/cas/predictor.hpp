@@ -8,7 +8,7 @@
 // one row to a Cholesky factor of U (O(N^2)) and one term to the 2x2 normal
 // equations, never a refactorization. xi, beta, omega come from an exponential
 // semivariogram with nugget fitted to the trend residuals (or are the true
-// values), refitted when the sample count doubles. Once the set is larger than
+// values), refitted when the sample count has grown by a quarter. Once the set is larger than
 // the neighbourhood, kriging uses the nearest `neighbourhood` samples only.
 #pragma once
 

@@ -1,0 +1,82 @@
+// dds_inject: a test publisher that injects malformed samples into a running
+// system, to check that every node drops and counts them and carries on.
+//   dds_inject --domain N --robots R --steps S [--count K]
+// Publishes, K times each: decision maps from an unknown robot, with cells
+// outside the grid and with bits that do not match the cells (to the channel
+// emulator); delivered maps for a step that is not open, and with soft values
+// that do not match the cells (to the base station); link reports from an
+// unknown robot (to the base station and the robots).
+#include <chrono>
+#include <iostream>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+
+#include "cas_dds/convert.hpp"
+#include "cas_dds/endpoint.hpp"
+#include "cas_dds/types.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"dds_inject: publishes malformed samples (tests only)"};
+  int domain = 0, count = 3;
+  std::uint32_t robots = 3, steps = 150, cells = 3600;
+  app.add_option("--domain", domain)->required();
+  app.add_option("--robots", robots);
+  app.add_option("--steps", steps);
+  app.add_option("--cells", cells, "grid size in cells");
+  app.add_option("--count", count);
+  CLI11_PARSE(app, argc, argv);
+  try {
+    cas_dds::Participant::Options po;
+    po.name = "dds_inject";
+    cas_dds::Participant p(cas_dds::resolve_domain(domain), po);
+    cas_dds::Writer<cas_idl::DecisionMap> maps(p, cas_dds::topics::kDecisionMap);
+    cas_dds::Writer<cas_idl::DeliveredMap> delivered(p, cas_dds::topics::kDeliveredMap);
+    cas_dds::Writer<cas_idl::LinkReport> reports(p, cas_dds::topics::kLinkReport);
+    if (!maps.wait_for_matched(1, std::chrono::seconds(20)) || !delivered.wait_for_matched(1, std::chrono::seconds(20))) {
+      std::cerr << "dds_inject: no channel emulator / base station to inject into\n";
+      return 1;
+    }
+    int sent = 0;
+    for (int i = 0; i < count; ++i) {
+      cas::DecisionMap m;
+      m.robot = robots + 7;  // unknown robot
+      m.step = 1;
+      m.poses = {0};
+      m.cells = {{0, 8}};
+      m.bits = {0};
+      maps.write(cas_dds::to_wire(m));
+      m.robot = 0;
+      m.cells = {{cells - 4, 8}};  // runs past the end of the grid
+      maps.write(cas_dds::to_wire(m));
+      m.cells = {{0, 8}};
+      m.bits = {0, 0, 0};  // 3 bytes of bits for 8 cells
+      maps.write(cas_dds::to_wire(m));
+      sent += 3;
+
+      cas::DeliveredMap d;
+      d.robot = 1;
+      d.step = steps + 50;  // never the open step
+      d.amplitude = 1e-3;
+      d.poses = {0};
+      d.cells = {{0, 4}};
+      d.soft = {1, 1, 1, 1};
+      delivered.write(cas_dds::to_wire(d));
+      d.step = 0;
+      d.soft = {1, 1};  // 2 soft values for 4 cells
+      delivered.write(cas_dds::to_wire(d));
+      cas::LinkReport r{robots + 3, 1, 0, -50.0, true};  // unknown robot
+      reports.write(cas_dds::to_wire(r));
+      sent += 3;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    maps.wait_for_acknowledgments(std::chrono::seconds(5));
+    delivered.wait_for_acknowledgments(std::chrono::seconds(5));
+    reports.wait_for_acknowledgments(std::chrono::seconds(5));
+    std::cout << "dds_inject: " << sent << " malformed samples published\n";
+  } catch (const std::exception& e) {
+    std::cerr << "dds_inject: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

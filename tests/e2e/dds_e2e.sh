@@ -1,0 +1,174 @@
+#!/usr/bin/env bash
+# End-to-end tests of the distributed system on localhost, one case per call:
+#   tests/e2e/dds_e2e.sh BUILD_DIR CASE
+# Every case runs on its own DDS domain, with the loopback-only profiles, and
+# leaves no process behind. Cases: paper, corner, order_base_first,
+# order_robots_first, order_emulator_last, kill_robot, two_runs, malformed,
+# duplicate_id, discovery_timeout, bad_input.
+set -euo pipefail
+build=$(cd "$1" && pwd)
+case_name=$2
+src=$(cd "$(dirname "$0")/../.." && pwd)
+export FASTRTPS_DEFAULT_PROFILES_FILE="$src/dds/profiles/loopback.xml"
+work=$(mktemp -d "${TMPDIR:-/tmp}/cas_e2e_${case_name}_XXXX")
+pids=()
+cleanup() {
+  local rc=$?
+  for p in "${pids[@]+"${pids[@]}"}"; do kill -9 "$p" 2>/dev/null || true; done
+  for p in "${pids[@]+"${pids[@]}"}"; do wait "$p" 2>/dev/null || true; done
+  "$src/dds/shm_clean.sh" >/dev/null 2>&1 || true
+  if [ "$rc" -eq 0 ]; then rm -rf "$work"; else echo "e2e $case_name: FAILED (rc $rc); files kept in $work" >&2; fi
+}
+trap cleanup EXIT
+
+fail() { echo "e2e $case_name: $*" >&2; exit 1; }
+sim() { "$build/apps/cas_sim" "$@" >/dev/null; }
+same() {  # same DIR_A DIR_B: metrics.csv and trajectories.csv byte-identical
+  cmp "$1/metrics.csv" "$2/metrics.csv" || fail "metrics.csv differs: $1 vs $2"
+  cmp "$1/trajectories.csv" "$2/trajectories.csv" || fail "trajectories.csv differs: $1 vs $2"
+}
+json() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))$2)" "$1"; }
+start() {  # start NAME CMD...: background process, log in $work/NAME.log
+  local name=$1; shift
+  "$@" 2>"$work/$name.log" >/dev/null &
+  pids+=($!)
+  eval "pid_$name=$!"
+}
+wait_pid() {  # wait_pid NAME: its exit status
+  local v="pid_$1" rc=0
+  wait "${!v}" || rc=$?
+  echo "$rc"
+}
+emu() { start emulator "$build/channel_emulator/channel_emulator" --scenario "$1" --domain "$2" "${@:3}"; }
+base() { start base "$build/base_station/base_station" --scenario "$1" --domain "$2" --out "$3" "${@:4}"; }
+robot() { start "robot_$3" "$build/robot_agent/robot_agent" --scenario "$1" --domain "$2" --id "$3" "${@:4}"; }
+all_ok() {
+  for n in "$@"; do
+    local rc; rc=$(wait_pid "$n")
+    [ "$rc" -eq 0 ] || { cat "$work/$n.log" >&2; fail "$n exited with $rc"; }
+  done
+}
+
+paper=$src/scenarios/paper.yaml
+corner=$src/scenarios/corner_base.yaml
+
+case "$case_name" in
+  paper)  # distributed == cas_sim, bit for bit, and nothing leaves the loopback
+    sim --scenario "$paper" --seed 1 --out "$work/sim"
+    "$src/dds/check_loopback.sh" "$src/scripts/run_local.sh" "$paper" --seed 1 --domain 161 \
+      --out "$work/dds" --build-dir "$build" >"$work/run.log" 2>&1 || { cat "$work/run.log" >&2; fail "run_local failed"; }
+    same "$work/sim" "$work/dds"
+    grep -q "PASS" "$work/run.log" || fail "loopback check did not pass"
+    [ "$(json "$work/dds/summary.json" "['lost_robots']")" = "[]" ] || fail "robots lost"
+    ;;
+  corner)
+    sim --scenario "$corner" --seed 11 --out "$work/sim"
+    "$src/scripts/run_local.sh" "$corner" --seed 11 --domain 162 --out "$work/dds" --build-dir "$build" >/dev/null
+    same "$work/sim" "$work/dds"
+    ;;
+  order_base_first|order_robots_first|order_emulator_last)
+    d=$((163 + RANDOM % 3)); [ "$case_name" = order_base_first ] && d=163
+    [ "$case_name" = order_robots_first ] && d=164; [ "$case_name" = order_emulator_last ] && d=165
+    sim --scenario "$paper" --seed 5 --steps 60 --out "$work/sim"
+    args=(--seed 5 --set steps=60)
+    case "$case_name" in
+      order_base_first)
+        base "$paper" $d "$work/dds" "${args[@]}"; sleep 1
+        emu "$paper" $d "${args[@]}"; sleep 0.5
+        for i in 0 1 2; do robot "$paper" $d $i "${args[@]}"; done ;;
+      order_robots_first)
+        for i in 0 1 2; do robot "$paper" $d $i "${args[@]}"; done; sleep 1
+        base "$paper" $d "$work/dds" "${args[@]}"; sleep 0.5
+        emu "$paper" $d "${args[@]}" ;;
+      order_emulator_last)
+        robot "$paper" $d 2 "${args[@]}"; base "$paper" $d "$work/dds" "${args[@]}"
+        robot "$paper" $d 0 "${args[@]}"; robot "$paper" $d 1 "${args[@]}"; sleep 1.5
+        emu "$paper" $d "${args[@]}" ;;
+    esac
+    all_ok base emulator robot_0 robot_1 robot_2
+    same "$work/sim" "$work/dds"
+    ;;
+  kill_robot)  # robot 1 killed mid-run: the run completes and records the loss
+    d=166
+    emu "$paper" $d; base "$paper" $d "$work/dds" --step-timeout 3
+    for i in 0 1 2; do robot "$paper" $d $i; done
+    for _ in $(seq 200); do
+      [ -f "$work/dds/metrics.csv" ] && [ "$(wc -l <"$work/dds/metrics.csv")" -gt 40 ] && break
+      sleep 0.05
+    done
+    kill -9 "$pid_robot_1"
+    t0=$(date +%s)
+    rc=$(wait_pid base); t1=$(date +%s)
+    [ "$rc" -eq 0 ] || { cat "$work/base.log" >&2; fail "base_station exited with $rc"; }
+    [ $((t1 - t0)) -le 30 ] || fail "the run took $((t1 - t0)) s after the kill"
+    all_ok emulator robot_0 robot_2
+    [ "$(json "$work/dds/summary.json" "['lost_robots']")" = "[1]" ] || fail "loss not recorded: $(cat "$work/dds/summary.json")"
+    [ "$(json "$work/dds/summary.json" "['steps']")" = "150" ] || fail "run did not finish"
+    [ "$(wc -l <"$work/dds/metrics.csv")" -eq 151 ] || fail "metrics.csv incomplete"
+    lost=$(json "$work/dds/summary.json" "['per_robot'][1]['lost_at_step']")
+    [ "$lost" -gt 30 ] && [ "$lost" -lt 150 ] || fail "lost_at_step $lost"
+    grep -q "robot 1 lost" "$work/base.log" || fail "no loss message in the base station log"
+    ;;
+  two_runs)  # two runs at once on two domains do not interfere
+    sim --scenario "$paper" --seed 21 --out "$work/sim_a"
+    sim --scenario "$corner" --seed 22 --out "$work/sim_b"
+    "$src/scripts/run_local.sh" "$paper" --seed 21 --domain 167 --out "$work/a" --build-dir "$build" >/dev/null &
+    pa=$!; pids+=($pa)
+    "$src/scripts/run_local.sh" "$corner" --seed 22 --domain 168 --out "$work/b" --build-dir "$build" >/dev/null &
+    pb=$!; pids+=($pb)
+    wait $pa || fail "run a failed"
+    wait $pb || fail "run b failed"
+    same "$work/sim_a" "$work/a"
+    same "$work/sim_b" "$work/b"
+    ;;
+  malformed)  # malformed samples are dropped and counted; the run is unchanged
+    d=169
+    sim --scenario "$paper" --seed 3 --out "$work/sim"
+    emu "$paper" $d --seed 3; base "$paper" $d "$work/dds" --seed 3
+    for i in 0 1 2; do robot "$paper" $d $i --seed 3; done
+    "$build/dds/dds_inject" --domain $d --count 4 >"$work/inject.log" 2>&1 || { cat "$work/inject.log" >&2; fail "injector failed"; }
+    all_ok base emulator robot_0 robot_1 robot_2
+    same "$work/sim" "$work/dds"
+    n=$(json "$work/dds/summary.json" "['rejected_messages']")
+    [ "$n" -ge 12 ] || fail "base station counted $n rejected messages, expected >= 12"
+    m=$(grep -c "dropped a malformed decision map" "$work/emulator.log" || true)
+    [ "$m" -ge 12 ] || fail "channel emulator dropped $m malformed maps, expected 12"
+    ;;
+  duplicate_id)  # a second robot with the same id refuses to run
+    d=170
+    robot "$paper" $d 0 --discovery-timeout 20
+    sleep 1
+    rc=0; "$build/robot_agent/robot_agent" --scenario "$paper" --domain $d --id 0 2>"$work/dup.log" >/dev/null || rc=$?
+    [ "$rc" -eq 3 ] || { cat "$work/dup.log" >&2; fail "duplicate exited with $rc, expected 3"; }
+    grep -q "duplicate identity" "$work/dup.log" || fail "no clear message: $(cat "$work/dup.log")"
+    ;;
+  discovery_timeout)  # a participant that never appears: clear message, non-zero exit
+    d=171
+    rc=0; "$build/base_station/base_station" --scenario "$paper" --domain $d --out "$work/x" --discovery-timeout 2 \
+      2>"$work/base.log" >/dev/null || rc=$?
+    [ "$rc" -eq 1 ] || fail "base_station exited with $rc"
+    grep -q "robot 0, robot 1, robot 2, channel_emulator" "$work/base.log" || fail "message: $(cat "$work/base.log")"
+    [ ! -e "$work/x" ] || fail "results folder created without a run"
+    rc=0; "$build/robot_agent/robot_agent" --scenario "$paper" --domain $d --id 1 --discovery-timeout 2 \
+      2>"$work/robot.log" >/dev/null || rc=$?
+    [ "$rc" -eq 1 ] || fail "robot_agent exited with $rc"
+    grep -q "channel_emulator" "$work/robot.log" || fail "message: $(cat "$work/robot.log")"
+    ;;
+  bad_input)  # bad scenario, id or flags: exit 2 with a message, nothing written
+    d=172
+    printf 'seed: 1\nsteps: 0\n' >"$work/bad.yaml"
+    for exe in "channel_emulator/channel_emulator" "robot_agent/robot_agent --id 0" "base_station/base_station --out $work/o"; do
+      rc=0; $build/$exe --scenario "$work/bad.yaml" --domain $d 2>"$work/err.log" >/dev/null || rc=$?
+      [ "$rc" -eq 2 ] || fail "$exe: exit $rc on a bad scenario"
+      grep -q "bad.yaml:2" "$work/err.log" || fail "$exe: message $(cat "$work/err.log")"
+    done
+    [ ! -e "$work/o" ] || fail "results written for a bad scenario"
+    rc=0; "$build/robot_agent/robot_agent" --scenario "$paper" --domain $d --id 7 2>"$work/err.log" >/dev/null || rc=$?
+    [ "$rc" -eq 2 ] || fail "robot id 7: exit $rc"
+    grep -q "out of range" "$work/err.log" || fail "robot id 7: $(cat "$work/err.log")"
+    rc=0; CAS_DOMAIN=banana "$build/robot_agent/robot_agent" --scenario "$paper" --id 0 2>"$work/err.log" >/dev/null || rc=$?
+    [ "$rc" -eq 2 ] || fail "bad CAS_DOMAIN: exit $rc ($(cat "$work/err.log"))"
+    ;;
+  *) fail "unknown case" ;;
+esac
+echo "e2e $case_name: ok"
