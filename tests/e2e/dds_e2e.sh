@@ -34,17 +34,17 @@ start() {  # start NAME CMD...: background process, log in $work/NAME.log
   pids+=($!)
   eval "pid_$name=$!"
 }
-wait_pid() {  # wait_pid NAME: its exit status
-  local v="pid_$1" rc=0
+wait_pid() {  # wait_pid NAME: sets $rc to its exit status (in this shell: wait needs it)
+  local v="pid_$1"
+  rc=0
   wait "${!v}" || rc=$?
-  echo "$rc"
 }
 emu() { start emulator "$build/channel_emulator/channel_emulator" --scenario "$1" --domain "$2" "${@:3}"; }
 base() { start base "$build/base_station/base_station" --scenario "$1" --domain "$2" --out "$3" "${@:4}"; }
 robot() { start "robot_$3" "$build/robot_agent/robot_agent" --scenario "$1" --domain "$2" --id "$3" "${@:4}"; }
 all_ok() {
   for n in "$@"; do
-    local rc; rc=$(wait_pid "$n")
+    wait_pid "$n"
     [ "$rc" -eq 0 ] || { cat "$work/$n.log" >&2; fail "$n exited with $rc"; }
   done
 }
@@ -98,7 +98,7 @@ case "$case_name" in
     done
     kill -9 "$pid_robot_1"
     t0=$(date +%s)
-    rc=$(wait_pid base); t1=$(date +%s)
+    wait_pid base; t1=$(date +%s)
     [ "$rc" -eq 0 ] || { cat "$work/base.log" >&2; fail "base_station exited with $rc"; }
     [ $((t1 - t0)) -le 30 ] || fail "the run took $((t1 - t0)) s after the kill"
     all_ok emulator robot_0 robot_2
