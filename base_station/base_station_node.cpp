@@ -65,6 +65,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   spdlog::info("on domain {}: waiting for {} robots and the channel emulator", domain, n);
   const bool ready = cas_dds::wait_until(
       [&] {
+        presence.throw_if_duplicate();
         return presence.count("robot_ready") >= n && presence.count("emulator_ready") >= 1 &&
                command_writer.matched() >= n + 1 && outcome_reader.matched() >= 1 && delivered_reader.matched() >= 1;
       },
@@ -104,6 +105,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     const auto deadline = step_start + step_timeout;
     while (!bs.ready_to_close(live)) {
       if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
+      presence.throw_if_duplicate();
       for (auto& ev : inbox.drain(std::chrono::milliseconds(50))) try {
           if (auto* o = std::get_if<cas_idl::LinkReport>(&ev))
             bs.on_outcome(cas_dds::from_wire(*o));

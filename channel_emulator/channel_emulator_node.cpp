@@ -48,6 +48,7 @@ int run(const cas_dds::NodeOptions& opt) {
   spdlog::info("on domain {}: waiting for {} robots and the base station", domain, n);
   const bool matched = cas_dds::wait_until(
       [&] {
+        presence.throw_if_duplicate();
         return map_reader.matched() >= n && report_writer.matched() >= n + 1 && delivered_writer.matched() >= 1 &&
                command_reader.matched() >= 1;
       },
@@ -64,6 +65,7 @@ int run(const cas_dds::NodeOptions& opt) {
   for (;;) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
     if (!finals.drain(std::chrono::milliseconds(0)).empty()) break;
+    presence.throw_if_duplicate();
     for (const auto& peer : presence.lost())
       if (peer.role == "base") {
         spdlog::error("the base station was lost");

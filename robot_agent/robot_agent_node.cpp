@@ -58,6 +58,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   };
   const bool have_survey = cas_dds::wait_until(
       [&] {
+        presence.throw_if_duplicate();
         dispatch(inbox.drain(std::chrono::milliseconds(0)));
         return agent.has_survey();
       },
@@ -69,7 +70,10 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
     return cas_dds::kExitFailure;
   }
   const bool matched = cas_dds::wait_until(
-      [&] { return map_writer.matched() >= 1 && command_reader.matched() >= 1 && report_reader.matched() >= 1; },
+      [&] {
+        presence.throw_if_duplicate();
+        return map_writer.matched() >= 1 && command_reader.matched() >= 1 && report_reader.matched() >= 1;
+      },
       discovery);
   if (!matched) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
@@ -92,6 +96,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
         return cas_dds::kExitFailure;
       }
     dispatch(inbox.drain(std::chrono::milliseconds(50)));
+    presence.throw_if_duplicate();
     while (!pending.empty()) {
       const cas::StepCommand& cmd = pending.front();
       if (cmd.final) {

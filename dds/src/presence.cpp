@@ -56,6 +56,7 @@ struct Presence::State {
 
   PeerId self;
   std::uint64_t nonce = 0;
+  std::uint64_t started_ns = 0;
   PeerCallback on_change;
 
   mutable std::mutex mutex;
@@ -78,8 +79,12 @@ struct Presence::State {
       {
         std::lock_guard<std::mutex> lock(mutex);
         if (id == self) {
-          duplicate = "another process (pid " + std::to_string(hello.pid()) + ") announced " +
-                      self.role + " " + std::to_string(self.id) + " on this DDS domain";
+          // The newer of the two claims is the duplicate; the older one runs on.
+          const bool other_is_older =
+              hello.started_ns() < started_ns || (hello.started_ns() == started_ns && hello.instance_nonce() < nonce);
+          if (other_is_older)
+            duplicate = "another process (pid " + std::to_string(hello.pid()) + ") already runs as " + self.role +
+                        " " + std::to_string(self.id) + " on this DDS domain";
         } else {
           Peer& peer = peers[id];
           const bool was_alive = peer.alive();
@@ -167,6 +172,9 @@ Presence::Presence(const Participant& p, std::string role, std::uint32_t id,
   State& st = *state_;
   st.self = PeerId{std::move(role), id};
   st.nonce = make_nonce();
+  st.started_ns = static_cast<std::uint64_t>(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+          .count());
   st.on_change = std::move(on_change);
 
   // The reader comes first so that our own Hello (and everyone's latched
@@ -194,6 +202,7 @@ Presence::Presence(const Participant& p, std::string role, std::uint32_t id,
   hello.id(st.self.id);
   hello.instance_nonce(st.nonce);
   hello.pid(static_cast<std::uint32_t>(::getpid()));
+  hello.started_ns(st.started_ns);
   if (!st.writer->write(hello)) {
     throw std::runtime_error("cas_dds: cannot publish Hello for " + st.self.role + " " +
                              std::to_string(st.self.id));
@@ -243,6 +252,11 @@ void Presence::ensure_unique(std::chrono::milliseconds settle) const {
   if (state_->cv.wait_for(lock, settle, [&] { return !state_->duplicate.empty(); })) {
     throw DuplicateIdentity("duplicate identity: " + state_->duplicate);
   }
+}
+
+void Presence::throw_if_duplicate() const {
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  if (!state_->duplicate.empty()) throw DuplicateIdentity("duplicate identity: " + state_->duplicate);
 }
 
 std::uint64_t Presence::nonce() const { return state_->nonce; }

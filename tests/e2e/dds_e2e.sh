@@ -141,6 +141,8 @@ case "$case_name" in
     rc=0; "$build/robot_agent/robot_agent" --scenario "$paper" --domain $d --id 0 2>"$work/dup.log" >/dev/null || rc=$?
     [ "$rc" -eq 3 ] || { cat "$work/dup.log" >&2; fail "duplicate exited with $rc, expected 3"; }
     grep -q "duplicate identity" "$work/dup.log" || fail "no clear message: $(cat "$work/dup.log")"
+    sleep 0.5
+    kill -0 "$pid_robot_0" 2>/dev/null || fail "the original robot 0 stopped too: $(cat "$work/robot_0.log")"
     ;;
   discovery_timeout)  # a participant that never appears: clear message, non-zero exit
     d=171

@@ -55,11 +55,15 @@ class Presence {
   // Peers seen and then lost, in the order they were lost.
   std::vector<PeerId> lost() const;
 
-  // Non-empty once another process announced this node's (role, id).
+  // Non-empty once an older process is found announcing this node's
+  // (role, id): this node is the duplicate and must not run. (The older one
+  // ignores the newcomer.) Nodes poll it while they wait and run.
   std::string duplicate() const;
   // Waits up to `settle` for a duplicate of this node's identity and throws
   // std::runtime_error describing it if one shows up (returns early then).
   void ensure_unique(std::chrono::milliseconds settle) const;
+  // Throws DuplicateIdentity if duplicate() is non-empty.
+  void throw_if_duplicate() const;
 
   std::uint64_t nonce() const;
 
