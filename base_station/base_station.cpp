@@ -75,6 +75,13 @@ bool BaseStation::ready_to_close(const std::vector<std::uint32_t>& live) const {
   return true;
 }
 
+std::vector<std::uint32_t> BaseStation::reported() const {
+  std::vector<std::uint32_t> out;
+  for (std::uint32_t i = 0; i < outcome_.size(); ++i)
+    if (outcome_[i]) out.push_back(i);
+  return out;
+}
+
 void BaseStation::mark(std::vector<std::uint32_t>& stamp, std::vector<Cell>& list, Cell c) {
   if (stamp[c] != stamp_) {
     stamp[c] = stamp_;

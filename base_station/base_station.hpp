@@ -52,6 +52,8 @@ class BaseStation {
   // All robots in `live` have an outcome for the open step, and every kept
   // outcome has its delivered map.
   bool ready_to_close(const std::vector<std::uint32_t>& live) const;
+  // Robots whose outcome of the open step is in, in id order.
+  std::vector<std::uint32_t> reported() const;
   // Fuses the open step's maps (robot-id order), scores, and opens the next.
   StepStatus close_step();
   // A robot that stopped responding: its last kept map stays in the fusion.

@@ -96,12 +96,16 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     }
   };
 
-  for (int k = 1; k <= s.steps; ++k) {
+  auto announce = [&](std::uint32_t step, bool final) {
     cas::StepCommand cmd;
-    cmd.step = static_cast<std::uint32_t>(k);
+    cmd.step = step;
     cmd.reported_robots = reported;
-    const auto step_start = std::chrono::steady_clock::now();
+    cmd.final = final;
     command_writer.write(cas_dds::to_wire(cmd));
+  };
+  announce(1, false);
+  auto step_start = std::chrono::steady_clock::now();
+  for (int k = 1; k <= s.steps; ++k) {
     const auto deadline = step_start + step_timeout;
     while (!bs.ready_to_close(live)) {
       if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
@@ -136,21 +140,21 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
         drop_lost("no outcome before the step deadline", late);
       }
     }
+    // Every outcome is in: announce the next step first, so the robots work
+    // while this one is fused and written.
+    reported = bs.reported();
+    const auto now = std::chrono::steady_clock::now();
+    step_seconds.push_back(std::chrono::duration<double>(now - step_start).count());
+    step_start = now;
+    if (k < s.steps) announce(static_cast<std::uint32_t>(k + 1), false);
     const cas::StepStatus st = bs.close_step();
-    step_seconds.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - step_start).count());
     writer.write_step(st, bs.last_rows());
     status_writer.write(cas_dds::to_wire(st));
-    reported.clear();
-    for (const auto& row : bs.last_rows()) reported.push_back(row.robot);
     spdlog::debug("step {}: bound {:.4f}, error {:.4f}, {} connected", k, st.error_bound, st.empirical_error,
                   st.robots_connected);
   }
   const double run_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count();
-  cas::StepCommand fin;
-  fin.step = static_cast<std::uint32_t>(s.steps + 1);
-  fin.reported_robots = reported;
-  fin.final = true;
-  command_writer.write(cas_dds::to_wire(fin));
+  announce(static_cast<std::uint32_t>(s.steps + 1), true);
   nlohmann::json extra;
   extra["discovery_seconds"] = discovery_s;
   extra["steps_per_second"] = s.steps / std::max(run_s, 1e-9);
