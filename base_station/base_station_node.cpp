@@ -44,11 +44,8 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   const cas::Scenario s = opt.load();
   const std::size_t n = s.robots.size();
   cas::BaseStation bs(s);
-  const int domain = cas_dds::resolve_domain(opt.domain);
-  cas_dds::Participant::Options po;
-  po.name = "base_station";
-  po.profiles_file = opt.profiles;
-  cas_dds::Participant p(domain, po);
+  const int domain = opt.resolved_domain();
+  cas_dds::Participant p = opt.participant("base_station");
   cas_dds::Presence presence(p, "base", 0);
   presence.ensure_unique(std::chrono::milliseconds(500));
 

@@ -25,11 +25,8 @@ int run(const cas_dds::NodeOptions& opt) {
   if (em.field().shadowing_stats().clipped_fraction > 0)
     spdlog::warn("circulant embedding clipped {:.3g} of the eigenvalue mass", em.field().shadowing_stats().clipped_fraction);
 
-  const int domain = cas_dds::resolve_domain(opt.domain);
-  cas_dds::Participant::Options po;
-  po.name = "channel_emulator";
-  po.profiles_file = opt.profiles;
-  cas_dds::Participant p(domain, po);
+  const int domain = opt.resolved_domain();
+  cas_dds::Participant p = opt.participant("channel_emulator");
   cas_dds::Presence presence(p, "emulator", 0);
   presence.ensure_unique(std::chrono::milliseconds(500));
 

@@ -23,11 +23,8 @@ namespace {
 int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s) {
   const cas::Scenario s = opt.load();
   cas::RobotAgent agent(s, id);
-  const int domain = cas_dds::resolve_domain(opt.domain);
-  cas_dds::Participant::Options po;
-  po.name = "robot_" + std::to_string(id);
-  po.profiles_file = opt.profiles;
-  cas_dds::Participant p(domain, po);
+  const int domain = opt.resolved_domain();
+  cas_dds::Participant p = opt.participant("robot_" + std::to_string(id));
   cas_dds::Presence presence(p, "robot", id);
   presence.ensure_unique(std::chrono::milliseconds(500));
 

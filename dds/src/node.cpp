@@ -30,6 +30,15 @@ cas::Scenario NodeOptions::load() const {
   return cas::load_scenario(scenario_path, overrides);
 }
 
+int NodeOptions::resolved_domain() const { return resolve_domain(domain); }
+
+Participant NodeOptions::participant(const std::string& name) const {
+  Participant::Options po;
+  po.name = name;
+  po.profiles_file = profiles;
+  return Participant(resolved_domain(), po);
+}
+
 void init_logging(const std::string& role, bool verbose, bool quiet) {
   auto logger = spdlog::stderr_color_mt(role);
   logger->set_pattern("[%H:%M:%S.%e] [%n] %l: %v");

@@ -16,6 +16,7 @@
 #include <CLI/CLI.hpp>
 
 #include "cas/config.hpp"
+#include "cas_dds/participant.hpp"
 
 namespace cas_dds {
 
@@ -39,6 +40,10 @@ struct NodeOptions {
   void add_to(CLI::App& app);
   // The scenario with --seed / --set applied. Throws cas::ConfigError.
   cas::Scenario load() const;
+  // The domain (--domain, else $CAS_DOMAIN, else 0). Throws std::invalid_argument.
+  int resolved_domain() const;
+  // This node's participant, named `name`, with the chosen profiles.
+  Participant participant(const std::string& name) const;
 };
 
 // Sets up the global logger: "[time] [role] level: message" on stderr.
