@@ -54,17 +54,12 @@ cas::PathLoss path_loss(const cas::Scenario& s) { return {s.base_station.positio
 int cmd_field(const cas::Scenario& s, const std::string& out) {
   const cas::Grid g(s.workspace);
   const cas::ChannelField f(s, g);
-  std::ostringstream os;
-  os << "x_m,y_m,path_loss_db,shadowing_db,multipath_db,power_db\n";
-  for (cas::Cell c = 0; c < g.size(); ++c) {
-    const auto p = g.centre(c);
-    os << fmt::format("{},{},{},{},{},{}\n", p[0], p[1], f.path_loss_db()[c], f.shadowing_db()[c], f.multipath_db()[c],
-                      f.power_db(c));
+  {
+    std::ofstream o(out + ".tmp", std::ios::binary);
+    if (!o) throw InputError("cannot write " + out);
+    o << cas::channel_field_csv(g, f);
+    if (!o.flush()) throw InputError("error writing " + out);
   }
-  std::ofstream o(out + ".tmp", std::ios::binary);
-  if (!o) throw InputError("cannot write " + out);
-  o << os.str();
-  o.close();
   std::filesystem::rename(out + ".tmp", out);
   if (f.shadowing_stats().clipped_fraction > 0)
     std::cerr << fmt::format("cas_channel: warning: circulant embedding clipped {:.3g} of the eigenvalue mass\n",

@@ -158,6 +158,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   std::sort(step_seconds.begin(), step_seconds.end());
   extra["step_seconds_median"] = step_seconds.empty() ? 0.0 : step_seconds[step_seconds.size() / 2];
   extra["domain"] = domain;
+  if (cas::Grid(s.workspace).size() <= 400000) writer.write_maps(s, bs);  // for the figures
   writer.write_summary(s, bs, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), extra.dump());
   command_writer.wait_for_acknowledgments(std::chrono::seconds(2));
   spdlog::info("{} steps in {:.3f} s ({:.0f} steps/s); results in {}", s.steps, run_s, s.steps / std::max(run_s, 1e-9),

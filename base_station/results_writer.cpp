@@ -83,9 +83,25 @@ void ResultsWriter::write_summary(const Scenario& s, const BaseStation& bs, doub
   j["lost_robots"] = bs.lost_robots();
   j["rejected_messages"] = bs.rejected_messages();
   j["per_robot"] = per;
+  j["power_threshold_db"] = s.channel.noise_db + s.channel.snr_threshold_db;
+  j["base_station_m"] = {s.base_station.position_m[0], s.base_station.position_m[1]};
+  j["workspace_m"] = {s.workspace.width_m, s.workspace.height_m};
+  j["cell_m"] = s.workspace.cell_m;
   j["wall_seconds"] = wall_seconds;
   j.update(json::parse(extra_json));
   write_file_atomically(dir_ / "summary.json", j.dump(2) + "\n");
+}
+
+void ResultsWriter::write_maps(const Scenario& s, const BaseStation& bs) {
+  const Grid g(s.workspace);
+  const auto bound = bs.error_bound_map();
+  std::string text = "x_m,y_m,truth,fused,error_bound\n";
+  text.reserve(g.size() * 32);
+  for (Cell c = 0; c < g.size(); ++c) {
+    const Point2 p = g.centre(c);
+    text += fmt::format("{},{},{},{},{}\n", p[0], p[1], bs.ground_truth()[c], bs.fused_decisions()[c], bound[c]);
+  }
+  write_file_atomically(dir_ / "maps.csv", text);
 }
 
 }  // namespace cas

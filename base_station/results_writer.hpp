@@ -21,6 +21,8 @@ class ResultsWriter {
   void write_step(const StepStatus& st, const std::vector<TrajectoryRow>& rows);
   // Writes summary.json; `extra` is merged into the object (JSON text).
   void write_summary(const Scenario& s, const BaseStation& bs, double wall_seconds, const std::string& extra_json = "{}");
+  // Writes maps.csv: x_m,y_m,truth,fused,error_bound per cell (atomically).
+  void write_maps(const Scenario& s, const BaseStation& bs);
   const std::filesystem::path& dir() const { return dir_; }
 
  private:

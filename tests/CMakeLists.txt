@@ -24,6 +24,7 @@ cas_test(test_planner)
 cas_test(test_roles)
 cas_test(test_simulation)
 cas_test(test_cli)
+cas_test(test_montecarlo)
 
 # End-to-end tests of the distributed system (one DDS domain per case).
 if(CAS_BUILD_DDS)

@@ -103,6 +103,44 @@ TEST(CasSim, DumpsTheObjective) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(CasSim, WritesMapsAndFieldForFigures) {
+  const auto dir = test::temp_dir("cli_maps");
+  auto r = run_command(kSim + " --scenario " + kPaper + " --steps 5 --quiet --out " + dir.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::string maps = test::read_file(dir / "maps.csv"), field = test::read_file(dir / "field.csv");
+  EXPECT_EQ(maps.substr(0, maps.find('\n')), "x_m,y_m,truth,fused,error_bound");
+  EXPECT_EQ(std::count(maps.begin(), maps.end(), '\n'), 1 + 3600);
+  EXPECT_EQ(field.substr(0, field.find('\n')), "x_m,y_m,path_loss_db,shadowing_db,multipath_db,power_db");
+  const auto j = nlohmann::json::parse(test::read_file(dir / "summary.json"));
+  EXPECT_DOUBLE_EQ(j["power_threshold_db"].get<double>(), -58.0);
+  r = run_command(kSim + " --scenario " + kPaper + " --steps 5 --quiet --no-maps --out " + (dir / "n").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir / "n" / "maps.csv"));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(CasSim, MonteCarloRunsAndAggregates) {
+  const auto dir = test::temp_dir("cli_mc");
+  auto r = run_command(kSim + " --scenario " + kPaper + " --steps 20 --runs 3 --strategy comm_aware,random --out " +
+                       dir.string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::string agg = test::read_file(dir / "aggregate.csv");
+  EXPECT_EQ(agg.substr(0, agg.find(',', agg.find(',') + 1)), "strategy,runs");
+  EXPECT_NE(agg.find("\ncomm_aware,3,"), std::string::npos) << agg;
+  EXPECT_NE(agg.find("\nrandom,3,"), std::string::npos) << agg;
+  for (int seed = 1; seed <= 3; ++seed)
+    EXPECT_TRUE(std::filesystem::exists(dir / "runs" / "random" / ("seed-" + std::to_string(seed)) / "summary.json"));
+  EXPECT_NE(r.output.find("| comm_aware | 3 |"), std::string::npos) << r.output;
+  // A list needs --runs; an unknown name in the list is a bad argument.
+  r = run_command(kSim + " --scenario " + kPaper + " --strategy comm_aware,random --out " + (dir / "x").string());
+  EXPECT_EQ(r.status, 2);
+  r = run_command(kSim + " --scenario " + kPaper + " --runs 2 --strategy comm_aware,warp --out " + (dir / "x").string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("warp"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir / "x"));
+  std::filesystem::remove_all(dir);
+}
+
 TEST(CasChannel, FieldFitPredict) {
   const auto dir = test::temp_dir("cli_channel");
   const auto field = dir / "field.csv";

@@ -9,6 +9,8 @@
 #include <mutex>
 #include <stdexcept>
 
+#include <fmt/format.h>
+
 #include "cas/rng.hpp"
 
 namespace cas {
@@ -122,6 +124,17 @@ ChannelField::ChannelField(const Scenario& s, const Grid& grid) {
   multipath_db_.resize(grid.size());
   Rng rng(s.seed, Purpose::multipath);
   for (auto& v : multipath_db_) v = s.channel.omega_db * rng.normal();
+}
+
+std::string channel_field_csv(const Grid& grid, const ChannelField& f) {
+  std::string out = "x_m,y_m,path_loss_db,shadowing_db,multipath_db,power_db\n";
+  out.reserve(grid.size() * 96);
+  for (Cell c = 0; c < grid.size(); ++c) {
+    const auto p = grid.centre(c);
+    out += fmt::format("{},{},{},{},{},{}\n", p[0], p[1], f.path_loss_db()[c], f.shadowing_db()[c], f.multipath_db()[c],
+                       f.power_db(c));
+  }
+  return out;
 }
 
 std::vector<Cell> survey_cells(const Grid& grid, double fraction, std::uint64_t seed) {

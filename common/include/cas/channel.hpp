@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "cas/config.hpp"
@@ -67,6 +68,10 @@ struct LinkModel {
   double noise_std() const { return std::pow(10.0, noise_db / 20.0); }
   static double amplitude(double power_db) { return std::pow(10.0, power_db / 20.0); }
 };
+
+// The field as CSV, one row per cell:
+// x_m,y_m,path_loss_db,shadowing_db,multipath_db,power_db
+std::string channel_field_csv(const Grid& grid, const ChannelField& field);
 
 // The cells of the a-priori survey: round(fraction * cells) distinct cells,
 // drawn from the seed, in draw order.

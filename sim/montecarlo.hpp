@@ -1,0 +1,56 @@
+// Monte Carlo studies: N seeds per strategy, run in parallel, each run's
+// results in its own folder, and an aggregate table with 95 % confidence
+// intervals per strategy.
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "cas/config.hpp"
+
+namespace cas {
+
+// What one run contributes to the aggregate.
+struct RunSummary {
+  std::string strategy;
+  std::uint64_t seed = 0;
+  double final_error_bound = 0, final_empirical_error = 0;
+  double time_averaged_error_bound = 0, time_averaged_empirical_error = 0;
+  double connected_fraction = 0;
+  double wall_seconds = 0;
+};
+
+// Mean and half-width of the 95 % confidence interval of the mean (Student t
+// with n - 1 degrees of freedom; 0 half-width for n < 2).
+struct MeanCi {
+  double mean = 0, ci95 = 0;
+};
+MeanCi mean_ci95(const std::vector<double>& x);
+// The 0.975 quantile of Student's t with `dof` degrees of freedom.
+double student_t975(int dof);
+
+struct StrategyAggregate {
+  std::string strategy;
+  int runs = 0;
+  MeanCi final_error_bound, final_empirical_error, time_averaged_error_bound, time_averaged_empirical_error,
+      connected_fraction;
+};
+// One row per strategy, in the order the strategies first appear.
+std::vector<StrategyAggregate> aggregate(const std::vector<RunSummary>& runs);
+
+// aggregate.csv (the columns are a contract) and a Markdown table.
+std::string aggregate_csv(const std::vector<StrategyAggregate>& rows);
+std::string aggregate_markdown(const std::vector<StrategyAggregate>& rows);
+
+// Runs `runs` seeds (s.seed, s.seed + 1, ...) of every strategy with `jobs`
+// threads; run (strategy, seed) writes into out/runs/<strategy>/seed-<seed>/.
+// Results do not depend on `jobs`. `progress(done, total)` is called from the
+// worker threads (serialised). Throws on the first failed run, after the
+// others finished.
+std::vector<RunSummary> run_batch(const Scenario& s, const std::vector<std::string>& strategies, int runs, int jobs,
+                                  const std::filesystem::path& out,
+                                  const std::function<void(int, int)>& progress = {});
+
+}  // namespace cas
