@@ -25,19 +25,21 @@ std::mutex& fftw_planner_mutex() {
 struct FftwFree {
   void operator()(void* p) const { fftw_free(p); }
 };
-using ComplexBuffer = std::unique_ptr<fftw_complex[], FftwFree>;
-
-ComplexBuffer alloc_complex(std::size_t n) {
-  auto* p = static_cast<fftw_complex*>(fftw_malloc(sizeof(fftw_complex) * n));
+template <class T>
+std::unique_ptr<T[], FftwFree> fftw_alloc(std::size_t n) {
+  auto* p = static_cast<T*>(fftw_malloc(sizeof(T) * n));
   if (!p) throw std::bad_alloc();
-  return ComplexBuffer(p);
+  return std::unique_ptr<T[], FftwFree>(p);
 }
 
-void fft_in_place(fftw_complex* data, int nx, int ny) {
+// Plans and runs one transform; planning is serialised (FFTW's planner is
+// not thread-safe), execution is not.
+template <class MakePlan>
+void run_plan(MakePlan make) {
   fftw_plan plan;
   {
     std::lock_guard<std::mutex> lock(fftw_planner_mutex());
-    plan = fftw_plan_dft_2d(ny, nx, data, data, FFTW_FORWARD, FFTW_ESTIMATE);
+    plan = make();
   }
   if (!plan) throw std::runtime_error("FFTW could not plan a transform");
   fftw_execute(plan);
@@ -45,9 +47,11 @@ void fft_in_place(fftw_complex* data, int nx, int ny) {
   fftw_destroy_plan(plan);
 }
 
-// Smallest n' >= n of the form 2^a 3^b 5^c (fast FFT sizes).
+// Smallest even n' >= n of the form 2^a 3^b 5^c (fast FFT sizes; even so
+// that the circulant's eigenvalues are a DCT-I of one quadrant).
 int nice_size(int n) {
-  for (int m = std::max(n, 1);; ++m) {
+  for (int m = std::max(n, 2);; ++m) {
+    if (m % 2) continue;
     int r = m;
     for (int p : {2, 3, 5})
       while (r % p == 0) r /= p;
@@ -63,55 +67,75 @@ std::vector<double> generate_shadowing(const Grid& grid, double xi_db, double be
   std::vector<double> out(grid.size(), 0.0);
   if (xi_db == 0.0) return out;
   const double h = grid.cell_m(), var = xi_db * xi_db;
-  // Minimal embedding 2(n - 1), grown by 25 % until non-negative definite.
-  int mx = nice_size(std::max(2 * (nx - 1), 1)), my = nice_size(std::max(2 * (ny - 1), 1));
-  std::vector<double> lambda;
+  // Circulant embedding on an mx x my torus, mx >= 2(nx - 1), grown by 25 %
+  // until non-negative definite. The base is real and even, so its DFT (the
+  // eigenvalues) is the 2-D DCT-I of one quadrant: (mx/2 + 1) x (my/2 + 1)
+  // points instead of mx x my complex ones.
+  int mx = nice_size(2 * (nx - 1)), my = nice_size(2 * (ny - 1));
+  std::vector<double> quad;  // eigenvalues on the quadrant, row-major (my/2 + 1) x (mx/2 + 1)
   double clipped = 0.0;
   for (int attempt = 0;; ++attempt) {
-    const std::size_t m = static_cast<std::size_t>(mx) * my;
-    auto buf = alloc_complex(m);
-    for (int j = 0; j < my; ++j) {
-      const double dy = std::min(j, my - j) * h;
-      for (int i = 0; i < mx; ++i) {
-        const double dx = std::min(i, mx - i) * h;
-        buf[static_cast<std::size_t>(j) * mx + i][0] = var * std::exp(-std::sqrt(dx * dx + dy * dy) / beta_m);
-        buf[static_cast<std::size_t>(j) * mx + i][1] = 0.0;
+    const int qx = mx / 2 + 1, qy = my / 2 + 1;
+    auto buf = fftw_alloc<double>(static_cast<std::size_t>(qx) * qy);
+    for (int j = 0; j < qy; ++j)
+      for (int i = 0; i < qx; ++i)
+        buf[static_cast<std::size_t>(j) * qx + i] = var * std::exp(-h * std::sqrt(double(i) * i + double(j) * j) / beta_m);
+    run_plan([&] { return fftw_plan_r2r_2d(qy, qx, buf.get(), buf.get(), FFTW_REDFT00, FFTW_REDFT00, FFTW_ESTIMATE); });
+    quad.assign(buf.get(), buf.get() + static_cast<std::size_t>(qx) * qy);
+    // Each quadrant eigenvalue stands for 1, 2 or 4 of the torus.
+    double neg = 0.0, total = 0.0;
+    for (int j = 0; j < qy; ++j)
+      for (int i = 0; i < qx; ++i) {
+        const double mult = ((i == 0 || i == qx - 1) ? 1.0 : 2.0) * ((j == 0 || j == qy - 1) ? 1.0 : 2.0);
+        const double l = quad[static_cast<std::size_t>(j) * qx + i];
+        total += mult * std::abs(l);
+        if (l < 0) neg += -mult * l;
       }
-    }
-    fft_in_place(buf.get(), mx, my);
-    lambda.resize(m);
-    double neg = 0.0, total = 0.0, lmax = 0.0;
-    for (std::size_t k = 0; k < m; ++k) {
-      lambda[k] = buf[k][0];
-      lmax = std::max(lmax, lambda[k]);
-      total += std::abs(lambda[k]);
-      if (lambda[k] < 0) neg += -lambda[k];
-    }
     const bool exact = neg <= 1e-10 * total;
-    if (exact || attempt == 6 || m > (std::size_t{1} << 26)) {
+    if (exact || attempt == 6 || static_cast<std::size_t>(mx) * my > (std::size_t{1} << 26)) {
       clipped = exact ? 0.0 : neg / total;
-      for (auto& l : lambda) l = std::max(l, 0.0);
+      for (auto& l : quad) l = std::max(l, 0.0);
       break;
     }
     mx = nice_size(mx + mx / 4);
     my = nice_size(my + my / 4);
   }
-  // y = F diag(sqrt(lambda / M)) eps, eps complex with unit-variance real and
-  // imaginary parts: Re y has exactly the circulant covariance (the top-left
-  // nx x ny block of which is the target covariance).
-  const std::size_t m = static_cast<std::size_t>(mx) * my;
-  auto buf = alloc_complex(m);
+  // x = F* Lambda^1/2 F w / M for white w has exactly the circulant covariance
+  // (whose top-left nx x ny block is the target one). Its half spectrum
+  // Z = Lambda^1/2 F w / sqrt(M) is drawn directly: independent complex
+  // Gaussians of variance lambda (real and imaginary parts lambda / 2 each),
+  // real where the frequency is its own conjugate, and Hermitian symmetric in
+  // the columns FFTW's c2r stores once; then x = c2r(Z) / sqrt(M).
+  const int hx = mx / 2 + 1, qx = mx / 2 + 1;
+  const std::size_t M = static_cast<std::size_t>(mx) * my;
+  auto Z = fftw_alloc<fftw_complex>(static_cast<std::size_t>(my) * hx);
   Rng rng(seed, Purpose::shadowing);
-  for (std::size_t k = 0; k < m; ++k) {
-    const double s = std::sqrt(lambda[k] / static_cast<double>(m));
-    buf[k][0] = s * rng.normal();
-    buf[k][1] = s * rng.normal();
+  const double inv_sqrt2 = 0.70710678118654752440;
+  for (int j = 0; j < my; ++j) {
+    const int jq = std::min(j, my - j);
+    const bool self_j = 2 * j % my == 0;
+    for (int i = 0; i < hx; ++i) {
+      const double sl = std::sqrt(quad[static_cast<std::size_t>(jq) * qx + i]);
+      fftw_complex& z = Z[static_cast<std::size_t>(j) * hx + i];
+      const bool column_once = i == 0 || 2 * i == mx;  // columns FFTW keeps without their conjugate
+      if (column_once && self_j) {
+        z[0] = sl * rng.normal(), z[1] = 0.0;
+      } else if (column_once && j > my / 2) {
+        const fftw_complex& c = Z[static_cast<std::size_t>(my - j) * hx + i];
+        z[0] = c[0], z[1] = -c[1];
+      } else {
+        z[0] = sl * inv_sqrt2 * rng.normal();
+        z[1] = sl * inv_sqrt2 * rng.normal();
+      }
+    }
   }
-  lambda = {};
-  fft_in_place(buf.get(), mx, my);
+  quad = {};
+  auto x = fftw_alloc<double>(M);
+  run_plan([&] { return fftw_plan_dft_c2r_2d(my, mx, Z.get(), x.get(), FFTW_ESTIMATE); });
+  const double scale = 1.0 / std::sqrt(static_cast<double>(M));
   for (int j = 0; j < ny; ++j)
     for (int i = 0; i < nx; ++i)
-      out[static_cast<std::size_t>(j) * nx + i] = buf[static_cast<std::size_t>(j) * mx + i][0];
+      out[static_cast<std::size_t>(j) * nx + i] = scale * x[static_cast<std::size_t>(j) * mx + i];
   if (stats) *stats = {mx, my, clipped};
   return out;
 }
