@@ -87,6 +87,7 @@ void ResultsWriter::write_summary(const Scenario& s, const BaseStation& bs, doub
   j["base_station_m"] = {s.base_station.position_m[0], s.base_station.position_m[1]};
   j["workspace_m"] = {s.workspace.width_m, s.workspace.height_m};
   j["cell_m"] = s.workspace.cell_m;
+  j["d_max_m"] = s.motion.d_max_m;
   j["wall_seconds"] = wall_seconds;
   j.update(json::parse(extra_json));
   write_file_atomically(dir_ / "summary.json", j.dump(2) + "\n");

@@ -39,6 +39,7 @@ RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id)
   position_ = start_cells(s, grid_)[id];
   for (const auto& d : sensing_.disk()) {
     disk_linear_.push_back(static_cast<std::ptrdiff_t>(d.dy) * grid_.nx() + d.dx);
+    disk_weight_.push_back(d.weight);
     disk_radius_cells_ = std::max({disk_radius_cells_, std::abs(d.dx), std::abs(d.dy)});
   }
 }
@@ -153,12 +154,20 @@ const std::vector<double>& RobotAgent::sensing_objective(const std::vector<Cell>
     double gain = 0.0;
     if (x >= r && y >= r && x + r < grid_.nx() && y + r < grid_.ny()) {
       // Interior: the whole disk is in the grid; linear offsets, no checks.
+      // Four partial sums in a fixed order: the additions pipeline instead of
+      // waiting on one another, and the result is still reproducible.
       const double* S = S_.data() + c0;
       const double* I = I_.data() + c0;
-      for (std::size_t k = 0; k < disk.size(); ++k) {
-        const std::ptrdiff_t o = disk_linear_[k];
-        gain += info_(S[o] + disk[k].weight) - I[o];
-      }
+      const std::size_t n = disk.size();
+      double acc[4] = {0, 0, 0, 0};
+      std::size_t k = 0;
+      for (; k + 4 <= n; k += 4)
+        for (std::size_t l = 0; l < 4; ++l) {
+          const std::ptrdiff_t o = disk_linear_[k + l];
+          acc[l] += info_(S[o] + disk_weight_[k + l]) - I[o];
+        }
+      for (; k < n; ++k) acc[0] += info_(S[disk_linear_[k]] + disk_weight_[k]) - I[disk_linear_[k]];
+      gain = (acc[0] + acc[1]) + (acc[2] + acc[3]);
     } else {
       sensing_.for_each(grid_, c0, [&](Cell c, const DiskCell& d) { gain += info_(S_[c] + d.weight) - I_[c]; });
     }

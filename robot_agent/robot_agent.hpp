@@ -80,6 +80,7 @@ class RobotAgent {
   std::vector<std::uint8_t> targets_;
   std::vector<Offset> moves_;
   std::vector<std::ptrdiff_t> disk_linear_;  // disk offsets as linear index steps
+  std::vector<double> disk_weight_;         // and their A^2 / sigma^2
   int disk_radius_cells_ = 0;
   ChannelPredictor predictor_;
   std::unique_ptr<Planner> planner_;

@@ -34,3 +34,7 @@ if(CAS_BUILD_DDS)
     set_tests_properties(dds_e2e_${case} PROPERTIES LABELS "dds;e2e" TIMEOUT 180 RUN_SERIAL TRUE)
   endforeach()
 endif()
+
+# The figure tools (skipped, exit 77, where matplotlib is missing).
+add_test(NAME plot_tools COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_plots.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(plot_tools PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 LABELS tools)

@@ -96,17 +96,24 @@ double information_du(double u, double t) {
 
 double kl_from_half(double pd) { return -std::log(2.0 * std::sqrt(pd * (1.0 - pd))); }
 
-InformationTable::InformationTable(double t) : t_(t), cubic_(kNodes - 1) {
-  // Values and derivatives (times the spacing h) at the nodes u_k = k h.
-  const double h = 1.0 / kPerUnit;
-  std::vector<double> v(kNodes), d(kNodes);
-  for (int k = 0; k < kNodes; ++k) {
-    const double u = k * h;
-    v[k] = information(u * u, t);
-    d[k] = information_du(u, t) * h;
+InformationTable::InformationTable(double t) : t_(t) {
+  // dI/dS = (dI/du) / (2u); at S = 0 the limit is 1/(4 pi) for pi0 = 1/2 (I ~
+  // S / (4 pi)) and 0 otherwise (I is flat to all orders there).
+  constexpr double kPi = 3.14159265358979323846;
+  auto dIdS = [t](double S) {
+    if (S > 0) return information_du(std::sqrt(S), t) / (2.0 * std::sqrt(S));
+    return t == 0.0 ? 1.0 / (4.0 * kPi) : 0.0;
+  };
+  auto add = [&](double a, double b) {
+    const double h = b - a, va = information(a, t), vb = information(b, t);
+    const double da = dIdS(a) * h, db = dIdS(b) * h;
+    cubic_.push_back({va, da, 3 * (vb - va) - 2 * da - db, 2 * (va - vb) + da + db});
+  };
+  for (int k = 0; k < kLow; ++k) add(static_cast<double>(k) / kLow, static_cast<double>(k + 1) / kLow);
+  for (int e = 0; e < kOctaves; ++e) {
+    const double base = std::ldexp(1.0, e), h = base / kPerOctave;
+    for (int k = 0; k < kPerOctave; ++k) add(base + k * h, base + (k + 1) * h);
   }
-  for (int k = 0; k + 1 < kNodes; ++k)
-    cubic_[k] = {v[k], d[k], 3 * (v[k + 1] - v[k]) - 2 * d[k] - d[k + 1], 2 * (v[k] - v[k + 1]) + d[k] + d[k + 1]};
 }
 
 std::shared_ptr<const InformationTable> InformationTable::shared(double t) {

@@ -6,6 +6,8 @@
 // "information"); t = log((1 - pi0) / pi0) the decision threshold of eq. 4/6.
 #pragma once
 
+#include <cstdint>
+#include <cstring>
 #include <memory>
 #include <vector>
 
@@ -47,32 +49,46 @@ double information_du(double u, double t);
 // The paper's KL(pi_d) computed directly from pi_d (valid for pi_d in (0, 1)).
 double kl_from_half(double pd);
 
-// I(S) by cubic Hermite interpolation in u = sqrt(S) on a fine table (step
-// 1/64 up to u = 64, i.e. S = 4096), exact formula beyond. Absolute error
-// below 1e-9 (tested: 1e-12 at pi0 = 1/2, 7e-10 at pi0 = 0.1 near S = 0.3);
-// about thirty times faster than information().
+// I(S) by cubic Hermite interpolation on a table in S itself: 256 intervals
+// on [0, 1), then 128 per octave [2^e, 2^(e+1)) up to S = 4096, the exact
+// formula beyond. The octave and the position in it come from the bits of the
+// double, so a lookup costs no square root or division (the planner makes
+// millions). Absolute error below 1e-9 (tested).
 class InformationTable {
  public:
   explicit InformationTable(double t);
   // One table per threshold, built once per process and shared (thread-safe).
   static std::shared_ptr<const InformationTable> shared(double t);
   double operator()(double S) const {
-    const double u = std::sqrt(S) * kPerUnit;
-    if (u >= kNodes - 1) return information(S, t_);
-    const int k = static_cast<int>(u);
-    const double s = u - k;
-    const Cubic& c = cubic_[k];
-    return c.c0 + s * (c.c1 + s * (c.c2 + s * c.c3));
+    if (S < 1.0) {
+      const double u = S * kLow;
+      const int k = static_cast<int>(u);
+      return eval(cubic_[k], u - k);
+    }
+    if (S >= kMax) return information(S, t_);
+    std::uint64_t bits;
+    std::memcpy(&bits, &S, sizeof bits);
+    const int e = static_cast<int>(bits >> 52) - 1023;           // S in [2^e, 2^(e+1))
+    const std::uint64_t m = bits & ((std::uint64_t{1} << 52) - 1);  // (S / 2^e - 1) * 2^52
+    const int k = kLow + e * kPerOctave + static_cast<int>(m >> (52 - kOctaveBits));
+    const double f = static_cast<double>(m & ((std::uint64_t{1} << (52 - kOctaveBits)) - 1)) * kFracScale;
+    return eval(cubic_[k], f);
   }
   double threshold() const { return t_; }
 
  private:
-  static constexpr int kPerUnit = 64;
-  static constexpr int kNodes = 64 * kPerUnit + 1;
-  // The Hermite cubic of each interval in monomial form (Horner evaluation).
+  static constexpr int kLow = 256;        // intervals on [0, 1)
+  static constexpr int kOctaveBits = 7;   // 128 intervals per octave
+  static constexpr int kPerOctave = 1 << kOctaveBits;
+  static constexpr int kOctaves = 12;     // up to 2^12
+  static constexpr double kMax = 4096.0;
+  static constexpr double kFracScale = 1.0 / static_cast<double>(std::uint64_t{1} << (52 - kOctaveBits));
+  // The Hermite cubic of each interval in monomial form (Horner evaluation),
+  // in the interval's own local coordinate f in [0, 1).
   struct Cubic {
     double c0, c1, c2, c3;
   };
+  static double eval(const Cubic& c, double f) { return c.c0 + f * (c.c1 + f * (c.c2 + f * c.c3)); }
   double t_;
   std::vector<Cubic> cubic_;
 };
