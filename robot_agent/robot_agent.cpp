@@ -40,6 +40,7 @@ RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id)
   for (const auto& d : sensing_.disk()) {
     disk_linear_.push_back(static_cast<std::ptrdiff_t>(d.dy) * grid_.nx() + d.dx);
     disk_weight_.push_back(d.weight);
+    disk_weight_sum_ += d.weight;
     disk_radius_cells_ = std::max({disk_radius_cells_, std::abs(d.dx), std::abs(d.dy)});
   }
 }
@@ -141,38 +142,41 @@ void RobotAgent::sense(std::uint32_t step) {
   }
 }
 
-const std::vector<double>& RobotAgent::sensing_objective(const std::vector<Cell>& cells) {
-  // backlog + gain(c): the bracket of eq. 14, with the integral over W as a
-  // sum over cells times the cell area. Only the disk around c changes.
-  const double backlog = info_total_ - info_at_kept_, area = grid_.cell_area_m2();
+double RobotAgent::sensing_gain(Cell c0) const {
   const auto& disk = sensing_.disk();
   const int r = disk_radius_cells_;
-  sensing_buf_.resize(cells.size());
-  for (std::size_t i = 0; i < cells.size(); ++i) {
-    const Cell c0 = cells[i];
-    const int x = grid_.ix(c0), y = grid_.iy(c0);
-    double gain = 0.0;
-    if (x >= r && y >= r && x + r < grid_.nx() && y + r < grid_.ny()) {
-      // Interior: the whole disk is in the grid; linear offsets, no checks.
-      // Four partial sums in a fixed order: the additions pipeline instead of
-      // waiting on one another, and the result is still reproducible.
-      const double* S = S_.data() + c0;
-      const double* I = I_.data() + c0;
-      const std::size_t n = disk.size();
-      double acc[4] = {0, 0, 0, 0};
-      std::size_t k = 0;
-      for (; k + 4 <= n; k += 4)
-        for (std::size_t l = 0; l < 4; ++l) {
-          const std::ptrdiff_t o = disk_linear_[k + l];
-          acc[l] += info_(S[o] + disk_weight_[k + l]) - I[o];
-        }
-      for (; k < n; ++k) acc[0] += info_(S[disk_linear_[k]] + disk_weight_[k]) - I[disk_linear_[k]];
-      gain = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    } else {
-      sensing_.for_each(grid_, c0, [&](Cell c, const DiskCell& d) { gain += info_(S_[c] + d.weight) - I_[c]; });
-    }
-    sensing_buf_[i] = backlog + area * gain;
+  const int x = grid_.ix(c0), y = grid_.iy(c0);
+  if (x >= r && y >= r && x + r < grid_.nx() && y + r < grid_.ny()) {
+    // Interior: the whole disk is in the grid; linear offsets, no checks.
+    // Four partial sums in a fixed order: the additions pipeline instead of
+    // waiting on one another, and the result is still reproducible.
+    const double* S = S_.data() + c0;
+    const double* I = I_.data() + c0;
+    const std::size_t n = disk.size();
+    double acc[4] = {0, 0, 0, 0};
+    std::size_t k = 0;
+    for (; k + 4 <= n; k += 4)
+      for (std::size_t l = 0; l < 4; ++l) {
+        const std::ptrdiff_t o = disk_linear_[k + l];
+        acc[l] += info_(S[o] + disk_weight_[k + l]) - I[o];
+      }
+    for (; k < n; ++k) acc[0] += info_(S[disk_linear_[k]] + disk_weight_[k]) - I[disk_linear_[k]];
+    return (acc[0] + acc[1]) + (acc[2] + acc[3]);
   }
+  double gain = 0.0;
+  sensing_.for_each(grid_, c0, [&](Cell c, const DiskCell& d) { gain += info_(S_[c] + d.weight) - I_[c]; });
+  return gain;
+}
+
+double RobotAgent::sensing_bracket(Cell c) const {
+  // backlog + gain(c): the bracket of eq. 14, with the integral over W as a
+  // sum over cells times the cell area. Only the disk around c changes.
+  return (info_total_ - info_at_kept_) + grid_.cell_area_m2() * sensing_gain(c);
+}
+
+const std::vector<double>& RobotAgent::sensing_objective(const std::vector<Cell>& cells) {
+  sensing_buf_.resize(cells.size());
+  for (std::size_t i = 0; i < cells.size(); ++i) sensing_buf_[i] = sensing_bracket(cells[i]);
   return sensing_buf_;
 }
 
@@ -202,6 +206,11 @@ void RobotAgent::plan(std::uint32_t step) {
   in.seed = scenario_.seed;
   in.sensing = [this]() -> const std::vector<double>& { return sensing_objective(candidates_); };
   in.log_connect = [this]() -> const std::vector<double>& { return log_connect(candidates_); };
+  in.sensing_one = [this](std::size_t i) { return sensing_bracket(candidates_[i]); };
+  // gain <= w * max dI/dS per disk cell (mean value theorem), plus a margin
+  // for rounding; the backlog is exact.
+  in.sensing_upper_bound = (info_total_ - info_at_kept_) * (1 + 1e-12) +
+                           grid_.cell_area_m2() * info_.max_slope() * disk_weight_sum_ * (1 + 1e-9) + 1e-12;
   const std::size_t k = planner_->choose(in);
   if (k >= candidates_.size()) throw std::logic_error("planner chose a candidate out of range");
   position_ = candidates_[k];

@@ -66,6 +66,8 @@ class RobotAgent {
   void apply_reports(std::uint32_t step);
   void plan(std::uint32_t step);
   void sense(std::uint32_t step);
+  double sensing_gain(Cell c) const;     // sum over the disk of I(S + w) - I(S)
+  double sensing_bracket(Cell c) const;  // backlog + area * gain
   const std::vector<double>& sensing_objective(const std::vector<Cell>& cells);
   const std::vector<double>& log_connect(const std::vector<Cell>& cells);
 
@@ -81,6 +83,7 @@ class RobotAgent {
   std::vector<Offset> moves_;
   std::vector<std::ptrdiff_t> disk_linear_;  // disk offsets as linear index steps
   std::vector<double> disk_weight_;         // and their A^2 / sigma^2
+  double disk_weight_sum_ = 0.0;
   int disk_radius_cells_ = 0;
   ChannelPredictor predictor_;
   std::unique_ptr<Planner> planner_;

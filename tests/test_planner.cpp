@@ -7,7 +7,9 @@
 
 #include "cas/channel.hpp"
 #include "cas/detection.hpp"
+#include "cas/detection.hpp"
 #include "cas/planner.hpp"
+#include "cas/rng.hpp"
 #include "robot_agent.hpp"
 #include "simulation.hpp"
 #include "test_util.hpp"
@@ -61,6 +63,53 @@ TEST(Planner, CommAwareRanksUnderflowedProbabilities) {
   f.log_connect = {-800.0, -790.0, -795.0};
   const Scenario s;
   EXPECT_EQ(make_planner("comm_aware", s, Grid(s.workspace), 0)->choose(f.input()), 1u);
+}
+
+// comm_aware skips candidates whose E[lambda] times the sensing bound cannot
+// beat the best J found; over many random cases (with ties) it must choose
+// exactly what the full argmax chooses.
+TEST(Planner, CommAwarePruningGivesTheFullArgmax) {
+  const Scenario s;
+  const Grid g(s.workspace);
+  auto p = make_planner("comm_aware", s, g, 0);
+  Rng rng(11, Purpose::planner);
+  for (int trial = 0; trial < 5000; ++trial) {
+    FakeInput f;
+    const std::size_t n = 1 + rng.below(49);
+    f.candidates.assign(n, 0);
+    const double ub = 1.0 + 10 * rng.uniform();
+    for (std::size_t i = 0; i < n; ++i) {
+      // Coarse values so that ties happen.
+      f.log_connect.push_back(-static_cast<double>(rng.below(6)));
+      f.sensing.push_back(ub * static_cast<double>(1 + rng.below(4)) / 4.0);
+    }
+    PlanInput full = f.input();
+    const std::size_t expect = p->choose(full);
+    PlanInput pruned = f.input();
+    int evaluated = 0;
+    pruned.sensing_one = [&](std::size_t i) { ++evaluated; return f.sensing[i]; };
+    pruned.sensing_upper_bound = ub;
+    ASSERT_EQ(p->choose(pruned), expect) << "trial " << trial;
+    ASSERT_LE(evaluated, static_cast<int>(n));
+  }
+}
+
+// The bound behind the pruning: I(S + w) - I(S) <= w max_slope for the table
+// (what the robot sums) at every prior.
+TEST(Planner, SensingGainBoundHolds) {
+  for (double prior : {0.5, 0.1, 0.9, 0.3}) {
+    const auto table = InformationTable::shared(decision_threshold(prior));
+    Rng rng(5, Purpose::sensing);
+    double worst = 0;
+    for (int i = 0; i < 200000; ++i) {
+      const double S = (i % 3 == 0) ? rng.uniform() : 6000 * rng.uniform() * rng.uniform();
+      const double w = 30 * rng.uniform();
+      const double gain = (*table)(S + w) - (*table)(S);
+      worst = std::max(worst, gain / (w * table->max_slope()));
+      ASSERT_LE(gain, w * table->max_slope()) << "prior " << prior << " S " << S << " w " << w;
+    }
+    EXPECT_GT(worst, 0.9);  // and the bound is tight
+  }
 }
 
 TEST(Planner, RegistryListsAndRejectsNames) {

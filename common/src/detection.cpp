@@ -107,13 +107,22 @@ InformationTable::InformationTable(double t) : t_(t) {
   auto add = [&](double a, double b) {
     const double h = b - a, va = information(a, t), vb = information(b, t);
     const double da = dIdS(a) * h, db = dIdS(b) * h;
-    cubic_.push_back({va, da, 3 * (vb - va) - 2 * da - db, 2 * (va - vb) + da + db});
+    const Cubic c{va, da, 3 * (vb - va) - 2 * da - db, 2 * (va - vb) + da + db};
+    cubic_.push_back(c);
+    // The interpolant's slope (c1 + 2 c2 f + 3 c3 f^2) / h, sampled finely.
+    for (int q = 0; q <= 8; ++q) {
+      const double f = q / 8.0;
+      max_slope_ = std::max(max_slope_, (c.c1 + 2 * c.c2 * f + 3 * c.c3 * f * f) / h);
+    }
   };
   for (int k = 0; k < kLow; ++k) add(static_cast<double>(k) / kLow, static_cast<double>(k + 1) / kLow);
   for (int e = 0; e < kOctaves; ++e) {
     const double base = std::ldexp(1.0, e), h = base / kPerOctave;
     for (int k = 0; k < kPerOctave; ++k) add(base + k * h, base + (k + 1) * h);
   }
+  // Beyond the table the slope tends to 1/16 from above; a 1 % margin covers
+  // the sampling of the interpolant's slope.
+  max_slope_ = 1.01 * std::max(max_slope_, dIdS(kMax));
 }
 
 std::shared_ptr<const InformationTable> InformationTable::shared(double t) {

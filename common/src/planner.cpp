@@ -1,5 +1,6 @@
 #include "cas/planner.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -19,20 +20,40 @@ std::size_t first_argmax(const std::vector<double>& v) {
 
 namespace {
 
-// Eq. 14-15: argmax of log E[lambda] + log(backlog + gain).
+// Eq. 14-15: argmax of log E[lambda] + log(backlog + gain). Candidates are
+// visited in decreasing E[lambda]; one whose E[lambda] times the sensing bound
+// is below the best J so far cannot win and is not evaluated. The result is
+// the argmax over all candidates with the first-in-order tie-break.
 class CommAware final : public Planner {
  public:
   std::size_t choose(const PlanInput& in) override {
-    const auto& s = in.sensing();
     const auto& lc = in.log_connect();
-    score_.resize(s.size());
-    for (std::size_t i = 0; i < s.size(); ++i)
-      score_[i] = lc[i] + (s[i] > 0 ? std::log(s[i]) : -std::numeric_limits<double>::infinity());
-    return first_argmax(score_);
+    const std::size_t n = lc.size();
+    if (!in.sensing_one) {
+      const auto& s = in.sensing();
+      score_.resize(n);
+      for (std::size_t i = 0; i < n; ++i) score_[i] = lc[i] + log_or_minus_inf(s[i]);
+      return first_argmax(score_);
+    }
+    order_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) order_[i] = i;
+    std::stable_sort(order_.begin(), order_.end(), [&](std::size_t a, std::size_t b) { return lc[a] > lc[b]; });
+    const double log_ub = log_or_minus_inf(in.sensing_upper_bound);
+    double best = -std::numeric_limits<double>::infinity();
+    std::size_t best_i = 0;
+    bool have = false;
+    for (std::size_t i : order_) {
+      if (have && (lc[i] + log_ub < best || (lc[i] + log_ub == best && i > best_i))) continue;
+      const double j = lc[i] + log_or_minus_inf(in.sensing_one(i));
+      if (!have || j > best || (j == best && i < best_i)) best = j, best_i = i, have = true;
+    }
+    return best_i;
   }
 
  private:
+  static double log_or_minus_inf(double x) { return x > 0 ? std::log(x) : -std::numeric_limits<double>::infinity(); }
   std::vector<double> score_;
+  std::vector<std::size_t> order_;
 };
 
 // E[lambda] = 1: the sensing part of eq. 14 alone.

@@ -75,6 +75,9 @@ class InformationTable {
     return eval(cubic_[k], f);
   }
   double threshold() const { return t_; }
+  // An upper bound on dI/dS over S >= 0 (of the table and of the exact
+  // function), with a margin: I(S + w) - I(S) <= w * max_slope().
+  double max_slope() const { return max_slope_; }
 
  private:
   static constexpr int kLow = 256;        // intervals on [0, 1)
@@ -91,6 +94,7 @@ class InformationTable {
   static double eval(const Cubic& c, double f) { return c.c0 + f * (c.c1 + f * (c.c2 + f * c.c3)); }
   double t_;
   std::vector<Cubic> cubic_;
+  double max_slope_ = 0.0;
 };
 
 // One cell of the sensing disk: offset and its information weight A^2/sigma^2.

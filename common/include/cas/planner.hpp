@@ -12,6 +12,7 @@
 #pragma once
 
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -32,6 +33,11 @@ struct PlanInput {
   // backlog + gain(c) >= 0 per candidate, and log E[lambda](c) per candidate.
   std::function<const std::vector<double>&()> sensing;
   std::function<const std::vector<double>&()> log_connect;
+  // The sensing bracket of one candidate, and an upper bound on it for every
+  // candidate: comm_aware evaluates the best-connected candidates first and
+  // skips those whose bound cannot beat the best J found (same argmax).
+  std::function<double(std::size_t)> sensing_one;
+  double sensing_upper_bound = std::numeric_limits<double>::infinity();
 };
 
 class Planner {
