@@ -183,12 +183,19 @@ const std::vector<double>& RobotAgent::sensing_objective(const std::vector<Cell>
 const std::vector<double>& RobotAgent::log_connect(const std::vector<Cell>& cells) {
   if (predictor_.size() == 0)
     throw std::logic_error("robot " + std::to_string(id_) + ": no channel samples (survey missing?)");
+  // A robot that stays put with no new sample asks the same question again:
+  // predictions are a pure function of (samples, anchor, queries).
+  if (connect_generation_ == predictor_.generation() && connect_anchor_ == position_ && connect_cells_ == cells)
+    return connect_buf_;
   query_buf_.resize(cells.size());
   for (std::size_t i = 0; i < cells.size(); ++i) query_buf_[i] = grid_.centre(cells[i]);
   predictor_.predict(grid_.centre(position_), query_buf_, pred_buf_);
   connect_buf_.resize(cells.size());
   for (std::size_t i = 0; i < cells.size(); ++i)
     connect_buf_[i] = log_q((power_threshold_db_ - pred_buf_[i].mean_db) / pred_buf_[i].std_db);  // eq. 13
+  connect_generation_ = predictor_.generation();
+  connect_anchor_ = position_;
+  connect_cells_ = cells;
   return connect_buf_;
 }
 

@@ -103,6 +103,9 @@ class RobotAgent {
   // Scratch.
   std::vector<Cell> candidates_;
   std::vector<double> sensing_buf_, connect_buf_;
+  std::uint64_t connect_generation_ = ~std::uint64_t{0};  // what connect_buf_ was computed for
+  Cell connect_anchor_ = 0;
+  std::vector<Cell> connect_cells_;
   std::vector<Point2> query_buf_;
   std::vector<Prediction> pred_buf_;
 };

@@ -177,6 +177,7 @@ void ChannelPredictor::add_sample_at(const Point2& position, double power_db) {
   const int by = std::min(static_cast<int>(position[1] / bm), nby_ - 1);
   buckets_[static_cast<std::size_t>(by) * nbx_ + bx].push_back(id);
   alpha_valid_ = false;
+  ++generation_;
 }
 
 ChannelPredictor::Site ChannelPredictor::site_of(const Point2& p) const {

@@ -59,6 +59,8 @@ class ChannelPredictor {
   void predict(const Point2& anchor, const std::vector<Point2>& queries, std::vector<Prediction>& out);
   Prediction predict(const Point2& q);
 
+  // Changes whenever a prediction could change (a sample added, a refit).
+  std::uint64_t generation() const { return generation_; }
   // Current estimates: theta^ (GLS) and the covariance parameters.
   ChannelParams params();
   // Delta_theta, the error covariance of theta^ (row-major 2x2).
@@ -113,6 +115,7 @@ class ChannelPredictor {
   // alpha = U^-1 (Y - Gamma theta^) for the global mode, valid while clean.
   std::vector<double> alpha_;
   bool alpha_valid_ = false;
+  std::uint64_t generation_ = 0;
   double theta0_ = 0, theta1_ = 0, d00_ = 0, d01_ = 0, d11_ = 0;
 };
 
