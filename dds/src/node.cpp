@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include <csignal>
+#include <cstdlib>
 #include <thread>
 
 namespace cas_dds {
@@ -18,6 +19,10 @@ void NodeOptions::add_to(CLI::App& app) {
   app.add_option("--seed", seed, "override the scenario seed");
   app.add_option("--set", sets, "override a scenario key: --set channel.xi_db=6")->take_all();
   app.add_option("--profiles", profiles, "Fast DDS XML profiles (default: $FASTRTPS_DEFAULT_PROFILES_FILE, else loopback)");
+  app.add_option("--discovery-server", discovery_server,
+                 "be a Fast DDS Discovery Server client of HOST[:PORT][,HOST[:PORT]...] (entry i = server "
+                 "started with `fastdds discovery -i i`; default: $CAS_DISCOVERY_SERVER, else the profile's "
+                 "discovery; '' = the profile's discovery, ignoring $CAS_DISCOVERY_SERVER)");
   app.add_option("--discovery-timeout", discovery_timeout_s, "seconds to wait for the other nodes")
       ->check(CLI::PositiveNumber);
   app.add_flag("--verbose", verbose, "log every step");
@@ -32,11 +37,30 @@ cas::Scenario NodeOptions::load() const {
 
 int NodeOptions::resolved_domain() const { return resolve_domain(domain); }
 
+std::vector<DiscoveryServer> NodeOptions::resolved_discovery_servers() const {
+  if (discovery_server) {
+    if (discovery_server->empty()) return {};
+    return parse_discovery_servers(*discovery_server, "--discovery-server");
+  }
+  // An empty variable counts as unset, so that a launcher (docker-compose:
+  // CAS_DISCOVERY_SERVER=${CAS_DISCOVERY_SERVER:-}) can always pass it.
+  const char* env = std::getenv("CAS_DISCOVERY_SERVER");
+  if (env == nullptr || *env == '\0') return {};
+  return parse_discovery_servers(env, "CAS_DISCOVERY_SERVER");
+}
+
 Participant NodeOptions::participant(const std::string& name) const {
   Participant::Options po;
   po.name = name;
   po.profiles_file = profiles;
-  return Participant(resolved_domain(), po);
+  po.discovery_servers = resolved_discovery_servers();
+  Participant p(resolved_domain(), po);
+  if (!po.discovery_servers.empty()) {
+    std::string list;
+    for (const auto& s : po.discovery_servers) list += (list.empty() ? "" : ", ") + s.to_string();
+    spdlog::info("discovery: client of discovery server {}; profiles {}", list, p.profiles_file());
+  }
+  return p;
 }
 
 void init_logging(const std::string& role, bool verbose, bool quiet) {

@@ -1,5 +1,13 @@
 #include "cas_dds/participant.hpp"
 
+#include <arpa/inet.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+
+#include <cctype>
+#include <cerrno>
+#include <cstdlib>
 #include <memory>
 #include <mutex>
 #include <set>
@@ -10,12 +18,113 @@
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
 #include <fastdds/dds/log/Log.hpp>
 #include <fastdds/dds/log/StdoutErrConsumer.hpp>
+#include <fastdds/rtps/attributes/RTPSParticipantAttributes.h>
+#include <fastdds/rtps/attributes/ServerAttributes.h>
+#include <fastrtps/utils/IPLocator.h>
 
 #include "participant_core.hpp"
 
 namespace cas_dds {
 
 namespace dds = eprosima::fastdds::dds;
+namespace rtps = eprosima::fastrtps::rtps;
+
+// --- Discovery Server list ----------------------------------------------------
+
+namespace {
+
+std::string trimmed(const std::string& s) {
+  std::size_t b = 0, e = s.size();
+  while (b < e && std::isspace(static_cast<unsigned char>(s[b]))) ++b;
+  while (e > b && std::isspace(static_cast<unsigned char>(s[e - 1]))) --e;
+  return s.substr(b, e - b);
+}
+
+// `host` as a dotted IPv4 address: taken as is if it is one, else resolved
+// (first IPv4 answer). Resolving here, once, means a typo in a host name
+// fails at start with exit 2 rather than as a silent discovery timeout.
+std::string ipv4_of(const std::string& host, const std::string& where) {
+  in_addr parsed{};
+  if (inet_pton(AF_INET, host.c_str(), &parsed) == 1) return host;
+  addrinfo hints{};
+  hints.ai_family = AF_INET;
+  hints.ai_socktype = SOCK_DGRAM;
+  addrinfo* found = nullptr;
+  const int rc = getaddrinfo(host.c_str(), nullptr, &hints, &found);
+  if (rc != 0 || found == nullptr) {
+    throw std::invalid_argument(where + ": cannot resolve host '" + host + "' to an IPv4 address (" +
+                                gai_strerror(rc) + ")");
+  }
+  // RAII for the addrinfo list.
+  std::unique_ptr<addrinfo, decltype(&freeaddrinfo)> owner(found, &freeaddrinfo);
+  char text[INET_ADDRSTRLEN] = {};
+  const auto* sin = reinterpret_cast<const sockaddr_in*>(found->ai_addr);
+  if (inet_ntop(AF_INET, &sin->sin_addr, text, sizeof text) == nullptr) {
+    throw std::invalid_argument(where + ": cannot convert the address of '" + host + "'");
+  }
+  return text;
+}
+
+DiscoveryServer parse_one_server(const std::string& entry, int id, const std::string& where) {
+  if (entry.empty()) {
+    throw std::invalid_argument(where + ": entry " + std::to_string(id + 1) +
+                                " is empty (expected HOST[:PORT]; its position is the server id)");
+  }
+  if (entry.front() == '[' || entry.find(':') != entry.rfind(':')) {
+    throw std::invalid_argument(where + ": '" + entry +
+                                "': expected HOST[:PORT] (IPv6 is not supported: the profiles use UDPv4)");
+  }
+  DiscoveryServer s;
+  s.id = id;
+  const std::size_t colon = entry.find(':');
+  s.host = trimmed(entry.substr(0, colon));
+  if (s.host.empty()) throw std::invalid_argument(where + ": '" + entry + "': no host (expected HOST[:PORT])");
+  if (colon != std::string::npos) {
+    const std::string port = trimmed(entry.substr(colon + 1));
+    errno = 0;
+    char* end = nullptr;
+    const long value = std::strtol(port.c_str(), &end, 10);
+    if (port.empty() || !std::isdigit(static_cast<unsigned char>(port.front())) || errno != 0 ||
+        *end != '\0' || value < 1 || value > 65535) {
+      throw std::invalid_argument(where + ": '" + entry + "': port '" + port +
+                                  "' is not an integer in [1, 65535]");
+    }
+    s.port = static_cast<std::uint16_t>(value);
+  }
+  s.address = ipv4_of(s.host, where + ": '" + entry + "'");
+  if (s.address == "0.0.0.0") {
+    throw std::invalid_argument(where + ": '" + entry +
+                                "': 0.0.0.0 is where a server listens, not an address a client can reach");
+  }
+  return s;
+}
+
+}  // namespace
+
+std::string DiscoveryServer::to_string() const {
+  std::string out = "id " + std::to_string(id) + " at " + host + ":" + std::to_string(port);
+  if (address != host) out += " (" + address + ")";
+  return out;
+}
+
+std::vector<DiscoveryServer> parse_discovery_servers(const std::string& list, const std::string& origin) {
+  const std::string where = origin.empty() ? std::string("discovery servers") : origin;
+  if (trimmed(list).empty()) {
+    throw std::invalid_argument(where + ": empty server list (expected HOST[:PORT][,HOST[:PORT]...])");
+  }
+  std::vector<DiscoveryServer> out;
+  std::size_t begin = 0;
+  for (;;) {
+    const std::size_t sep = list.find_first_of(",;", begin);
+    const std::string entry = trimmed(list.substr(begin, sep == std::string::npos ? std::string::npos : sep - begin));
+    // Fast DDS puts the id in one byte of the GUID prefix.
+    if (out.size() == 256) throw std::invalid_argument(where + ": more than 256 servers");
+    out.push_back(parse_one_server(entry, static_cast<int>(out.size()), where));
+    if (sep == std::string::npos) break;
+    begin = sep + 1;
+  }
+  return out;
+}
 
 namespace detail {
 
@@ -50,10 +159,35 @@ void route_fastdds_log_to_stderr() {
   });
 }
 
+// Turns the profile's QoS into a Discovery Server CLIENT of `servers`. Done
+// in code rather than in a profile so that one profile file (transports,
+// QoS) serves both modes and the server list can come from the command line.
+// Setting CLIENT explicitly also makes Fast DDS ignore ROS_DISCOVERY_SERVER,
+// which it only applies to SIMPLE (and SERVER) participants.
+void make_discovery_client(dds::DomainParticipantQos& qos, const std::vector<DiscoveryServer>& servers) {
+  auto& discovery = qos.wire_protocol().builtin.discovery_config;
+  discovery.discoveryProtocol = rtps::DiscoveryProtocol_t::CLIENT;
+  discovery.m_DiscoveryServers.clear();
+  for (const DiscoveryServer& s : servers) {
+    rtps::RemoteServerAttributes remote;
+    if (!rtps::get_server_client_default_guidPrefix(s.id, remote.guidPrefix)) {
+      throw std::invalid_argument("cas_dds: no default GUID prefix for discovery server id " +
+                                  std::to_string(s.id));
+    }
+    rtps::Locator_t locator;  // kind UDPv4 by default
+    if (!rtps::IPLocator::setIPv4(locator, s.address)) {
+      throw std::invalid_argument("cas_dds: bad discovery server address '" + s.address + "'");
+    }
+    locator.port = s.port;
+    remote.metatrafficUnicastLocatorList.push_back(locator);
+    discovery.m_DiscoveryServers.push_back(remote);
+  }
+}
+
 }  // namespace
 
 ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::string& profile,
-                                 const std::string& name)
+                                 const std::string& name, const std::vector<DiscoveryServer>& servers)
     : domain(domain_id), profiles_file(std::move(file)) {
   route_fastdds_log_to_stderr();
   load_profiles_once(profiles_file);
@@ -68,6 +202,7 @@ ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::str
                              profiles_file + "'");
   }
   if (!name.empty()) qos.name(name);
+  if (!servers.empty()) make_discovery_client(qos, servers);
 
   participant = factory->create_participant(domain, qos);
   if (participant == nullptr) {
@@ -122,7 +257,7 @@ Participant::Participant(int domain) : Participant(domain, Options{}) {}
 Participant::Participant(int domain, Options options)
     : core_(std::make_shared<detail::ParticipantCore>(
           resolve_domain(domain), resolve_profiles_file(options.profiles_file),
-          options.participant_profile, options.name)) {}
+          options.participant_profile, options.name, options.discovery_servers)) {}
 
 Participant::~Participant() = default;
 Participant::Participant(Participant&&) noexcept = default;

@@ -5,6 +5,7 @@
 #include <map>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
@@ -12,12 +13,15 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
+#include "cas_dds/participant.hpp"
+
 namespace cas_dds::detail {
 
 class ParticipantCore {
  public:
+  // `servers` empty: the profile's discovery; else a Discovery Server CLIENT.
   ParticipantCore(int domain, std::string profiles_file, const std::string& participant_profile,
-                  const std::string& name);
+                  const std::string& name, const std::vector<DiscoveryServer>& servers);
   // Deletes every contained entity, then the participant. Runs when the last
   // of Participant/Writer/Reader holding this core goes away.
   ~ParticipantCore();

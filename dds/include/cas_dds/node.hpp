@@ -34,6 +34,13 @@ struct NodeOptions {
   std::optional<std::uint64_t> seed;
   std::vector<std::string> sets;
   std::string profiles;  // XML profiles file (default: env, then loopback.xml)
+  // --discovery-server HOST[:PORT][,...]: be a Discovery Server CLIENT.
+  // Unset: $CAS_DISCOVERY_SERVER if set and not empty, else the profile's
+  // discovery. Given as "" (--discovery-server ''): the profile's discovery,
+  // whatever CAS_DISCOVERY_SERVER says. (Fast DDS itself turns a participant
+  // with the profiles' SIMPLE discovery into a client when
+  // ROS_DISCOVERY_SERVER is set; an explicit server list here wins over it.)
+  std::optional<std::string> discovery_server;
   double discovery_timeout_s = 30.0;
   bool verbose = false, quiet = false;
 
@@ -42,7 +49,12 @@ struct NodeOptions {
   cas::Scenario load() const;
   // The domain (--domain, else $CAS_DOMAIN, else 0). Throws std::invalid_argument.
   int resolved_domain() const;
-  // This node's participant, named `name`, with the chosen profiles.
+  // The Discovery Servers to join (empty: none), from --discovery-server,
+  // else $CAS_DISCOVERY_SERVER. Throws std::invalid_argument naming the flag
+  // or variable on a bad list (see cas_dds::parse_discovery_servers).
+  std::vector<DiscoveryServer> resolved_discovery_servers() const;
+  // This node's participant, named `name`, with the chosen profiles and,
+  // if any, Discovery Servers (logged at info level).
   Participant participant(const std::string& name) const;
 };
 

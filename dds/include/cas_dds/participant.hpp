@@ -8,13 +8,18 @@
 // The constructor loads the XML profiles (explicit path, else
 // $FASTRTPS_DEFAULT_PROFILES_FILE, else dds/profiles/loopback.xml) and creates
 // the participant from the named participant profile; any failure throws
-// std::runtime_error naming the file, profile and domain. Writers and Readers
+// std::runtime_error naming the file, profile and domain. With
+// Options::discovery_servers set, the participant is a Discovery Server
+// CLIENT of those servers instead of using the profile's discovery (for
+// networks without multicast; see docs/deployment.md). Writers and Readers
 // made from a Participant share ownership of its DDS entities, so they may be
 // destroyed in any order relative to the Participant object itself.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
@@ -47,12 +52,44 @@ namespace detail {
 class ParticipantCore;
 }  // namespace detail
 
+// The port `fastdds discovery` listens on when not given -p.
+inline constexpr std::uint16_t kDefaultDiscoveryServerPort = 11811;
+
+// One Fast DDS Discovery Server that a participant joins as a CLIENT.
+struct DiscoveryServer {
+  std::string host;     // as written (a name or a dotted IPv4 address)
+  std::string address;  // the IPv4 address `host` resolved to
+  std::uint16_t port = kDefaultDiscoveryServerPort;
+  // The server's id, `fastdds discovery -i ID`: Fast DDS derives the server's
+  // GUID prefix from it (44.53.ID.5f.45.50.52.4f.53.49.4d.41), and a client
+  // must know that prefix to talk to the server.
+  int id = 0;
+
+  std::string to_string() const;  // "id 0 at host:port (address)"
+};
+
+// Parses a server list "HOST[:PORT][,HOST[:PORT]...]" (';' also separates,
+// as in Fast DDS's ROS_DISCOVERY_SERVER). As in ROS_DISCOVERY_SERVER, the
+// position in the list is the server id: the first entry is the server
+// started with `-i 0`, the second `-i 1`, and so on. PORT defaults to 11811.
+// HOST is an IPv4 address or a name resolved now to its first IPv4 address.
+// Throws std::invalid_argument, starting with `origin` (e.g.
+// "--discovery-server"), on an empty list or entry, a bad port, an
+// unresolvable host, IPv6, 0.0.0.0 or more than 256 servers.
+std::vector<DiscoveryServer> parse_discovery_servers(const std::string& list,
+                                                     const std::string& origin);
+
 class Participant {
  public:
   struct Options {
     std::string profiles_file;  // empty: resolve_profiles_file()
     std::string participant_profile = profiles::kParticipant;
     std::string name;           // participant name seen by discovery tools; empty: profile's
+    // Empty: discovery as the profile says (loopback.xml: unicast to
+    // 127.0.0.1; udp_only.xml: multicast). Not empty: Discovery Server
+    // CLIENT of these servers; the profile's transports still apply, so they
+    // must reach the servers' addresses (loopback.xml only reaches 127.0.0.1).
+    std::vector<DiscoveryServer> discovery_servers;
   };
 
   explicit Participant(int domain);
