@@ -8,6 +8,9 @@
 // maps are dropped and counted.
 #include <spdlog/spdlog.h>
 
+#include <memory>
+#include <mutex>
+
 #include "cas_dds/convert.hpp"
 #include "cas_dds/endpoint.hpp"
 #include "cas_dds/node.hpp"
@@ -30,13 +33,43 @@ int run(const cas_dds::NodeOptions& opt) {
   cas_dds::Presence presence(p, "emulator", 0);
   presence.ensure_unique(std::chrono::milliseconds(500));
 
-  cas_dds::Inbox<cas_idl::DecisionMap> maps;
   cas_dds::Inbox<bool> finals;
   cas_dds::Writer<cas_idl::ChannelSurvey> survey_writer(p, cas_dds::topics::kChannelSurvey);
   cas_dds::Writer<cas_idl::DeliveredMap> delivered_writer(p, cas_dds::topics::kDeliveredMap);
+  // Reports go to the base station (and to every robot when they share
+  // measurements) on the common topic, and to each robot on its own topic.
+  const bool shared = s.assessment.share_measurements;
   cas_dds::Writer<cas_idl::LinkReport> report_writer(p, cas_dds::topics::kLinkReport);
-  cas_dds::Reader<cas_idl::DecisionMap> map_reader(p, cas_dds::topics::kDecisionMap,
-                                                   [&](const cas_idl::DecisionMap& w) { maps.push(w); });
+  std::vector<std::unique_ptr<cas_dds::Writer<cas_idl::LinkReport>>> own_writers;
+  if (!shared)
+    for (std::uint32_t i = 0; i < n; ++i)
+      own_writers.push_back(std::make_unique<cas_dds::Writer<cas_idl::LinkReport>>(
+          p, cas_dds::topics::own_link_report_topic(i), cas_dds::topics::kLinkReport.profile));
+  // Each map is handled in the reader's callback, on the Fast DDS thread
+  // that received it: the channel's verdict goes out without a hand-over to
+  // another thread (one wake-up less per step on the critical path). The
+  // mutex serialises callbacks that might come from several receive threads.
+  std::mutex handling;
+  std::uint64_t rejected = 0, forwarded = 0, dropped = 0;
+  auto handle = [&](const cas_idl::DecisionMap& w) {
+    std::lock_guard<std::mutex> lock(handling);
+    try {
+      const auto out = em.transmit(cas_dds::from_wire(w));
+      if (out.delivered) {
+        delivered_writer.write(cas_dds::to_wire(*out.delivered));
+        ++forwarded;
+      } else {
+        ++dropped;
+      }
+      const auto wire_report = cas_dds::to_wire(out.report);
+      if (!shared) own_writers[out.report.robot]->write(wire_report);
+      report_writer.write(wire_report);
+    } catch (const cas::InvalidMessage& e) {
+      ++rejected;
+      spdlog::warn("dropped a malformed decision map (robot {}, step {}): {}", w.robot(), w.step(), e.what());
+    }
+  };
+  cas_dds::Reader<cas_idl::DecisionMap> map_reader(p, cas_dds::topics::kDecisionMap, handle);
   cas_dds::Reader<cas_idl::StepCommand> command_reader(p, cas_dds::topics::kStepCommand, [&](const cas_idl::StepCommand& w) {
     if (w.final()) finals.push(true);
   });
@@ -46,8 +79,11 @@ int run(const cas_dds::NodeOptions& opt) {
   const bool matched = cas_dds::wait_until(
       [&] {
         presence.throw_if_duplicate();
-        return map_reader.matched() >= n && report_writer.matched() >= n + 1 && delivered_writer.matched() >= 1 &&
-               command_reader.matched() >= 1;
+        if (map_reader.matched() < n || delivered_writer.matched() < 1 || command_reader.matched() < 1) return false;
+        if (shared) return report_writer.matched() >= n + 1;
+        for (const auto& w : own_writers)
+          if (w->matched() < 1) return false;
+        return report_writer.matched() >= 1;
       },
       cas_dds::seconds_ms(opt.discovery_timeout_s));
   if (!matched) {
@@ -58,35 +94,21 @@ int run(const cas_dds::NodeOptions& opt) {
   }
   cas_dds::Presence ready(p, "emulator_ready", 0);
 
-  std::uint64_t rejected = 0, forwarded = 0, dropped = 0;
   for (;;) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-    if (!finals.drain(std::chrono::milliseconds(0)).empty()) break;
+    if (!finals.drain(std::chrono::milliseconds(50)).empty()) break;
     presence.throw_if_duplicate();
     for (const auto& peer : presence.lost())
       if (peer.role == "base") {
         spdlog::error("the base station was lost");
         return cas_dds::kExitFailure;
       }
-    for (auto& w : maps.drain(std::chrono::milliseconds(50))) {
-      try {
-        const auto out = em.transmit(cas_dds::from_wire(std::move(w)));
-        if (out.delivered) {
-          delivered_writer.write(cas_dds::to_wire(*out.delivered));
-          ++forwarded;
-        } else {
-          ++dropped;
-        }
-        report_writer.write(cas_dds::to_wire(out.report));
-      } catch (const cas::InvalidMessage& e) {
-        ++rejected;
-        spdlog::warn("dropped a malformed decision map (robot {}, step {}): {}", w.robot(), w.step(), e.what());
-      }
-    }
   }
+  std::lock_guard<std::mutex> lock(handling);
   spdlog::info("run finished: {} maps forwarded, {} dropped by the channel, {} malformed", forwarded, dropped, rejected);
   delivered_writer.wait_for_acknowledgments(std::chrono::seconds(2));
   report_writer.wait_for_acknowledgments(std::chrono::seconds(2));
+  for (auto& w : own_writers) w->wait_for_acknowledgments(std::chrono::seconds(2));
   return cas_dds::kExitOk;
 }
 

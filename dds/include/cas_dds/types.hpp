@@ -2,6 +2,7 @@
 // of the system with the QoS profile each one uses.
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 #include <fastdds/dds/topic/TypeSupport.hpp>
@@ -53,6 +54,9 @@ inline constexpr TopicSpec kDecisionMap{"cas_decision_map", profiles::kStep};
 inline constexpr TopicSpec kDeliveredMap{"cas_delivered_map", profiles::kStep};
 // Channel emulator -> robots and base station, keyed by robot.
 inline constexpr TopicSpec kLinkReport{"cas_link_report", profiles::kStep};
+// Channel emulator -> robot i alone: its own reports, when the robots do not
+// share measurements (each report then reaches one robot, not all of them).
+inline std::string own_link_report_topic(std::uint32_t robot) { return "cas_link_report_r" + std::to_string(robot); }
 // Channel emulator -> robots; latched so robots that start late still get it.
 inline constexpr TopicSpec kChannelSurvey{"cas_channel_survey", profiles::kLatched};
 // Base station -> everyone.
