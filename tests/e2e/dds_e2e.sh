@@ -61,6 +61,12 @@ case "$case_name" in
     grep -q "PASS" "$work/run.log" || fail "loopback check did not pass"
     [ "$(json "$work/dds/summary.json" "['lost_robots']")" = "[]" ] || fail "robots lost"
     ;;
+  shared)  # robots that share measurements read every robot's reports
+    sim --scenario "$paper" --seed 2 --set assessment.share_measurements=true --out "$work/sim"
+    "$src/scripts/run_local.sh" "$paper" --seed 2 --set assessment.share_measurements=true --domain 173 \
+      --out "$work/dds" --build-dir "$build" >/dev/null
+    same "$work/sim" "$work/dds"
+    ;;
   corner)
     sim --scenario "$corner" --seed 11 --out "$work/sim"
     "$src/scripts/run_local.sh" "$corner" --seed 11 --domain 162 --out "$work/dds" --build-dir "$build" >/dev/null
