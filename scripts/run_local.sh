@@ -71,6 +71,22 @@ for ((i = 0; i < robots; i++)); do
   names+=("robot_$i")
 done
 
+# A progress line on a terminal while the base station runs.
+steps=$(field steps)
+if [ -t 2 ]; then
+  base_pid=${pids[1]}
+  while kill -0 "$base_pid" 2>/dev/null; do
+    if [ -f "$out/metrics.csv" ]; then
+      last=$(tail -n 1 "$out/metrics.csv")
+      IFS=, read -r k bound err conn <<<"$last"
+      [ "$k" != step ] && printf '\r\033[Kstep %s/%s  connected %s/%s  bound %.4f  error %.4f' \
+        "$k" "$steps" "$conn" "$robots" "$bound" "$err" >&2
+    fi
+    sleep 0.2
+  done
+  printf '\r\033[K' >&2
+fi
+
 failed=0
 for idx in "${!pids[@]}"; do
   if ! wait "${pids[$idx]}"; then
