@@ -18,6 +18,7 @@
 #include "cas_dds/convert.hpp"
 #include "cas_dds/endpoint.hpp"
 #include "cas_dds/node.hpp"
+#include "cas_dds/node_main.hpp"
 #include "cas_dds/presence.hpp"
 #include "cas_dds/types.hpp"
 #include "channel_emulator.hpp"  // InvalidMessage
@@ -177,26 +178,6 @@ int main(int argc, char** argv) {
   app.add_option("--out", out_dir, "results folder")->required();
   app.add_option("--step-timeout", step_timeout_s, "seconds a step may wait for a robot before it counts as lost")
       ->check(CLI::PositiveNumber);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : cas_dds::kExitBadInput;
-  }
-  cas_dds::init_logging("base_station", opt.verbose, opt.quiet);
-  cas_dds::install_signal_handlers();
-  try {
-    return run(opt, out_dir, step_timeout_s);
-  } catch (const cas::ConfigError& e) {
-    spdlog::error("{}", e.what());
-    return cas_dds::kExitBadInput;
-  } catch (const std::invalid_argument& e) {
-    spdlog::error("{}", e.what());
-    return cas_dds::kExitBadInput;
-  } catch (const cas_dds::DuplicateIdentity& e) {
-    spdlog::error("{}", e.what());
-    return cas_dds::kExitDuplicate;
-  } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
-    return cas_dds::kExitFailure;
-  }
+  return cas_dds::node_main(
+      app, argc, argv, opt, [&] { return std::string("base_station"); }, [&] { return run(opt, out_dir, step_timeout_s); });
 }

@@ -14,6 +14,7 @@
 #include "cas_dds/convert.hpp"
 #include "cas_dds/endpoint.hpp"
 #include "cas_dds/node.hpp"
+#include "cas_dds/node_main.hpp"
 #include "cas_dds/presence.hpp"
 #include "cas_dds/types.hpp"
 #include "channel_emulator.hpp"
@@ -118,26 +119,6 @@ int main(int argc, char** argv) {
   CLI::App app{"channel_emulator: the radio channel between the robots and the base station, as a Fast DDS node"};
   cas_dds::NodeOptions opt;
   opt.add_to(app);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : cas_dds::kExitBadInput;
-  }
-  cas_dds::init_logging("channel_emulator", opt.verbose, opt.quiet);
-  cas_dds::install_signal_handlers();
-  try {
-    return run(opt);
-  } catch (const cas::ConfigError& e) {
-    spdlog::error("{}", e.what());
-    return cas_dds::kExitBadInput;
-  } catch (const std::invalid_argument& e) {
-    spdlog::error("{}", e.what());
-    return cas_dds::kExitBadInput;
-  } catch (const cas_dds::DuplicateIdentity& e) {
-    spdlog::error("{}", e.what());
-    return cas_dds::kExitDuplicate;
-  } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
-    return cas_dds::kExitFailure;
-  }
+  return cas_dds::node_main(
+      app, argc, argv, opt, [&] { return std::string("channel_emulator"); }, [&] { return run(opt); });
 }

@@ -19,6 +19,7 @@
 #include "cas_dds/convert.hpp"
 #include "cas_dds/endpoint.hpp"
 #include "cas_dds/node.hpp"
+#include "cas_dds/node_main.hpp"
 #include "cas_dds/presence.hpp"
 #include "cas_dds/types.hpp"
 #include "robot_agent.hpp"
@@ -198,26 +199,6 @@ int main(int argc, char** argv) {
   app.add_option("--id", id, "robot index in the scenario's robots list")->required();
   app.add_option("--step-timeout", step_timeout_s, "seconds to wait for a step's link reports")
       ->check(CLI::PositiveNumber);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : cas_dds::kExitBadInput;
-  }
-  cas_dds::init_logging("robot_" + std::to_string(id), opt.verbose, opt.quiet);
-  cas_dds::install_signal_handlers();
-  try {
-    return run(opt, id, step_timeout_s);
-  } catch (const cas::ConfigError& e) {
-    spdlog::error("{}", e.what());
-    return cas_dds::kExitBadInput;
-  } catch (const std::invalid_argument& e) {
-    spdlog::error("{}", e.what());
-    return cas_dds::kExitBadInput;
-  } catch (const cas_dds::DuplicateIdentity& e) {
-    spdlog::error("{}", e.what());
-    return cas_dds::kExitDuplicate;
-  } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
-    return cas_dds::kExitFailure;
-  }
+  return cas_dds::node_main(
+      app, argc, argv, opt, [&] { return std::string("robot_" + std::to_string(id)); }, [&] { return run(opt, id, step_timeout_s); });
 }
