@@ -3,7 +3,12 @@
 # Linux network namespaces, discovered through a Fast DDS Discovery Server on
 # a network that carries no multicast.
 #
-#   tests/e2e/netns_e2e.sh BUILD_DIR
+#   tests/e2e/netns_e2e.sh BUILD_DIR [discovery|multicast]
+#
+# discovery (the default) is the case described below. multicast runs the
+# same system on the same topology with multicast flooding on and no server:
+# the nodes' own (SIMPLE, multicast) discovery with udp_only.xml, i.e. what
+# docker/docker-compose.yml does by default on a docker bridge network.
 #
 # Topology (every namespace is made here and named cas<PID>-*; the host's own
 # namespace and interfaces are never touched):
@@ -26,6 +31,7 @@
 # packet leaves through the host's interfaces (dds/check_loopback.sh around
 # the run). About 5 s in all.
 #
+# CAS_NETNS_KEEP=1 keeps the logs and results of a passing run too.
 # Exit status: 0 pass, 1 fail, 77 skipped (not root, or no `ip netns`, veth
 # or bridge support). Every namespace (with its veths and bridge) and every
 # process started in them are removed on exit, also on failure or Ctrl-C;
@@ -37,7 +43,9 @@ unset ROS_DISCOVERY_SERVER CAS_DISCOVERY_SERVER
 skip() { echo "netns_e2e: SKIP: $*" >&2; exit 77; }
 fail() { echo "netns_e2e: FAIL: $*" >&2; exit 1; }
 
-[ $# -ge 1 ] || { echo "usage: $0 BUILD_DIR" >&2; exit 2; }
+[ $# -ge 1 ] || { echo "usage: $0 BUILD_DIR [discovery|multicast]" >&2; exit 2; }
+mode=${2:-discovery}
+case "$mode" in discovery|multicast) ;; *) echo "netns_e2e: unknown mode '$mode'" >&2; exit 2 ;; esac
 build=$(cd "$1" 2>/dev/null && pwd) || { echo "netns_e2e: no build directory '$1'" >&2; exit 2; }
 src=$(cd "$(dirname "$0")/../.." && pwd)
 profile_nodes="$src/dds/profiles/udp_only.xml"
@@ -69,6 +77,7 @@ if [ "${CAS_NETNS_INNER:-}" = 1 ]; then
   work=$CAS_NETNS_WORK
   robots=$CAS_NETNS_ROBOTS
   ds=(--discovery-server "$subnet.1:$ds_port")
+  [ "$mode" = discovery ] || ds=(--discovery-server '')
   common=(--scenario "$scenario" --seed "$seed" --set "steps=$steps" --domain "$domain"
           --profiles "$profile_nodes" --discovery-timeout 20 "${ds[@]}")
   pids=() names=()
@@ -161,7 +170,9 @@ cleanup() {
   local left
   left=$(ip netns list 2>/dev/null | awk '{print $1}' | grep "^$prefix-" || true)
   [ -z "$left" ] || echo "netns_e2e: warning: namespaces left: $left" >&2
-  if [ "$rc" -eq 0 ] || [ "$rc" -eq 77 ]; then rm -rf "$work"; else echo "netns_e2e: FAILED (rc $rc); logs kept in $work/logs" >&2; fi
+  if [ "$rc" -eq 77 ] || { [ "$rc" -eq 0 ] && [ "${CAS_NETNS_KEEP:-0}" != 1 ]; }; then rm -rf "$work"
+  elif [ "$rc" -eq 0 ]; then echo "netns_e2e: logs and results kept in $work" >&2
+  else echo "netns_e2e: FAILED (rc $rc); logs kept in $work/logs" >&2; fi
   exit "$rc"
 }
 trap cleanup EXIT
@@ -189,7 +200,7 @@ add_host() {
   ip -n "$prefix-br" link add "p-$1" type veth peer name eth0 netns "$ns" 2>"$work/logs/setup.log" ||
     skip "no veth support: $(cat "$work/logs/setup.log")"
   ip -n "$prefix-br" link set "p-$1" master br0
-  bridge -n "$prefix-br" link set dev "p-$1" mcast_flood off
+  [ "$mode" = multicast ] || bridge -n "$prefix-br" link set dev "p-$1" mcast_flood off
   ip -n "$prefix-br" link set "p-$1" up
   ip -n "$ns" link set lo up
   ip -n "$ns" addr add "$addr/24" dev eth0
@@ -220,6 +231,8 @@ done
 t_net=$(date +%s.%N)
 
 # --- (1) no multicast: simple discovery must not work here ----------------------
+t_nomcast=$t_net
+if [ "$mode" = discovery ]; then
 # A ping-pong pair with the nodes' profile but its default (multicast)
 # discovery must not match within 2 s. (With multicast flooding on, it
 # matches in ~0.1 s: this is what makes the run below a test of the server.)
@@ -237,17 +250,20 @@ wait "$nomcast_pong" 2>/dev/null || true
 [ "$rc" -ne 0 ] && grep -q "no pong matched" "$work/logs/nomcast_ping.log" ||
   fail "without a discovery server two hosts still discovered each other (multicast not blocked?): rc $rc, $(tail -n 3 "$work/logs/nomcast_ping.log")"
 t_nomcast=$(date +%s.%N)
+fi
 
-# --- (2) the run, through the discovery server ------------------------------------
-in_ns ds "$server_exe" -i 0 -l "$subnet.1" -p "$ds_port" -x "$profile_server" \
-  >"$work/logs/discovery_server.log" 2>&1 &
-server_pid=$!
+# --- (2) the run, through the discovery server (or multicast) ---------------------
+if [ "$mode" = discovery ]; then
+  in_ns ds "$server_exe" -i 0 -l "$subnet.1" -p "$ds_port" -x "$profile_server" \
+    >"$work/logs/discovery_server.log" 2>&1 &
+  server_pid=$!
+fi
 "$build/apps/cas_sim" --scenario "$scenario" --seed "$seed" --set "steps=$steps" --out "$work/sim" >/dev/null ||
   fail "cas_sim failed"
 
 t_run=$(date +%s.%N)
 CAS_NETNS_INNER=1 CAS_NETNS_WORK="$work" CAS_NETNS_ROBOTS="$robots" CAS_NETNS_PREFIX="$prefix" \
-  setsid "$src/dds/check_loopback.sh" "$0" "$build" >"$work/logs/run.log" 2>&1 &
+  setsid "$src/dds/check_loopback.sh" "$0" "$build" "$mode" >"$work/logs/run.log" 2>&1 &
 run_pid=$!
 rc=0
 wait "$run_pid" || rc=$?
@@ -258,11 +274,17 @@ case "$rc" in
   3) cat "$work/logs/run.log" >&2; fail "RTPS packets left through the host's interfaces" ;;
   *) cat "$work/logs/run.log" >&2; fail "the distributed run failed (exit $rc)" ;;
 esac
-kill -0 "$server_pid" 2>/dev/null || fail "the discovery server died: $(cat "$work/logs/discovery_server.log")"
-grep -q "Participant Type:   SERVER" "$work/logs/discovery_server.log" ||
-  fail "fast-discovery-server did not start as a SERVER: $(cat "$work/logs/discovery_server.log")"
-grep -q "discovery: client of discovery server id 0 at $subnet.1:$ds_port" "$work/logs/base_station.log" ||
-  fail "the base station did not run as a discovery client: $(head -n 3 "$work/logs/base_station.log")"
+if [ "$mode" = discovery ]; then
+  kill -0 "$server_pid" 2>/dev/null || fail "the discovery server died: $(cat "$work/logs/discovery_server.log")"
+  grep -q "Participant Type:   SERVER" "$work/logs/discovery_server.log" ||
+    fail "fast-discovery-server did not start as a SERVER: $(cat "$work/logs/discovery_server.log")"
+  for n in base_station channel_emulator robot_0; do
+    grep -q "discovery: client of discovery server id 0 at $subnet.1:$ds_port" "$work/logs/$n.log" ||
+      fail "$n did not run as a discovery client: $(head -n 3 "$work/logs/$n.log")"
+  done
+elif grep -q "discovery: client" "$work/logs/base_station.log"; then
+  fail "multicast mode, but the base station ran as a discovery client"
+fi
 
 for f in metrics.csv trajectories.csv; do
   [ -f "$work/dds/$f" ] || fail "no $f from the distributed run"
@@ -271,7 +293,13 @@ done
 [ "$(wc -l <"$work/dds/metrics.csv")" -eq $((steps + 1)) ] || fail "metrics.csv does not have $steps steps"
 
 el() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.2f", b - a }'; }
-echo "netns_e2e: network of $((robots + 3)) hosts in $(el "$t_setup" "$t_net") s;" \
-  "no-multicast check $(el "$t_net" "$t_nomcast") s; $robots robots, $steps steps through the discovery server" \
-  "in $(el "$t_run" "$t_done") s; results identical to cas_sim; $(grep -h "check_loopback: PASS" "$work/logs/run.log" || echo "loopback check: see log")"
-echo "netns_e2e: ok"
+discovery_s() { sed -nE 's/.*"discovery_seconds": *([0-9.]+).*/\1/p' "$work/dds/summary.json" | awk '{ printf "%.2f", $1 }'; }
+if [ "$mode" = discovery ]; then
+  how="no-multicast check $(el "$t_net" "$t_nomcast") s; $robots robots, $steps steps through the discovery server"
+else
+  how="$robots robots, $steps steps with multicast discovery"
+fi
+echo "netns_e2e ($mode): network of $((robots + 3)) hosts in $(el "$t_setup" "$t_net") s; $how" \
+  "in $(el "$t_run" "$t_done") s (base station: all ready after $(discovery_s) s); results identical to cas_sim;" \
+  "$(grep -h "check_loopback: PASS" "$work/logs/run.log" || echo "loopback check: see log")"
+echo "netns_e2e ($mode): ok"
