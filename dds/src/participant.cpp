@@ -162,8 +162,9 @@ void route_fastdds_log_to_stderr() {
 // Turns the profile's QoS into a Discovery Server CLIENT of `servers`. Done
 // in code rather than in a profile so that one profile file (transports,
 // QoS) serves both modes and the server list can come from the command line.
-// Setting CLIENT explicitly also makes Fast DDS ignore ROS_DISCOVERY_SERVER,
-// which it only applies to SIMPLE (and SERVER) participants.
+// Fast DDS applies ROS_DISCOVERY_SERVER only to SIMPLE and SERVER
+// participants (fastdds/rtps/attributes/ServerAttributes.h), so with CLIENT
+// set here the list given here is the one that counts.
 void make_discovery_client(dds::DomainParticipantQos& qos, const std::vector<DiscoveryServer>& servers) {
   auto& discovery = qos.wire_protocol().builtin.discovery_config;
   discovery.discoveryProtocol = rtps::DiscoveryProtocol_t::CLIENT;
