@@ -8,7 +8,7 @@ pkgs=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools default-jre-headless
   python3 python3-matplotlib python3-numpy
-  iproute2 procps
+  iproute2 procps util-linux docker-compose
 )
 missing=()
 for p in "${pkgs[@]}"; do

@@ -38,3 +38,18 @@ endif()
 # The figure tools (skipped, exit 77, where matplotlib is missing).
 add_test(NAME plot_tools COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_plots.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(plot_tools PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 LABELS tools)
+
+# Multi-host: every role in its own network namespace (veth pairs to a
+# bridge, made and removed by the test), through a Discovery Server and by
+# multicast on the test's own bridge. Skipped (77) when not root.
+if(CAS_BUILD_DDS)
+  foreach(mode discovery multicast)
+    add_test(NAME netns_e2e_${mode} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/netns_e2e.sh ${PROJECT_BINARY_DIR} ${mode})
+    set_tests_properties(netns_e2e_${mode} PROPERTIES LABELS "dds;e2e" TIMEOUT 120 RUN_SERIAL TRUE SKIP_RETURN_CODE 77)
+  endforeach()
+endif()
+
+# The deployment files: docker-compose config -q and static checks of the
+# Dockerfile (no Docker engine is needed). Skipped (77) without docker-compose.
+add_test(NAME docker_compose_config COMMAND ${PROJECT_SOURCE_DIR}/docker/check.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(docker_compose_config PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS deploy)
