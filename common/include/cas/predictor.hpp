@@ -67,7 +67,6 @@ class ChannelPredictor {
   std::array<double, 4> trend_covariance();
 
  private:
-  struct Neighbourhood;
   void refresh();
   void rebuild_factor();
   void extend_factor(std::size_t n_new);
