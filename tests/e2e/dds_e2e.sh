@@ -3,7 +3,7 @@
 #   tests/e2e/dds_e2e.sh BUILD_DIR CASE
 # Every case runs on its own DDS domain, with the loopback-only profiles, and
 # leaves no process behind. Cases: paper, corner, order_base_first,
-# order_robots_first, order_emulator_last, kill_robot, two_runs, malformed,
+# order_robots_first, order_emulator_last, kill_robot, interrupt, two_runs, malformed,
 # duplicate_id, discovery_timeout, bad_input.
 set -euo pipefail
 build=$(cd "$1" && pwd)
@@ -114,6 +114,20 @@ case "$case_name" in
     lost=$(json "$work/dds/summary.json" "['per_robot'][1]['lost_at_step']")
     [ "$lost" -gt 30 ] && [ "$lost" -lt 150 ] || fail "lost_at_step $lost"
     grep -q "robot 1 lost" "$work/base.log" || fail "no loss message in the base station log"
+    ;;
+  interrupt)  # Ctrl-C on run_local.sh: every process stops, no shared memory is left
+    d=174
+    ls /dev/shm >"$work/shm_before" 2>/dev/null || true
+    rc=0
+    timeout -s INT 4 "$src/scripts/run_local.sh" "$paper" --domain $d --set steps=100000 --out "$work/dds" \
+      --build-dir "$build" >/dev/null 2>"$work/run.log" || rc=$?
+    [ "$rc" -ne 0 ] || fail "run_local.sh exited 0 when interrupted"
+    grep -q "interrupted" "$work/run.log" || fail "no message: $(cat "$work/run.log")"
+    sleep 0.5
+    if pgrep -f -- "--domain $d" >/dev/null; then fail "processes left: $(pgrep -fa -- "--domain $d")"; fi
+    ls /dev/shm >"$work/shm_after" 2>/dev/null || true
+    left=$(comm -13 <(sort "$work/shm_before") <(sort "$work/shm_after") | grep -c fastrtps || true)
+    [ "$left" -eq 0 ] || fail "$left shared-memory files left in /dev/shm"
     ;;
   two_runs)  # two runs at once on two domains do not interfere
     sim --scenario "$paper" --seed 21 --out "$work/sim_a"
