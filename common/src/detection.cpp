@@ -10,12 +10,6 @@ namespace {
 constexpr double kInvSqrt2 = 0.70710678118654752440;
 constexpr double kLogSqrt2Pi = 0.91893853320467274178;  // log sqrt(2 pi)
 constexpr double kNegInf = -std::numeric_limits<double>::infinity();
-
-double log_add_exp(double a, double b) {
-  if (a < b) std::swap(a, b);
-  if (b == kNegInf) return a;
-  return a + std::log1p(std::exp(b - a));
-}
 }  // namespace
 
 double q_function(double x) { return 0.5 * std::erfc(x * kInvSqrt2); }

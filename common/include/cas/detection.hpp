@@ -6,8 +6,11 @@
 // "information"); t = log((1 - pi0) / pi0) the decision threshold of eq. 4/6.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
+#include <utility>
 #include <memory>
 #include <vector>
 
@@ -22,6 +25,13 @@ double q_function(double x);
 // a continued fraction for x > 25, where erfc underflows; relative accuracy
 // ~1e-15 everywhere (tested).
 double log_q(double x);
+// log(e^x + e^y) without overflow; exact when one term is -inf.
+inline double log_add_exp(double x, double y) {
+  if (x < y) std::swap(x, y);
+  if (y == -std::numeric_limits<double>::infinity()) return x;
+  return x + std::log1p(std::exp(y - x));
+}
+
 // The decision threshold t = log((1 - pi0) / pi0) of eq. 4.
 inline double decision_threshold(double prior) { return std::log1p(-prior) - std::log(prior); }
 

@@ -8,17 +8,6 @@
 
 namespace cas {
 
-// log(e^x + e^y) without overflow; exact when one term is -inf.
-inline double log_add_exp(double x, double y) {
-  if (x < y) std::swap(x, y);
-  if (y == -std::numeric_limits<double>::infinity()) return x;
-  const double d = y - x;
-  // Below -50 the neglected term log1p(e^d) < 2e-22 (absolute); skipping it
-  // saves the exp/log1p on almost every cell at high SNR.
-  if (d < -50.0) return x;
-  return x + std::log1p(std::exp(d));
-}
-
 // Eq. 9: log L_b = log(pi_d e^a + 1 - pi_d) - log(pi_f e^a + 1 - pi_f) with
 // a = 2 h z / sigma_th^2. Near the base station |a| exceeds 1e4, so the
 // exponentials are never formed; and the two log-sum-exps are differenced by
