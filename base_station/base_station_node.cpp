@@ -6,6 +6,7 @@
 // delivered map of each kept one), closes the step and appends it to
 // metrics.csv / trajectories.csv. A robot that dies is noticed (liveliness, or
 // the step deadline), marked lost, and its last kept map stays in the fusion.
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
@@ -22,23 +23,13 @@
 #include "cas_dds/presence.hpp"
 #include "cas_dds/types.hpp"
 #include "channel_emulator.hpp"  // InvalidMessage
+#include "cas/run_id.hpp"
 #include "results_writer.hpp"
 
 namespace {
 
-std::string missing_peers(const cas_dds::Presence& presence, std::size_t robots) {
-  std::set<std::uint32_t> ready;
-  bool emulator = false;
-  for (const auto& peer : presence.peers()) {
-    if (peer.role == "robot_ready") ready.insert(peer.id);
-    if (peer.role == "emulator_ready") emulator = true;
-  }
-  std::string out;
-  for (std::uint32_t i = 0; i < robots; ++i)
-    if (!ready.count(i)) out += (out.empty() ? "robot " : ", robot ") + std::to_string(i);
-  if (!emulator) out += (out.empty() ? "" : ", ") + std::string("channel_emulator");
-  return out;
-}
+using cas_dds::PeerId;
+using State = cas_dds::Presence::State;
 
 int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step_timeout_s) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -46,9 +37,11 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   const std::size_t n = s.robots.size();
   cas::BaseStation bs(s);
   const int domain = opt.resolved_domain();
-  cas_dds::Participant p = opt.participant("base_station");
-  cas_dds::Presence presence(p, "base", 0);
-  presence.ensure_unique(std::chrono::milliseconds(500));
+  cas_dds::Participant p = opt.participant("base_station", s);
+  const PeerId emulator{"emulator", 0};
+  std::vector<PeerId> watched{emulator};
+  for (std::uint32_t i = 0; i < n; ++i) watched.push_back({"robot", i});
+  cas_dds::Presence presence(p, {"base", 0}, watched, opt.presence_options(s));
 
   // One inbox for outcomes and maps, so that any arrival wakes the loop at once.
   using Event = std::variant<cas_idl::LinkReport, cas_idl::DeliveredMap>;
@@ -61,45 +54,62 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
                                                           [&](const cas_idl::DeliveredMap& w) { inbox.push(w); });
 
   spdlog::info("on domain {}: waiting for {} robots and the channel emulator", domain, n);
+  auto endpoints_missing = [&] {
+    std::string out;
+    if (command_writer.matched() < n + 1)
+      out += fmt::format("step commands reach {} of {} nodes; ", command_writer.matched(), n + 1);
+    if (outcome_reader.matched() < 1) out += "no link reports from the channel emulator; ";
+    if (delivered_reader.matched() < 1) out += "no delivered maps from the channel emulator; ";
+    return out;
+  };
   const bool ready = cas_dds::wait_until(
       [&] {
         presence.throw_if_duplicate();
-        return presence.count("robot_ready") >= n && presence.count("emulator_ready") >= 1 &&
-               command_writer.matched() >= n + 1 && outcome_reader.matched() >= 1 && delivered_reader.matched() >= 1;
+        return presence.in_state(State::ready).size() == watched.size() && endpoints_missing().empty();
       },
       cas_dds::seconds_ms(opt.discovery_timeout_s));
   if (!ready) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-    spdlog::error("these never became ready within {} s: {}", opt.discovery_timeout_s, missing_peers(presence, n));
+    const std::string who = presence.not_ready_description();
+    spdlog::error("timed out after {} s waiting for: {}{}", opt.discovery_timeout_s, who.empty() ? "" : who + "; ",
+                  endpoints_missing());
     return cas_dds::kExitFailure;
   }
+  presence.ensure_unique(std::chrono::milliseconds(500));
+  presence.set_ready();
   const double discovery_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   spdlog::info("all {} robots and the channel emulator ready after {:.2f} s; running {} steps", n, discovery_s, s.steps);
 
   cas::ResultsWriter writer(out_dir, /*flush_each_step=*/true);
-  std::vector<std::uint32_t> live(n);
+  std::vector<std::uint32_t> live(n), lost_ids;
   for (std::uint32_t i = 0; i < n; ++i) live[i] = i;
   std::vector<std::uint32_t> reported;  // outcomes recorded in the previous step
   const auto step_timeout = cas_dds::seconds_ms(step_timeout_s);
   const auto run_start = std::chrono::steady_clock::now();
   std::vector<double> step_seconds;  // command written -> step closed
+  cas_dds::RateLimitedLog junk;
 
-  auto drop_lost = [&](const char* why, const std::vector<std::uint32_t>& ids) {
+  auto drop_lost = [&](const std::string& why, const std::vector<std::uint32_t>& ids) {
     for (auto id : ids) {
       auto it = std::find(live.begin(), live.end(), id);
       if (it == live.end()) continue;
       live.erase(it);
+      lost_ids.push_back(id);
       bs.mark_lost(id);
       spdlog::warn("robot {} lost at step {} ({}); its last kept map stays in the fusion", id, bs.open_step(), why);
     }
   };
+  auto elapsed_s = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
 
   auto announce = [&](std::uint32_t step, bool final) {
     cas::StepCommand cmd;
     cmd.step = step;
     cmd.reported_robots = reported;
     cmd.final = final;
-    command_writer.write(cas_dds::to_wire(cmd));
+    cmd.lost_robots = lost_ids;
+    std::sort(cmd.lost_robots.begin(), cmd.lost_robots.end());
+    if (!command_writer.write(cas_dds::to_wire(cmd)))
+      throw std::runtime_error(fmt::format("could not publish the command of step {}", step));
   };
   announce(1, false);
   auto step_start = std::chrono::steady_clock::now();
@@ -115,27 +125,31 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
             bs.on_delivered(cas_dds::from_wire(std::move(std::get<cas_idl::DeliveredMap>(ev))));
         } catch (const cas::InvalidMessage& e) {
           bs.count_rejected();
-          spdlog::warn("dropped a malformed message: {}", e.what());
+          junk.warn(std::string("dropped a malformed message: ") + e.what());
         }
       if (bs.ready_to_close(live)) break;
-      std::vector<std::uint32_t> gone;
-      bool emulator_lost = false;
-      for (const auto& peer : presence.lost()) {
-        if (peer.role == "robot") gone.push_back(peer.id);
-        if (peer.role == "emulator") emulator_lost = true;
-      }
-      if (emulator_lost) {
-        spdlog::error("the channel emulator was lost at step {}", k);
-        writer.write_summary(s, bs, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
-                             R"({"aborted": "channel emulator lost"})");
+      const State em = presence.state(emulator);
+      if (em == State::lost || presence.incarnations(emulator) > 1) {
+        const std::string why = em == State::lost
+                                    ? fmt::format("no liveliness for more than {} s", opt.peer_grace_s)
+                                    : std::string("it restarted, and a restarted emulator cannot rejoin a run");
+        spdlog::error("the channel emulator was lost at step {} ({})", k, why);
+        writer.write_summary(s, bs, elapsed_s(), R"({"aborted": "channel emulator lost"})");
         return cas_dds::kExitFailure;
       }
-      drop_lost("liveliness lost", gone);
+      std::vector<std::uint32_t> gone, restarted;
+      for (auto id : live) {
+        const PeerId r{"robot", id};
+        if (presence.state(r) == State::lost) gone.push_back(id);
+        else if (presence.incarnations(r) > 1) restarted.push_back(id);
+      }
+      drop_lost(fmt::format("no liveliness for more than {} s", opt.peer_grace_s), gone);
+      drop_lost("it restarted, and a restarted robot cannot rejoin a run", restarted);
       if (std::chrono::steady_clock::now() > deadline) {
         std::vector<std::uint32_t> late;
         for (auto id : live)
           if (!bs.ready_to_close({id})) late.push_back(id);
-        drop_lost("no outcome before the step deadline", late);
+        drop_lost(fmt::format("no outcome within the step deadline of {} s", step_timeout_s), late);
       }
     }
     // Every outcome is in: announce the next step first, so the robots work
@@ -159,11 +173,20 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   std::sort(step_seconds.begin(), step_seconds.end());
   extra["step_seconds_median"] = step_seconds.empty() ? 0.0 : step_seconds[step_seconds.size() / 2];
   extra["domain"] = domain;
+  extra["run_id"] = cas::run_id(s);
   if (cas::Grid(s.workspace).size() <= 400000) writer.write_maps(s, bs);  // for the figures
-  writer.write_summary(s, bs, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), extra.dump());
-  command_writer.wait_for_acknowledgments(std::chrono::seconds(2));
+  writer.write_summary(s, bs, elapsed_s(), extra.dump());
+  // The final command must reach every live node before this participant
+  // goes (a node that misses it would wait for its step timeout).
+  if (!command_writer.wait_for_acknowledgments(std::chrono::seconds(2)) && lost_ids.empty())
+    spdlog::warn("not every node acknowledged the final command within 2 s");
   spdlog::info("{} steps in {:.3f} s ({:.0f} steps/s); results in {}", s.steps, run_s, s.steps / std::max(run_s, 1e-9),
                out_dir);
+  if (cas_dds::middleware_losses() > 0) {
+    spdlog::error("Fast DDS refused or lost {} sample(s) during the run (see the errors above)",
+                  cas_dds::middleware_losses());
+    return cas_dds::kExitFailure;
+  }
   return cas_dds::kExitOk;
 }
 

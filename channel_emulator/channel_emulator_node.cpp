@@ -6,6 +6,7 @@
 // threshold, else corrupts every bit (eq. 2) and forwards it to the base
 // station; reports every outcome to the robots and the base station. Malformed
 // maps are dropped and counted.
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <memory>
@@ -21,6 +22,9 @@
 
 namespace {
 
+using cas_dds::PeerId;
+using State = cas_dds::Presence::State;
+
 int run(const cas_dds::NodeOptions& opt) {
   const cas::Scenario s = opt.load();
   const std::size_t n = s.robots.size();
@@ -30,9 +34,9 @@ int run(const cas_dds::NodeOptions& opt) {
     spdlog::warn("circulant embedding clipped {:.3g} of the eigenvalue mass", em.field().shadowing_stats().clipped_fraction);
 
   const int domain = opt.resolved_domain();
-  cas_dds::Participant p = opt.participant("channel_emulator");
-  cas_dds::Presence presence(p, "emulator", 0);
-  presence.ensure_unique(std::chrono::milliseconds(500));
+  cas_dds::Participant p = opt.participant("channel_emulator", s);
+  const PeerId base{"base", 0};
+  cas_dds::Presence presence(p, {"emulator", 0}, {base}, opt.presence_options(s));
 
   cas_dds::Inbox<bool> finals;
   cas_dds::Writer<cas_idl::ChannelSurvey> survey_writer(p, cas_dds::topics::kChannelSurvey);
@@ -52,9 +56,15 @@ int run(const cas_dds::NodeOptions& opt) {
   // mutex serialises callbacks that might come from several receive threads.
   std::mutex handling;
   std::uint64_t rejected = 0, forwarded = 0, dropped = 0;
-  auto handle = [&](const cas_idl::DecisionMap& w) {
+  cas_dds::RateLimitedLog junk;
+  // Robot i's maps arrive on robot i's own topic: a map there that claims
+  // another robot is refused, whatever else it holds.
+  auto handle = [&](std::uint32_t topic_robot, const cas_idl::DecisionMap& w) {
     std::lock_guard<std::mutex> lock(handling);
     try {
+      if (w.robot() != topic_robot)
+        throw cas::InvalidMessage("a map of robot " + std::to_string(w.robot()) + " on the topic of robot " +
+                                  std::to_string(topic_robot));
       const auto out = em.transmit(cas_dds::from_wire(w));
       if (out.delivered) {
         delivered_writer.write(cas_dds::to_wire(*out.delivered));
@@ -67,49 +77,69 @@ int run(const cas_dds::NodeOptions& opt) {
       report_writer.write(wire_report);
     } catch (const cas::InvalidMessage& e) {
       ++rejected;
-      spdlog::warn("dropped a malformed decision map (robot {}, step {}): {}", w.robot(), w.step(), e.what());
+      junk.warn(fmt::format("dropped a malformed decision map (robot {}, step {}): {}", w.robot(), w.step(), e.what()));
     }
   };
-  cas_dds::Reader<cas_idl::DecisionMap> map_reader(p, cas_dds::topics::kDecisionMap, handle);
+  std::vector<std::unique_ptr<cas_dds::Reader<cas_idl::DecisionMap>>> map_readers;
+  for (std::uint32_t i = 0; i < n; ++i)
+    map_readers.push_back(std::make_unique<cas_dds::Reader<cas_idl::DecisionMap>>(
+        p, cas_dds::topics::decision_map_topic(i), cas_dds::topics::kDecisionMap.profile,
+        [&handle, i](const cas_idl::DecisionMap& w) { handle(i, w); }));
   cas_dds::Reader<cas_idl::StepCommand> command_reader(p, cas_dds::topics::kStepCommand, [&](const cas_idl::StepCommand& w) {
     if (w.final()) finals.push(true);
   });
   survey_writer.write(cas_dds::to_wire(em.survey()));
 
   spdlog::info("on domain {}: waiting for {} robots and the base station", domain, n);
+  // The robots (by id) and the base station whose endpoints are not matched yet.
+  auto missing = [&] {
+    std::string out;
+    for (std::uint32_t i = 0; i < n; ++i) {
+      const bool ok = map_readers[i]->matched() >= 1 && (shared || own_writers[i]->matched() >= 1);
+      if (!ok) out += (out.empty() ? "robot " : ", robot ") + std::to_string(i);
+    }
+    if (shared && report_writer.matched() < n + 1)
+      out += (out.empty() ? "" : ", ") + fmt::format("link reports reach {} of {} nodes", report_writer.matched(), n + 1);
+    if (delivered_writer.matched() < 1 || command_reader.matched() < 1 || (!shared && report_writer.matched() < 1))
+      out += (out.empty() ? "" : ", ") + std::string("base_station");
+    return out;
+  };
   const bool matched = cas_dds::wait_until(
       [&] {
         presence.throw_if_duplicate();
-        if (map_reader.matched() < n || delivered_writer.matched() < 1 || command_reader.matched() < 1) return false;
-        if (shared) return report_writer.matched() >= n + 1;
-        for (const auto& w : own_writers)
-          if (w->matched() < 1) return false;
-        return report_writer.matched() >= 1;
+        return missing().empty();
       },
       cas_dds::seconds_ms(opt.discovery_timeout_s));
   if (!matched) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-    spdlog::error("within {} s only {} of {} robots and {} base station appeared", opt.discovery_timeout_s,
-                  map_reader.matched(), n, delivered_writer.matched());
+    spdlog::error("timed out after {} s waiting for: {}", opt.discovery_timeout_s, missing());
     return cas_dds::kExitFailure;
   }
-  cas_dds::Presence ready(p, "emulator_ready", 0);
+  presence.ensure_unique(std::chrono::milliseconds(500));
+  presence.set_ready();
 
   for (;;) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
     if (!finals.drain(std::chrono::milliseconds(50)).empty()) break;
     presence.throw_if_duplicate();
-    for (const auto& peer : presence.lost())
-      if (peer.role == "base") {
-        spdlog::error("the base station was lost");
-        return cas_dds::kExitFailure;
-      }
+    if (presence.state(base) == State::lost) {
+      spdlog::error("the base station was lost (no liveliness for more than {} s)", opt.peer_grace_s);
+      return cas_dds::kExitFailure;
+    }
+    if (presence.incarnations(base) > 1) {
+      spdlog::error("the base station restarted; a restarted base station cannot resume this run");
+      return cas_dds::kExitFailure;
+    }
   }
   std::lock_guard<std::mutex> lock(handling);
   spdlog::info("run finished: {} maps forwarded, {} dropped by the channel, {} malformed", forwarded, dropped, rejected);
   delivered_writer.wait_for_acknowledgments(std::chrono::seconds(2));
   report_writer.wait_for_acknowledgments(std::chrono::seconds(2));
   for (auto& w : own_writers) w->wait_for_acknowledgments(std::chrono::seconds(2));
+  if (cas_dds::middleware_losses() > 0) {
+    spdlog::error("Fast DDS refused or lost {} sample(s) during the run", cas_dds::middleware_losses());
+    return cas_dds::kExitFailure;
+  }
   return cas_dds::kExitOk;
 }
 

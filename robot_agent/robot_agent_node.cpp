@@ -26,18 +26,23 @@
 
 namespace {
 
+using cas_dds::PeerId;
+using State = cas_dds::Presence::State;
+using Clock = std::chrono::steady_clock;
+
 int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s) {
   const cas::Scenario s = opt.load();
   cas::RobotAgent agent(s, id);
   const int domain = opt.resolved_domain();
-  cas_dds::Participant p = opt.participant("robot_" + std::to_string(id));
-  cas_dds::Presence presence(p, "robot", id);
-  presence.ensure_unique(std::chrono::milliseconds(500));
+  cas_dds::Participant p = opt.participant("robot_" + std::to_string(id), s);
+  const PeerId base{"base", 0}, emulator{"emulator", 0};
+  cas_dds::Presence presence(p, {"robot", id}, {base, emulator}, opt.presence_options(s));
 
   // One inbox for everything. Each callback queues its sample and then pumps
   // the robot on its own (Fast DDS) thread, so a step command is acted on
   // without a hand-over to another thread; the main thread pumps too, for
-  // timeouts. `mutex` makes the robot single-threaded.
+  // timeouts. `mutex` makes the robot single-threaded. Liveliness does not
+  // depend on this: Presence asserts it from a thread of its own.
   using Event = std::variant<cas::ChannelSurvey, cas::StepCommand, cas::LinkReport>;
   cas_dds::Inbox<Event> inbox;
   // Declared before the readers, so they outlive every callback.
@@ -64,19 +69,30 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
         inbox.push(cas_dds::from_wire(w));
         pump_from_callback();
       });
-  cas_dds::Writer<cas_idl::DecisionMap> map_writer(p, cas_dds::topics::kDecisionMap);
+  cas_dds::Writer<cas_idl::DecisionMap> map_writer(p, cas_dds::topics::decision_map_topic(id),
+                                                   cas_dds::topics::kDecisionMap.profile);
 
   spdlog::info("robot {} on domain {}: waiting for the channel survey and the base station", id, domain);
   const auto discovery = cas_dds::seconds_ms(opt.discovery_timeout_s);
   std::deque<cas::StepCommand> pending;
+  cas_dds::RateLimitedLog junk;
   auto dispatch = [&](std::vector<Event> events) {
     for (auto& ev : events) {
-      if (auto* sv = std::get_if<cas::ChannelSurvey>(&ev)) {
-        if (!agent.has_survey()) agent.on_survey(*sv);
-      } else if (auto* c = std::get_if<cas::StepCommand>(&ev)) {
+      if (auto* c = std::get_if<cas::StepCommand>(&ev)) {
         pending.push_back(std::move(*c));
-      } else {
-        agent.on_link_report(std::get<cas::LinkReport>(ev));
+        continue;
+      }
+      // The role logic validates what it is given and throws on junk; a
+      // junk sample is dropped, counted and logged, never fatal.
+      const bool is_survey = std::holds_alternative<cas::ChannelSurvey>(ev);
+      try {
+        if (is_survey) {
+          if (!agent.has_survey()) agent.on_survey(std::get<cas::ChannelSurvey>(ev));
+        } else {
+          agent.on_link_report(std::get<cas::LinkReport>(ev));
+        }
+      } catch (const std::exception& e) {
+        junk.warn(fmt::format("dropped a malformed {}: {}", is_survey ? "channel survey" : "link report", e.what()));
       }
     }
   };
@@ -90,8 +106,9 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
       discovery);
   if (!have_survey) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-    spdlog::error("no channel survey within {} s: is channel_emulator running on domain {}?", opt.discovery_timeout_s,
-                  domain);
+    spdlog::error("timed out after {} s waiting for the channel survey: is channel_emulator running on domain {} "
+                  "with the same scenario and seed? (channel_emulator: {})",
+                  opt.discovery_timeout_s, domain, cas_dds::to_string(presence.state(emulator)));
     return cas_dds::kExitFailure;
   }
   const bool matched = cas_dds::wait_until(
@@ -102,17 +119,27 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
       discovery);
   if (!matched) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-    spdlog::error("within {} s: {}{}", opt.discovery_timeout_s,
-                  command_reader.matched() ? "" : "no base_station (step commands); ",
-                  map_writer.matched() && report_reader.matched() ? "" : "no channel_emulator (maps, reports)");
+    spdlog::error("timed out after {} s waiting for: {}{}", opt.discovery_timeout_s,
+                  command_reader.matched() ? "" : "base_station (step commands); ",
+                  map_writer.matched() && report_reader.matched() ? "" : "channel_emulator (maps, reports)");
     return cas_dds::kExitFailure;
   }
-  cas_dds::Presence ready(p, "robot_ready", id);
+  presence.ensure_unique(std::chrono::milliseconds(500));
+  presence.set_ready();
 
   std::uint32_t last_step = 0;
   const auto step_timeout = cas_dds::seconds_ms(step_timeout_s);
   // Since when the next step waits for its link reports (a zero epoch = not waiting).
-  std::chrono::steady_clock::time_point blocked_since{};
+  Clock::time_point blocked_since{};
+  // When this robot last heard from the base station or finished a step:
+  // the base station's silence is bounded by the discovery timeout before
+  // step 1 and by the step timeout after.
+  Clock::time_point last_progress = Clock::now();
+  // A pause (SIGSTOP, or starvation) longer than the liveliness lease: peers
+  // may have declared this robot lost, so it acts on nothing until it has
+  // heard what the base station decided (see below).
+  std::chrono::milliseconds gap_seen{0};
+  Clock::time_point settle_until{};
   std::string failure;  // why outcome is a failure (logged once)
   auto fail = [&](std::string why) {
     failure = std::move(why);
@@ -124,6 +151,23 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
     if (outcome >= 0) return;
     try {
       dispatch(inbox.drain(std::chrono::milliseconds(0)));
+      if (!pending.empty()) last_progress = Clock::now();
+      // Declared lost by the base station (any command may say so): stop
+      // before publishing anything stale.
+      for (const auto& cmd : pending)
+        if (std::find(cmd.lost_robots.begin(), cmd.lost_robots.end(), id) != cmd.lost_robots.end())
+          return fail(fmt::format("the base station declared robot {} lost (step {}, this robot at step {}): "
+                                  "it was paused or cut off for longer than the peers' grace time; exiting "
+                                  "without publishing",
+                                  id, cmd.step, last_step));
+      const auto gap = presence.longest_assert_gap();
+      if (gap > gap_seen) {
+        gap_seen = gap;
+        // Longer than the 1 s lease: the commands sent meanwhile may still
+        // be on their way (retransmitted after a heartbeat, every 100 ms).
+        if (gap > std::chrono::milliseconds(1000)) settle_until = Clock::now() + std::chrono::milliseconds(400);
+      }
+      if (Clock::now() < settle_until) return;
       while (!pending.empty()) {
         const cas::StepCommand& cmd = pending.front();
         if (cmd.final) {
@@ -138,9 +182,10 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
           return fail(fmt::format("step {} announced after step {}: steps were missed", cmd.step, last_step));
         // The reports of the previous step may trail the command (another topic).
         if (!agent.has_reports(cmd.step - 1, cmd.reported_robots)) {
-          if (blocked_since.time_since_epoch().count() == 0) blocked_since = std::chrono::steady_clock::now();
-          if (std::chrono::steady_clock::now() - blocked_since > step_timeout)
-            return fail(fmt::format("no link report for step {} within {} s", cmd.step - 1, step_timeout_s));
+          if (blocked_since.time_since_epoch().count() == 0) blocked_since = Clock::now();
+          if (Clock::now() - blocked_since > step_timeout)
+            return fail(fmt::format("timed out after {} s waiting for the link reports of step {}", step_timeout_s,
+                                    cmd.step - 1));
           return;
         }
         const cas::DecisionMap m = agent.act(cmd.step);
@@ -150,6 +195,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
         last_step = cmd.step;
         pending.pop_front();
         blocked_since = {};
+        last_progress = Clock::now();
       }
     } catch (const std::exception& e) {
       fail(e.what());
@@ -172,10 +218,23 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
       break;
     }
     presence.throw_if_duplicate();
-    bool base_lost = false;
-    for (const auto& peer : presence.lost()) base_lost |= peer.role == "base";
-    if (base_lost) {
-      spdlog::error("the base station was lost at step {}", last_step);
+    std::string why;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      const State b = presence.state(base);
+      const double silent_s = std::chrono::duration<double>(Clock::now() - last_progress).count();
+      const double allowed_s = last_step == 0 ? opt.discovery_timeout_s : step_timeout_s;
+      if (b == State::lost)
+        why = fmt::format("the base station was lost after step {} (no liveliness for more than {} s)", last_step,
+                          opt.peer_grace_s);
+      else if (presence.incarnations(base) > 1)
+        why = fmt::format("the base station restarted after step {}; a restarted base station cannot resume", last_step);
+      else if (silent_s > allowed_s)
+        why = fmt::format("timed out after {} s waiting for step {} from the base station ({})", allowed_s,
+                          last_step + 1, cas_dds::to_string(b));
+    }
+    if (!why.empty()) {
+      spdlog::error("{}", why);
       outcome = cas_dds::kExitFailure;
       break;
     }
@@ -185,6 +244,10 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   // the lock waits for one in flight.
   pump_enabled.store(false);
   std::lock_guard<std::mutex> lock(mutex);
+  if (outcome == cas_dds::kExitOk && cas_dds::middleware_losses() > 0) {
+    spdlog::error("Fast DDS refused or lost {} sample(s) during the run", cas_dds::middleware_losses());
+    return cas_dds::kExitFailure;
+  }
   return outcome;
 }
 

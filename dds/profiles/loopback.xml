@@ -19,6 +19,12 @@
       <transport_descriptor>
         <transport_id>cas_shm</transport_id>
         <type>SHM</type>
+        <!-- Each participant's receive segment. The default (512 KB) is
+             overrun by a step's burst of maps on a large team or grid:
+             Fast DDS then drops the buffers ("segment_size may be
+             insufficient") and reliability resends them late. Pages are
+             only allocated when touched. -->
+        <segment_size>8388608</segment_size>
       </transport_descriptor>
       <transport_descriptor>
         <transport_id>cas_udp_loopback</transport_id>
@@ -45,18 +51,23 @@
         </userTransports>
         <builtin>
           <discovery_config>
-            <!-- A killed process is dropped after 3 s, not the default 20 s.
-                 In Fast DDS 2.9 this lease, not the writers' AUTOMATIC
-                 liveliness, is what reliably reports a killed process on the
-                 cas_step/cas_latched topics (see cas_presence below). -->
+            <!-- Peers are declared lost by the Hello's own liveliness (1 s,
+                 cas_presence below) and the nodes' grace time, not by this
+                 lease: it only frees the discovery state of a vanished
+                 participant, so it may be long. Few lease checks and few
+                 announcements keep the background traffic of a large team
+                 low (each participant announces itself to every participant
+                 id in maxInitialPeersRange), and make the lease-check race
+                 at shutdown that Fast DDS 2.9 asserts on (PDP.cpp:1140) rare. -->
             <leaseDuration>
-              <sec>3</sec>
+              <sec>10</sec>
             </leaseDuration>
             <leaseAnnouncement>
-              <nanosec>500000000</nanosec>
+              <sec>2</sec>
             </leaseAnnouncement>
           </discovery_config>
-          <!-- Announce to 127.0.0.1 (ports of participant ids 0..31) instead
+          <!-- Announce to 127.0.0.1 (ports of participant ids 0..range-1,
+               range raised by cas_dds to the team size + 8) instead
                of the default multicast group 239.255.0.1. -->
           <initialPeersList>
             <locator>
@@ -84,6 +95,15 @@
           <kind>KEEP_LAST</kind>
           <depth>1</depth>
         </historyQos>
+        <!-- No resource limit may refuse a sample: Fast DDS's defaults
+             (10 instances, 400 samples per instance, 5000 samples) silently
+             cap the team size (keyed topics hold one instance per robot).
+             0 = unlimited. -->
+        <resourceLimitsQos>
+          <max_samples>0</max_samples>
+          <max_instances>0</max_instances>
+          <max_samples_per_instance>0</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability>
@@ -91,11 +111,6 @@
           <max_blocking_time><sec>1</sec></max_blocking_time>
         </reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
-        <liveliness>
-          <kind>AUTOMATIC</kind>
-          <lease_duration><sec>1</sec></lease_duration>
-          <announcement_period><nanosec>250000000</nanosec></announcement_period>
-        </liveliness>
       </qos>
       <!-- Lost samples are repaired after a heartbeat; the 3 s default would
            stall a step for seconds. -->
@@ -111,14 +126,19 @@
           <kind>KEEP_LAST</kind>
           <depth>1</depth>
         </historyQos>
+        <!-- No resource limit may refuse a sample: Fast DDS's defaults
+             (10 instances, 400 samples per instance, 5000 samples) silently
+             cap the team size (keyed topics hold one instance per robot).
+             0 = unlimited. -->
+        <resourceLimitsQos>
+          <max_samples>0</max_samples>
+          <max_instances>0</max_instances>
+          <max_samples_per_instance>0</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
-        <liveliness>
-          <kind>AUTOMATIC</kind>
-          <lease_duration><sec>1</sec></lease_duration>
-        </liveliness>
       </qos>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_reader>
@@ -134,6 +154,15 @@
           <kind>KEEP_LAST</kind>
           <depth>1</depth>
         </historyQos>
+        <!-- No resource limit may refuse a sample: Fast DDS's defaults
+             (10 instances, 400 samples per instance, 5000 samples) silently
+             cap the team size (keyed topics hold one instance per robot).
+             0 = unlimited. -->
+        <resourceLimitsQos>
+          <max_samples>0</max_samples>
+          <max_instances>0</max_instances>
+          <max_samples_per_instance>0</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability>
@@ -157,6 +186,15 @@
           <kind>KEEP_LAST</kind>
           <depth>1</depth>
         </historyQos>
+        <!-- No resource limit may refuse a sample: Fast DDS's defaults
+             (10 instances, 400 samples per instance, 5000 samples) silently
+             cap the team size (keyed topics hold one instance per robot).
+             0 = unlimited. -->
+        <resourceLimitsQos>
+          <max_samples>0</max_samples>
+          <max_instances>0</max_instances>
+          <max_samples_per_instance>0</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
@@ -175,6 +213,15 @@
     <data_writer profile_name="cas_step">
       <topic>
         <historyQos><kind>KEEP_ALL</kind></historyQos>
+        <!-- No resource limit may refuse a sample: Fast DDS's defaults
+             (10 instances, 400 samples per instance, 5000 samples) silently
+             cap the team size (keyed topics hold one instance per robot).
+             0 = unlimited. -->
+        <resourceLimitsQos>
+          <max_samples>0</max_samples>
+          <max_instances>0</max_instances>
+          <max_samples_per_instance>0</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability>
@@ -182,11 +229,6 @@
           <max_blocking_time><sec>1</sec></max_blocking_time>
         </reliability>
         <durability><kind>VOLATILE</kind></durability>
-        <liveliness>
-          <kind>AUTOMATIC</kind>
-          <lease_duration><sec>1</sec></lease_duration>
-          <announcement_period><nanosec>250000000</nanosec></announcement_period>
-        </liveliness>
       </qos>
       <times>
         <heartbeatPeriod><nanosec>100000000</nanosec></heartbeatPeriod>
@@ -196,14 +238,19 @@
     <data_reader profile_name="cas_step">
       <topic>
         <historyQos><kind>KEEP_ALL</kind></historyQos>
+        <!-- No resource limit may refuse a sample: Fast DDS's defaults
+             (10 instances, 400 samples per instance, 5000 samples) silently
+             cap the team size (keyed topics hold one instance per robot).
+             0 = unlimited. -->
+        <resourceLimitsQos>
+          <max_samples>0</max_samples>
+          <max_instances>0</max_instances>
+          <max_samples_per_instance>0</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
-        <liveliness>
-          <kind>AUTOMATIC</kind>
-          <lease_duration><sec>1</sec></lease_duration>
-        </liveliness>
       </qos>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_reader>

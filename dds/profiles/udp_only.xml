@@ -35,12 +35,13 @@
         </userTransports>
         <builtin>
           <discovery_config>
-            <!-- As loopback.xml: a vanished container is dropped after 3 s. -->
+            <!-- As loopback.xml: the Hello liveliness finds lost peers; this
+                 lease only frees a vanished container's discovery state. -->
             <leaseDuration>
-              <sec>3</sec>
+              <sec>10</sec>
             </leaseDuration>
             <leaseAnnouncement>
-              <nanosec>500000000</nanosec>
+              <sec>2</sec>
             </leaseAnnouncement>
           </discovery_config>
         </builtin>
@@ -55,6 +56,15 @@
           <kind>KEEP_LAST</kind>
           <depth>1</depth>
         </historyQos>
+        <!-- No resource limit may refuse a sample: Fast DDS's defaults
+             (10 instances, 400 samples per instance, 5000 samples) silently
+             cap the team size (keyed topics hold one instance per robot).
+             0 = unlimited. -->
+        <resourceLimitsQos>
+          <max_samples>0</max_samples>
+          <max_instances>0</max_instances>
+          <max_samples_per_instance>0</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability>
@@ -62,11 +72,6 @@
           <max_blocking_time><sec>1</sec></max_blocking_time>
         </reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
-        <liveliness>
-          <kind>AUTOMATIC</kind>
-          <lease_duration><sec>1</sec></lease_duration>
-          <announcement_period><nanosec>250000000</nanosec></announcement_period>
-        </liveliness>
       </qos>
       <!-- Lost samples are repaired after a heartbeat; the 3 s default would
            stall a step for seconds. -->
@@ -82,14 +87,19 @@
           <kind>KEEP_LAST</kind>
           <depth>1</depth>
         </historyQos>
+        <!-- No resource limit may refuse a sample: Fast DDS's defaults
+             (10 instances, 400 samples per instance, 5000 samples) silently
+             cap the team size (keyed topics hold one instance per robot).
+             0 = unlimited. -->
+        <resourceLimitsQos>
+          <max_samples>0</max_samples>
+          <max_instances>0</max_instances>
+          <max_samples_per_instance>0</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
-        <liveliness>
-          <kind>AUTOMATIC</kind>
-          <lease_duration><sec>1</sec></lease_duration>
-        </liveliness>
       </qos>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_reader>
@@ -105,6 +115,15 @@
           <kind>KEEP_LAST</kind>
           <depth>1</depth>
         </historyQos>
+        <!-- No resource limit may refuse a sample: Fast DDS's defaults
+             (10 instances, 400 samples per instance, 5000 samples) silently
+             cap the team size (keyed topics hold one instance per robot).
+             0 = unlimited. -->
+        <resourceLimitsQos>
+          <max_samples>0</max_samples>
+          <max_instances>0</max_instances>
+          <max_samples_per_instance>0</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability>
@@ -128,6 +147,15 @@
           <kind>KEEP_LAST</kind>
           <depth>1</depth>
         </historyQos>
+        <!-- No resource limit may refuse a sample: Fast DDS's defaults
+             (10 instances, 400 samples per instance, 5000 samples) silently
+             cap the team size (keyed topics hold one instance per robot).
+             0 = unlimited. -->
+        <resourceLimitsQos>
+          <max_samples>0</max_samples>
+          <max_instances>0</max_instances>
+          <max_samples_per_instance>0</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
@@ -146,6 +174,15 @@
     <data_writer profile_name="cas_step">
       <topic>
         <historyQos><kind>KEEP_ALL</kind></historyQos>
+        <!-- No resource limit may refuse a sample: Fast DDS's defaults
+             (10 instances, 400 samples per instance, 5000 samples) silently
+             cap the team size (keyed topics hold one instance per robot).
+             0 = unlimited. -->
+        <resourceLimitsQos>
+          <max_samples>0</max_samples>
+          <max_instances>0</max_instances>
+          <max_samples_per_instance>0</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability>
@@ -153,11 +190,6 @@
           <max_blocking_time><sec>1</sec></max_blocking_time>
         </reliability>
         <durability><kind>VOLATILE</kind></durability>
-        <liveliness>
-          <kind>AUTOMATIC</kind>
-          <lease_duration><sec>1</sec></lease_duration>
-          <announcement_period><nanosec>250000000</nanosec></announcement_period>
-        </liveliness>
       </qos>
       <times>
         <heartbeatPeriod><nanosec>100000000</nanosec></heartbeatPeriod>
@@ -167,14 +199,19 @@
     <data_reader profile_name="cas_step">
       <topic>
         <historyQos><kind>KEEP_ALL</kind></historyQos>
+        <!-- No resource limit may refuse a sample: Fast DDS's defaults
+             (10 instances, 400 samples per instance, 5000 samples) silently
+             cap the team size (keyed topics hold one instance per robot).
+             0 = unlimited. -->
+        <resourceLimitsQos>
+          <max_samples>0</max_samples>
+          <max_instances>0</max_instances>
+          <max_samples_per_instance>0</max_samples_per_instance>
+        </resourceLimitsQos>
       </topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <durability><kind>VOLATILE</kind></durability>
-        <liveliness>
-          <kind>AUTOMATIC</kind>
-          <lease_duration><sec>1</sec></lease_duration>
-        </liveliness>
       </qos>
       <historyMemoryPolicy>PREALLOCATED_WITH_REALLOC</historyMemoryPolicy>
     </data_reader>

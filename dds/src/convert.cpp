@@ -101,6 +101,7 @@ cas_idl::StepCommand to_wire(const cas::StepCommand& m) {
   w.step(m.step);
   w.reported_robots(m.reported_robots);
   w.final(m.final);
+  w.lost_robots(m.lost_robots);
   return w;
 }
 
@@ -141,6 +142,7 @@ cas::StepCommand from_wire(const cas_idl::StepCommand& w) {
   m.step = w.step();
   m.reported_robots = w.reported_robots();
   m.final = w.final();
+  m.lost_robots = w.lost_robots();
   return m;
 }
 

@@ -12,6 +12,10 @@
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+
 #include "participant_core.hpp"
 
 namespace cas_dds::detail {
@@ -68,7 +72,33 @@ void guarded(const char* what, const std::string& topic, const F& f, A&&... args
   }
 }
 
+std::atomic<std::uint64_t> g_losses{0};
+
+// A sample the middleware refused or lost on a topic where nothing may be
+// lost: always an error, never a hidden warning.
+void report_loss(const std::string& topic, const std::string& what) {
+  g_losses.fetch_add(1);
+  spdlog::error("DDS lost data on topic '{}': {}", topic, what);
+}
+
+const char* rejected_reason(dds::SampleRejectedStatusKind k) {
+  switch (k) {
+    case dds::REJECTED_BY_INSTANCES_LIMIT: return "instances limit";
+    case dds::REJECTED_BY_SAMPLES_LIMIT: return "samples limit";
+    case dds::REJECTED_BY_SAMPLES_PER_INSTANCE_LIMIT: return "samples-per-instance limit";
+    default: return "not rejected";
+  }
+}
+
 }  // namespace
+
+}  // namespace cas_dds::detail
+
+namespace cas_dds {
+std::uint64_t middleware_losses() { return detail::g_losses.load(); }
+}  // namespace cas_dds
+
+namespace cas_dds::detail {
 
 // ---------------------------------------------------------------------------
 class WriterImpl : public dds::DataWriterListener {
@@ -97,6 +127,10 @@ class WriterImpl : public dds::DataWriterListener {
   void on_publication_matched(dds::DataWriter*,
                               const dds::PublicationMatchedStatus& info) override {
     matched_.set(info.current_count);
+  }
+  void on_offered_incompatible_qos(dds::DataWriter*, const dds::OfferedIncompatibleQosStatus& s) override {
+    report_loss(topic_name_, "a reader asked for incompatible QoS (policy id " +
+                                 std::to_string(s.last_policy_id) + "); it gets nothing from this writer");
   }
 
   std::shared_ptr<ParticipantCore> core_;
@@ -129,7 +163,10 @@ class ReaderImpl : public dds::DataReaderListener {
  public:
   ReaderImpl(const Participant& p, const std::string& topic_name, const dds::TypeSupport& type,
              const std::string& profile, ReaderHooksErased hooks)
-      : core_(p.core()), topic_name_(topic_name), hooks_(std::move(hooks)) {
+      : core_(p.core()), topic_name_(topic_name), hooks_(std::move(hooks)),
+        // Only keep-all topics promise every sample; a latched keep-last
+        // topic replaces values by design.
+        must_not_lose_(profile == profiles::kStep) {
     dds::Topic& topic = core_->topic(topic_name, type);
     // Hooks are in place before the reader exists: a transient-local writer
     // may deliver its history during create_datareader itself.
@@ -159,10 +196,22 @@ class ReaderImpl : public dds::DataReaderListener {
                              const dds::LivelinessChangedStatus& status) override {
     guarded("liveliness", topic_name_, hooks_.on_liveliness_changed, status);
   }
+  void on_sample_rejected(dds::DataReader*, const dds::SampleRejectedStatus& s) override {
+    report_loss(topic_name_, std::to_string(s.total_count_change) + " sample(s) rejected by the reader's " +
+                                 rejected_reason(s.last_reason) + " (QoS resource limits)");
+  }
+  void on_sample_lost(dds::DataReader*, const dds::SampleLostStatus& s) override {
+    if (must_not_lose_) report_loss(topic_name_, std::to_string(s.total_count_change) + " sample(s) lost");
+  }
+  void on_requested_incompatible_qos(dds::DataReader*, const dds::RequestedIncompatibleQosStatus& s) override {
+    report_loss(topic_name_, "a writer offers incompatible QoS (policy id " + std::to_string(s.last_policy_id) +
+                                 "); this reader gets nothing from it");
+  }
 
   std::shared_ptr<ParticipantCore> core_;
   std::string topic_name_;
   ReaderHooksErased hooks_;
+  bool must_not_lose_;
   dds::DataReader* reader_ = nullptr;
   MatchCounter matched_;
 };

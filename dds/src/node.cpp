@@ -7,6 +7,8 @@
 #include <cstdlib>
 #include <thread>
 
+#include "cas/run_id.hpp"
+
 namespace cas_dds {
 namespace {
 std::atomic<bool> g_interrupted{false};
@@ -25,6 +27,9 @@ void NodeOptions::add_to(CLI::App& app) {
                  "discovery; '' = the profile's discovery, ignoring $CAS_DISCOVERY_SERVER)");
   app.add_option("--discovery-timeout", discovery_timeout_s, "seconds to wait for the other nodes")
       ->check(CLI::PositiveNumber);
+  app.add_option("--peer-grace", peer_grace_s,
+                 "seconds a peer whose liveliness lapsed may take to come back before it counts as lost")
+      ->check(CLI::NonNegativeNumber);
   app.add_flag("--verbose", verbose, "log every step");
   app.add_flag("--quiet", quiet, "log warnings and errors only");
 }
@@ -49,18 +54,54 @@ std::vector<DiscoveryServer> NodeOptions::resolved_discovery_servers() const {
   return parse_discovery_servers(env, "CAS_DISCOVERY_SERVER");
 }
 
-Participant NodeOptions::participant(const std::string& name) const {
+std::string run_partition(const cas::Scenario& s) { return "cas_" + cas::run_id(s); }
+
+Participant NodeOptions::participant(const std::string& name, const cas::Scenario& s) const {
   Participant::Options po;
   po.name = name;
   po.profiles_file = profiles;
   po.discovery_servers = resolved_discovery_servers();
+  po.partition = run_partition(s);
+  // The base station, the channel emulator and the robots.
+  po.expected_participants = static_cast<int>(s.robots.size()) + 2;
   Participant p(resolved_domain(), po);
+  spdlog::info("run {} (partition {}) on domain {}", cas::run_id(s), po.partition, p.domain());
   if (!po.discovery_servers.empty()) {
     std::string list;
     for (const auto& s : po.discovery_servers) list += (list.empty() ? "" : ", ") + s.to_string();
     spdlog::info("discovery: client of discovery server {}; profiles {}", list, p.profiles_file());
   }
   return p;
+}
+
+Presence::Options NodeOptions::presence_options(const cas::Scenario& s) const {
+  Presence::Options o;
+  o.run_id = cas::run_id(s);
+  o.grace = seconds_ms(peer_grace_s);
+  return o;
+}
+
+void RateLimitedLog::warn(const std::string& message) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++total_;
+  const auto now = std::chrono::steady_clock::now();
+  if (total_ <= burst_) {
+    spdlog::warn("{}", message);
+    last_ = now;
+    return;
+  }
+  if (now - last_ < period_) {
+    ++suppressed_;
+    return;
+  }
+  spdlog::warn("{} ({} similar messages suppressed, {} in all)", message, suppressed_, total_);
+  suppressed_ = 0;
+  last_ = now;
+}
+
+std::uint64_t RateLimitedLog::total() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return total_;
 }
 
 void init_logging(const std::string& role, bool verbose, bool quiet) {

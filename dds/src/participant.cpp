@@ -20,6 +20,9 @@
 #include <fastdds/dds/log/StdoutErrConsumer.hpp>
 #include <fastdds/rtps/attributes/RTPSParticipantAttributes.h>
 #include <fastdds/rtps/attributes/ServerAttributes.h>
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/dds/publisher/qos/PublisherQos.hpp>
+#include <fastdds/dds/subscriber/qos/SubscriberQos.hpp>
 #include <fastrtps/utils/IPLocator.h>
 
 #include "participant_core.hpp"
@@ -156,6 +159,11 @@ void route_fastdds_log_to_stderr() {
     consumer->stderr_threshold(dds::Log::Kind::Info);
     dds::Log::ClearConsumers();
     dds::Log::RegisterConsumer(std::move(consumer));
+    // Fast DDS reports some losses (a sample or instance refused by a
+    // resource limit, a history that overflowed) only as warnings, which its
+    // default verbosity (errors) hides. Show them: the end-to-end tests fail
+    // on any Fast DDS warning in a node's log.
+    dds::Log::SetVerbosity(dds::Log::Kind::Warning);
   });
 }
 
@@ -185,11 +193,32 @@ void make_discovery_client(dds::DomainParticipantQos& qos, const std::vector<Dis
   }
 }
 
+// Raises the UDP transports' maxInitialPeersRange to cover `participants`
+// plus a margin. Unicast discovery to 127.0.0.1 sends the announcements to
+// the metatraffic port of every participant id below that range; each
+// process on a domain takes the lowest free id, so a run of P processes
+// needs ids 0..P-1 (and a few more for tools joining the same domain).
+void cover_participants(dds::DomainParticipantQos& qos, int participants) {
+  if (participants <= 0) return;
+  constexpr std::uint32_t kMargin = 8;
+  const std::uint32_t wanted = static_cast<std::uint32_t>(participants) + kMargin;
+  for (auto& t : qos.transport().user_transports) {
+    auto* udp = dynamic_cast<eprosima::fastdds::rtps::UDPv4TransportDescriptor*>(t.get());
+    if (udp == nullptr || udp->maxInitialPeersRange >= wanted) continue;
+    // A copy: the descriptor object belongs to the loaded XML profile.
+    auto copy = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>(*udp);
+    copy->maxInitialPeersRange = wanted;
+    t = copy;
+  }
+}
+
 }  // namespace
 
 ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::string& profile,
-                                 const std::string& name, const std::vector<DiscoveryServer>& servers)
+                                 const Participant::Options& options)
     : domain(domain_id), profiles_file(std::move(file)) {
+  const std::string& name = options.name;
+  const std::vector<DiscoveryServer>& servers = options.discovery_servers;
   route_fastdds_log_to_stderr();
   load_profiles_once(profiles_file);
   auto* factory = dds::DomainParticipantFactory::get_instance();
@@ -204,6 +233,7 @@ ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::str
   }
   if (!name.empty()) qos.name(name);
   if (!servers.empty()) make_discovery_client(qos, servers);
+  cover_participants(qos, options.expected_participants);
 
   participant = factory->create_participant(domain, qos);
   if (participant == nullptr) {
@@ -211,8 +241,14 @@ ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::str
                              std::to_string(domain) + " with profile '" + profile + "' from '" +
                              profiles_file + "' (see the Fast DDS log above)");
   }
-  publisher = participant->create_publisher(dds::PUBLISHER_QOS_DEFAULT);
-  subscriber = participant->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT);
+  dds::PublisherQos pub_qos = dds::PUBLISHER_QOS_DEFAULT;
+  dds::SubscriberQos sub_qos = dds::SUBSCRIBER_QOS_DEFAULT;
+  if (!options.partition.empty()) {
+    pub_qos.partition().push_back(options.partition.c_str());
+    sub_qos.partition().push_back(options.partition.c_str());
+  }
+  publisher = participant->create_publisher(pub_qos);
+  subscriber = participant->create_subscriber(sub_qos);
   if (publisher == nullptr || subscriber == nullptr) {
     participant->delete_contained_entities();
     factory->delete_participant(participant);
@@ -258,7 +294,7 @@ Participant::Participant(int domain) : Participant(domain, Options{}) {}
 Participant::Participant(int domain, Options options)
     : core_(std::make_shared<detail::ParticipantCore>(
           resolve_domain(domain), resolve_profiles_file(options.profiles_file),
-          options.participant_profile, options.name, options.discovery_servers)) {}
+          options.participant_profile, options)) {}
 
 Participant::~Participant() = default;
 Participant::Participant(Participant&&) noexcept = default;

@@ -21,7 +21,7 @@ class ParticipantCore {
  public:
   // `servers` empty: the profile's discovery; else a Discovery Server CLIENT.
   ParticipantCore(int domain, std::string profiles_file, const std::string& participant_profile,
-                  const std::string& name, const std::vector<DiscoveryServer>& servers);
+                  const Participant::Options& options);
   // Deletes every contained entity, then the participant. Runs when the last
   // of Participant/Writer/Reader holding this core goes away.
   ~ParticipantCore();

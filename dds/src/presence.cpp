@@ -3,23 +3,42 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <map>
 #include <mutex>
-#include <optional>
 #include <random>
 #include <stdexcept>
 #include <thread>
 
 #include <fastdds/dds/publisher/DataWriter.hpp>
 
+#include "cas/run_id.hpp"
 #include "cas_dds/endpoint.hpp"
 #include "cas_dds/types.hpp"
 
 namespace cas_dds {
 
 namespace dds = eprosima::fastdds::dds;
+using Clock = std::chrono::steady_clock;
+
+std::string PeerId::to_string() const {
+  if (role == "emulator") return "channel_emulator";
+  if (role == "base") return "base_station";
+  return role + " " + std::to_string(id);
+}
+
+const char* to_string(Presence::State s) {
+  switch (s) {
+    case Presence::State::unseen: return "never seen";
+    case Presence::State::starting: return "not ready";
+    case Presence::State::ready: return "ready";
+    case Presence::State::lapsed: return "liveliness lapsed";
+    case Presence::State::lost: return "lost";
+  }
+  return "?";
+}
 
 namespace {
 
@@ -29,112 +48,163 @@ std::uint64_t make_nonce() {
   std::random_device rd;
   std::uint64_t n = (static_cast<std::uint64_t>(rd()) << 32) ^ rd();
   n ^= static_cast<std::uint64_t>(::getpid()) << 17;
-  n ^= static_cast<std::uint64_t>(
-      std::chrono::steady_clock::now().time_since_epoch().count());
-  return n;
+  n ^= static_cast<std::uint64_t>(Clock::now().time_since_epoch().count());
+  return n == 0 ? 1 : n;
 }
 
 }  // namespace
 
-struct Presence::State {
-  // One announcing process. Several may claim the same PeerId (a duplicate);
-  // the peer is alive while any of them is.
-  struct Instance {
+struct Presence::State_ {
+  // One process announcing a peer's identity (a restart makes a second one).
+  struct Incarnation {
+    dds::InstanceHandle_t publication;  // its Hello writer
+    std::uint64_t started_ns = 0;
     std::uint32_t pid = 0;
-    dds::InstanceHandle_t publication;  // the writer that announced it
     bool alive = false;
+    bool ready = false;
+    Clock::time_point down_since{};  // when `alive` last became false
   };
   struct Peer {
-    std::map<std::uint64_t, Instance> by_nonce;
-    bool alive() const {
-      for (const auto& [nonce, inst] : by_nonce) {
-        if (inst.alive) return true;
-      }
-      return false;
-    }
+    std::map<std::uint64_t, Incarnation> by_nonce;
+    std::uint64_t current = 0;  // nonce of the incarnation that counts (0: none)
+    std::uint32_t incarnations = 0;
   };
 
   PeerId self;
   std::uint64_t nonce = 0;
   std::uint64_t started_ns = 0;
+  std::string run_id;
+  Clock::duration grace;
   PeerCallback on_change;
+  Clock::time_point created = Clock::now();
 
   mutable std::mutex mutex;
   mutable std::condition_variable cv;
-  std::map<PeerId, Peer> peers;
-  std::vector<PeerId> lost;
+  std::map<PeerId, Peer> peers;  // the watched ones
   std::string duplicate;
+  std::uint64_t ignored = 0;
 
-  // Reader callbacks; all run on Fast DDS threads.
-  void on_data(dds::DataReader& reader) {
+  // The incarnation that counts: among the live ones the oldest (of two live
+  // processes with one identity the older runs on and the newer refuses),
+  // else the most recently started (a restarted peer that died again).
+  static std::uint64_t pick_current(const Peer& p) {
+    std::uint64_t best = 0;
+    const Incarnation* b = nullptr;
+    for (const auto& [n, inc] : p.by_nonce) {
+      if (!inc.alive) continue;
+      if (b == nullptr || inc.started_ns < b->started_ns) b = &inc, best = n;
+    }
+    if (b != nullptr) return best;
+    for (const auto& [n, inc] : p.by_nonce) {
+      if (b == nullptr || inc.started_ns > b->started_ns) b = &inc, best = n;
+    }
+    return best;
+  }
+
+  // Re-derives the current incarnation after a change; returns the peer's
+  // liveliness transitions to report (true: joined).
+  void refresh(Peer& p, const PeerId& id, bool was_alive, std::vector<std::pair<PeerId, bool>>& events) {
+    const std::uint64_t cur = pick_current(p);
+    if (cur != p.current && cur != 0) {
+      p.current = cur;
+      ++p.incarnations;
+    }
+    const bool alive = p.current != 0 && p.by_nonce[p.current].alive;
+    if (alive != was_alive) events.emplace_back(id, alive);
+  }
+
+  static bool alive_now(const Peer& p) {
+    if (p.current == 0) return false;
+    auto it = p.by_nonce.find(p.current);
+    return it != p.by_nonce.end() && it->second.alive;
+  }
+
+  State state_of(const Peer& p, Clock::time_point now) const {
+    if (p.current == 0) return State::unseen;
+    const Incarnation& inc = p.by_nonce.at(p.current);
+    if (inc.alive) return inc.ready ? State::ready : State::starting;
+    return now - inc.down_since < grace ? State::lapsed : State::lost;
+  }
+
+  void notify(const std::vector<std::pair<PeerId, bool>>& events) const {
+    cv.notify_all();
+    if (!on_change) return;
+    for (const auto& [id, joined] : events) on_change(id, joined);
+  }
+
+  // Samples of the topic of `expected`. Runs on a Fast DDS thread.
+  void on_data(dds::DataReader& reader, const PeerId& expected) {
     cas_idl::Hello hello;
     dds::SampleInfo info;
     while (reader.take_next_sample(&hello, &info) == ReturnCode_t::RETCODE_OK) {
       // Invalid samples only announce instance state changes; writer loss is
       // tracked through liveliness and matching, which name the writer.
       if (!info.valid_data) continue;
-      if (hello.instance_nonce() == nonce) continue;  // our own Hello, via the local reader
-      PeerId id{hello.role(), hello.id()};
-      std::vector<PeerId> joined;
+      if (hello.instance_nonce() == nonce) continue;  // our own Hello, via our own reader
+      std::vector<std::pair<PeerId, bool>> events;
       {
         std::lock_guard<std::mutex> lock(mutex);
-        if (id == self) {
+        // A Hello must name the identity of its topic, carry our run id and
+        // protocol and a non-zero nonce; anything else is noise or forgery.
+        if (hello.role() != expected.role || hello.id() != expected.id || hello.run_id() != run_id ||
+            hello.protocol() != cas::kProtocolVersion || hello.instance_nonce() == 0) {
+          ++ignored;
+          continue;
+        }
+        if (expected == self) {
           // The newer of the two claims is the duplicate; the older one runs on.
-          const bool other_is_older =
-              hello.started_ns() < started_ns || (hello.started_ns() == started_ns && hello.instance_nonce() < nonce);
-          if (other_is_older)
-            duplicate = "another process (pid " + std::to_string(hello.pid()) + ") already runs as " + self.role +
-                        " " + std::to_string(self.id) + " on this DDS domain";
+          const bool other_is_older = hello.started_ns() < started_ns ||
+                                      (hello.started_ns() == started_ns && hello.instance_nonce() < nonce);
+          if (other_is_older && duplicate.empty())
+            duplicate = "another process (pid " + std::to_string(hello.pid()) + ") already runs as " +
+                        self.to_string() + " in this run on this DDS domain";
         } else {
-          Peer& peer = peers[id];
-          const bool was_alive = peer.alive();
-          Instance& inst = peer.by_nonce[hello.instance_nonce()];
-          inst.pid = hello.pid();
-          inst.publication = info.publication_handle;
-          inst.alive = true;
-          if (!was_alive) joined.push_back(id);
+          auto it = peers.find(expected);
+          if (it == peers.end()) continue;
+          Peer& peer = it->second;
+          const bool was_alive = alive_now(peer);
+          Incarnation& inc = peer.by_nonce[hello.instance_nonce()];
+          inc.publication = info.publication_handle;
+          inc.started_ns = hello.started_ns();
+          inc.pid = hello.pid();
+          inc.alive = true;
+          inc.ready = hello.ready();
+          refresh(peer, expected, was_alive, events);
         }
       }
-      cv.notify_all();
-      notify(joined, true);
+      notify(events);
     }
   }
 
-  // Marks the instances announced by writer `publication` alive or not and
-  // reports the peers whose overall state changed.
+  // The writer `publication` lost (alive = false) or regained liveliness.
   void set_writer_alive(const dds::InstanceHandle_t& publication, bool alive) {
-    std::vector<PeerId> changed;
+    std::vector<std::pair<PeerId, bool>> events;
     {
       std::lock_guard<std::mutex> lock(mutex);
       for (auto& [id, peer] : peers) {
-        const bool was_alive = peer.alive();
-        for (auto& [n, inst] : peer.by_nonce) {
-          if (inst.publication == publication) inst.alive = alive;
+        const bool was_alive = alive_now(peer);
+        bool touched = false;
+        for (auto& [n, inc] : peer.by_nonce) {
+          if (inc.publication != publication || inc.alive == alive) continue;
+          inc.alive = alive;
+          if (!alive) inc.down_since = Clock::now();
+          touched = true;
         }
-        if (peer.alive() != was_alive) {
-          changed.push_back(id);
-          if (!alive) lost.push_back(id);
-        }
+        if (touched) refresh(peer, id, was_alive, events);
       }
     }
-    cv.notify_all();
-    notify(changed, alive);
+    notify(events);
   }
 
-  void notify(const std::vector<PeerId>& ids, bool joined) const {
-    if (!on_change) return;
-    for (const auto& id : ids) on_change(id, joined);
-  }
+  // Liveliness bookkeeping of this node's own assertions.
+  std::atomic<std::int64_t> longest_gap_ms{0};
 
-  // Unmatched writers never come back (a new one would be another writer).
-  void forget_writer(const dds::InstanceHandle_t& publication) {
-    set_writer_alive(publication, false);
-  }
-
-  // Declared last, so destroyed first: no callback into this State can run
+  // Declared last, so destroyed first: no callback into this State_ can run
   // once its members start going away.
-  std::unique_ptr<detail::ReaderImpl, detail::ReaderImplDeleter> reader;
+  std::vector<std::unique_ptr<detail::ReaderImpl, detail::ReaderImplDeleter>> readers;
   std::unique_ptr<Writer<cas_idl::Hello>> writer;
+  cas_idl::Hello hello;  // what this node announces (guarded by writer_mutex)
+  std::mutex writer_mutex;
 
   // Asserts the Hello writer's MANUAL_BY_TOPIC liveliness. Why not AUTOMATIC:
   // Fast DDS 2.9 keeps every AUTOMATIC writer alive as long as any remote
@@ -147,7 +217,7 @@ struct Presence::State {
   bool asserter_stop = false;
   std::thread asserter;
 
-  ~State() {
+  ~State_() {
     // Before any member goes: the thread uses `writer`.
     {
       std::lock_guard<std::mutex> lock(asserter_mutex);
@@ -159,87 +229,123 @@ struct Presence::State {
 
   void assert_loop(std::chrono::milliseconds period) {
     std::unique_lock<std::mutex> lock(asserter_mutex);
+    auto last = Clock::now();
     while (!asserter_cv.wait_for(lock, period, [&] { return asserter_stop; })) {
       writer->native().assert_liveliness();
+      const auto now = Clock::now();
+      const auto gap = std::chrono::duration_cast<std::chrono::milliseconds>(now - last).count();
+      if (gap > longest_gap_ms.load()) longest_gap_ms.store(gap);
+      last = now;
     }
   }
 
+  void publish() {
+    std::lock_guard<std::mutex> lock(writer_mutex);
+    if (!writer->write(hello)) {
+      throw std::runtime_error("cas_dds: cannot publish the Hello of " + self.to_string());
+    }
+  }
 };
 
-Presence::Presence(const Participant& p, std::string role, std::uint32_t id,
+Presence::Presence(const Participant& p, PeerId self, std::vector<PeerId> watched, Options options,
                    PeerCallback on_change)
-    : state_(std::make_unique<State>()) {
-  State& st = *state_;
-  st.self = PeerId{std::move(role), id};
+    : state_(std::make_unique<State_>()) {
+  State_& st = *state_;
+  st.self = std::move(self);
   st.nonce = make_nonce();
   st.started_ns = static_cast<std::uint64_t>(
       std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
           .count());
+  st.run_id = options.run_id;
+  st.grace = options.grace;
   st.on_change = std::move(on_change);
+  for (const auto& w : watched)
+    if (!(w == st.self)) st.peers[w];
 
-  // The reader comes first so that our own Hello (and everyone's latched
-  // history) finds it in place.
-  detail::ReaderHooksErased hooks;
-  hooks.on_data_available = [s = &st](dds::DataReader& r) { s->on_data(r); };
-  hooks.on_liveliness_changed = [s = &st](const dds::LivelinessChangedStatus& status) {
-    // A writer that missed its lease (e.g. a starved process) and then
-    // asserted again counts as back.
-    if (status.not_alive_count_change > 0) s->set_writer_alive(status.last_publication_handle, false);
-    if (status.alive_count_change > 0) s->set_writer_alive(status.last_publication_handle, true);
+  auto make = [&](const PeerId& who) {
+    detail::ReaderHooksErased hooks;
+    hooks.on_data_available = [s = &st, who](dds::DataReader& r) { s->on_data(r, who); };
+    hooks.on_liveliness_changed = [s = &st](const dds::LivelinessChangedStatus& status) {
+      // A writer that missed its lease (e.g. a starved process) and then
+      // asserted again counts as back.
+      if (status.not_alive_count_change > 0) s->set_writer_alive(status.last_publication_handle, false);
+      if (status.alive_count_change > 0) s->set_writer_alive(status.last_publication_handle, true);
+    };
+    hooks.on_matched = [s = &st](const dds::SubscriptionMatchedStatus& status) {
+      if (status.current_count_change < 0) s->set_writer_alive(status.last_publication_handle, false);
+    };
+    st.readers.push_back(detail::make_reader(p, topics::hello_topic(who.role, who.id),
+                                             make_type_support<cas_idl::Hello>(), topics::kHello.profile,
+                                             std::move(hooks)));
   };
-  hooks.on_matched = [s = &st](const dds::SubscriptionMatchedStatus& status) {
-    if (status.current_count_change < 0) s->forget_writer(status.last_publication_handle);
-  };
-  st.reader = detail::make_reader(p, topics::kHello.name, make_type_support<cas_idl::Hello>(),
-                                  topics::kHello.profile, std::move(hooks));
-  st.writer = std::make_unique<Writer<cas_idl::Hello>>(p, topics::kHello);
+  // The readers come first so that our own Hello (and everyone's latched
+  // history) finds them in place. Our own topic's reader finds duplicates.
+  make(st.self);
+  for (const auto& [who, peer] : st.peers) make(who);
+  st.writer = std::make_unique<Writer<cas_idl::Hello>>(p, topics::hello_topic(st.self.role, st.self.id),
+                                                       topics::kHello.profile);
   // A quarter of the 1 s lease of the cas_presence profile: three asserts may
-  // be late (a loaded 2-core machine) before peers declare us lost.
+  // be late (a loaded 2-core machine) before peers see a lapse, and a lapse
+  // only counts as a loss after the grace time.
   st.asserter = std::thread([s = &st] { s->assert_loop(std::chrono::milliseconds(250)); });
 
-  cas_idl::Hello hello;
-  hello.role(st.self.role);
-  hello.id(st.self.id);
-  hello.instance_nonce(st.nonce);
-  hello.pid(static_cast<std::uint32_t>(::getpid()));
-  hello.started_ns(st.started_ns);
-  if (!st.writer->write(hello)) {
-    throw std::runtime_error("cas_dds: cannot publish Hello for " + st.self.role + " " +
-                             std::to_string(st.self.id));
-  }
+  st.hello.role(st.self.role);
+  st.hello.id(st.self.id);
+  st.hello.instance_nonce(st.nonce);
+  st.hello.pid(static_cast<std::uint32_t>(::getpid()));
+  st.hello.started_ns(st.started_ns);
+  st.hello.ready(false);
+  st.hello.run_id(st.run_id);
+  st.hello.protocol(cas::kProtocolVersion);
+  st.publish();
 }
 
 Presence::~Presence() = default;
 
-std::vector<PeerId> Presence::peers() const {
-  std::lock_guard<std::mutex> lock(state_->mutex);
-  std::vector<PeerId> out;
-  for (const auto& [id, peer] : state_->peers) {
-    if (peer.alive()) out.push_back(id);
+void Presence::set_ready() {
+  {
+    std::lock_guard<std::mutex> lock(state_->writer_mutex);
+    state_->hello.ready(true);
   }
+  state_->publish();
+}
+
+Presence::State Presence::state(const PeerId& peer) const {
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  auto it = state_->peers.find(peer);
+  if (it == state_->peers.end()) throw std::logic_error("cas_dds: " + peer.to_string() + " is not watched");
+  return state_->state_of(it->second, Clock::now());
+}
+
+std::vector<PeerId> Presence::in_state(State s) const {
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  const auto now = Clock::now();
+  std::vector<PeerId> out;
+  for (const auto& [id, peer] : state_->peers)
+    if (state_->state_of(peer, now) == s) out.push_back(id);
   return out;
 }
 
-std::size_t Presence::count(const std::string& role) const {
+std::string Presence::not_ready_description() const {
   std::lock_guard<std::mutex> lock(state_->mutex);
-  return static_cast<std::size_t>(
-      std::count_if(state_->peers.begin(), state_->peers.end(),
-                    [&](const auto& kv) { return kv.second.alive() && kv.first.role == role; }));
+  const auto now = Clock::now();
+  // Robots first in id order, then the singletons, as a user reads a team.
+  std::vector<std::pair<PeerId, State>> missing;
+  for (const auto& [id, peer] : state_->peers) {
+    const State s = state_->state_of(peer, now);
+    if (s != State::ready) missing.emplace_back(id, s);
+  }
+  std::stable_partition(missing.begin(), missing.end(), [](const auto& m) { return m.first.role == "robot"; });
+  std::string out;
+  for (const auto& [id, s] : missing)
+    out += (out.empty() ? "" : ", ") + id.to_string() + " (" + to_string(s) + ")";
+  return out;
 }
 
-bool Presence::wait_for_count(const std::string& role, std::size_t n,
-                              std::chrono::milliseconds timeout) const {
-  std::unique_lock<std::mutex> lock(state_->mutex);
-  return state_->cv.wait_for(lock, timeout, [&] {
-    std::size_t c = 0;
-    for (const auto& [id, peer] : state_->peers) c += (peer.alive() && id.role == role) ? 1 : 0;
-    return c >= n;
-  });
-}
-
-std::vector<PeerId> Presence::lost() const {
+std::uint32_t Presence::incarnations(const PeerId& peer) const {
   std::lock_guard<std::mutex> lock(state_->mutex);
-  return state_->lost;
+  auto it = state_->peers.find(peer);
+  return it == state_->peers.end() ? 0 : it->second.incarnations;
 }
 
 std::string Presence::duplicate() const {
@@ -249,7 +355,7 @@ std::string Presence::duplicate() const {
 
 void Presence::ensure_unique(std::chrono::milliseconds settle) const {
   std::unique_lock<std::mutex> lock(state_->mutex);
-  if (state_->cv.wait_for(lock, settle, [&] { return !state_->duplicate.empty(); })) {
+  if (state_->cv.wait_until(lock, state_->created + settle, [&] { return !state_->duplicate.empty(); })) {
     throw DuplicateIdentity("duplicate identity: " + state_->duplicate);
   }
 }
@@ -259,6 +365,16 @@ void Presence::throw_if_duplicate() const {
   if (!state_->duplicate.empty()) throw DuplicateIdentity("duplicate identity: " + state_->duplicate);
 }
 
+std::uint64_t Presence::ignored_hellos() const {
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  return state_->ignored;
+}
+
+std::chrono::milliseconds Presence::longest_assert_gap() const {
+  return std::chrono::milliseconds(state_->longest_gap_ms.load());
+}
+
 std::uint64_t Presence::nonce() const { return state_->nonce; }
+const PeerId& Presence::self() const { return state_->self; }
 
 }  // namespace cas_dds

@@ -25,6 +25,7 @@
 #include <mutex>
 #include <optional>
 #include <stdexcept>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -96,7 +97,7 @@ cas_dds::Participant participant(const char* name) {
 
 int child_presence(const std::string& role, std::uint32_t id) {
   auto p = participant("selftest_presence");
-  cas_dds::Presence presence(p, role, id);
+  cas_dds::Presence presence(p, {role, id}, {{"base", 0}}, cas_dds::Presence::Options{});
   try {
     presence.ensure_unique(1500ms);
   } catch (const std::exception& e) {
@@ -221,9 +222,9 @@ void test_errors() {
 }
 
 void test_convert() {
-  cas::StepCommand sc{5, {1, 2, 9}, true};
+  cas::StepCommand sc{5, {1, 2, 9}, true, {4, 7}};
   auto sc2 = cas_dds::from_wire(cas_dds::to_wire(sc));
-  check(sc2.step == 5 && sc2.reported_robots == sc.reported_robots && sc2.final,
+  check(sc2.step == 5 && sc2.reported_robots == sc.reported_robots && sc2.final && sc2.lost_robots == sc.lost_robots,
         "convert: StepCommand round trip");
 
   cas::DecisionMap dm{3, 8, {4, 5, 6}, {{0, 10}, {20, 3}}, {0xff, 0x01}};
@@ -328,11 +329,21 @@ void test_lifetime() {
         "lifetime: writer outlives its Participant object");
 }
 
+// Watched robots whose process is alive now (starting or ready).
+std::size_t alive_robots(const cas_dds::Presence& p) {
+  return p.in_state(cas_dds::Presence::State::starting).size() + p.in_state(cas_dds::Presence::State::ready).size();
+}
+
 void test_presence_and_liveliness() {
   auto base = participant("selftest_base");
   std::mutex m;
   std::vector<std::pair<cas_dds::PeerId, Clock::time_point>> lost_at;
-  cas_dds::Presence presence(base, "base", 0, [&](const cas_dds::PeerId& id, bool joined) {
+  constexpr int kRobots = 6;
+  std::vector<cas_dds::PeerId> watched;
+  for (std::uint32_t i = 0; i < kRobots; ++i) watched.push_back({"robot", i});
+  cas_dds::Presence::Options options;
+  options.grace = 1500ms;
+  cas_dds::Presence presence(base, {"base", 0}, watched, options, [&](const cas_dds::PeerId& id, bool joined) {
     if (joined) return;
     std::lock_guard<std::mutex> lock(m);
     lost_at.emplace_back(id, Clock::now());
@@ -340,17 +351,16 @@ void test_presence_and_liveliness() {
 
   // More processes than the default maxInitialPeersRange (4): unicast discovery
   // must still connect every pair.
-  constexpr int kRobots = 6;
   std::vector<std::unique_ptr<Child>> robots;
   for (int i = 0; i < kRobots; ++i) {
     robots.push_back(std::make_unique<Child>(
         std::vector<std::string>{"presence", "robot", std::to_string(i)}));
   }
   const auto t0 = Clock::now();
-  const bool all = presence.wait_for_count("robot", kRobots, 15s);
+  const bool all = eventually([&] { return alive_robots(presence) == kRobots; }, 15s);
   const auto join_ms = std::chrono::duration_cast<milliseconds>(Clock::now() - t0).count();
   check(all, "presence: base sees " + std::to_string(kRobots) + " robot processes",
-        std::to_string(join_ms) + " ms; " + std::to_string(presence.count("robot")) + " seen");
+        std::to_string(join_ms) + " ms; " + std::to_string(alive_robots(presence)) + " seen");
 
   // Let every robot finish its own ensure_unique() window (1.5 s) first: the
   // newcomer claiming robot 3 must be the one that fails.
@@ -360,8 +370,9 @@ void test_presence_and_liveliness() {
   check(dup_rc && *dup_rc == 4, "presence: duplicate robot id detected by the newcomer",
         dup_rc ? "exit " + std::to_string(*dup_rc) : "still running");
   std::this_thread::sleep_for(300ms);
-  check(presence.count("robot") == kRobots, "presence: duplicate's exit leaves robot 3 present",
-        std::to_string(presence.count("robot")) + " robots");
+  check(alive_robots(presence) == kRobots && presence.incarnations({"robot", 3}) == 1,
+        "presence: duplicate's exit leaves robot 3 present, as the same incarnation",
+        std::to_string(alive_robots(presence)) + " robots");
   // The incumbent robot 3 usually sees the newcomer too (it exits 4 on
   // SIGTERM then), but not always: the newcomer may exit before its Hello
   // reached the incumbent. Only the newcomer's detection is guaranteed (the
@@ -369,10 +380,25 @@ void test_presence_and_liveliness() {
   const int r3 = robots[3]->stop();
   check(r3 == 0 || r3 == 4, "presence: incumbent robot exits cleanly",
         r3 == 4 ? "it saw the duplicate too" : "exit " + std::to_string(r3));
-  check(eventually([&] { return presence.count("robot") == kRobots - 1; }, 2s),
-        "presence: cleanly exited robot noticed as lost at once");
+  check(eventually([&] { return alive_robots(presence) == kRobots - 1; }, 2s),
+        "presence: cleanly exited robot noticed at once");
+  check(presence.state({"robot", 3}) == cas_dds::Presence::State::lapsed &&
+            eventually([&] { return presence.state({"robot", 3}) == cas_dds::Presence::State::lost; }, 3s),
+        "presence: a gone robot counts as lost only after the grace time");
+
+  // SIGSTOP for less than the grace time past the lease: a lapse, then back.
+  robots[2]->signal(SIGSTOP);
+  const bool lapsed = eventually([&] { return presence.state({"robot", 2}) == cas_dds::Presence::State::lapsed; }, 3s);
+  robots[2]->signal(SIGCONT);
+  const bool back = eventually([&] { return presence.state({"robot", 2}) == cas_dds::Presence::State::starting; }, 3s);
+  check(lapsed && back && presence.incarnations({"robot", 2}) == 1,
+        "presence: a paused robot lapses, and comes back within the grace time");
 
   // SIGKILL: noticed through the writer's liveliness lease (1 s).
+  {
+    std::lock_guard<std::mutex> lock(m);
+    lost_at.clear();
+  }
   const auto kill_time = Clock::now();
   robots[1]->signal(SIGKILL);
   robots[1]->wait(5s);
@@ -390,16 +416,56 @@ void test_presence_and_liveliness() {
         return false;
       },
       6s);
-  check(lag_ms >= 0 && lag_ms < 2000, "presence: SIGKILLed robot noticed as lost within 2 s",
+  check(lag_ms >= 0 && lag_ms < 2000, "presence: SIGKILLed robot's liveliness lapses within 2 s",
         std::to_string(lag_ms) + " ms after the kill");
-  check(presence.count("robot") == kRobots - 2, "presence: remaining robots still present",
-        std::to_string(presence.count("robot")) + " robots");
-  for (int i : {0, 2, 4, 5}) {
+  check(alive_robots(presence) == kRobots - 2, "presence: remaining robots still present",
+        std::to_string(alive_robots(presence)) + " robots");
+  // A restart with the same identity: a new incarnation, alive again.
+  robots[1] = std::make_unique<Child>(std::vector<std::string>{"presence", "robot", "1"});
+  check(eventually([&] { return presence.incarnations({"robot", 1}) == 2 && alive_robots(presence) == kRobots - 1; }, 10s),
+        "presence: a restarted robot is a second incarnation",
+        std::to_string(presence.incarnations({"robot", 1})) + " incarnations");
+  for (int i : {0, 1, 2, 4, 5}) {
     const int rc = robots[i]->stop();
     if (rc != 0) check(false, "presence: robot " + std::to_string(i) + " exit", std::to_string(rc));
   }
-  check(eventually([&] { return presence.count("robot") == 0; }, 2s),
+  check(eventually([&] { return alive_robots(presence) == 0; }, 2s),
         "presence: all robots gone after stop");
+  check(presence.not_ready_description().find("robot 0 (") == 0, "presence: not-ready description names robots",
+        presence.not_ready_description());
+}
+
+// Many instances of a keyed topic (one per robot of a large team): none may
+// be refused by a QoS resource limit (Fast DDS's default is 10 instances).
+void test_many_instances() {
+  auto a = participant("selftest_instances_w");
+  auto b = participant("selftest_instances_r");
+  std::mutex mu;
+  std::set<std::uint32_t> robots_seen;
+  std::size_t samples = 0;
+  cas_dds::Reader<cas_idl::LinkReport> r(b, "selftest_instances", cas_dds::profiles::kStep,
+                                         [&](const cas_idl::LinkReport& s) {
+                                           std::lock_guard<std::mutex> lock(mu);
+                                           robots_seen.insert(s.robot());
+                                           ++samples;
+                                         });
+  cas_dds::Writer<cas_idl::LinkReport> w(a, "selftest_instances", cas_dds::profiles::kStep);
+  check(w.wait_for_matched(1, 5s), "instances: writer/reader match");
+  constexpr std::uint32_t kInstances = 300, kPerInstance = 20;  // beyond 10 instances, 5000 samples
+  for (std::uint32_t k = 0; k < kPerInstance; ++k)
+    for (std::uint32_t i = 0; i < kInstances; ++i) w.write(cas_dds::to_wire(cas::LinkReport{i, k, 0, -50.0, true}));
+  w.wait_for_acknowledgments(10s);
+  const bool all = eventually(
+      [&] {
+        std::lock_guard<std::mutex> lock(mu);
+        return samples == kInstances * kPerInstance;
+      },
+      10s);
+  std::lock_guard<std::mutex> lock(mu);
+  check(all && robots_seen.size() == kInstances && cas_dds::middleware_losses() == 0,
+        "instances: 300 keyed instances x 20 samples, none refused",
+        std::to_string(samples) + " samples, " + std::to_string(robots_seen.size()) + " instances, " +
+            std::to_string(cas_dds::middleware_losses()) + " losses");
 }
 
 void test_big_samples() {
@@ -438,7 +504,8 @@ int main(int argc, char** argv) {
         {"domain", test_domain},     {"errors", test_errors},
         {"convert", test_convert},   {"step", test_step_delivery},
         {"latched", test_latched_late_joiner}, {"lifetime", test_lifetime},
-        {"presence", test_presence_and_liveliness}, {"big", test_big_samples}};
+        {"presence", test_presence_and_liveliness}, {"instances", test_many_instances},
+        {"big", test_big_samples}};
     for (const auto& [name, fn] : tests) {
       if (only.empty() || only == name) fn();
     }

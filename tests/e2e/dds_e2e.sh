@@ -146,13 +146,16 @@ case "$case_name" in
     sim --scenario "$paper" --seed 3 --out "$work/sim"
     emu "$paper" $d --seed 3; base "$paper" $d "$work/dds" --seed 3
     for i in 0 1 2; do robot "$paper" $d $i --seed 3; done
-    "$build/dds/dds_inject" --domain $d --count 4 >"$work/inject.log" 2>&1 || { cat "$work/inject.log" >&2; fail "injector failed"; }
+    "$build/dds/dds_inject" --domain $d --scenario "$paper" --seed 3 --count 4 >"$work/inject.log" 2>&1 || { cat "$work/inject.log" >&2; fail "injector failed"; }
     all_ok base emulator robot_0 robot_1 robot_2
     same "$work/sim" "$work/dds"
     n=$(json "$work/dds/summary.json" "['rejected_messages']")
     [ "$n" -ge 12 ] || fail "base station counted $n rejected messages, expected >= 12"
-    m=$(grep -c "dropped a malformed decision map" "$work/emulator.log" || true)
-    [ "$m" -ge 12 ] || fail "channel emulator dropped $m malformed maps, expected 12"
+    m=$(sed -nE 's/.*run finished: .* ([0-9]+) malformed.*/\1/p' "$work/emulator.log")
+    [ "${m:-0}" -ge 12 ] || fail "channel emulator dropped ${m:-0} malformed maps, expected 12"
+    # Logged at a bounded rate: a burst of 10, then one line a second.
+    l=$(grep -c "dropped a malformed decision map" "$work/emulator.log" || true)
+    [ "$l" -le 11 ] || fail "channel emulator logged $l lines for $m malformed maps"
     ;;
   duplicate_id)  # a second robot with the same id refuses to run
     d=170
@@ -169,7 +172,9 @@ case "$case_name" in
     rc=0; "$build/base_station/base_station" --scenario "$paper" --domain $d --out "$work/x" --discovery-timeout 2 \
       2>"$work/base.log" >/dev/null || rc=$?
     [ "$rc" -eq 1 ] || fail "base_station exited with $rc"
-    grep -q "robot 0, robot 1, robot 2, channel_emulator" "$work/base.log" || fail "message: $(cat "$work/base.log")"
+    for who in "robot 0 (never seen)" "robot 1 (never seen)" "robot 2 (never seen)" "channel_emulator (never seen)"; do
+      grep -qF "$who" "$work/base.log" || fail "timeout message does not name '$who': $(cat "$work/base.log")"
+    done
     [ ! -e "$work/x" ] || fail "results folder created without a run"
     rc=0; "$build/robot_agent/robot_agent" --scenario "$paper" --domain $d --id 1 --discovery-timeout 2 \
       2>"$work/robot.log" >/dev/null || rc=$?

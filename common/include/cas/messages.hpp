@@ -23,10 +23,13 @@ struct CellRun {
 // robots whose outcome of step - 1 was recorded (robots that share measurements
 // wait for exactly these link reports before planning). `final` announces the
 // end of the run (step is then steps + 1 and nothing is to be done).
+// `lost_robots` lists every robot the coordinator has declared lost so far
+// (a robot that finds itself in it stops at once: it was paused or cut off).
 struct StepCommand {
   std::uint32_t step = 0;
   std::vector<std::uint32_t> reported_robots;
   bool final = false;
+  std::vector<std::uint32_t> lost_robots;
 };
 
 // Robot -> channel emulator: the robot's binary decision map of step `step`.

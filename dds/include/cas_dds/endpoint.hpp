@@ -38,6 +38,11 @@ class DataWriter;
 
 namespace cas_dds {
 
+// Samples that this process's readers had refused by a QoS resource limit or
+// lost on a keep-all topic, plus QoS mismatches, since the start. Each one is
+// also logged as an error when it happens; nodes report a non-zero count.
+std::uint64_t middleware_losses();
+
 namespace detail {
 
 class WriterImpl;

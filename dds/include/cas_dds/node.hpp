@@ -17,6 +17,7 @@
 
 #include "cas/config.hpp"
 #include "cas_dds/participant.hpp"
+#include "cas_dds/presence.hpp"
 
 namespace cas_dds {
 
@@ -42,6 +43,9 @@ struct NodeOptions {
   // ROS_DISCOVERY_SERVER is set; an explicit server list here wins over it.)
   std::optional<std::string> discovery_server;
   double discovery_timeout_s = 30.0;
+  // --peer-grace: how long a peer whose liveliness lapsed may take to come
+  // back before it counts as lost (see presence.hpp for the whole rule).
+  double peer_grace_s = 2.0;
   bool verbose = false, quiet = false;
 
   void add_to(CLI::App& app);
@@ -54,8 +58,32 @@ struct NodeOptions {
   // or variable on a bad list (see cas_dds::parse_discovery_servers).
   std::vector<DiscoveryServer> resolved_discovery_servers() const;
   // This node's participant, named `name`, with the chosen profiles and,
-  // if any, Discovery Servers (logged at info level).
-  Participant participant(const std::string& name) const;
+  // if any, Discovery Servers (logged at info level), in the DDS partition
+  // of the run of `s` (run_partition), sized for its team.
+  Participant participant(const std::string& name, const cas::Scenario& s) const;
+  // Presence options for a run of `s`: its run id and --peer-grace.
+  Presence::Options presence_options(const cas::Scenario& s) const;
+};
+
+// The DDS partition of the run of `s`: "cas_" + cas::run_id(s).
+std::string run_partition(const cas::Scenario& s);
+
+// Logs at most `burst` messages, then at most one per `period` with the
+// number suppressed since, so that a flood of junk samples cannot grow a log
+// without bound. Thread-safe.
+class RateLimitedLog {
+ public:
+  explicit RateLimitedLog(std::size_t burst = 10, std::chrono::milliseconds period = std::chrono::seconds(1))
+      : burst_(burst), period_(period) {}
+  void warn(const std::string& message);
+  std::uint64_t total() const;
+
+ private:
+  mutable std::mutex mutex_;
+  std::size_t burst_;
+  std::chrono::milliseconds period_;
+  std::uint64_t total_ = 0, suppressed_ = 0;
+  std::chrono::steady_clock::time_point last_{};
 };
 
 // Sets up the global logger: "[time] [role] level: message" on stderr.

@@ -90,6 +90,15 @@ class Participant {
     // CLIENT of these servers; the profile's transports still apply, so they
     // must reach the servers' addresses (loopback.xml only reaches 127.0.0.1).
     std::vector<DiscoveryServer> discovery_servers;
+    // The DDS partition of every publisher and subscriber of the participant
+    // (empty: the default partition). Nodes use "cas_" + run id, so runs
+    // with different ids share a domain without matching each other.
+    std::string partition;
+    // How many participants the run will have on this domain (0: unknown).
+    // Unicast discovery over UDP reaches participant ids below the UDP
+    // transport's maxInitialPeersRange; it is raised to cover this count
+    // plus a margin for tools (injectors, monitors) on the same domain.
+    int expected_participants = 0;
   };
 
   explicit Participant(int domain);

@@ -1,14 +1,27 @@
-// Who is on the bus: every node announces a Hello {role, id, nonce, pid} on a
-// latched topic keyed by (role, id) and tracks the Hellos of the others.
+// Who is on the bus. Every node announces a Hello {role, id, nonce, pid,
+// started, ready, run id, protocol} on its own latched topic
+// (cas_hello_<role>_<id>) and watches the Hellos of the peers it depends on:
 //
-//   cas_dds::Presence presence(participant, "robot", 3);
-//   presence.ensure_unique(std::chrono::milliseconds(500));   // throws on a duplicate id
-//   presence.wait_for_count("robot", 4, std::chrono::seconds(10));
+//   cas_dds::Presence presence(participant, {"robot", 3},
+//                              {{"base", 0}, {"emulator", 0}}, options);
+//   ...                                                      // endpoints matched
+//   presence.ensure_unique(std::chrono::milliseconds(500));  // throws on a duplicate id
+//   presence.set_ready();
+//   if (presence.ready({"base", 0})) ...
 //
-// A peer counts as lost when its Hello writer loses liveliness (process killed
-// or hung: noticed ~1 s later, the lease of the cas_presence profile) or
-// unmatches (clean exit: noticed at once). A peer that regains liveliness
-// counts as back. Presence runs one thread that asserts this node's liveliness.
+// Watching only the peers a node needs keeps the background traffic linear
+// in the team size: robots do not watch each other.
+//
+// When a peer counts as lost (the rule the README documents):
+//   * its Hello writer's liveliness lapsed (the 1 s MANUAL_BY_TOPIC lease of
+//     the cas_presence profile: a process killed, stopped or starved) or the
+//     writer unmatched (a clean exit), and it has not come back for longer
+//     than the grace time (Options::grace, the nodes' --peer-grace), or
+// A lapse shorter than the grace time is forgotten. Another process that
+// announces the identity of a peer that is not alive is that peer's next
+// incarnation (a restart): incarnations() counts them, and the nodes decide
+// what a restart means (without --resume: the old one is lost). Liveliness is asserted by
+// a thread of this class alone, never by the thread that computes a step.
 #pragma once
 
 #include <chrono>
@@ -23,7 +36,8 @@
 
 namespace cas_dds {
 
-// Thrown by Presence::ensure_unique when another process holds this identity.
+// Thrown by Presence::ensure_unique / throw_if_duplicate when another process
+// holds this identity.
 class DuplicateIdentity : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
@@ -34,43 +48,74 @@ struct PeerId {
   std::uint32_t id = 0;
   bool operator<(const PeerId& o) const { return role != o.role ? role < o.role : id < o.id; }
   bool operator==(const PeerId& o) const { return role == o.role && id == o.id; }
+  std::string to_string() const;  // "robot 3", "base 0"
 };
 
 class Presence {
  public:
-  // Called on a Fast DDS thread when a peer appears (joined=true) or is lost.
+  struct Options {
+    std::string run_id;                          // announced; a peer with another is ignored
+    std::chrono::milliseconds grace{2000};       // see the rule above
+  };
+  // What a node knows of one watched peer.
+  enum class State {
+    unseen,    // never announced itself
+    starting,  // announced, not ready yet
+    ready,     // announced ready
+    lapsed,    // liveliness lost or writer gone, within the grace time
+    lost,      // lost for good (see the rule above)
+  };
+  // Called on a Fast DDS thread when a watched peer appears (joined = true)
+  // or its liveliness lapses (joined = false; it may still come back).
   using PeerCallback = std::function<void(const PeerId&, bool joined)>;
 
-  Presence(const Participant& p, std::string role, std::uint32_t id, PeerCallback on_change = {});
+  Presence(const Participant& p, PeerId self, std::vector<PeerId> watched, Options options,
+           PeerCallback on_change = {});
   ~Presence();
   Presence(const Presence&) = delete;
   Presence& operator=(const Presence&) = delete;
 
-  // Live peers (never this node itself), sorted.
-  std::vector<PeerId> peers() const;
-  std::size_t count(const std::string& role) const;
-  // True once at least `n` live peers of `role` are known; false on timeout.
-  bool wait_for_count(const std::string& role, std::size_t n,
-                      std::chrono::milliseconds timeout) const;
-  // Peers seen and then lost, in the order they were lost.
-  std::vector<PeerId> lost() const;
+  // Republishes this node's Hello with ready = true.
+  void set_ready();
+
+  State state(const PeerId& peer) const;
+  bool ready(const PeerId& peer) const { return state(peer) == State::ready; }
+  // The watched peers in `state`, sorted.
+  std::vector<PeerId> in_state(State s) const;
+  // Watched peers not ready now, each with why ("never seen", "not ready",
+  // "lost"), e.g. "robot 4 (never seen), channel emulator (not ready)".
+  std::string not_ready_description() const;
+  // How many incarnations (processes) of `peer` were seen.
+  std::uint32_t incarnations(const PeerId& peer) const;
 
   // Non-empty once an older process is found announcing this node's
-  // (role, id): this node is the duplicate and must not run. (The older one
-  // ignores the newcomer.) Nodes poll it while they wait and run.
+  // identity in the same run: this node is the duplicate and must not run.
   std::string duplicate() const;
-  // Waits up to `settle` for a duplicate of this node's identity and throws
-  // std::runtime_error describing it if one shows up (returns early then).
+  // Waits until `settle` has passed since this Presence announced itself
+  // (at once if it has: call it after the other start-up waits, just before
+  // set_ready) and throws DuplicateIdentity if a duplicate of this node's
+  // identity showed up meanwhile (returns early then).
   void ensure_unique(std::chrono::milliseconds settle) const;
-  // Throws DuplicateIdentity if duplicate() is non-empty.
   void throw_if_duplicate() const;
+  // Hellos ignored because they carried another run id or protocol, or
+  // contradicted their topic (see README, "What an unsecured domain trusts").
+  std::uint64_t ignored_hellos() const;
+
+  // The longest time between two liveliness assertions of this node so far.
+  // Longer than the lease means the peers saw this node lapse (it was
+  // stopped, or starved of CPU).
+  std::chrono::milliseconds longest_assert_gap() const;
 
   std::uint64_t nonce() const;
+  const PeerId& self() const;
 
-  struct State;  // defined in presence.cpp
+  struct State_;  // defined in presence.cpp
 
  private:
-  std::unique_ptr<State> state_;
+  std::unique_ptr<State_> state_;
 };
+
+// Printable name of a state ("ready", "lost", ...).
+const char* to_string(Presence::State s);
 
 }  // namespace cas_dds

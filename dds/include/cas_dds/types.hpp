@@ -48,8 +48,11 @@ namespace topics {
 // Base station -> everyone. Volatile: the base station must wait until the
 // writer matched every node (Writer::wait_for_matched) before step 1.
 inline constexpr TopicSpec kStepCommand{"cas_step_command", profiles::kStep};
-// Robot -> channel emulator, keyed by robot.
+// Robot i -> channel emulator, on robot i's own topic (cas_decision_map_r<i>):
+// the emulator knows the sender by the topic (and DDS-Security permissions
+// can grant each robot only its own topic). Name prefix and profile here.
 inline constexpr TopicSpec kDecisionMap{"cas_decision_map", profiles::kStep};
+inline std::string decision_map_topic(std::uint32_t robot) { return std::string(kDecisionMap.name) + "_r" + std::to_string(robot); }
 // Channel emulator -> base station, keyed by robot.
 inline constexpr TopicSpec kDeliveredMap{"cas_delivered_map", profiles::kStep};
 // Channel emulator -> robots and base station, keyed by robot.
@@ -61,8 +64,14 @@ inline std::string own_link_report_topic(std::uint32_t robot) { return "cas_link
 inline constexpr TopicSpec kChannelSurvey{"cas_channel_survey", profiles::kLatched};
 // Base station -> everyone.
 inline constexpr TopicSpec kStepStatus{"cas_step_status", profiles::kStep};
-// Everyone -> everyone (see presence.hpp), keyed by (role, id), latched.
+// Presence (see presence.hpp): one latched topic per identity,
+// cas_hello_<role>_<id>, written by that identity alone and read by the
+// peers that need it (the base station: everyone; robots: the base station
+// and the emulator; the emulator: the base station). Name prefix and profile.
 inline constexpr TopicSpec kHello{"cas_hello", profiles::kPresence};
+inline std::string hello_topic(const std::string& role, std::uint32_t id) {
+  return std::string(kHello.name) + "_" + role + "_" + std::to_string(id);
+}
 }  // namespace topics
 
 }  // namespace cas_dds

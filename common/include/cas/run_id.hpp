@@ -1,0 +1,29 @@
+// The identity of a run: every node of one distributed run derives the same
+// id from what decides its results (the effective scenario after --seed and
+// --set, which includes the seed, and the wire protocol version), announces
+// it, and talks only to peers with the same id (one DDS partition per run
+// id). Two runs of different scenarios or seeds on one DDS domain then never
+// see each other; two processes of the same run with the same role and id
+// are duplicates.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "cas/config.hpp"
+
+namespace cas {
+
+// Bumped whenever a wire type or the lockstep protocol changes meaning, so
+// that nodes of different versions refuse to form a team instead of
+// misreading each other. 2: per-identity Hello with ready/run_id, per-robot
+// decision map topics, StepCommand::lost_robots.
+inline constexpr std::uint32_t kProtocolVersion = 2;
+
+// 16 lowercase hex digits: FNV-1a (64 bit) of the canonical YAML of `s`
+// (cas::to_yaml, so key order and number formatting are fixed) followed by
+// the protocol version. Not a cryptographic hash: it tells runs apart, it
+// does not authenticate them (that is DDS-Security's job).
+std::string run_id(const Scenario& s);
+
+}  // namespace cas
