@@ -53,6 +53,8 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   cas_dds::Reader<cas_idl::DeliveredMap> delivered_reader(p, cas_dds::topics::kDeliveredMap,
                                                           [&](const cas_idl::DeliveredMap& w) { inbox.push(w); });
 
+  p.enable();
+  presence.start();
   spdlog::info("on domain {}: waiting for {} robots and the channel emulator", domain, n);
   auto endpoints_missing = [&] {
     std::string out;

@@ -88,7 +88,9 @@ int run(const cas_dds::NodeOptions& opt) {
   cas_dds::Reader<cas_idl::StepCommand> command_reader(p, cas_dds::topics::kStepCommand, [&](const cas_idl::StepCommand& w) {
     if (w.final()) finals.push(true);
   });
-  survey_writer.write(cas_dds::to_wire(em.survey()));
+  p.enable();
+  presence.start();
+  if (!survey_writer.write(cas_dds::to_wire(em.survey()))) throw std::runtime_error("could not publish the channel survey");
 
   spdlog::info("on domain {}: waiting for {} robots and the base station", domain, n);
   // The robots (by id) and the base station whose endpoints are not matched yet.

@@ -57,8 +57,10 @@ if [ "${CAS_BENCH_PAIR:-0}" = 1 ]; then
 fi
 
 rc=0
+shm_before=$(mktemp); ls /dev/shm >"$shm_before" 2>/dev/null || true
 CAS_BENCH_PAIR=1 DDS_PINGPONG="$bin" "$here/check_loopback.sh" "${BASH_SOURCE[0]}" "${args[@]}" || rc=$?
 # Files of processes that died by a signal stay in /dev/shm otherwise; the
 # cleaner removes only files that no live process holds.
-"$here/shm_clean.sh"
+"$here/shm_clean.sh" --new-since "$shm_before"
+rm -f "$shm_before"
 exit "$rc"

@@ -6,6 +6,12 @@
 #                                  per line): what scripts/run_local.sh recorded
 #                                  of its own processes, so that another user's
 #                                  or another run's files are never touched
+#   dds/shm_clean.sh --new-since SNAPSHOT
+#                                  only unused files not named in SNAPSHOT (the
+#                                  output of `ls /dev/shm` taken when a test
+#                                  began): what the test's processes left
+# The tests use the scoped forms: other tests, runs or users may be creating
+# segments in /dev/shm at the same moment.
 #
 # Why it is needed: a process killed by a signal leaves its segment and port
 # files behind, and peers that exit cleanly afterwards leave theirs too (the
@@ -20,11 +26,13 @@
 # could lose it: run it only when the processes of interest have ended.
 # Prints what it removed.
 set -u
-only=""
-if [ "${1:-}" = "--only" ]; then
-  only=${2:?"--only needs a file"}
-  [ -r "$only" ] || { echo "shm_clean: cannot read $only" >&2; exit 2; }
-fi
+only="" since=""
+case "${1:-}" in
+  --only) only=${2:?"--only needs a file"}; [ -r "$only" ] || { echo "shm_clean: cannot read $only" >&2; exit 2; } ;;
+  --new-since) since=${2:?"--new-since needs a file"}; [ -r "$since" ] || { echo "shm_clean: cannot read $since" >&2; exit 2; } ;;
+  "") ;;
+  *) echo "shm_clean: unknown argument '$1' (usage: shm_clean.sh [--only LIST | --new-since SNAPSHOT])" >&2; exit 2 ;;
+esac
 shopt -s nullglob
 group_of() {  # /dev/shm/sem.fastrtps_port7411_mutex -> fastrtps_port7411
   local b="${1#/dev/shm/}"
@@ -47,6 +55,7 @@ removed=0
 for f in "${files[@]}"; do
   g=$(group_of "$f")
   if [ -n "$only" ] && ! grep -qxF "$g" <<<"$wanted"; then continue; fi
+  if [ -n "$since" ] && grep -qxF "${f#/dev/shm/}" "$since"; then continue; fi
   if ! grep -qxF "$g" <<<"$busy_groups"; then
     rm -f -- "$f" && removed=$((removed + 1))
   fi

@@ -72,6 +72,8 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   cas_dds::Writer<cas_idl::DecisionMap> map_writer(p, cas_dds::topics::decision_map_topic(id),
                                                    cas_dds::topics::kDecisionMap.profile);
 
+  p.enable();
+  presence.start();
   spdlog::info("robot {} on domain {}: waiting for the channel survey and the base station", id, domain);
   const auto discovery = cas_dds::seconds_ms(opt.discovery_timeout_s);
   std::deque<cas::StepCommand> pending;
@@ -160,13 +162,19 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
                                   "it was paused or cut off for longer than the peers' grace time; exiting "
                                   "without publishing",
                                   id, cmd.step, last_step));
-      const auto gap = presence.longest_assert_gap();
-      if (gap > gap_seen) {
-        gap_seen = gap;
-        // Longer than the 1 s lease: the commands sent meanwhile may still
-        // be on their way (retransmitted after a heartbeat, every 100 ms).
-        if (gap > std::chrono::milliseconds(1000)) settle_until = Clock::now() + std::chrono::milliseconds(400);
+      // Stopped and continued (SIGCONT), or starved for longer than the 1 s
+      // liveliness lease (the asserter thread fell behind): the commands
+      // sent meanwhile, which may declare this robot lost, may still be on
+      // their way (repaired after a heartbeat, every 100 ms). Wait for them
+      // before acting on anything.
+      const auto gap = std::max(presence.longest_assert_gap(), presence.since_last_assert());
+      const bool continued = cas_dds::take_continued();
+      if (continued || (gap > gap_seen && gap > std::chrono::milliseconds(1000))) {
+        settle_until = Clock::now() + std::chrono::milliseconds(500);
+        spdlog::warn("robot {} was {} ({} ms without asserting liveliness): waiting to hear from the base station",
+                     id, continued ? "stopped and continued" : "starved", gap.count());
       }
+      gap_seen = std::max(gap_seen, gap);
       if (Clock::now() < settle_until) return;
       while (!pending.empty()) {
         const cas::StepCommand& cmd = pending.front();

@@ -35,6 +35,28 @@ if(CAS_BUILD_DDS)
   endforeach()
 endif()
 
+# Team sizes other than the shipped three (tests/e2e/team_e2e.sh): 1, 4, 8
+# (shared measurements), large.yaml's 16 on 10^6 cells, start orders at 8,
+# a machine under load, a kill at 16; 32 and 64 robots are labelled slow
+# (they run in .ci/run too).
+if(CAS_BUILD_DDS)
+  foreach(case team1 team4_corners team8_shared large order8_robots_first order8_base_first order8_emulator_last
+          load kill16 team32 team64)
+    add_test(NAME team_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/team_e2e.sh ${PROJECT_BINARY_DIR} ${case})
+    set_tests_properties(team_e2e_${case} PROPERTIES LABELS "dds;e2e;team" TIMEOUT 300 RUN_SERIAL TRUE)
+  endforeach()
+  set_tests_properties(team_e2e_team32 team_e2e_team64 PROPERTIES LABELS "dds;e2e;team;slow")
+endif()
+
+# Faults and shared domains (tests/e2e/fault_e2e.sh): two runs on one domain,
+# the same run twice, a paused robot, 10 % and 30 % datagram loss.
+if(CAS_BUILD_DDS)
+  foreach(case two_runs_one_domain same_run_twice pause lossy10 lossy30)
+    add_test(NAME fault_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/fault_e2e.sh ${PROJECT_BINARY_DIR} ${case})
+    set_tests_properties(fault_e2e_${case} PROPERTIES LABELS "dds;e2e;fault" TIMEOUT 300 RUN_SERIAL TRUE)
+  endforeach()
+endif()
+
 # The figure tools (skipped, exit 77, where matplotlib is missing).
 add_test(NAME plot_tools COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_plots.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(plot_tools PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 LABELS tools)

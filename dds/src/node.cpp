@@ -12,7 +12,9 @@
 namespace cas_dds {
 namespace {
 std::atomic<bool> g_interrupted{false};
+std::atomic<bool> g_continued{false};
 extern "C" void on_signal(int) { g_interrupted.store(true); }
+extern "C" void on_continue(int) { g_continued.store(true); }
 }  // namespace
 
 void NodeOptions::add_to(CLI::App& app) {
@@ -64,6 +66,7 @@ Participant NodeOptions::participant(const std::string& name, const cas::Scenari
   po.partition = run_partition(s);
   // The base station, the channel emulator and the robots.
   po.expected_participants = static_cast<int>(s.robots.size()) + 2;
+  po.start_disabled = true;  // the node enables it once its endpoints exist
   Participant p(resolved_domain(), po);
   spdlog::info("run {} (partition {}) on domain {}", cas::run_id(s), po.partition, p.domain());
   if (!po.discovery_servers.empty()) {
@@ -114,7 +117,10 @@ void init_logging(const std::string& role, bool verbose, bool quiet) {
 void install_signal_handlers() {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
+  std::signal(SIGCONT, on_continue);
 }
+
+bool take_continued() { return g_continued.exchange(false); }
 
 bool interrupted() { return g_interrupted.load(); }
 

@@ -16,11 +16,14 @@
 
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
+#include <fastdds/dds/domain/qos/DomainParticipantFactoryQos.hpp>
 #include <fastdds/dds/log/Log.hpp>
 #include <fastdds/dds/log/StdoutErrConsumer.hpp>
 #include <fastdds/rtps/attributes/RTPSParticipantAttributes.h>
 #include <fastdds/rtps/attributes/ServerAttributes.h>
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/test_UDPv4TransportDescriptor.h>
+#include <spdlog/spdlog.h>
 #include <fastdds/dds/publisher/qos/PublisherQos.hpp>
 #include <fastdds/dds/subscriber/qos/SubscriberQos.hpp>
 #include <fastrtps/utils/IPLocator.h>
@@ -212,6 +215,45 @@ void cover_participants(dds::DomainParticipantQos& qos, int participants) {
   }
 }
 
+// Test only ($CAS_DDS_TEST_DROP_PERCENT=N, 0-100): every transport of the
+// profile is replaced by Fast DDS's test UDPv4 shim, which drops N % of the
+// datagrams it sends (discovery and data alike), and every locator is pinned
+// to 127.0.0.1 (the shim has no interface whitelist, so nothing is announced
+// or sent but the loopback). Shared memory is off, so all traffic is lossy.
+// Returns the percentage applied (0: none). Throws on a malformed value.
+int apply_test_drop(dds::DomainParticipantQos& qos) {
+  const char* env = std::getenv("CAS_DDS_TEST_DROP_PERCENT");
+  if (env == nullptr || *env == '\0') return 0;
+  char* end = nullptr;
+  errno = 0;
+  const long pct = std::strtol(env, &end, 10);
+  if (errno != 0 || *end != '\0' || pct < 0 || pct > 100) {
+    throw std::invalid_argument(std::string("CAS_DDS_TEST_DROP_PERCENT: not an integer in [0, 100]: '") + env + "'");
+  }
+  auto shim = std::make_shared<eprosima::fastdds::rtps::test_UDPv4TransportDescriptor>();
+  shim->percentageOfMessagesToDrop = static_cast<std::uint8_t>(pct);
+  for (const auto& t : qos.transport().user_transports) {
+    if (auto* udp = dynamic_cast<eprosima::fastdds::rtps::UDPv4TransportDescriptor*>(t.get())) {
+      shim->maxInitialPeersRange = udp->maxInitialPeersRange;
+      shim->maxMessageSize = udp->maxMessageSize;
+    }
+  }
+  qos.transport().user_transports = {shim};
+  qos.transport().use_builtin_transports = false;
+  rtps::Locator_t loopback;
+  rtps::IPLocator::setIPv4(loopback, "127.0.0.1");
+  auto& wire = qos.wire_protocol();
+  wire.default_unicast_locator_list.clear();
+  wire.default_unicast_locator_list.push_back(loopback);
+  wire.default_multicast_locator_list.clear();
+  wire.builtin.metatrafficUnicastLocatorList.clear();
+  wire.builtin.metatrafficUnicastLocatorList.push_back(loopback);
+  wire.builtin.metatrafficMulticastLocatorList.clear();
+  wire.builtin.initialPeersList.clear();
+  wire.builtin.initialPeersList.push_back(loopback);
+  return static_cast<int>(pct);
+}
+
 }  // namespace
 
 ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::string& profile,
@@ -234,8 +276,24 @@ ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::str
   if (!name.empty()) qos.name(name);
   if (!servers.empty()) make_discovery_client(qos, servers);
   cover_participants(qos, options.expected_participants);
+  if (const int pct = apply_test_drop(qos); pct > 0)
+    spdlog::warn("test transport: dropping {} % of UDP datagrams ($CAS_DDS_TEST_DROP_PERCENT)", pct);
 
-  participant = factory->create_participant(domain, qos);
+  if (options.start_disabled) {
+    // The factory's QoS is process-global: disable auto-enabling only for
+    // this creation. Contained entities are enabled with the participant.
+    static std::mutex factory_mutex;
+    std::lock_guard<std::mutex> lock(factory_mutex);
+    dds::DomainParticipantFactoryQos fq;
+    factory->get_qos(fq);
+    fq.entity_factory().autoenable_created_entities = false;
+    factory->set_qos(fq);
+    participant = factory->create_participant(domain, qos);
+    fq.entity_factory().autoenable_created_entities = true;
+    factory->set_qos(fq);
+  } else {
+    participant = factory->create_participant(domain, qos);
+  }
   if (participant == nullptr) {
     throw std::runtime_error("cas_dds: cannot create a DomainParticipant on domain " +
                              std::to_string(domain) + " with profile '" + profile + "' from '" +
@@ -301,6 +359,13 @@ Participant::Participant(Participant&&) noexcept = default;
 Participant& Participant::operator=(Participant&&) noexcept = default;
 
 int Participant::domain() const { return core_->domain; }
+
+void Participant::enable() const {
+  if (core_->participant->is_enabled()) return;
+  if (core_->participant->enable() != ReturnCode_t::RETCODE_OK) {
+    throw std::runtime_error("cas_dds: cannot enable the participant on domain " + std::to_string(core_->domain));
+  }
+}
 const std::string& Participant::profiles_file() const { return core_->profiles_file; }
 dds::DomainParticipant& Participant::native() const { return *core_->participant; }
 dds::Publisher& Participant::publisher() const { return *core_->publisher; }

@@ -12,6 +12,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 
 #include "cas/run_id.hpp"
@@ -106,8 +107,10 @@ struct Presence::State_ {
   void refresh(Peer& p, const PeerId& id, bool was_alive, std::vector<std::pair<PeerId, bool>>& events) {
     const std::uint64_t cur = pick_current(p);
     if (cur != p.current && cur != 0) {
+      // A switch to a later process is a restart; a switch back to an older
+      // one is a duplicate resolved (the incumbent's Hello came second).
+      if (p.current == 0 || p.by_nonce[cur].started_ns > p.by_nonce[p.current].started_ns) ++p.incarnations;
       p.current = cur;
-      ++p.incarnations;
     }
     const bool alive = p.current != 0 && p.by_nonce[p.current].alive;
     if (alive != was_alive) events.emplace_back(id, alive);
@@ -198,6 +201,7 @@ struct Presence::State_ {
 
   // Liveliness bookkeeping of this node's own assertions.
   std::atomic<std::int64_t> longest_gap_ms{0};
+  std::atomic<std::int64_t> last_assert_ns{0};  // steady clock; 0: not started
 
   // Declared last, so destroyed first: no callback into this State_ can run
   // once its members start going away.
@@ -236,6 +240,7 @@ struct Presence::State_ {
       const auto gap = std::chrono::duration_cast<std::chrono::milliseconds>(now - last).count();
       if (gap > longest_gap_ms.load()) longest_gap_ms.store(gap);
       last = now;
+      last_assert_ns.store(now.time_since_epoch().count());
     }
   }
 
@@ -284,11 +289,6 @@ Presence::Presence(const Participant& p, PeerId self, std::vector<PeerId> watche
   for (const auto& [who, peer] : st.peers) make(who);
   st.writer = std::make_unique<Writer<cas_idl::Hello>>(p, topics::hello_topic(st.self.role, st.self.id),
                                                        topics::kHello.profile);
-  // A quarter of the 1 s lease of the cas_presence profile: three asserts may
-  // be late (a loaded 2-core machine) before peers see a lapse, and a lapse
-  // only counts as a loss after the grace time.
-  st.asserter = std::thread([s = &st] { s->assert_loop(std::chrono::milliseconds(250)); });
-
   st.hello.role(st.self.role);
   st.hello.id(st.self.id);
   st.hello.instance_nonce(st.nonce);
@@ -297,7 +297,22 @@ Presence::Presence(const Participant& p, PeerId self, std::vector<PeerId> watche
   st.hello.ready(false);
   st.hello.run_id(st.run_id);
   st.hello.protocol(cas::kProtocolVersion);
+  if (p.native().is_enabled()) start();
+}
+
+void Presence::start() {
+  State_& st = *state_;
+  if (st.asserter.joinable()) return;
+  {
+    std::lock_guard<std::mutex> lock(st.mutex);
+    st.created = Clock::now();
+  }
   st.publish();
+  st.last_assert_ns.store(Clock::now().time_since_epoch().count());
+  // A quarter of the 1 s lease of the cas_presence profile: three asserts may
+  // be late (a loaded 2-core machine) before peers see a lapse, and a lapse
+  // only counts as a loss after the grace time.
+  st.asserter = std::thread([s = &st] { s->assert_loop(std::chrono::milliseconds(250)); });
 }
 
 Presence::~Presence() = default;
@@ -355,7 +370,12 @@ std::string Presence::duplicate() const {
 
 void Presence::ensure_unique(std::chrono::milliseconds settle) const {
   std::unique_lock<std::mutex> lock(state_->mutex);
-  if (state_->cv.wait_until(lock, state_->created + settle, [&] { return !state_->duplicate.empty(); })) {
+  // A duplicate's Hello comes through the same discovery as the peers did:
+  // on a loaded machine, where finding the peers took long, wait as long
+  // again (up to 5 s) for it.
+  const auto found_peers = Clock::now() - state_->created;
+  const auto wait = std::max<Clock::duration>(settle, std::min<Clock::duration>(found_peers, std::chrono::seconds(5)));
+  if (state_->cv.wait_until(lock, state_->created + wait, [&] { return !state_->duplicate.empty(); })) {
     throw DuplicateIdentity("duplicate identity: " + state_->duplicate);
   }
 }
@@ -372,6 +392,13 @@ std::uint64_t Presence::ignored_hellos() const {
 
 std::chrono::milliseconds Presence::longest_assert_gap() const {
   return std::chrono::milliseconds(state_->longest_gap_ms.load());
+}
+
+std::chrono::milliseconds Presence::since_last_assert() const {
+  const auto last = state_->last_assert_ns.load();
+  if (last == 0) return std::chrono::milliseconds(0);
+  return std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now().time_since_epoch() -
+                                                               Clock::duration(last));
 }
 
 std::uint64_t Presence::nonce() const { return state_->nonce; }

@@ -46,6 +46,7 @@ using std::chrono::milliseconds;
 using namespace std::chrono_literals;
 
 int g_domain = 0;
+std::string shm_snapshot;  // `ls /dev/shm` at the start
 int g_passed = 0;
 int g_failed = 0;
 
@@ -452,17 +453,22 @@ void test_many_instances() {
   cas_dds::Writer<cas_idl::LinkReport> w(a, "selftest_instances", cas_dds::profiles::kStep);
   check(w.wait_for_matched(1, 5s), "instances: writer/reader match");
   constexpr std::uint32_t kInstances = 300, kPerInstance = 20;  // beyond 10 instances, 5000 samples
-  for (std::uint32_t k = 0; k < kPerInstance; ++k)
-    for (std::uint32_t i = 0; i < kInstances; ++i) w.write(cas_dds::to_wire(cas::LinkReport{i, k, 0, -50.0, true}));
-  w.wait_for_acknowledgments(10s);
+  // One round of all instances at a time, as a step of a large team would
+  // send them (an unpaced burst of thousands is a throughput test, not this).
+  std::size_t refused = 0;
+  for (std::uint32_t k = 0; k < kPerInstance; ++k) {
+    for (std::uint32_t i = 0; i < kInstances; ++i)
+      refused += w.write(cas_dds::to_wire(cas::LinkReport{i, k, 0, -50.0, true})) ? 0 : 1;
+    w.wait_for_acknowledgments(5s);
+  }
   const bool all = eventually(
       [&] {
         std::lock_guard<std::mutex> lock(mu);
         return samples == kInstances * kPerInstance;
       },
-      10s);
+      30s);
   std::lock_guard<std::mutex> lock(mu);
-  check(all && robots_seen.size() == kInstances && cas_dds::middleware_losses() == 0,
+  check(all && refused == 0 && robots_seen.size() == kInstances && cas_dds::middleware_losses() == 0,
         "instances: 300 keyed instances x 20 samples, none refused",
         std::to_string(samples) + " samples, " + std::to_string(robots_seen.size()) + " instances, " +
             std::to_string(cas_dds::middleware_losses()) + " losses");
@@ -500,6 +506,10 @@ int main(int argc, char** argv) {
       // argv: exe --domain N --child KIND ARGS...
       return run_child(argc - 2, argv + 2);
     }
+    // What /dev/shm holds now: at the end only files created since, and
+    // used by no live process, are removed (other tests may be running).
+    shm_snapshot = "/tmp/cas_selftest_shm_" + std::to_string(::getpid());
+    if (std::system(("ls /dev/shm > " + shm_snapshot + " 2>/dev/null").c_str()) != 0) shm_snapshot.clear();
     const std::vector<std::pair<std::string, void (*)()>> tests{
         {"domain", test_domain},     {"errors", test_errors},
         {"convert", test_convert},   {"step", test_step_delivery},
@@ -514,10 +524,12 @@ int main(int argc, char** argv) {
   }
   // The SIGKILLed children leave shared-memory files in /dev/shm (theirs and
   // their peers'); the cleaner removes only files no live process holds.
-  if (only.empty() || only == "presence") {
-    if (std::system(CAS_DDS_SHM_CLEAN) != 0) {
+  if ((only.empty() || only == "presence") && !shm_snapshot.empty()) {
+    const std::string cmd = std::string(CAS_DDS_SHM_CLEAN) + " --new-since " + shm_snapshot;
+    if (std::system(cmd.c_str()) != 0) {
       std::cout << "note: " << CAS_DDS_SHM_CLEAN << " failed; /dev/shm may hold stale files\n";
     }
+    std::remove(shm_snapshot.c_str());
   }
   std::cout << g_passed << " passed, " << g_failed << " failed" << std::endl;
   return g_failed == 0 ? 0 : 1;

@@ -5,49 +5,7 @@
 # leaves no process behind. Cases: paper, corner, order_base_first,
 # order_robots_first, order_emulator_last, kill_robot, interrupt, two_runs, malformed,
 # duplicate_id, discovery_timeout, bad_input.
-set -euo pipefail
-build=$(cd "$1" && pwd)
-case_name=$2
-src=$(cd "$(dirname "$0")/../.." && pwd)
-export FASTRTPS_DEFAULT_PROFILES_FILE="$src/dds/profiles/loopback.xml"
-work=$(mktemp -d "${TMPDIR:-/tmp}/cas_e2e_${case_name}_XXXX")
-pids=()
-cleanup() {
-  local rc=$?
-  for p in "${pids[@]+"${pids[@]}"}"; do kill -9 "$p" 2>/dev/null || true; done
-  for p in "${pids[@]+"${pids[@]}"}"; do wait "$p" 2>/dev/null || true; done
-  "$src/dds/shm_clean.sh" >/dev/null 2>&1 || true
-  if [ "$rc" -eq 0 ]; then rm -rf "$work"; else echo "e2e $case_name: FAILED (rc $rc); files kept in $work" >&2; fi
-}
-trap cleanup EXIT
-
-fail() { echo "e2e $case_name: $*" >&2; exit 1; }
-sim() { "$build/apps/cas_sim" "$@" >/dev/null; }
-same() {  # same DIR_A DIR_B: metrics.csv and trajectories.csv byte-identical
-  cmp "$1/metrics.csv" "$2/metrics.csv" || fail "metrics.csv differs: $1 vs $2"
-  cmp "$1/trajectories.csv" "$2/trajectories.csv" || fail "trajectories.csv differs: $1 vs $2"
-}
-json() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))$2)" "$1"; }
-start() {  # start NAME CMD...: background process, log in $work/NAME.log
-  local name=$1; shift
-  "$@" 2>"$work/$name.log" >/dev/null &
-  pids+=($!)
-  eval "pid_$name=$!"
-}
-wait_pid() {  # wait_pid NAME: sets $rc to its exit status (in this shell: wait needs it)
-  local v="pid_$1"
-  rc=0
-  wait "${!v}" || rc=$?
-}
-emu() { start emulator "$build/channel_emulator/channel_emulator" --scenario "$1" --domain "$2" "${@:3}"; }
-base() { start base "$build/base_station/base_station" --scenario "$1" --domain "$2" --out "$3" "${@:4}"; }
-robot() { start "robot_$3" "$build/robot_agent/robot_agent" --scenario "$1" --domain "$2" --id "$3" "${@:4}"; }
-all_ok() {
-  for n in "$@"; do
-    wait_pid "$n"
-    [ "$rc" -eq 0 ] || { cat "$work/$n.log" >&2; fail "$n exited with $rc"; }
-  done
-}
+. "$(dirname "$0")/lib.sh"
 
 paper=$src/scenarios/paper.yaml
 corner=$src/scenarios/corner_base.yaml

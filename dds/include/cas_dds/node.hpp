@@ -59,7 +59,9 @@ struct NodeOptions {
   std::vector<DiscoveryServer> resolved_discovery_servers() const;
   // This node's participant, named `name`, with the chosen profiles and,
   // if any, Discovery Servers (logged at info level), in the DDS partition
-  // of the run of `s` (run_partition), sized for its team.
+  // of the run of `s` (run_partition), sized for its team. It starts
+  // disabled: the node creates its endpoints, then calls enable() and
+  // Presence::start().
   Participant participant(const std::string& name, const cas::Scenario& s) const;
   // Presence options for a run of `s`: its run id and --peer-grace.
   Presence::Options presence_options(const cas::Scenario& s) const;
@@ -89,9 +91,13 @@ class RateLimitedLog {
 // Sets up the global logger: "[time] [role] level: message" on stderr.
 void init_logging(const std::string& role, bool verbose, bool quiet);
 
-// SIGINT / SIGTERM set a flag that the node's loops poll.
+// SIGINT / SIGTERM set a flag that the node's loops poll; SIGCONT (the
+// process was stopped and continued) sets another.
 void install_signal_handlers();
 bool interrupted();
+// True once after each SIGCONT: the process was stopped (SIGSTOP, Ctrl-Z)
+// for an unknown time, and its peers may have declared it lost meanwhile.
+bool take_continued();
 
 // A queue filled by Fast DDS callbacks, drained by the node's thread.
 template <class T>

@@ -99,6 +99,11 @@ class Participant {
     // transport's maxInitialPeersRange; it is raised to cover this count
     // plus a margin for tools (injectors, monitors) on the same domain.
     int expected_participants = 0;
+    // Create the participant disabled: it joins discovery only at enable().
+    // A node creates all its endpoints first and then joins, so that a team
+    // of dozens does not renegotiate each new endpoint with every peer while
+    // their discovery traffic floods in. Writes fail until enable().
+    bool start_disabled = false;
   };
 
   explicit Participant(int domain);
@@ -112,6 +117,9 @@ class Participant {
 
   int domain() const;
   const std::string& profiles_file() const;
+  // Joins discovery (Options::start_disabled); a no-op when enabled already.
+  // Throws std::runtime_error if Fast DDS refuses.
+  void enable() const;
 
   // Escape hatches for what the helpers do not cover. Owned by this object.
   eprosima::fastdds::dds::DomainParticipant& native() const;

@@ -4,6 +4,8 @@
 //
 //   cas_dds::Presence presence(participant, {"robot", 3},
 //                              {{"base", 0}, {"emulator", 0}}, options);
+//   ...                                  // the node's other endpoints
+//   participant.enable(); presence.start();   // when it started disabled
 //   ...                                                      // endpoints matched
 //   presence.ensure_unique(std::chrono::milliseconds(500));  // throws on a duplicate id
 //   presence.set_ready();
@@ -75,6 +77,10 @@ class Presence {
   Presence(const Presence&) = delete;
   Presence& operator=(const Presence&) = delete;
 
+  // Publishes this node's Hello and starts asserting its liveliness. The
+  // constructor does it when the participant is enabled; a node whose
+  // participant starts disabled calls it after Participant::enable().
+  void start();
   // Republishes this node's Hello with ready = true.
   void set_ready();
 
@@ -91,10 +97,11 @@ class Presence {
   // Non-empty once an older process is found announcing this node's
   // identity in the same run: this node is the duplicate and must not run.
   std::string duplicate() const;
-  // Waits until `settle` has passed since this Presence announced itself
-  // (at once if it has: call it after the other start-up waits, just before
-  // set_ready) and throws DuplicateIdentity if a duplicate of this node's
-  // identity showed up meanwhile (returns early then).
+  // Waits until `settle`, or as long again as the node has waited for its
+  // peers (at most 5 s), has passed since this Presence announced itself;
+  // call it after the other start-up waits, just before set_ready. Throws
+  // DuplicateIdentity if a duplicate of this node's identity showed up
+  // meanwhile (returns early then).
   void ensure_unique(std::chrono::milliseconds settle) const;
   void throw_if_duplicate() const;
   // Hellos ignored because they carried another run id or protocol, or
@@ -105,6 +112,8 @@ class Presence {
   // Longer than the lease means the peers saw this node lapse (it was
   // stopped, or starved of CPU).
   std::chrono::milliseconds longest_assert_gap() const;
+  // Time since the last assertion (0 before start()).
+  std::chrono::milliseconds since_last_assert() const;
 
   std::uint64_t nonce() const;
   const PeerId& self() const;
