@@ -4,6 +4,7 @@ add_library(cas_common STATIC
   src/channel.cpp
   src/predictor.cpp
   src/planner.cpp
+  src/horizon_planner.cpp
   src/world.cpp
   src/csv.cpp
 )

@@ -51,6 +51,7 @@ void RobotAgent::on_survey(const ChannelSurvey& survey) {
   for (std::size_t i = 0; i < survey.cells.size(); ++i) {
     if (!grid_.valid(survey.cells[i])) throw std::invalid_argument("channel survey: cell outside the grid");
     predictor_.add_sample(survey.cells[i], survey.power_db[i]);
+    planner_->observe({ChannelObservation::kSurvey, 0, survey.cells[i], survey.power_db[i]});
   }
   has_survey_ = true;
 }
@@ -84,6 +85,7 @@ void RobotAgent::apply_reports(std::uint32_t step) {
         pending_poses_.clear();
       }
       predictor_.add_sample(r.cell, r.power_db);
+      planner_->observe({r.robot, r.step, r.cell, r.power_db});
     }
     it = reports_.erase(it);
   }
@@ -218,6 +220,18 @@ void RobotAgent::plan(std::uint32_t step) {
   // for rounding; the backlog is exact.
   in.sensing_upper_bound = (info_total_ - info_at_kept_) * (1 + 1e-12) +
                            grid_.cell_area_m2() * info_.max_slope() * disk_weight_sum_ * (1 + 1e-9) + 1e-12;
+  in.information = &S_;
+  in.undelivered_poses = &pending_poses_;
+  in.steps_total = static_cast<std::uint32_t>(scenario_.steps);
+  in.log_connect_at = [this](const std::vector<Cell>& cells, std::vector<double>& out) {
+    std::vector<Point2> q(cells.size());
+    for (std::size_t i = 0; i < cells.size(); ++i) q[i] = grid_.centre(cells[i]);
+    std::vector<Prediction> p;
+    predictor_.predict(grid_.centre(position_), q, p);
+    out.resize(cells.size());
+    for (std::size_t i = 0; i < cells.size(); ++i)
+      out[i] = log_q((power_threshold_db_ - p[i].mean_db) / p[i].std_db);  // eq. 13
+  };
   const std::size_t k = planner_->choose(in);
   if (k >= candidates_.size()) throw std::logic_error("planner chose a candidate out of range");
   position_ = candidates_[k];

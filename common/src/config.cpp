@@ -268,6 +268,14 @@ void validate(const Scenario& s, const Origins& o) {
     o.fail("planner.strategy", "unknown strategy '" + s.planner.strategy + "' (known: " + list + ")");
   }
   if (!(s.planner.lane_spacing_m >= 0)) o.fail("planner.lane_spacing_m", "must be >= 0");
+  const HorizonConfig& h = s.planner.horizon;
+  if (h.steps < 1 || h.steps > 16) o.fail("planner.horizon.steps", "must be in 1..16");
+  if (h.beam_width < 1) o.fail("planner.horizon.beam_width", "must be >= 1");
+  if (h.branching < 1) o.fail("planner.horizon.branching", "must be >= 1");
+  if (!(h.connect_weight >= 0) || !std::isfinite(h.connect_weight))
+    o.fail("planner.horizon.connect_weight", "must be finite and >= 0");
+  if (!(h.territory_weight >= 0 && h.territory_weight <= 1))
+    o.fail("planner.horizon.territory_weight", "must be in [0, 1]");
 }
 
 }  // namespace

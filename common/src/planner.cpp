@@ -7,6 +7,7 @@
 #include <mutex>
 #include <stdexcept>
 
+#include "cas/horizon_planner.hpp"
 #include "cas/rng.hpp"
 
 namespace cas {
@@ -134,6 +135,9 @@ struct Registry {
     factories["random"] = [](const Scenario&, const Grid&, std::uint32_t) { return std::make_unique<RandomWalk>(); };
     factories["lawnmower"] = [](const Scenario& s, const Grid& g, std::uint32_t r) {
       return std::make_unique<Lawnmower>(s, g, r);
+    };
+    factories["horizon"] = [](const Scenario& s, const Grid& g, std::uint32_t r) {
+      return std::make_unique<HorizonPlanner>(s, g, r);
     };
   }
 };

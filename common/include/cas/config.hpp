@@ -104,12 +104,30 @@ struct AssessmentConfig {
   }
 };
 
+// The look-ahead planner (strategy "horizon", horizon_planner.hpp).
+struct HorizonConfig {
+  int steps = 6;                  // look-ahead depth H, in steps (1..16)
+  int beam_width = 8;             // paths kept at each depth (>= 1)
+  int branching = 12;             // moves tried per path after its first step (>= 1), plus staying
+  double connect_weight = 0.0;    // value of one expected connected step, in cell-steps (>= 0)
+  double territory_weight = 0.5;  // weight of cells nearer another robot's start, in [0, 1]
+  template <class A> void visit(A& a) {
+    a("steps", steps);
+    a("beam_width", beam_width);
+    a("branching", branching);
+    a("connect_weight", connect_weight);
+    a("territory_weight", territory_weight);
+  }
+};
+
 struct PlannerConfig {
   std::string strategy = "comm_aware";
   double lane_spacing_m = 0.0;  // lawnmower lane spacing; 0 = 1.5 x sensing range
+  HorizonConfig horizon;
   template <class A> void visit(A& a) {
     a("strategy", strategy);
     a("lane_spacing_m", lane_spacing_m);
+    a("horizon", horizon);
   }
 };
 

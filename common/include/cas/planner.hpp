@@ -38,6 +38,25 @@ struct PlanInput {
   // skips those whose bound cannot beat the best J found (same argmax).
   std::function<double(std::size_t)> sensing_one;
   double sensing_upper_bound = std::numeric_limits<double>::infinity();
+  // For look-ahead planners (horizon_planner.hpp): the robot's information
+  // sums S per cell, the poses sensed since its last kept message (whose
+  // information the base station does not have yet), the run's length, and
+  // log E[lambda] (eq. 13) at any cells, predicted from the current cell.
+  const std::vector<double>* information = nullptr;
+  const std::vector<Cell>* undelivered_poses = nullptr;
+  std::uint32_t steps_total = 0;
+  std::function<void(const std::vector<Cell>&, std::vector<double>&)> log_connect_at;
+};
+
+// A channel measurement the robot learns of: the a-priori survey (robot =
+// kSurvey), its own link reports, and the other robots' when measurements are
+// shared. `cell` is where the robot sensed and transmitted from at `step`.
+struct ChannelObservation {
+  static constexpr std::uint32_t kSurvey = 0xffffffffu;
+  std::uint32_t robot = kSurvey;
+  std::uint32_t step = 0;
+  Cell cell = 0;
+  double power_db = 0.0;
 };
 
 class Planner {
@@ -45,13 +64,16 @@ class Planner {
   virtual ~Planner() = default;
   // Index into *input.candidates of the next cell.
   virtual std::size_t choose(const PlanInput& input) = 0;
+  // Called, in a fixed order, for every measurement the robot's predictor
+  // receives; strategies that need no memory ignore it.
+  virtual void observe(const ChannelObservation&) {}
 };
 
 using PlannerFactory =
     std::function<std::unique_ptr<Planner>(const Scenario&, const Grid&, std::uint32_t robot)>;
 
 // Registry: the built-in strategies are comm_aware, sensing_only, comm_only,
-// lawnmower and random. Throws std::invalid_argument listing the known names.
+// lawnmower, random and horizon (horizon_planner.hpp). Throws std::invalid_argument listing the known names.
 std::unique_ptr<Planner> make_planner(const std::string& name, const Scenario& s, const Grid& g,
                                       std::uint32_t robot);
 void register_planner(const std::string& name, PlannerFactory factory);

@@ -1,0 +1,144 @@
+// A look-ahead, communication-aware planner (strategy "horizon").
+//
+// The user's error is the base station's: the spatial average of the bound of
+// eq. 11, sqrt(pi0 pi1) prod_i B_i(c), where B_i(c) = exp(-I(S_i(c))) is the
+// factor of robot i's *last delivered* map (I = the Bhattacharyya exponent of
+// eq. 14). Information a robot senses lowers that error only from the step its
+// map is next kept, and for every step after it (maps are cumulative). So the
+// planner scores a path c_1..c_d of the next d steps by the expected reduction
+// of the bound summed over the rest of the run:
+//
+//   V = sum_h G_h E_h + mu sum_h lambda_h
+//   G_h = sum_cells F(c) [e(S_{h-1}(c)) - e(S_h(c))]   (G_1 also carries the backlog
+//         e(S_kept) - e(S_now) of the poses not yet delivered)
+//   E_h = sum_{t=h..T} P(a map is kept at some step in [h, t])
+//       = sum_{t=h..d} (1 - N_{h,t}) + (T - d) - N_{h,d} min(r_d - 1, T - d),
+//   N_{h,t} = prod_{k=h..t} (1 - lambda_k),
+//
+// with lambda_k = E[lambda](c_k) (eq. 13, the robot's channel predictor with
+// its uncertainty; 1 or 0 at a cell whose power has been measured, since the
+// channel is static), T the steps left, and r_d the steps from c_d to the
+// nearest cell known to be connected (after the horizon the robot is assumed
+// to head there; the base station's position while none is known). e(S) is
+// the robot's per-cell error factor (MapErrorTerm: the bound's B today; the
+// exact error probability can be plugged in there), F(c) what the robot knows
+// of the others: territory_weight for cells nearer another robot's start, and
+// e(S_others(c)) from the others' poses when measurements are shared (their
+// information pooled into one sum: I is concave, so this overestimates the
+// others' factor slightly). mu (connect_weight) prices connectivity itself.
+//
+// Search: a beam over d = min(horizon.steps, T) steps; the first step tries
+// every candidate, later steps `branching` moves on the d_max ring plus
+// staying; a level with more than beam_width paths keeps the best path per end
+// cell, then the beam_width best (ties to the first generated). With a beam
+// wider than the tree the search is exhaustive (tested against brute force).
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <unordered_map>
+#include <vector>
+
+#include "cas/config.hpp"
+#include "cas/detection.hpp"
+#include "cas/grid.hpp"
+#include "cas/planner.hpp"
+
+namespace cas {
+
+// The factor e(S) a robot's delivered map contributes to the base station's
+// per-cell error when it holds information S at the cell: e(0) = 1,
+// decreasing in S. The seam where an exact error probability would go.
+class MapErrorTerm {
+ public:
+  virtual ~MapErrorTerm() = default;
+  virtual double operator()(double S) const = 0;
+};
+
+// Eq. 10-11 with s = 1/2: B(S) = exp(-I(S)).
+class BhattacharyyaTerm final : public MapErrorTerm {
+ public:
+  explicit BhattacharyyaTerm(std::shared_ptr<const InformationTable> table) : table_(std::move(table)) {}
+  double operator()(double S) const override { return std::exp(-(*table_)(S)); }
+
+ private:
+  std::shared_ptr<const InformationTable> table_;
+};
+
+// E_h above: the expected number of the steps h..T (1-based, relative to the
+// step being planned) during which information sensed at path step h is at the
+// base station. lambda[k - 1] is the connection probability of path step k
+// (k = 1..d); after the path the robot is connected for sure from step
+// d + return_steps on (return_steps >= 1; a huge value: never).
+double expected_delivered_steps(const double* lambda, int d, int h, int T, long long return_steps);
+
+class HorizonPlanner final : public Planner {
+ public:
+  static constexpr int kMaxDepth = 16;
+
+  HorizonPlanner(const Scenario& s, const Grid& g, std::uint32_t robot);
+  std::size_t choose(const PlanInput& in) override;
+  void observe(const ChannelObservation& o) override;
+
+  // The last plan: its cells c_1..c_d and its value V (for tests and tools).
+  const std::vector<Cell>& last_path() const { return last_path_; }
+  double last_value() const { return last_value_; }
+  // The moves tried after the first step (cell offsets; staying first).
+  const std::vector<Offset>& expansion_moves() const { return moves_; }
+  // What the planner assumes of a cell: its connection probability (nullopt
+  // if it has to be predicted) and F(c).
+  std::optional<double> known_connection(Cell c) const;
+  double others_factor(Cell c) const;
+  // Steps from c to the nearest known-connected cell (the base station's cell
+  // while none is known), at least 1.
+  long long return_steps(Cell c) const;
+  const MapErrorTerm& error_term() const { return *error_; }
+
+ private:
+  struct Node {
+    std::array<Cell, kMaxDepth> path{};
+    std::array<double, kMaxDepth> gain{}, lambda{};
+    int depth = 0;
+    std::size_t first = 0;  // candidate index of the first step
+    double score = 0.0;
+  };
+  double path_gain(const Node& parent, Cell c) const;
+  double score(const Node& n) const;
+  void predict_lambdas(const PlanInput& in, const std::vector<Cell>& cells);
+  double backlog(const PlanInput& in) const;
+  long long steps_to(double distance_m) const;
+
+  HorizonConfig cfg_;
+  const Grid& grid_;
+  std::uint32_t robot_;
+  std::uint32_t robots_;
+  bool share_;
+  double d_max_m_, power_threshold_db_;
+  Point2 base_m_;
+  std::unique_ptr<MapErrorTerm> error_;
+  std::vector<DiskCell> disk_;
+  int disk_r_ = 0;                   // disk radius in cells (Chebyshev)
+  std::vector<double> stencil_;      // (2 disk_r_ + 1)^2 weights, 0 outside the disk
+  std::vector<Offset> moves_;
+  std::vector<std::uint8_t> mine_;   // 1 where the own start is the nearest (empty: all mine)
+  std::vector<double> peer_S_, peer_e_;  // the others' pooled S and e(S) (shared measurements)
+  std::vector<std::int8_t> measured_;    // -1 unknown, 0 disconnected, 1 connected
+  std::vector<Cell> connected_;          // cells measured connected, in order of discovery
+
+  // Per choose().
+  const std::vector<double>* S_ = nullptr;
+  int T_ = 0;
+  double backlog_ = 0.0;
+  std::vector<Cell> rendezvous_;
+  std::unordered_map<Cell, double> lambda_cache_;
+  std::vector<Cell> query_;
+  std::vector<double> query_out_;
+  std::vector<Node> level_, next_;
+  std::vector<Cell> last_path_;
+  double last_value_ = 0.0;
+};
+
+}  // namespace cas
