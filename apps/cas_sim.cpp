@@ -211,9 +211,10 @@ int main(int argc, char** argv) {
     strategies = split_list(strategy);
     if (strategies.size() > 1 && runs == 0)
       throw cas::ConfigError("--strategy " + strategy + ": a list of strategies needs --runs N");
-    if (strategies.size() == 1) overrides.push_back("planner.strategy=" + strategies[0]);
+    if (strategies.size() == 1)
+      for (const auto& o : cas::parse_variant(strategies[0]).overrides) overrides.push_back(o);
     s = cas::load_scenario(scenario_path, overrides);
-    for (const auto& st : strategies) cas::parse_scenario("", "--strategy", {"planner.strategy=" + st});
+    for (const auto& st : strategies) cas::apply_variant(s, cas::parse_variant(st));
     if (strategies.empty()) strategies = {s.planner.strategy};
     dump = parse_dump(dump_spec, s);
     if (dump && runs) throw cas::ConfigError("--dump-objective applies to a single run, not to --runs");

@@ -85,16 +85,44 @@ std::string aggregate_markdown(const std::vector<StrategyAggregate>& rows) {
   return s;
 }
 
+StrategyVariant parse_variant(const std::string& text) {
+  StrategyVariant v;
+  v.label = text;
+  std::size_t pos = text.find(':');
+  v.strategy = text.substr(0, pos);
+  if (v.strategy.empty()) throw ConfigError("--strategy '" + text + "': the strategy name is missing");
+  while (pos != std::string::npos) {
+    const std::size_t end = text.find(':', pos + 1);
+    const std::string kv = text.substr(pos + 1, end == std::string::npos ? std::string::npos : end - pos - 1);
+    const std::size_t eq = kv.find('=');
+    if (eq == std::string::npos || eq == 0 || eq + 1 == kv.size())
+      throw ConfigError("--strategy '" + text + "': '" + kv + "' is not KEY=VALUE");
+    v.overrides.push_back("planner." + v.strategy + "." + kv);
+    pos = end;
+  }
+  v.overrides.push_back("planner.strategy=" + v.strategy);
+  return v;
+}
+
+Scenario apply_variant(const Scenario& s, const StrategyVariant& v) {
+  Scenario out = parse_scenario(to_yaml(s), "--strategy " + v.label, v.overrides);
+  out.name = s.name;
+  return out;
+}
+
 std::vector<RunSummary> run_batch(const Scenario& base, const std::vector<std::string>& strategies, int runs,
                                   int jobs, const std::filesystem::path& out,
                                   const std::function<void(int, int)>& progress) {
   struct Task {
-    std::string strategy;
+    std::size_t variant;
     std::uint64_t seed;
   };
+  std::vector<std::pair<std::string, Scenario>> variants;  // label, scenario
   std::vector<Task> tasks;
-  for (const auto& st : strategies)
-    for (int i = 0; i < runs; ++i) tasks.push_back({st, base.seed + static_cast<std::uint64_t>(i)});
+  for (const auto& st : strategies) {
+    variants.emplace_back(st, apply_variant(base, parse_variant(st)));
+    for (int i = 0; i < runs; ++i) tasks.push_back({variants.size() - 1, base.seed + static_cast<std::uint64_t>(i)});
+  }
   std::vector<RunSummary> results(tasks.size());
   std::vector<std::exception_ptr> errors(tasks.size());
   std::atomic<std::size_t> next{0};
@@ -105,12 +133,12 @@ std::vector<RunSummary> run_batch(const Scenario& base, const std::vector<std::s
       const std::size_t i = next.fetch_add(1);
       if (i >= tasks.size()) return;
       try {
-        Scenario s = base;
+        const std::string& label = variants[tasks[i].variant].first;
+        Scenario s = variants[tasks[i].variant].second;
         s.seed = tasks[i].seed;
-        s.planner.strategy = tasks[i].strategy;
         const auto t0 = std::chrono::steady_clock::now();
         Simulation sim(s);
-        ResultsWriter w(out / "runs" / s.planner.strategy / fmt::format("seed-{}", s.seed), false);
+        ResultsWriter w(out / "runs" / label / fmt::format("seed-{}", s.seed), false);
         StepStatus st;
         for (int k = 0; k < s.steps; ++k) {
           st = sim.step();
@@ -121,7 +149,7 @@ std::vector<RunSummary> run_batch(const Scenario& base, const std::vector<std::s
         const auto& bs = sim.base_station();
         std::uint64_t outcomes = 0, connected = 0;
         for (const auto& r : bs.records()) outcomes += r.outcomes, connected += r.connected;
-        results[i] = {s.planner.strategy, s.seed, st.error_bound, st.empirical_error, bs.mean_error_bound(),
+        results[i] = {label, s.seed, st.error_bound, st.empirical_error, bs.mean_error_bound(),
                       bs.mean_empirical_error(), outcomes ? double(connected) / outcomes : 0.0, wall};
       } catch (...) {
         errors[i] = std::current_exception();

@@ -44,7 +44,21 @@ std::vector<StrategyAggregate> aggregate(const std::vector<RunSummary>& runs);
 std::string aggregate_csv(const std::vector<StrategyAggregate>& rows);
 std::string aggregate_markdown(const std::vector<StrategyAggregate>& rows);
 
-// Runs `runs` seeds (s.seed, s.seed + 1, ...) of every strategy with `jobs`
+// One entry of a batch's strategy list: a planner name, optionally with
+// settings of its own section, "NAME:KEY=VALUE[:KEY=VALUE]...":
+// "horizon:connect_weight=30" runs planner.strategy=horizon with
+// planner.horizon.connect_weight=30. The whole text labels its results.
+struct StrategyVariant {
+  std::string label, strategy;
+  std::vector<std::string> overrides;  // dotted-key overrides, planner.strategy last
+};
+// Throws ConfigError (naming the entry) for a malformed entry.
+StrategyVariant parse_variant(const std::string& text);
+// `s` with the variant's overrides applied and validated (ConfigError naming
+// the key); the name is kept.
+Scenario apply_variant(const Scenario& s, const StrategyVariant& v);
+
+// Runs `runs` seeds (s.seed, s.seed + 1, ...) of every strategy (a variant) with `jobs`
 // threads; run (strategy, seed) writes into out/runs/<strategy>/seed-<seed>/.
 // Results do not depend on `jobs`. `progress(done, total)` is called from the
 // worker threads (serialised). Throws on the first failed run, after the

@@ -143,7 +143,7 @@ double HorizonPlanner::score(const Node& n) const {
   double v = 0.0;
   for (int h = 1; h <= n.depth; ++h) {
     const double g = n.gain[h - 1] + (h == 1 ? backlog_ : 0.0);
-    v += g * expected_delivered_steps(n.lambda.data(), n.depth, h, T_, r) + cfg_.connect_weight * n.lambda[h - 1];
+    v += g * expected_delivered_steps(n.lambda.data(), n.depth, h, T_, r) / T_ + cfg_.connect_weight * n.lambda[h - 1];
   }
   return v;
 }

@@ -109,7 +109,7 @@ struct HorizonConfig {
   int steps = 6;                  // look-ahead depth H, in steps (1..16)
   int beam_width = 8;             // paths kept at each depth (>= 1)
   int branching = 12;             // moves tried per path after its first step (>= 1), plus staying
-  double connect_weight = 0.0;    // value of one expected connected step, in cell-steps (>= 0)
+  double connect_weight = 0.0;    // value of an expected connected step, in cells of error factor (>= 0)
   double territory_weight = 0.5;  // weight of cells nearer another robot's start, in [0, 1]
   template <class A> void visit(A& a) {
     a("steps", steps);

@@ -8,7 +8,7 @@
 // planner scores a path c_1..c_d of the next d steps by the expected reduction
 // of the bound summed over the rest of the run:
 //
-//   V = sum_h G_h E_h + mu sum_h lambda_h
+//   V = sum_h G_h E_h / T + mu sum_h lambda_h
 //   G_h = sum_cells F(c) [e(S_{h-1}(c)) - e(S_h(c))]   (G_1 also carries the backlog
 //         e(S_kept) - e(S_now) of the poses not yet delivered)
 //   E_h = sum_{t=h..T} P(a map is kept at some step in [h, t])
@@ -25,7 +25,9 @@
 // of the others: territory_weight for cells nearer another robot's start, and
 // e(S_others(c)) from the others' poses when measurements are shared (their
 // information pooled into one sum: I is concave, so this overestimates the
-// others' factor slightly). mu (connect_weight) prices connectivity itself.
+// others' factor slightly). mu (connect_weight) prices connectivity itself:
+// an expected connected step is worth mu cells of error factor removed and
+// delivered at once (G E / T is in those units: E / T is 1 for a map kept now).
 //
 // Search: a beam over d = min(horizon.steps, T) steps; the first step tries
 // every candidate, later steps `branching` moves on the d_max ring plus
