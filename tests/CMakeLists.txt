@@ -21,6 +21,7 @@ cas_test(test_predictor)
 # Configuration, planning, roles, whole runs, command lines
 cas_test(test_config)
 cas_test(test_planner)
+cas_test(test_horizon_planner)
 cas_test(test_roles)
 cas_test(test_simulation)
 cas_test(test_cli)
