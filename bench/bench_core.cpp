@@ -124,6 +124,34 @@ void BM_PaperRun(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperRun)->Unit(benchmark::kMillisecond);
 
+// The look-ahead planner (strategy horizon, default settings but a
+// connectivity weight of 10): a whole paper step (sense, transmit, fuse, and
+// every robot's plan), after `warm-up` steps; per_robot is the step's time
+// over the robots, an upper bound on one robot's planning.
+void BM_HorizonPaperStep(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  s.planner.strategy = "horizon";
+  s.planner.horizon.connect_weight = 10;
+  s.steps = 100000;  // the steps left stay many: the search keeps its full depth
+  cas::Simulation sim(s);
+  for (int k = 0; k < state.range(0); ++k) sim.step();
+  for (auto _ : state) benchmark::DoNotOptimize(sim.step());
+  state.counters["per_robot_ms"] = benchmark::Counter(static_cast<double>(state.iterations() * s.robots.size()) / 1e3,
+                                                      benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+BENCHMARK(BM_HorizonPaperStep)->Arg(20)->Arg(100)->Unit(benchmark::kMillisecond)->Iterations(50);
+
+// The paper scenario, 150 steps, with the horizon planner (setup included).
+void BM_HorizonPaperRun(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  s.planner.strategy = "horizon";
+  for (auto _ : state) {
+    cas::Simulation sim(s);
+    for (int k = 0; k < s.steps; ++k) benchmark::DoNotOptimize(sim.step());
+  }
+}
+BENCHMARK(BM_HorizonPaperRun)->Unit(benchmark::kMillisecond)->Iterations(3);
+
 // One step of large.yaml (1000 x 1000 cells, 16 robots), after 10 steps.
 void BM_LargeStep(benchmark::State& state) {
   cas::Scenario s = cas::load_scenario(source("scenarios/large.yaml"));

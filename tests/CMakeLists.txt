@@ -29,7 +29,7 @@ cas_test(test_montecarlo)
 
 # End-to-end tests of the distributed system (one DDS domain per case).
 if(CAS_BUILD_DDS)
-  foreach(case paper shared corner order_base_first order_robots_first order_emulator_last kill_robot interrupt two_runs
+  foreach(case paper shared horizon corner order_base_first order_robots_first order_emulator_last kill_robot interrupt two_runs
           malformed duplicate_id discovery_timeout bad_input)
     add_test(NAME dds_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/dds_e2e.sh ${PROJECT_BINARY_DIR} ${case})
     set_tests_properties(dds_e2e_${case} PROPERTIES LABELS "dds;e2e" TIMEOUT 180 RUN_SERIAL TRUE)

@@ -67,6 +67,14 @@ case "$case_name" in
       --out "$work/dds" --build-dir "$build" >/dev/null
     same "$work/sim" "$work/dds"
     ;;
+  horizon)  # the look-ahead planner, with shared measurements (it pools the others' poses)
+    set_h=(--set planner.strategy=horizon --set planner.horizon.connect_weight=10 --set assessment.share_measurements=true)
+    sim --scenario "$paper" --seed 3 "${set_h[@]}" --out "$work/sim"
+    "$src/scripts/run_local.sh" "$paper" --seed 3 "${set_h[@]}" --domain 200 --out "$work/dds" \
+      --build-dir "$build" >/dev/null
+    same "$work/sim" "$work/dds"
+    [ "$(json "$work/dds/summary.json" "['strategy']")" = horizon ] || fail "not the horizon planner"
+    ;;
   corner)
     sim --scenario "$corner" --seed 11 --out "$work/sim"
     "$src/scripts/run_local.sh" "$corner" --seed 11 --domain 162 --out "$work/dds" --build-dir "$build" >/dev/null
