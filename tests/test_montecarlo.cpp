@@ -65,5 +65,38 @@ TEST(MonteCarlo, BatchIsIndependentOfThreadsAndEqualsSingleRuns) {
   std::filesystem::remove_all(dir);
 }
 
+// "NAME:KEY=VALUE..." runs NAME with planner.NAME.KEY = VALUE, labelled by the text.
+TEST(MonteCarlo, StrategyVariantsSetTheirPlannersKeys) {
+  const auto v = parse_variant("horizon:connect_weight=30:steps=4");
+  EXPECT_EQ(v.label, "horizon:connect_weight=30:steps=4");
+  EXPECT_EQ(v.strategy, "horizon");
+  const std::vector<std::string> want{"planner.horizon.connect_weight=30", "planner.horizon.steps=4",
+                                      "planner.strategy=horizon"};
+  EXPECT_EQ(v.overrides, want);
+  const Scenario s = apply_variant(test::paper_scenario(), v);
+  EXPECT_EQ(s.name, "paper");
+  EXPECT_EQ(s.planner.strategy, "horizon");
+  EXPECT_EQ(s.planner.horizon.connect_weight, 30.0);
+  EXPECT_EQ(s.planner.horizon.steps, 4);
+  EXPECT_EQ(parse_variant("lawnmower").overrides, std::vector<std::string>{"planner.strategy=lawnmower"});
+  for (const char* bad : {":steps=3", "horizon:steps", "horizon:=3", "horizon:steps="})
+    EXPECT_THROW(parse_variant(bad), ConfigError) << bad;
+  try {
+    apply_variant(test::paper_scenario(), parse_variant("horizon:steps=0"));
+    ADD_FAILURE() << "steps=0 accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("planner.horizon.steps"), std::string::npos) << e.what();
+  }
+  // A batch labels its rows and folders by the variant.
+  Scenario shortrun = test::paper_scenario();
+  shortrun.steps = 5;
+  const auto dir = test::temp_dir("mc_variant");
+  const auto runs = run_batch(shortrun, {"horizon:connect_weight=5"}, 1, 1, dir);
+  ASSERT_EQ(runs.size(), 1u);
+  EXPECT_EQ(runs[0].strategy, "horizon:connect_weight=5");
+  EXPECT_TRUE(std::filesystem::exists(dir / "runs" / "horizon:connect_weight=5" / "seed-1" / "metrics.csv"));
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace cas

@@ -274,6 +274,8 @@ void validate(const Scenario& s, const Origins& o) {
   if (h.branching < 1) o.fail("planner.horizon.branching", "must be >= 1");
   if (!(h.connect_weight >= 0) || !std::isfinite(h.connect_weight))
     o.fail("planner.horizon.connect_weight", "must be finite and >= 0");
+  if (!(h.final_weight >= 0) || !std::isfinite(h.final_weight))
+    o.fail("planner.horizon.final_weight", "must be finite and >= 0");
   if (!(h.territory_weight >= 0 && h.territory_weight <= 1))
     o.fail("planner.horizon.territory_weight", "must be in [0, 1]");
 }

@@ -19,6 +19,13 @@ double expected_delivered_steps(const double* lambda, int d, int h, int T, long 
   return sum + static_cast<double>(beyond) - none * static_cast<double>(std::min(return_steps - 1, beyond));
 }
 
+double delivered_by_end(const double* lambda, int d, int h, int T, long long return_steps) {
+  if (d + return_steps <= T) return 1.0;
+  double none = 1.0;
+  for (int t = h; t <= d; ++t) none *= 1.0 - lambda[t - 1];
+  return 1.0 - none;
+}
+
 HorizonPlanner::HorizonPlanner(const Scenario& s, const Grid& g, std::uint32_t robot)
     : cfg_(s.planner.horizon),
       grid_(g),
@@ -143,7 +150,9 @@ double HorizonPlanner::score(const Node& n) const {
   double v = 0.0;
   for (int h = 1; h <= n.depth; ++h) {
     const double g = n.gain[h - 1] + (h == 1 ? backlog_ : 0.0);
-    v += g * expected_delivered_steps(n.lambda.data(), n.depth, h, T_, r) / T_ + cfg_.connect_weight * n.lambda[h - 1];
+    double w = expected_delivered_steps(n.lambda.data(), n.depth, h, T_, r) / T_;
+    if (cfg_.final_weight > 0) w += cfg_.final_weight * delivered_by_end(n.lambda.data(), n.depth, h, T_, r);
+    v += g * w + cfg_.connect_weight * n.lambda[h - 1];
   }
   return v;
 }

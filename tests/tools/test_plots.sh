@@ -222,6 +222,31 @@ mkdir -p "$tmp/mc_empty"
 expect_error mc_no_runs mc_empty "$py" "$plot_mc" "$tmp/mc_empty"
 
 # ---------------------------------------------------------------------------
+# The trade-off figure (tools/plot_tradeoff.py) from aggregate.csv files.
+plot_tr="$root/tools/plot_tradeoff.py"
+tr="$tmp/tr"
+mkdir -p "$tr/a" "$tr/b"
+for f in a b; do
+  cat >"$tr/$f/aggregate.csv" <<'EOF2'
+strategy,runs,final_error_bound_mean,final_error_bound_ci95,final_empirical_error_mean,final_empirical_error_ci95,time_averaged_error_bound_mean,time_averaged_error_bound_ci95,connected_fraction_mean,connected_fraction_ci95
+comm_aware,3,0.35,0.02,0.04,0.003,0.36,0.02,0.96,0.03
+lawnmower,3,0.012,0.001,0.001,0.001,0.11,0.004,0.31,0.03
+horizon,3,0.006,0.001,0.002,0.001,0.10,0.002,0.36,0.02
+horizon:connect_weight=30,3,0.23,0.01,0.03,0.002,0.26,0.01,0.93,0.01
+horizon:connect_weight=3,3,0.012,0.003,0.003,0.001,0.107,0.003,0.49,0.02
+EOF2
+done
+if run tradeoff_two 0 "$py" "$plot_tr" "$tr/a" "$tr/b"; then
+  check_png "$tr/a/tradeoff.png"
+  grep -q tradeoff.png "$tmp/tradeoff_two.out" || fail "tradeoff_two: path not printed"
+fi
+grep -v horizon "$tr/b/aggregate.csv" >"$tr/b/x" && mv "$tr/b/x" "$tr/b/aggregate.csv"
+expect_error tradeoff_no_curve "b/aggregate.csv" "$py" "$plot_tr" "$tr/b" --out "$tmp/tr_bad.png"
+expect_error tradeoff_missing "nowhere" "$py" "$plot_tr" "$tr/nowhere" --out "$tmp/tr_bad.png"
+echo 'strategy,runs' >"$tr/b/aggregate.csv"
+expect_error tradeoff_bad_aggregate "b/aggregate.csv" "$py" "$plot_tr" "$tr/b" --out "$tmp/tr_bad.png"
+
+# ---------------------------------------------------------------------------
 # A short real run, if the simulator is built and can dump the objective.
 sim="$build/apps/cas_sim"
 if [ -x "$sim" ] && "$sim" --help 2>/dev/null | grep -q -- --dump-objective; then

@@ -111,12 +111,14 @@ struct HorizonConfig {
   int branching = 12;             // moves tried per path after its first step (>= 1), plus staying
   double connect_weight = 0.0;    // value of an expected connected step, in cells of error factor (>= 0)
   double territory_weight = 0.5;  // weight of cells nearer another robot's start, in [0, 1]
+  double final_weight = 0.0;      // weight of the final bound beside the time-averaged one (>= 0)
   template <class A> void visit(A& a) {
     a("steps", steps);
     a("beam_width", beam_width);
     a("branching", branching);
     a("connect_weight", connect_weight);
     a("territory_weight", territory_weight);
+    a("final_weight", final_weight);
   }
 };
 

@@ -8,7 +8,7 @@
 // planner scores a path c_1..c_d of the next d steps by the expected reduction
 // of the bound summed over the rest of the run:
 //
-//   V = sum_h G_h E_h / T + mu sum_h lambda_h
+//   V = sum_h G_h (E_h / T + phi P_h) + mu sum_h lambda_h
 //   G_h = sum_cells F(c) [e(S_{h-1}(c)) - e(S_h(c))]   (G_1 also carries the backlog
 //         e(S_kept) - e(S_now) of the poses not yet delivered)
 //   E_h = sum_{t=h..T} P(a map is kept at some step in [h, t])
@@ -28,6 +28,8 @@
 // others' factor slightly). mu (connect_weight) prices connectivity itself:
 // an expected connected step is worth mu cells of error factor removed and
 // delivered at once (G E / T is in those units: E / T is 1 for a map kept now).
+// phi (final_weight) adds the final bound: P_h = P(the information of step h
+// is at the base station at the end) = 1 if the robot can be back by then.
 //
 // Search: a beam over d = min(horizon.steps, T) steps; the first step tries
 // every candidate, later steps `branching` moves on the d_max ring plus
@@ -76,6 +78,9 @@ class BhattacharyyaTerm final : public MapErrorTerm {
 // (k = 1..d); after the path the robot is connected for sure from step
 // d + return_steps on (return_steps >= 1; a huge value: never).
 double expected_delivered_steps(const double* lambda, int d, int h, int T, long long return_steps);
+// The probability that information sensed at path step h is at the base
+// station at the last step T (same model): the weight of the final bound.
+double delivered_by_end(const double* lambda, int d, int h, int T, long long return_steps);
 
 class HorizonPlanner final : public Planner {
  public:
