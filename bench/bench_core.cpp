@@ -136,7 +136,7 @@ void BM_HorizonPaperStep(benchmark::State& state) {
   cas::Simulation sim(s);
   for (int k = 0; k < state.range(0); ++k) sim.step();
   for (auto _ : state) benchmark::DoNotOptimize(sim.step());
-  state.counters["per_robot_ms"] = benchmark::Counter(static_cast<double>(state.iterations() * s.robots.size()) / 1e3,
+  state.counters["per_robot"] = benchmark::Counter(static_cast<double>(state.iterations() * s.robots.size()),
                                                       benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_HorizonPaperStep)->Arg(20)->Arg(100)->Unit(benchmark::kMillisecond)->Iterations(50);
