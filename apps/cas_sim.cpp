@@ -179,7 +179,7 @@ int main(int argc, char** argv) {
   app.add_option("--scenario", scenario_path, "scenario YAML file")->required();
   app.add_option("--seed", seed, "override the scenario seed (the first seed with --runs)");
   app.add_option("--steps", steps, "override the number of steps");
-  app.add_option("--strategy", strategy, "override planner.strategy; with --runs a comma-separated list");
+  app.add_option("--strategy", strategy, "override planner.strategy; with --runs a comma-separated list; an entry NAME:KEY=VALUE also sets planner.NAME.KEY");
   app.add_option("--out", out_dir, "results folder (default results/<scenario>-<seed>, or results/<scenario>-mc)");
   app.add_option("--set", sets, "override any scenario key: --set workspace.cell_m=0.25")->take_all();
   app.add_option("--dump-objective", dump_spec, "write objective_<ROBOT>_<STEP>.csv (Fig. 3): ROBOT:STEP");
