@@ -3,6 +3,7 @@ add_library(cas_common STATIC
   src/detection.cpp
   src/channel.cpp
   src/predictor.cpp
+  src/estimator.cpp
   src/planner.cpp
   src/world.cpp
   src/csv.cpp

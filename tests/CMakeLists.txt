@@ -18,6 +18,7 @@ cas_test(test_detection)
 cas_test(test_fusion)
 cas_test(test_channel_field)
 cas_test(test_predictor)
+cas_test(test_estimator)
 # Configuration, planning, roles, whole runs, command lines
 cas_test(test_config)
 cas_test(test_planner)

@@ -1,5 +1,6 @@
 // YAML <-> Scenario. yaml-cpp is used in this file only.
 #include "cas/config.hpp"
+#include "cas/estimator.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -261,6 +262,8 @@ void validate(const Scenario& s, const Origins& o) {
     o.fail("assessment.prior_fraction", "must be a fraction in [0, 1] (got " + num(a.prior_fraction) + ")");
   if (a.neighbourhood < 1) o.fail("assessment.neighbourhood", "must be at least 1");
   if (a.max_trend_samples < 2) o.fail("assessment.max_trend_samples", "must be at least 2");
+  if (const auto est = known_estimators(); std::find(est.begin(), est.end(), a.estimator) == est.end())
+    o.fail("assessment.estimator", "unknown estimator '" + a.estimator + "' (known: ml, variogram)");
   const auto known = known_strategies();
   if (std::find(known.begin(), known.end(), s.planner.strategy) == known.end()) {
     std::string list;

@@ -9,6 +9,9 @@
 namespace cas {
 namespace {
 
+// The ml estimator's conditioning-set size m (Vecchia): 16 earlier samples.
+constexpr int kVecchiaNeighbours = 16;
+
 struct Trend {
   double K = 0, n = 0;
 };
@@ -147,7 +150,12 @@ ChannelParams estimate_channel_params(const std::vector<Point2>& positions, cons
 
 ChannelPredictor::ChannelPredictor(const Grid& grid, PathLoss path_loss, const AssessmentConfig& cfg,
                                    std::optional<ChannelParams> true_params)
-    : grid_(grid), path_loss_(path_loss), cfg_(cfg), estimate_(!true_params), sampled_(grid.size(), false) {
+    : grid_(grid),
+      path_loss_(path_loss),
+      cfg_(cfg),
+      estimate_(!true_params),
+      reml_(kVecchiaNeighbours, grid.cell_m(), grid.nx() * grid.cell_m(), grid.ny() * grid.cell_m()),
+      sampled_(grid.size(), false) {
   if (true_params) p_ = *true_params;
   nbx_ = (grid.nx() + bucket_cells_ - 1) / bucket_cells_;
   nby_ = (grid.ny() + bucket_cells_ - 1) / bucket_cells_;
@@ -173,6 +181,7 @@ void ChannelPredictor::add_sample_at(const Point2& position, double power_db) {
   site_.push_back(site_of(position));
   y_.push_back(power_db);
   g_.push_back(path_loss_.log_term(position));
+  if (estimate_ && cfg_.estimator == "ml") reml_.add(position, power_db, g_.back());
   const int bx = std::min(static_cast<int>(position[0] / bm), nbx_ - 1);
   const int by = std::min(static_cast<int>(position[1] / bm), nby_ - 1);
   buckets_[static_cast<std::size_t>(by) * nbx_ + bx].push_back(id);
@@ -296,7 +305,15 @@ void ChannelPredictor::refresh() {
   // lacks) soon shape the estimate, rarely enough that rebuilding the factor
   // stays cheap (geometric schedule, amortised O(N^2) per sample).
   if (estimate_ && (!fitted_ || (4 * N >= 5 * fitted_at_ && N > fitted_at_))) {
-    if (N >= 3) {
+    if (cfg_.estimator == "ml" && N >= 4) {
+      last_fit_ = reml_.fit(last_fit_);
+      p_.xi_db = last_fit_->xi_db, p_.beta_m = last_fit_->beta_m, p_.omega_db = last_fit_->omega_db;
+      // s2 integrated out under its flat prior on log s2: the predictive is
+      // Student-t with N - 2 degrees of freedom and scale delta (at s2 =
+      // RSS / (N - 2)), whose variance is delta^2 (N - 2) / (N - 4).
+      const double dof = static_cast<double>(N) - 2.0;
+      var_scale_ = dof / (dof - 2.0);
+    } else if (cfg_.estimator != "ml" && N >= 3) {
       const ChannelParams q = estimate_channel_params(pos_, y_, path_loss_, grid_.cell_m());
       p_.xi_db = q.xi_db, p_.beta_m = q.beta_m, p_.omega_db = q.omega_db;
     } else {
@@ -398,7 +415,7 @@ void ChannelPredictor::predict_global(const std::vector<Point2>& queries, std::v
     const double g = path_loss_.log_term(queries[c]);
     const double r0 = 1.0 - GtV(0, c), r1 = g - GtV(1, c);
     const double var = sill - V.col(c).squaredNorm() + r0 * (d00_ * r0 + d01_ * r1) + r1 * (d01_ * r0 + d11_ * r1);
-    out[c] = {theta0_ + theta1_ * g + means(c), std::sqrt(std::max(var, 1e-12))};
+    out[c] = {theta0_ + theta1_ * g + means(c), std::sqrt(std::max(var_scale_ * var, 1e-12))};
   }
 }
 
@@ -440,7 +457,7 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
     const double r0 = 1.0 - GtV(0, c), r1 = g - GtV(1, c);
     const double var =
         sill - Phi.col(c).squaredNorm() + r0 * (d00_ * r0 + d01_ * r1) + r1 * (d01_ * r0 + d11_ * r1);
-    out[c] = {theta0_ + theta1_ * g + means(c), std::sqrt(std::max(var, 1e-12))};
+    out[c] = {theta0_ + theta1_ * g + means(c), std::sqrt(std::max(var_scale_ * var, 1e-12))};
   }
 }
 

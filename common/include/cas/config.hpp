@@ -95,12 +95,14 @@ struct AssessmentConfig {
   bool estimate_parameters = true;  // estimate xi, beta, omega, theta (else true values)
   int neighbourhood = 24;           // kriging uses the nearest samples beyond this many
   int max_trend_samples = 512;      // samples in the incremental GLS trend fit
+  std::string estimator = "ml";     // xi, beta, omega: "ml" (Vecchia REML + weak priors) or "variogram"
   template <class A> void visit(A& a) {
     a("prior_fraction", prior_fraction);
     a("share_measurements", share_measurements);
     a("estimate_parameters", estimate_parameters);
     a("neighbourhood", neighbourhood);
     a("max_trend_samples", max_trend_samples);
+    a("estimator", estimator);
   }
 };
 

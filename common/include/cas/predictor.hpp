@@ -6,9 +6,11 @@
 //   r = gamma - Gamma^T U^-1 phi,  U = R + omega^2 I,  Delta_theta = (Gamma^T U^-1 Gamma)^-1.
 // theta^ is the GLS estimate, kept current incrementally: each new sample adds
 // one row to a Cholesky factor of U (O(N^2)) and one term to the 2x2 normal
-// equations, never a refactorization. xi, beta, omega come from an exponential
-// semivariogram with nugget fitted to the trend residuals (or are the true
-// values), refitted when the sample count has grown by a quarter. Once the set is larger than
+// equations, never a refactorization. xi, beta, omega come from the MAP
+// estimate of estimator.hpp (assessment.estimator: ml, the default) or from an
+// exponential semivariogram with nugget fitted to the trend residuals
+// (variogram), or are the true values; refitted when the sample count has
+// grown by a quarter (ml: warm-started from the last estimate). Once the set is larger than
 // the neighbourhood, kriging uses the nearest `neighbourhood` samples only.
 #pragma once
 
@@ -20,6 +22,7 @@
 
 #include "cas/channel.hpp"
 #include "cas/config.hpp"
+#include "cas/estimator.hpp"
 #include "cas/grid.hpp"
 
 namespace cas {
@@ -63,6 +66,9 @@ class ChannelPredictor {
   std::uint64_t generation() const { return generation_; }
   // Current estimates: theta^ (GLS) and the covariance parameters.
   ChannelParams params();
+  // The ml estimator's last estimate (none before its first fit, or with
+  // another estimator or the true parameters).
+  const std::optional<CovarianceEstimate>& last_estimate() const { return last_fit_; }
   // Delta_theta, the error covariance of theta^ (row-major 2x2).
   std::array<double, 4> trend_covariance();
 
@@ -90,6 +96,11 @@ class ChannelPredictor {
   AssessmentConfig cfg_;
   bool estimate_;
   ChannelParams p_;
+  // The ml estimator's likelihood (its conditioning sets are found once per
+  // sample) and its last estimate, the next fit's start.
+  VecchiaReml reml_;
+  std::optional<CovarianceEstimate> last_fit_;
+  double var_scale_ = 1.0;  // predictive variance / kriging variance (see refresh())
   // Samples in arrival order.
   std::vector<Point2> pos_;
   std::vector<Site> site_;

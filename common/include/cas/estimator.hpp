@@ -1,0 +1,93 @@
+// Few-sample estimation of the channel's covariance parameters (xi, beta,
+// omega) of Sec. IV-A (the paper's footnote 5 leaves the method open): the
+// restricted likelihood (REML) of the samples with the trend theta = [K_dB,
+// n_PL] profiled out by GLS, under a Vecchia (nearest-neighbour) approximation,
+// maximised together with weak priors (a MAP estimate).
+//
+// Model: Y = Gamma theta + e, Cov(e) = s2 R, R_ij = (1 - nu) exp(-d_ij / beta)
+// + nu [i = j], so xi^2 = s2 (1 - nu) and omega^2 = s2 nu.
+//
+// Vecchia: in arrival order, sample i is conditioned on its m nearest earlier
+// samples N(i) only: b_i = R_NN^-1 r_N, d_i = 1 - r_N^T b_i, and for any vector
+// v the whitened value is w_i(v) = (v_i - b_i^T v_N) / sqrt(d_i). This is the
+// exact likelihood when every sample has at most m earlier ones, and a sparse
+// inverse-Cholesky approximation of it otherwise (Vecchia 1988; the GpGp
+// package). With A = sum w(Gamma) w(Gamma)^T, c = sum w(Gamma) w(Y), q = sum
+// w(Y)^2, the GLS trend is theta = A^-1 c, RSS = q - c^T A^-1 c, and REML with
+// s2 profiled out (s2 = RSS / (N - 2)) is
+//   l(beta, nu) = -1/2 [(N - 2) log s2 + sum log d_i + log det A] + const.
+//
+// Priors (weak, scale-free, stated here because the estimate depends on them
+// when samples are few):
+//   log beta ~ N(log sqrt(cell_m * D), (log(D / cell_m) / 4)^2), D = the sample
+//     extent's diagonal: a range is a priori as likely near the grid's
+//     resolution as near the extent, each two standard deviations away;
+//   nu ~ Beta(2, 2): the nugget fraction is a priori as likely above as
+//     below 1/2, and neither 0 nor 1 (these are where a point estimate from 36
+//     samples otherwise collapses: omega -> 0 makes the predictor
+//     overconfident at measured cells);
+//   log s2 flat (profiled).
+// beta is searched in [cell_m / 4, 4 D], nu in [1e-4, 1 - 1e-4] (logit scale).
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "cas/config.hpp"
+
+namespace cas {
+
+struct CovarianceEstimate {
+  double xi_db = 0, beta_m = 1, omega_db = 1;
+  double K_db = 0, n_pl = 0;  // the GLS trend at the estimate (Vecchia)
+  double log_posterior = 0;
+  int evaluations = 0;
+  bool beta_on_bound = false;
+};
+
+class VecchiaReml {
+ public:
+  // `neighbours` is m (1..32); `cell_m` is the grid's resolution (the
+  // prior's lower scale); samples lie in [0, width_m] x [0, height_m].
+  VecchiaReml(int neighbours, double cell_m, double width_m, double height_m);
+
+  // Adds a sample with its path-loss regressor g = -10 log10 d; its
+  // conditioning set (the m nearest earlier samples) is found once, here.
+  void add(const Point2& p, double y, double g);
+  std::size_t size() const { return y_.size(); }
+
+  // MAP estimate; starts from `start` (a previous estimate) when given.
+  // Needs at least 4 samples. Throws std::invalid_argument otherwise.
+  CovarianceEstimate fit(const std::optional<CovarianceEstimate>& start = std::nullopt);
+
+  // The objective at log beta, logit nu: -(REML + log prior); also the profile
+  // s2 and theta. Public for the tests (against a dense evaluation).
+  struct Eval {
+    double objective, s2, K, n, reml;
+  };
+  Eval evaluate(double log_beta, double logit_nu) const;
+  // log prior of (log beta, logit nu) (up to a constant).
+  double log_prior(double log_beta, double logit_nu) const;
+  double log_beta_min() const;
+  double log_beta_max() const;
+
+ private:
+  void nearest_earlier(std::size_t i, std::vector<std::uint32_t>& out) const;
+  int m_;
+  double cell_m_;
+  std::vector<Point2> pos_;
+  std::vector<double> y_, g_;
+  std::vector<std::uint32_t> nbr_;  // m slots per sample (the first count_[i] used)
+  std::vector<std::uint8_t> count_;
+  double xmin_ = 1e300, xmax_ = -1e300, ymin_ = 1e300, ymax_ = -1e300;
+  // Square buckets of sample ids for the neighbour search.
+  double bucket_m_ = 1;
+  int nbx_ = 1, nby_ = 1;
+  std::vector<std::vector<std::uint32_t>> buckets_;
+};
+
+// The names assessment.estimator accepts (for validation).
+std::vector<std::string> known_estimators();
+
+}  // namespace cas

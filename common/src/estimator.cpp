@@ -1,0 +1,241 @@
+#include "cas/estimator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace cas {
+namespace {
+constexpr int kMaxNeighbours = 32;
+constexpr double kLogitNuMax = 9.21;  // nu in [1e-4, 1 - 1e-4]
+
+double sigmoid(double x) { return 1.0 / (1.0 + std::exp(-x)); }
+}  // namespace
+
+std::vector<std::string> known_estimators() { return {"ml", "variogram"}; }
+
+VecchiaReml::VecchiaReml(int neighbours, double cell_m, double width_m, double height_m)
+    : m_(neighbours), cell_m_(cell_m) {
+  if (neighbours < 1 || neighbours > kMaxNeighbours)
+    throw std::invalid_argument("VecchiaReml: neighbours must be in 1.." + std::to_string(kMaxNeighbours));
+  if (!(cell_m > 0) || !(width_m > 0) || !(height_m > 0))
+    throw std::invalid_argument("VecchiaReml: cell and extent must be positive");
+  // About 4 cells per bucket side, at most 256 x 256 buckets.
+  bucket_m_ = std::max({4 * cell_m, width_m / 256, height_m / 256});
+  nbx_ = std::max(1, static_cast<int>(std::ceil(width_m / bucket_m_)));
+  nby_ = std::max(1, static_cast<int>(std::ceil(height_m / bucket_m_)));
+  buckets_.resize(static_cast<std::size_t>(nbx_) * nby_);
+}
+
+void VecchiaReml::nearest_earlier(std::size_t i, std::vector<std::uint32_t>& out) const {
+  // Rings of buckets around sample i, over the samples already bucketed (all
+  // earlier ones), until the m-th nearest is closer than the next ring.
+  out.clear();
+  const Point2 q = pos_[i];
+  const int bx = std::clamp(static_cast<int>(q[0] / bucket_m_), 0, nbx_ - 1);
+  const int by = std::clamp(static_cast<int>(q[1] / bucket_m_), 0, nby_ - 1);
+  const std::size_t k = static_cast<std::size_t>(m_);
+  std::vector<std::pair<double, std::uint32_t>> found;
+  const int rmax = std::max(nbx_, nby_);
+  for (int r = 0; r <= rmax; ++r) {
+    for (int j = by - r; j <= by + r; ++j) {
+      if (j < 0 || j >= nby_) continue;
+      const bool edge_row = j == by - r || j == by + r;
+      for (int ii = bx - r; ii <= bx + r; ii += (edge_row || r == 0 ? 1 : 2 * r)) {
+        if (ii >= 0 && ii < nbx_)
+          for (std::uint32_t id : buckets_[static_cast<std::size_t>(j) * nbx_ + ii]) {
+            const double dx = pos_[id][0] - q[0], dy = pos_[id][1] - q[1];
+            found.emplace_back(dx * dx + dy * dy, id);
+          }
+      }
+    }
+    if (found.size() >= k) {
+      std::nth_element(found.begin(), found.begin() + static_cast<std::ptrdiff_t>(k - 1), found.end());
+      found.resize(k);
+      const double kth = std::max_element(found.begin(), found.end())->first;
+      if (kth <= (r * bucket_m_) * (r * bucket_m_)) break;
+    }
+  }
+  std::sort(found.begin(), found.end());
+  for (std::size_t a = 0; a < std::min(k, found.size()); ++a) out.push_back(found[a].second);
+}
+
+void VecchiaReml::add(const Point2& p, double y, double g) {
+  if (!std::isfinite(y) || !std::isfinite(g)) throw std::invalid_argument("VecchiaReml: non-finite sample");
+  const std::size_t i = pos_.size();
+  pos_.push_back(p);
+  y_.push_back(y);
+  g_.push_back(g);
+  std::vector<std::uint32_t> ids;
+  nearest_earlier(i, ids);
+  count_.push_back(static_cast<std::uint8_t>(ids.size()));
+  ids.resize(static_cast<std::size_t>(m_), 0);
+  nbr_.insert(nbr_.end(), ids.begin(), ids.end());
+  const int bx = std::clamp(static_cast<int>(p[0] / bucket_m_), 0, nbx_ - 1);
+  const int by = std::clamp(static_cast<int>(p[1] / bucket_m_), 0, nby_ - 1);
+  buckets_[static_cast<std::size_t>(by) * nbx_ + bx].push_back(static_cast<std::uint32_t>(i));
+  xmin_ = std::min(xmin_, p[0]), xmax_ = std::max(xmax_, p[0]);
+  ymin_ = std::min(ymin_, p[1]), ymax_ = std::max(ymax_, p[1]);
+}
+
+double VecchiaReml::log_beta_min() const { return std::log(0.25 * cell_m_); }
+double VecchiaReml::log_beta_max() const {
+  const double D = std::max(std::hypot(xmax_ - xmin_, ymax_ - ymin_), 4 * cell_m_);
+  return std::log(4 * D);
+}
+
+double VecchiaReml::log_prior(double log_beta, double logit_nu) const {
+  const double D = std::max(std::hypot(xmax_ - xmin_, ymax_ - ymin_), 4 * cell_m_);
+  const double mu = 0.5 * (std::log(cell_m_) + std::log(D)), sd = std::log(D / cell_m_) / 4;
+  const double zb = (log_beta - mu) / sd;
+  // Beta(2, 2) on nu, as a density of logit nu: nu^2 (1 - nu)^2 (the Jacobian
+  // nu (1 - nu) included); log nu = -log1p(e^-x), log(1 - nu) = -log1p(e^x).
+  const double log_nu = -std::log1p(std::exp(-logit_nu)), log_1m_nu = -std::log1p(std::exp(logit_nu));
+  return -0.5 * zb * zb + 2 * log_nu + 2 * log_1m_nu;
+}
+
+VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const {
+  const std::size_t N = y_.size();
+  const double inv_beta = std::exp(-log_beta), nu = sigmoid(logit_nu), c1 = 1.0 - nu;
+  double a00 = 0, a01 = 0, a11 = 0, b0 = 0, b1 = 0, q = 0, sum_log_d = 0;
+  double L[(kMaxNeighbours + 1) * (kMaxNeighbours + 1)];
+  double z[3][kMaxNeighbours + 1];
+  std::uint32_t idx[kMaxNeighbours + 1];
+  for (std::size_t i = 0; i < N; ++i) {
+    const int k = count_[i], n = k + 1;
+    for (int a = 0; a < k; ++a) idx[a] = nbr_[i * static_cast<std::size_t>(m_) + a];
+    idx[k] = static_cast<std::uint32_t>(i);
+    // Lower Cholesky factor of the correlation block of [N(i), i], in place.
+    for (int r = 0; r < n; ++r) {
+      const Point2& pr = pos_[idx[r]];
+      for (int c = 0; c <= r; ++c) {
+        double v;
+        if (c == r) {
+          v = 1.0;
+        } else {
+          const Point2& pc = pos_[idx[c]];
+          const double dx = pr[0] - pc[0], dy = pr[1] - pc[1];
+          v = c1 * std::exp(-std::sqrt(dx * dx + dy * dy) * inv_beta);
+        }
+        for (int t = 0; t < c; ++t) v -= L[r * n + t] * L[c * n + t];
+        if (c == r) {
+          if (!(v > 0)) v = 1e-12;  // coincident samples with nu -> 0
+          L[r * n + r] = std::sqrt(v);
+        } else {
+          L[r * n + c] = v / L[c * n + c];
+        }
+      }
+    }
+    // Forward substitution of the block's 1, g and y: the last entries are
+    // the whitened values w_i(1), w_i(g), w_i(y).
+    for (int r = 0; r < n; ++r) {
+      const std::uint32_t id = idx[r];
+      double v0 = 1.0, v1 = g_[id], v2 = y_[id];
+      for (int t = 0; t < r; ++t) {
+        const double l = L[r * n + t];
+        v0 -= l * z[0][t], v1 -= l * z[1][t], v2 -= l * z[2][t];
+      }
+      const double inv = 1.0 / L[r * n + r];
+      z[0][r] = v0 * inv, z[1][r] = v1 * inv, z[2][r] = v2 * inv;
+    }
+    const double w0 = z[0][k], w1 = z[1][k], w2 = z[2][k];
+    a00 += w0 * w0, a01 += w0 * w1, a11 += w1 * w1, b0 += w0 * w2, b1 += w1 * w2, q += w2 * w2;
+    sum_log_d += 2 * std::log(L[k * n + k]);
+  }
+  Eval e{};
+  const double det = a00 * a11 - a01 * a01;
+  double rss, logdet_a;
+  if (det > 1e-12 * std::max(1e-300, a00 * a11)) {
+    e.K = (a11 * b0 - a01 * b1) / det, e.n = (a00 * b1 - a01 * b0) / det;
+    rss = q - (e.K * b0 + e.n * b1);
+    logdet_a = std::log(det);
+  } else {  // one distance only: K alone
+    e.K = b0 / a00, e.n = 0;
+    rss = q - e.K * b0;
+    logdet_a = std::log(a00);
+  }
+  const double dof = static_cast<double>(N) - 2.0;
+  e.s2 = std::max(rss, 1e-300) / dof;
+  e.reml = -0.5 * (dof * std::log(e.s2) + sum_log_d + logdet_a + dof);
+  e.objective = -(e.reml + log_prior(log_beta, logit_nu));
+  return e;
+}
+
+CovarianceEstimate VecchiaReml::fit(const std::optional<CovarianceEstimate>& start) {
+  if (y_.size() < 4) throw std::invalid_argument("VecchiaReml: need at least 4 samples, got " + std::to_string(y_.size()));
+  const double lo0 = log_beta_min(), hi0 = log_beta_max();
+  int evals = 0;
+  auto clampx = [&](double& x0, double& x1) {
+    x0 = std::clamp(x0, lo0, hi0);
+    x1 = std::clamp(x1, -kLogitNuMax, kLogitNuMax);
+  };
+  auto F = [&](double x0, double x1) {
+    ++evals;
+    return evaluate(x0, x1).objective;
+  };
+  double x0, x1, f;
+  if (start && start->beta_m > 0 && start->xi_db > 0 && start->omega_db > 0) {
+    x0 = std::log(start->beta_m);
+    x1 = std::log(start->omega_db * start->omega_db) - std::log(start->xi_db * start->xi_db);
+    clampx(x0, x1);
+    f = F(x0, x1);
+  } else {
+    // A coarse scan (5 ranges x 3 nugget fractions) picks the start.
+    f = std::numeric_limits<double>::infinity();
+    x0 = x1 = 0;
+    for (int a = 0; a < 5; ++a)
+      for (int b = 0; b < 3; ++b) {
+        const double u0 = lo0 + (hi0 - lo0) * (a + 0.5) / 5, u1 = -2.0 + 2.0 * b;
+        const double v = F(u0, u1);
+        if (v < f) f = v, x0 = u0, x1 = u1;
+      }
+  }
+  // Newton on the two log-scale parameters, derivatives by central differences
+  // (h = 0.02: the objective is smooth on this scale), backtracking, and a
+  // step of at most 1.5 (a factor 4.5 in beta or in the nugget's odds).
+  constexpr double h = 0.02;
+  for (int it = 0; it < 25; ++it) {
+    const double fp0 = F(x0 + h, x1), fm0 = F(x0 - h, x1), f0p = F(x0, x1 + h), f0m = F(x0, x1 - h);
+    const double fpp = F(x0 + h, x1 + h), fmm = F(x0 - h, x1 - h);
+    const double g0 = (fp0 - fm0) / (2 * h), g1 = (f0p - f0m) / (2 * h);
+    const double h00 = (fp0 - 2 * f + fm0) / (h * h), h11 = (f0p - 2 * f + f0m) / (h * h);
+    const double h01 = (fpp + fmm - fp0 - fm0 - f0p - f0m + 2 * f) / (2 * h * h);
+    double s0, s1;
+    const double det = h00 * h11 - h01 * h01;
+    if (h00 > 0 && h11 > 0 && det > 1e-12 * h00 * h11) {
+      s0 = -(h11 * g0 - h01 * g1) / det, s1 = -(h00 * g1 - h01 * g0) / det;
+    } else {  // not convex here: a scaled gradient step
+      s0 = -g0 / std::max(std::abs(h00), 1.0), s1 = -g1 / std::max(std::abs(h11), 1.0);
+    }
+    const double len = std::hypot(s0, s1);
+    if (len > 1.5) s0 *= 1.5 / len, s1 *= 1.5 / len;
+    bool moved = false;
+    for (int k = 0; k < 8; ++k) {
+      double y0 = x0 + s0, y1 = x1 + s1;
+      clampx(y0, y1);
+      const double fy = F(y0, y1);
+      if (fy < f) {
+        moved = std::hypot(y0 - x0, y1 - x1) > 1e-3;
+        x0 = y0, x1 = y1, f = fy;
+        break;
+      }
+      s0 *= 0.5, s1 *= 0.5;
+    }
+    if (!moved) break;
+  }
+  const Eval e = evaluate(x0, x1);
+  const double nu = sigmoid(x1);
+  CovarianceEstimate out;
+  out.beta_m = std::exp(x0);
+  out.xi_db = std::sqrt(e.s2 * (1 - nu));
+  out.omega_db = std::sqrt(e.s2 * nu);
+  out.K_db = e.K, out.n_pl = e.n;
+  out.log_posterior = -e.objective;
+  out.evaluations = evals + 1;
+  out.beta_on_bound = x0 <= lo0 + 1e-9 || x0 >= hi0 - 1e-9;
+  return out;
+}
+
+}  // namespace cas
