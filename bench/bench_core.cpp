@@ -5,6 +5,7 @@
 #include "cas/channel.hpp"
 #include "cas/config.hpp"
 #include "cas/detection.hpp"
+#include "cas/estimator.hpp"
 #include "cas/predictor.hpp"
 #include "cas/rng.hpp"
 #include "simulation.hpp"
@@ -123,6 +124,29 @@ void BM_PaperRun(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_PaperRun)->Unit(benchmark::kMillisecond);
+
+// The ml estimator on N samples of the paper field (1 % survey order, then
+// random cells): one likelihood evaluation, and a fit from scratch.
+cas::VecchiaReml reml_on(std::size_t n) {
+  cas::Scenario s;
+  const cas::Grid g(s.workspace);
+  const cas::ChannelField f(s, g);
+  const cas::PathLoss pl{s.base_station.position_m, s.channel.min_distance_m};
+  cas::VecchiaReml v(10, g.cell_m(), s.workspace.width_m, s.workspace.height_m);
+  for (cas::Cell c : cas::survey_cells(g, static_cast<double>(n) / g.size(), 5))
+    v.add(g.centre(c), f.power_db(c), pl.log_term(g.centre(c)));
+  return v;
+}
+void BM_RemlEvaluate(benchmark::State& state) {
+  const auto v = reml_on(static_cast<std::size_t>(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(v.evaluate(1.4, -1.4));
+}
+BENCHMARK(BM_RemlEvaluate)->Arg(36)->Arg(144)->Arg(1000)->Unit(benchmark::kMicrosecond);
+void BM_RemlFit(benchmark::State& state) {
+  auto v = reml_on(static_cast<std::size_t>(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(v.fit());
+}
+BENCHMARK(BM_RemlFit)->Arg(36)->Arg(144)->Unit(benchmark::kMicrosecond);
 
 // One step of large.yaml (1000 x 1000 cells, 16 robots), after 10 steps.
 void BM_LargeStep(benchmark::State& state) {

@@ -1,5 +1,6 @@
 #include "cas/estimator.hpp"
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -70,9 +71,15 @@ void VecchiaReml::add(const Point2& p, double y, double g) {
   g_.push_back(g);
   std::vector<std::uint32_t> ids;
   nearest_earlier(i, ids);
-  count_.push_back(static_cast<std::uint8_t>(ids.size()));
-  ids.resize(static_cast<std::size_t>(m_), 0);
-  nbr_.insert(nbr_.end(), ids.begin(), ids.end());
+  ids.push_back(static_cast<std::uint32_t>(i));
+  id_start_.push_back(static_cast<std::uint32_t>(block_ids_.size()));
+  dist_start_.push_back(static_cast<std::uint32_t>(block_dist_.size()));
+  block_ids_.insert(block_ids_.end(), ids.begin(), ids.end());
+  for (std::size_t r = 1; r < ids.size(); ++r)
+    for (std::size_t c = 0; c < r; ++c) {
+      const Point2 &a = pos_[ids[r]], &b = pos_[ids[c]];
+      block_dist_.push_back(std::hypot(a[0] - b[0], a[1] - b[1]));
+    }
   const int bx = std::clamp(static_cast<int>(p[0] / bucket_m_), 0, nbx_ - 1);
   const int by = std::clamp(static_cast<int>(p[1] / bucket_m_), 0, nby_ - 1);
   buckets_[static_cast<std::size_t>(by) * nbx_ + bx].push_back(static_cast<std::uint32_t>(i));
@@ -101,49 +108,52 @@ VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const 
   const double inv_beta = std::exp(-log_beta), nu = sigmoid(logit_nu), c1 = 1.0 - nu;
   double a00 = 0, a01 = 0, a11 = 0, b0 = 0, b1 = 0, q = 0, sum_log_d = 0;
   double L[(kMaxNeighbours + 1) * (kMaxNeighbours + 1)];
-  double z[3][kMaxNeighbours + 1];
-  std::uint32_t idx[kMaxNeighbours + 1];
+  double z[3][kMaxNeighbours + 1], diag[kMaxNeighbours + 1], inv_diag[kMaxNeighbours + 1];
+  double prod_d = 1.0;
+  // Every correlation of every block at once (a vectorised exp).
+  corr_.resize(block_dist_.size());
+  {
+    const Eigen::Map<const Eigen::ArrayXd> d(block_dist_.data(), static_cast<Eigen::Index>(block_dist_.size()));
+    Eigen::Map<Eigen::ArrayXd>(corr_.data(), static_cast<Eigen::Index>(corr_.size())) = c1 * (-inv_beta * d).exp();
+  }
   for (std::size_t i = 0; i < N; ++i) {
-    const int k = count_[i], n = k + 1;
-    for (int a = 0; a < k; ++a) idx[a] = nbr_[i * static_cast<std::size_t>(m_) + a];
-    idx[k] = static_cast<std::uint32_t>(i);
-    // Lower Cholesky factor of the correlation block of [N(i), i], in place.
+    const std::uint32_t* idx = &block_ids_[id_start_[i]];
+    const double* cr = &corr_[dist_start_[i]];
+    const int n = static_cast<int>((i + 1 < N ? id_start_[i + 1] : block_ids_.size()) - id_start_[i]), k = n - 1;
+    // Lower Cholesky factor of the correlation block of [N(i), i] (with the
+    // reciprocals of its diagonal: multiplications, not divisions, inside).
     for (int r = 0; r < n; ++r) {
-      const Point2& pr = pos_[idx[r]];
-      for (int c = 0; c <= r; ++c) {
-        double v;
-        if (c == r) {
-          v = 1.0;
-        } else {
-          const Point2& pc = pos_[idx[c]];
-          const double dx = pr[0] - pc[0], dy = pr[1] - pc[1];
-          v = c1 * std::exp(-std::sqrt(dx * dx + dy * dy) * inv_beta);
-        }
-        for (int t = 0; t < c; ++t) v -= L[r * n + t] * L[c * n + t];
-        if (c == r) {
-          if (!(v > 0)) v = 1e-12;  // coincident samples with nu -> 0
-          L[r * n + r] = std::sqrt(v);
-        } else {
-          L[r * n + c] = v / L[c * n + c];
-        }
+      double* Lr = &L[r * n];
+      for (int c = 0; c < r; ++c) {
+        const double* Lc = &L[c * n];
+        double v = *cr++;
+        for (int t = 0; t < c; ++t) v -= Lr[t] * Lc[t];
+        Lr[c] = v * inv_diag[c];
       }
+      double v = 1.0;
+      for (int t = 0; t < r; ++t) v -= Lr[t] * Lr[t];
+      if (!(v > 1e-12)) v = 1e-12;  // coincident samples with nu -> 0
+      diag[r] = v;
+      inv_diag[r] = 1.0 / std::sqrt(v);
     }
     // Forward substitution of the block's 1, g and y: the last entries are
     // the whitened values w_i(1), w_i(g), w_i(y).
     for (int r = 0; r < n; ++r) {
       const std::uint32_t id = idx[r];
+      const double* Lr = &L[r * n];
       double v0 = 1.0, v1 = g_[id], v2 = y_[id];
       for (int t = 0; t < r; ++t) {
-        const double l = L[r * n + t];
+        const double l = Lr[t];
         v0 -= l * z[0][t], v1 -= l * z[1][t], v2 -= l * z[2][t];
       }
-      const double inv = 1.0 / L[r * n + r];
-      z[0][r] = v0 * inv, z[1][r] = v1 * inv, z[2][r] = v2 * inv;
+      z[0][r] = v0 * inv_diag[r], z[1][r] = v1 * inv_diag[r], z[2][r] = v2 * inv_diag[r];
     }
     const double w0 = z[0][k], w1 = z[1][k], w2 = z[2][k];
     a00 += w0 * w0, a01 += w0 * w1, a11 += w1 * w1, b0 += w0 * w2, b1 += w1 * w2, q += w2 * w2;
-    sum_log_d += 2 * std::log(L[k * n + k]);
+    prod_d *= diag[k];  // d_i in [1e-12, 1]: one log per 16 samples
+    if ((i & 15) == 15) sum_log_d += std::log(prod_d), prod_d = 1.0;
   }
+  sum_log_d += std::log(prod_d);
   Eval e{};
   const double det = a00 * a11 - a01 * a01;
   double rss, logdet_a;
@@ -182,48 +192,79 @@ CovarianceEstimate VecchiaReml::fit(const std::optional<CovarianceEstimate>& sta
     clampx(x0, x1);
     f = F(x0, x1);
   } else {
-    // A coarse scan (5 ranges x 3 nugget fractions) picks the start.
+    // A coarse scan (3 ranges x 2 nugget fractions, 0.12 and 0.5) picks the start.
     f = std::numeric_limits<double>::infinity();
     x0 = x1 = 0;
-    for (int a = 0; a < 5; ++a)
-      for (int b = 0; b < 3; ++b) {
-        const double u0 = lo0 + (hi0 - lo0) * (a + 0.5) / 5, u1 = -2.0 + 2.0 * b;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 2; ++b) {
+        const double u0 = lo0 + (hi0 - lo0) * (a + 0.5) / 3, u1 = -2.0 + 2.0 * b;
         const double v = F(u0, u1);
         if (v < f) f = v, x0 = u0, x1 = u1;
       }
   }
   // Newton on the two log-scale parameters, derivatives by central differences
   // (h = 0.02: the objective is smooth on this scale), backtracking, and a
-  // step of at most 1.5 (a factor 4.5 in beta or in the nugget's odds).
+  // step of at most 1.5 (a factor 4.5 in beta or in the nugget's odds). A
+  // warm start reuses the last fit's Hessian, scaled by the sample count (the
+  // information grows with it), so an iteration costs a gradient (4
+  // evaluations) and a step; it is recomputed when that step fails.
   constexpr double h = 0.02;
+  double h00 = 0, h01 = 0, h11 = 0;
+  bool have_h = false;
+  if (start && start->h00 > 0 && start->h11 > 0 && start->samples > 0) {
+    const double scale = static_cast<double>(y_.size()) / static_cast<double>(start->samples);
+    h00 = start->h00 * scale, h01 = start->h01 * scale, h11 = start->h11 * scale;
+    have_h = h00 * h11 - h01 * h01 > 1e-12 * h00 * h11;
+  }
   for (int it = 0; it < 25; ++it) {
     const double fp0 = F(x0 + h, x1), fm0 = F(x0 - h, x1), f0p = F(x0, x1 + h), f0m = F(x0, x1 - h);
-    const double fpp = F(x0 + h, x1 + h), fmm = F(x0 - h, x1 - h);
     const double g0 = (fp0 - fm0) / (2 * h), g1 = (f0p - f0m) / (2 * h);
-    const double h00 = (fp0 - 2 * f + fm0) / (h * h), h11 = (f0p - 2 * f + f0m) / (h * h);
-    const double h01 = (fpp + fmm - fp0 - fm0 - f0p - f0m + 2 * f) / (2 * h * h);
+    const bool fresh = !have_h;
+    if (fresh) {
+      const double fpp = F(x0 + h, x1 + h), fmm = F(x0 - h, x1 - h);
+      h00 = (fp0 - 2 * f + fm0) / (h * h), h11 = (f0p - 2 * f + f0m) / (h * h);
+      h01 = (fpp + fmm - fp0 - fm0 - f0p - f0m + 2 * f) / (2 * h * h);
+    }
     double s0, s1;
     const double det = h00 * h11 - h01 * h01;
-    if (h00 > 0 && h11 > 0 && det > 1e-12 * h00 * h11) {
+    const bool convex = h00 > 0 && h11 > 0 && det > 1e-12 * h00 * h11;
+    if (convex) {
       s0 = -(h11 * g0 - h01 * g1) / det, s1 = -(h00 * g1 - h01 * g0) / det;
     } else {  // not convex here: a scaled gradient step
       s0 = -g0 / std::max(std::abs(h00), 1.0), s1 = -g1 / std::max(std::abs(h11), 1.0);
     }
+    have_h = convex;
+    // Converged: the Newton step is below the finite-difference resolution.
+    if (convex && std::hypot(s0, s1) < 2e-3) break;
     const double len = std::hypot(s0, s1);
     if (len > 1.5) s0 *= 1.5 / len, s1 *= 1.5 / len;
-    bool moved = false;
+    bool moved = false, converged = false;
     for (int k = 0; k < 8; ++k) {
       double y0 = x0 + s0, y1 = x1 + s1;
       clampx(y0, y1);
       const double fy = F(y0, y1);
       if (fy < f) {
-        moved = std::hypot(y0 - x0, y1 - x1) > 1e-3;
+        // A step below 0.02 (2 % in beta or in the nugget's odds) that gained
+        // under 1e-3 nats ends the search: the optimum is that close.
+        const double step = std::hypot(y0 - x0, y1 - x1), gain = f - fy;
         x0 = y0, x1 = y1, f = fy;
+        moved = step > 0.02 || gain > 1e-3;
+        if (!moved) converged = true;
         break;
       }
       s0 *= 0.5, s1 *= 0.5;
     }
-    if (!moved) break;
+    if (converged) break;
+    if (!moved) {
+      if (fresh) break;
+      have_h = false;  // the reused Hessian misled: recompute it here
+    }
+  }
+  if (!have_h) {  // leave a Hessian for the next warm start
+    const double fp0 = F(x0 + h, x1), fm0 = F(x0 - h, x1), f0p = F(x0, x1 + h), f0m = F(x0, x1 - h);
+    const double fpp = F(x0 + h, x1 + h), fmm = F(x0 - h, x1 - h);
+    h00 = (fp0 - 2 * f + fm0) / (h * h), h11 = (f0p - 2 * f + f0m) / (h * h);
+    h01 = (fpp + fmm - fp0 - fm0 - f0p - f0m + 2 * f) / (2 * h * h);
   }
   const Eval e = evaluate(x0, x1);
   const double nu = sigmoid(x1);
@@ -235,6 +276,8 @@ CovarianceEstimate VecchiaReml::fit(const std::optional<CovarianceEstimate>& sta
   out.log_posterior = -e.objective;
   out.evaluations = evals + 1;
   out.beta_on_bound = x0 <= lo0 + 1e-9 || x0 >= hi0 - 1e-9;
+  out.h00 = h00, out.h01 = h01, out.h11 = h11;
+  out.samples = y_.size();
   return out;
 }
 

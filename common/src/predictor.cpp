@@ -9,8 +9,8 @@
 namespace cas {
 namespace {
 
-// The ml estimator's conditioning-set size m (Vecchia): 16 earlier samples.
-constexpr int kVecchiaNeighbours = 16;
+// The ml estimator's conditioning-set size m (Vecchia): 10 earlier samples.
+constexpr int kVecchiaNeighbours = 10;
 
 struct Trend {
   double K = 0, n = 0;

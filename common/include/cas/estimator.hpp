@@ -44,6 +44,10 @@ struct CovarianceEstimate {
   double log_posterior = 0;
   int evaluations = 0;
   bool beta_on_bound = false;
+  // The objective's Hessian in (log beta, logit nu) at the estimate (finite
+  // differences); a warm-started fit reuses it.
+  double h00 = 0, h01 = 0, h11 = 0;
+  std::size_t samples = 0;
 };
 
 class VecchiaReml {
@@ -78,8 +82,12 @@ class VecchiaReml {
   double cell_m_;
   std::vector<Point2> pos_;
   std::vector<double> y_, g_;
-  std::vector<std::uint32_t> nbr_;  // m slots per sample (the first count_[i] used)
-  std::vector<std::uint8_t> count_;
+  // Per sample i with k earlier neighbours: the block [N(i), i] as ids, and
+  // its pairwise distances (lower triangle, row by row), found once.
+  std::vector<std::uint32_t> block_ids_;
+  std::vector<double> block_dist_;
+  std::vector<std::uint32_t> id_start_, dist_start_;
+  mutable std::vector<double> corr_;  // scratch: the correlations of block_dist_
   double xmin_ = 1e300, xmax_ = -1e300, ymin_ = 1e300, ymax_ = -1e300;
   // Square buckets of sample ids for the neighbour search.
   double bucket_m_ = 1;
