@@ -5,6 +5,7 @@
 #include <string>
 
 #include "cas/channel.hpp"
+#include "cas/error_probability.hpp"
 #include "cas/fusion.hpp"
 #include "cas/world.hpp"
 #include "channel_emulator.hpp"  // InvalidMessage, validate_runs
@@ -28,6 +29,10 @@ BaseStation::BaseStation(const Scenario& s)
       outcome_(s.robots.size()),
       delivered_(s.robots.size()),
       bound_q_(grid_.size()),
+      perr_q_(grid_.size()),
+      snr_dependent_(grid_.size(), 0),
+      robot_snr_(s.robots.size(), 0.0),
+      snr_min_(std::pow(10.0, s.channel.snr_threshold_db / 10.0)),
       changed_stamp_(grid_.size(), 0),
       touched_stamp_(grid_.size(), 0),
       scratch_stamp_(grid_.size(), 0) {
@@ -36,6 +41,10 @@ BaseStation::BaseStation(const Scenario& s)
   const auto q0 = static_cast<std::int64_t>(std::llround(std::exp(log_error_bound(prior_, 0.0)) * kFixedScale));
   std::fill(bound_q_.begin(), bound_q_.end(), q0);
   bound_sum_q_ = q0 * static_cast<std::int64_t>(grid_.size());
+  const double p0 = fused_error_probability({}, prior_, t_, snr_min_).p;
+  const auto e0 = static_cast<std::int64_t>(std::llround(p0 * kFixedScale));
+  std::fill(perr_q_.begin(), perr_q_.end(), e0);
+  perr_sum_q_ = e0 * static_cast<std::int64_t>(grid_.size());
   for (Cell c = 0; c < grid_.size(); ++c) mismatches_ += decision_[c] != truth_[c];
 }
 
@@ -145,6 +154,7 @@ void BaseStation::fuse(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>
   r.visited.swap(expected);
   // Eq. 9 for every cell of the map, a = 2 h z / sigma_th^2.
   const double scale = 2.0 * m.amplitude / noise_var_;
+  robot_snr_[i] = m.amplitude * m.amplitude / noise_var_;
   std::size_t j = 0;
   for (const auto& run : m.cells)
     for (Cell c = run.start; c < run.start + run.length; ++c, ++j) {
@@ -206,7 +216,13 @@ StepStatus BaseStation::close_step() {
     bound_sum_q_ += q - bound_q_[c];
     bound_q_[c] = q;
   }
+  // Exact error probability where any robot's S changed, and where a map was
+  // delivered to a cell whose value depends on the links' SNR.
+  for (Cell c : changed_list_) update_error_probability(c);
+  for (Cell c : touched_list_)
+    if (snr_dependent_[c] && changed_stamp_[c] != stamp_) update_error_probability(c);
   const double n = static_cast<double>(grid_.size());
+  st.error_probability = static_cast<double>(perr_sum_q_) / kFixedScale / n;
   st.error_bound = static_cast<double>(bound_sum_q_) / kFixedScale / n;
   st.empirical_error = static_cast<double>(mismatches_) / n;
   st.lost_robots = lost_robots();
@@ -215,6 +231,26 @@ StepStatus BaseStation::close_step() {
   ++steps_closed_;
   ++open_step_;
   return st;
+}
+
+void BaseStation::update_error_probability(Cell c) {
+  thread_local std::vector<FusedTerm> terms;
+  terms.clear();
+  for (std::size_t i = 0; i < robots_.size(); ++i) {
+    const Robot& r = robots_[i];
+    if (r.slot[c] >= 0) terms.push_back({r.logs[static_cast<std::size_t>(r.slot[c])], robot_snr_[i]});
+  }
+  const CellErrorProbability e = fused_error_probability(terms, prior_, t_, snr_min_);
+  snr_dependent_[c] = !e.snr_free;
+  const auto q = static_cast<std::int64_t>(std::llround(e.p * kFixedScale));
+  perr_sum_q_ += q - perr_q_[c];
+  perr_q_[c] = q;
+}
+
+std::vector<double> BaseStation::error_probability_map() const {
+  std::vector<double> out(grid_.size());
+  for (Cell c = 0; c < grid_.size(); ++c) out[c] = static_cast<double>(perr_q_[c]) / kFixedScale;
+  return out;
 }
 
 void BaseStation::mark_lost(std::uint32_t robot) {

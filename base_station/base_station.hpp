@@ -66,6 +66,8 @@ class BaseStation {
   void count_rejected() { ++rejected_; }
   double mean_error_bound() const { return steps_closed_ ? sum_bound_ / steps_closed_ : 0.0; }
   double mean_empirical_error() const { return steps_closed_ ? sum_empirical_ / steps_closed_ : 0.0; }
+  // The exact error probability of the fused decision per cell (error_probability.hpp).
+  std::vector<double> error_probability_map() const;
 
   // Maps of the current fused state (for figures and tests).
   const std::vector<std::uint8_t>& fused_decisions() const { return decision_; }
@@ -101,6 +103,14 @@ class BaseStation {
   // independent of update order, and updates cost only the changed cells.
   std::vector<std::int64_t> bound_q_;
   std::int64_t bound_sum_q_ = 0;
+  // The same for the exact error probability; snr_dependent_ marks the cells
+  // whose value depends on the links' SNR (recomputed at every delivery).
+  std::vector<std::int64_t> perr_q_;
+  std::int64_t perr_sum_q_ = 0;
+  std::vector<std::uint8_t> snr_dependent_;
+  std::vector<double> robot_snr_;  // h^2 / sigma^2 of each robot's last kept map
+  double snr_min_;
+  void update_error_probability(Cell c);
   std::int64_t mismatches_ = 0;
   std::vector<std::uint32_t> changed_stamp_, touched_stamp_, scratch_stamp_;
   std::vector<Cell> changed_list_, touched_list_;

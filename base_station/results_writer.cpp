@@ -26,12 +26,13 @@ ResultsWriter::ResultsWriter(const std::filesystem::path& dir, bool flush_each_s
   metrics_.open(dir_ / "metrics.csv", std::ios::binary | std::ios::trunc);
   traj_.open(dir_ / "trajectories.csv", std::ios::binary | std::ios::trunc);
   if (!metrics_ || !traj_) throw std::runtime_error("cannot write the results in " + dir_.string());
-  metrics_ << "step,error_bound,empirical_error,robots_connected\n";
+  metrics_ << "step,error_bound,empirical_error,robots_connected,error_probability\n";
   traj_ << "step,robot,x_m,y_m,connected,power_db\n";
 }
 
 void ResultsWriter::write_step(const StepStatus& st, const std::vector<TrajectoryRow>& rows) {
-  metrics_ << fmt::format("{},{},{},{}\n", st.step, st.error_bound, st.empirical_error, st.robots_connected);
+  metrics_ << fmt::format("{},{},{},{},{}\n", st.step, st.error_bound, st.empirical_error, st.robots_connected,
+                          st.error_probability);
   for (const auto& r : rows)
     traj_ << fmt::format("{},{},{},{},{},{}\n", r.step, r.robot, r.x_m, r.y_m, r.connected ? 1 : 0, r.power_db);
   if (flush_) {

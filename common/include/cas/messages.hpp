@@ -77,6 +77,9 @@ struct StepStatus {
   double empirical_error = 0.0;
   std::uint32_t robots_connected = 0;
   std::vector<std::uint32_t> lost_robots;
+  // The spatial average of the fused decision's exact error probability
+  // (error_probability.hpp). Written to metrics.csv; not on the wire.
+  double error_probability = 0.0;
 };
 
 }  // namespace cas

@@ -1,0 +1,51 @@
+// The exact probability of error of the base station's fused decision at one
+// cell (the quantity Fig. 5 of the paper averages; eqs. 10-11 only bound it):
+//   P_e = pi0 P(sum_i log L_b,i <= t | target) + (1 - pi0) P(sum_i log L_b,i > t | none),
+// where robot i's map reports u_i = 1 with probability pi_d,i (target) or
+// pi_f,i (none), the channel delivers z_i = h_i u~_i + w_i (u~ = 2u - 1, w ~
+// N(0, sigma^2), eq. 2), and log L_b,i = g_i(a_i) is eq. 9 at a_i = 2 h_i z_i /
+// sigma^2 ~ N(+-2 snr_i, 4 snr_i), snr_i = h_i^2 / sigma^2.
+//
+// Method: a sum over the robots' bit patterns u (depth-first, patterns whose
+// probability under both hypotheses is below 1e-18 are dropped), and for each
+// pattern the probability that the fused sum exceeds t: each g_i is increasing
+// in a_i, so if the sum at the lower corner of the box a_i in m_i +- kappa s_i
+// (kappa = 9) exceeds t the decision is "present" there, if the sum at the
+// upper corner does not it is "absent"; otherwise it is computed exactly (one
+// robot: Q at the inverse of eq. 9 in closed form; more: an adaptive Simpson
+// integral over one robot's a of the others' probability, recursively).
+// Absolute error per cell below 1e-9 (the box's tails: n Q(9) < 1e-18 per
+// robot; the dropped patterns; the quadrature's tolerance 1e-10 per level).
+//
+// Every link the base station keeps has snr >= snr_min (the threshold of eq.
+// 2). When every pattern is decided by the intervals g_i can take over all
+// snr_i >= snr_min, the result does not depend on the links' SNR: `snr_free`
+// says so, and the base station then recomputes the cell only when a map's
+// information S changes there, not at every delivery.
+#pragma once
+
+#include <vector>
+
+#include "cas/detection.hpp"
+
+namespace cas {
+
+struct FusedTerm {
+  DetectionLogs logs;  // pi_d, pi_f of the robot's last kept map at the cell
+  double snr = 0;      // h^2 / sigma^2 of that map's link
+};
+
+struct CellErrorProbability {
+  double p = 0;
+  bool snr_free = true;
+};
+
+// `terms` in robot-id order (the fusion's summation order); t = log((1 - pi0) / pi0).
+CellErrorProbability fused_error_probability(const std::vector<FusedTerm>& terms, double prior, double t,
+                                             double snr_min);
+
+// P(sum_i g_i(a_i) > t) for fixed bits u_i (a_i ~ N(+-2 snr_i, 4 snr_i)):
+// exposed for the tests.
+double fused_present_probability(const std::vector<FusedTerm>& terms, const std::vector<int>& bits, double t);
+
+}  // namespace cas

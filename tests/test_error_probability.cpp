@@ -1,0 +1,152 @@
+// The exact error probability of the fused decision (error_probability.hpp):
+// against a Monte Carlo of the whole chain (robot decisions of eqs. 3-7, the
+// link of eq. 2, the fusion of eq. 9) at a fixed seed; the single-robot,
+// high-SNR closed form (eq. 8); never above the s = 1/2 bound of eqs. 10-11
+// at the SNRs the base station keeps; and, over seeds of the paper scenario
+// with targets drawn at density pi0, against the empirical error.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <vector>
+
+#include "cas/detection.hpp"
+#include "cas/error_probability.hpp"
+#include "cas/fusion.hpp"
+#include "cas/rng.hpp"
+#include "simulation.hpp"
+#include "test_util.hpp"
+
+namespace cas {
+namespace {
+
+struct Case {
+  std::vector<double> S, snr;
+  double prior;
+};
+
+// The whole chain, `draws` times: target ~ Bernoulli(pi0); each robot's LLR
+// sum ~ N(+-S/2, S) (eq. 3-5), bit u = [llr > t]; z = sqrt(snr) u~ + w with
+// sigma = 1 (eq. 2), a = 2 sqrt(snr) z; fused "present" iff sum of eq. 9 > t.
+double monte_carlo(const Case& c, long draws, std::uint64_t seed) {
+  const double t = decision_threshold(c.prior);
+  std::vector<DetectionLogs> logs;
+  for (double S : c.S) logs.push_back(detection_logs(S, t));
+  Rng rng(seed, Purpose::sensing);
+  long errors = 0;
+  for (long k = 0; k < draws; ++k) {
+    const bool target = rng.uniform() < c.prior;
+    double sum = 0;
+    for (std::size_t i = 0; i < c.S.size(); ++i) {
+      const double llr = (target ? 0.5 : -0.5) * c.S[i] + std::sqrt(c.S[i]) * rng.normal();
+      const double u = llr > t ? 1.0 : -1.0, h = std::sqrt(c.snr[i]);
+      const double z = h * u + rng.normal();
+      sum += log_lr_received(logs[i], 2 * h * z);
+    }
+    errors += (sum > t) != target;
+  }
+  return static_cast<double>(errors) / draws;
+}
+
+double exact(const Case& c, double snr_min, bool* snr_free = nullptr) {
+  const double t = decision_threshold(c.prior);
+  std::vector<FusedTerm> terms;
+  for (std::size_t i = 0; i < c.S.size(); ++i) terms.push_back({detection_logs(c.S[i], t), c.snr[i]});
+  const auto e = fused_error_probability(terms, c.prior, t, snr_min);
+  if (snr_free) *snr_free = e.snr_free;
+  return e.p;
+}
+
+TEST(FusedErrorProbability, MatchesAMonteCarloOfTheWholeChain) {
+  // Low SNRs (0, 3, 6 dB) make the link's errors and the soft terms matter,
+  // so the exact integral paths are exercised; 22 dB is the paper's threshold.
+  // 4e5 draws each: tolerance 4 binomial SDs (seed 5).
+  const std::vector<Case> cases{
+      {{4.0}, {1.0}, 0.5},
+      {{25.0}, {2.0}, 0.5},
+      {{4.0, 9.0}, {1.0, 4.0}, 0.5},
+      {{2.0, 6.0, 12.0}, {2.0, 1.0, 4.0}, 0.5},
+      {{9.0, 9.0}, {158.5, 158.5}, 0.5},
+      {{3.0, 16.0}, {4.0, 158.5}, 0.3},
+      {{30.0, 1.0, 5.0}, {1.0, 1.0, 1.0}, 0.7},
+  };
+  const long draws = 400000;
+  for (std::size_t k = 0; k < cases.size(); ++k) {
+    const double p = exact(cases[k], 0.0), mc = monte_carlo(cases[k], draws, 5 + k);
+    const double sd = std::sqrt(p * (1 - p) / draws);
+    EXPECT_NEAR(mc, p, 4 * sd + 1e-6) << "case " << k;
+    std::printf("case %zu: exact %.6f, Monte Carlo %.6f (%.2f SD)\n", k, p, mc, (mc - p) / sd);
+  }
+}
+
+TEST(FusedErrorProbability, OneRobotAtHighSnrIsTheLocalErrorOfEq8) {
+  // At 22 dB the link flips a bit with probability Q(sqrt(158)) ~ 1e-36, so
+  // the fused error is the robot's own, pi0 (1 - pi_d) + (1 - pi0) pi_f.
+  for (double prior : {0.5, 0.1, 0.9})
+    for (double S : {0.01, 1.0, 25.0, 400.0, 1e4}) {
+      bool free = false;
+      const double p = exact({{S}, {158.5}, prior}, 158.5, &free);
+      EXPECT_NEAR(p, local_error_probability(S, prior), 1e-12 * std::max(1.0, 1 / p)) << S << " " << prior;
+      EXPECT_TRUE(free);
+    }
+  // The example: S = 25 at pi0 = 1/2, exact 0.0062 where the bound is 0.079.
+  const double p = exact({{25.0}, {158.5}, 0.5}, 158.5);
+  EXPECT_NEAR(p, 0.00621, 5e-5);
+}
+
+TEST(FusedErrorProbability, NeverAboveTheBoundAtTheKeptSnrs) {
+  // Eq. 10-11 (s = 1/2) bounds the error of the high-SNR fused test; at every
+  // SNR the base station keeps (>= 22 dB) the exact value stays below it.
+  Rng rng(9, Purpose::sensing);
+  for (int k = 0; k < 2000; ++k) {
+    const int n = 1 + static_cast<int>(rng.below(4));
+    Case c{{}, {}, rng.uniform() < 0.5 ? 0.5 : 0.05 + 0.9 * rng.uniform()};
+    double sum_log_b = 0;
+    const double t = decision_threshold(c.prior);
+    for (int i = 0; i < n; ++i) {
+      c.S.push_back(std::exp(6 * rng.uniform() - 3) * 10);
+      c.snr.push_back(158.5 * std::exp(4 * rng.uniform()));
+      sum_log_b += log_bhattacharyya(detection_logs(c.S.back(), t));
+    }
+    const double bound = std::exp(log_error_bound(c.prior, sum_log_b));
+    EXPECT_LE(exact(c, 158.5), bound * (1 + 1e-12)) << k;
+  }
+}
+
+TEST(FusedErrorProbability, NoRobotIsThePriorsDecision) {
+  EXPECT_DOUBLE_EQ(fused_error_probability({}, 0.5, 0.0, 158.5).p, 0.5);   // ties go to "absent": error pi0
+  EXPECT_DOUBLE_EQ(fused_error_probability({}, 0.3, decision_threshold(0.3), 158.5).p, 0.3);
+  EXPECT_DOUBLE_EQ(fused_error_probability({}, 0.8, decision_threshold(0.8), 158.5).p, 0.2);
+}
+
+TEST(FusedErrorProbability, MeanOverSeedsAgreesWithTheEmpiricalError) {
+  // The paper scenario with targets drawn at density pi0 = 1/2: the final
+  // empirical error of each run is an unbiased draw of the mean exact error
+  // probability (given the robots' information). Over seeds 1-20 the mean
+  // difference lies within its 95 % interval (1.96 sample SE of the
+  // per-seed differences).
+  const int runs = 20;
+  std::vector<double> diff;
+  double me = 0, mp = 0;
+  for (int seed = 1; seed <= runs; ++seed) {
+    Scenario s = test::paper_scenario();
+    s.seed = static_cast<std::uint64_t>(seed);
+    s.targets.density = s.prior;
+    Simulation sim(s);
+    StepStatus st;
+    for (int k = 0; k < s.steps; ++k) st = sim.step();
+    diff.push_back(st.empirical_error - st.error_probability);
+    me += st.empirical_error / runs, mp += st.error_probability / runs;
+    EXPECT_LE(st.error_probability, st.error_bound);
+  }
+  double mean = 0, var = 0;
+  for (double d : diff) mean += d / runs;
+  for (double d : diff) var += (d - mean) * (d - mean) / (runs - 1);
+  const double se = std::sqrt(var / runs);
+  EXPECT_LE(std::abs(mean), 1.96 * se);
+  std::printf("mean empirical %.5f, mean error probability %.5f, difference %.5f +- %.5f (95 %%)\n", me, mp, mean,
+              1.96 * se);
+}
+
+}  // namespace
+}  // namespace cas
