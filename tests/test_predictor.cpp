@@ -343,9 +343,11 @@ TEST(ChannelPredictor, IncrementalMatchesBatchAtARefitWithEstimatedParameters) {
   // (parameters and predictions to 1e-12). (Between refits the estimated
   // parameters depend on when the samples arrived.)
   // Default neighbourhood: the predictions beyond it are in local mode.
+  // (The variogram estimator; the ml one is warm-started, see the next test.)
   const Field f(paper_like(7));
   const Samples smp = draw(f, 30, 79);
   AssessmentConfig cfg;
+  cfg.estimator = "variogram";
   ChannelPredictor inc(f.grid, f.pl, cfg, std::nullopt), batch(f.grid, f.pl, cfg, std::nullopt);
   const Point2 probe = f.grid.centre(f.grid.index(10, 10));
   for (std::size_t i = 0; i < smp.cells.size(); ++i) {
@@ -370,6 +372,33 @@ TEST(ChannelPredictor, IncrementalMatchesBatchAtARefitWithEstimatedParameters) {
   EXPECT_EQ(b.xi_db, direct.xi_db);
   EXPECT_EQ(b.beta_m, direct.beta_m);
   EXPECT_EQ(b.omega_db, direct.omega_db);
+}
+
+TEST(ChannelPredictor, MlRefitsWarmStartedAgreeWithABatchFit) {
+  // The ml estimator refits on the same schedule, each fit starting from the
+  // last: the optimum is found to its stop criterion (a Newton step below
+  // 0.02 on the log scale), so incremental and batch agree to a few percent
+  // in the parameters and to a twentieth of the predicted std in the predictions
+  // (measured: 1.1 % in xi, 0.4 % in beta, 1.7 % in omega).
+  const Field f(paper_like(7));
+  const Samples smp = draw(f, 30, 79);
+  AssessmentConfig cfg;
+  ChannelPredictor inc(f.grid, f.pl, cfg, std::nullopt), batch(f.grid, f.pl, cfg, std::nullopt);
+  const Point2 probe = f.grid.centre(f.grid.index(10, 10));
+  for (std::size_t i = 0; i < smp.cells.size(); ++i) {
+    inc.add_sample(smp.cells[i], smp.y[i]);
+    (void)inc.predict(probe);
+    batch.add_sample(smp.cells[i], smp.y[i]);
+  }
+  const ChannelParams a = inc.params(), b = batch.params();
+  EXPECT_NEAR(a.xi_db, b.xi_db, 0.04 * b.xi_db);
+  EXPECT_NEAR(a.beta_m, b.beta_m, 0.04 * b.beta_m);
+  EXPECT_NEAR(a.omega_db, b.omega_db, 0.04 * b.omega_db);
+  for (Cell c = 0; c < f.grid.size(); c += 37) {
+    const Prediction pa = inc.predict(f.grid.centre(c)), pb = batch.predict(f.grid.centre(c));
+    EXPECT_NEAR(pa.mean_db, pb.mean_db, 0.05 * pb.std_db);
+    EXPECT_NEAR(pa.std_db, pb.std_db, 0.05 * pb.std_db);
+  }
 }
 
 // Indices of the k samples nearest to q, by (squared distance, index): the
