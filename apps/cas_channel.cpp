@@ -16,7 +16,9 @@
 #include "cas/config.hpp"
 #include "cas/csv.hpp"
 #include "cas/detection.hpp"
+#include "cas/estimator.hpp"
 #include "cas/predictor.hpp"
+#include "cas/rng.hpp"
 
 namespace {
 
@@ -77,17 +79,36 @@ cas::ChannelPredictor make_predictor(const cas::Scenario& s, const Samples& smp,
   return p;
 }
 
+// The ml fit uses at most this many samples, in a seeded random order (a good
+// Vecchia ordering): memory and time stay bounded (O(n m^2)) whatever the
+// file holds, and beyond ~10^4 samples the covariance parameters are
+// determined far more tightly than they vary between fields.
+constexpr std::size_t kMaxFitSamples = 20000;
+
 int cmd_fit(const cas::Scenario& s, const std::string& samples_path) {
   const Samples smp = read_samples(samples_path, s);
-  auto pred = make_predictor(s, smp, false);
-  const cas::ChannelParams p = pred.params();
   nlohmann::json j;
-  j["K_db"] = p.K_db;
-  j["n_pl"] = p.n_pl;
-  j["xi_db"] = p.xi_db;
-  j["beta_m"] = p.beta_m;
-  j["omega_db"] = p.omega_db;
+  if (s.assessment.estimator == "ml") {
+    const std::size_t N = smp.pos.size(), n = std::min(N, kMaxFitSamples);
+    std::vector<std::size_t> order(N);
+    for (std::size_t i = 0; i < N; ++i) order[i] = i;
+    cas::Rng rng(s.seed, cas::Purpose::survey, 1);
+    for (std::size_t i = 0; i < n; ++i) std::swap(order[i], order[i + rng.below(N - i)]);  // partial Fisher-Yates
+    const auto pl = path_loss(s);
+    cas::VecchiaReml v(10, s.workspace.cell_m, s.workspace.width_m, s.workspace.height_m);
+    for (std::size_t i = 0; i < n; ++i) v.add(smp.pos[order[i]], smp.value[order[i]], pl.log_term(smp.pos[order[i]]));
+    const cas::CovarianceEstimate e = v.fit();
+    j["K_db"] = e.K_db, j["n_pl"] = e.n_pl, j["xi_db"] = e.xi_db, j["beta_m"] = e.beta_m, j["omega_db"] = e.omega_db;
+    j["fit_samples"] = n;
+  } else {
+    cas::AssessmentConfig a = s.assessment;  // the trend from the first max_trend_samples (bounded)
+    cas::ChannelPredictor pred(cas::Grid(s.workspace), path_loss(s), a, std::nullopt);
+    for (std::size_t i = 0; i < smp.pos.size(); ++i) pred.add_sample_at(smp.pos[i], smp.value[i]);
+    const cas::ChannelParams p = pred.params();
+    j["K_db"] = p.K_db, j["n_pl"] = p.n_pl, j["xi_db"] = p.xi_db, j["beta_m"] = p.beta_m, j["omega_db"] = p.omega_db;
+  }
   j["samples"] = smp.pos.size();
+  j["estimator"] = s.assessment.estimator;
   std::cout << j.dump(2) << "\n";
   return 0;
 }

@@ -19,6 +19,11 @@
 #include "cas/grid.hpp"
 #include "cas/predictor.hpp"
 #include "cas/rng.hpp"
+#include <fmt/format.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+
 #include "simulation.hpp"
 #include "test_util.hpp"
 
@@ -230,6 +235,91 @@ TEST(EstimatorCalibration, VariogramRowsForTheTable) {
     const Pooled p = pooled(fr, "variogram");
     EXPECT_GT(p.mse_est, 0.0);
   }
+}
+
+// ---------------------------------------------------------------------------
+// The robots' estimates at the end of paper runs, and cas_channel fit at scale.
+
+TEST(EstimatorInPaperRuns, NoCollapsedNuggetAndNoRangeOnABound) {
+  // Seeds 1-20 of scenarios/paper.yaml, 60 robots in all: every robot's last
+  // estimate has omega >= 1 dB and beta strictly inside the search range.
+  int robots = 0;
+  double min_omega = 1e9;
+  for (int seed = 1; seed <= 20; ++seed) {
+    Scenario s = test::paper_scenario();
+    s.seed = static_cast<std::uint64_t>(seed);
+    Simulation sim(s);
+    for (int k = 0; k < s.steps; ++k) sim.step();
+    for (std::uint32_t i = 0; i < sim.robot_count(); ++i) {
+      auto& pred = sim.robot(i).predictor();
+      const ChannelParams p = pred.params();
+      ASSERT_TRUE(pred.last_estimate().has_value());
+      EXPECT_GE(p.omega_db, 1.0) << "seed " << seed << " robot " << i;
+      EXPECT_FALSE(pred.last_estimate()->beta_on_bound) << "seed " << seed << " robot " << i;
+      min_omega = std::min(min_omega, p.omega_db);
+      ++robots;
+    }
+  }
+  EXPECT_EQ(robots, 60);
+  std::printf("60 robots: smallest omega^ %.2f dB\n", min_omega);
+}
+
+TEST(EstimatorRecovery, SpreadShrinksAndTheMeanApproachesTheTruthAsSamplesGrow) {
+  // 1 %, 4 %, 15 % surveys of seeds 1-20. Tolerances from the estimator's own
+  // spread: the SD over seeds of each parameter shrinks from 1 % to 4 % to
+  // 15 %, and at 15 % (540 samples) the mean over the seeds is within 3
+  // standard errors (SD / sqrt 20) of the truth (measured: xi 3.96 +- 0.37,
+  // beta 3.86 +- 0.85, omega 2.01 +- 0.15).
+  std::vector<Pooled> p;
+  for (double fr : {0.01, 0.04, 0.15}) p.push_back(pooled(fr, "ml"));
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_LT(p[k + 1].xi_sd, p[k].xi_sd);
+    EXPECT_LT(p[k + 1].beta_sd, p[k].beta_sd);
+    EXPECT_LT(p[k + 1].omega_sd, p[k].omega_sd);
+  }
+  const double se = 3 / std::sqrt(20.0);
+  EXPECT_NEAR(p[2].xi_mean, 4.0, se * p[2].xi_sd);
+  EXPECT_NEAR(p[2].beta_mean, 4.0, se * p[2].beta_sd);
+  EXPECT_NEAR(p[2].omega_mean, 1.9975, se * p[2].omega_sd);
+}
+
+TEST(CasChannelFit, BoundedForAMillionSamples) {
+  // 10^6 samples (every cell of a 500 m square, 1000 x 1000 cells, the
+  // paper's channel): `cas_channel fit` under a 1.5 GB address-space limit.
+  const auto dir = test::temp_dir("fit_million");
+  Scenario s;
+  s.seed = 4;
+  s.workspace = {500.0, 500.0, 0.5};
+  s.base_station.position_m = {250.0, 250.0};
+  s.robots = {RobotConfig{{1.0, 1.0}}};
+  {
+    std::ofstream y(dir / "big.yaml");
+    y << to_yaml(s);
+  }
+  const Grid grid(s.workspace);
+  const ChannelField field(s, grid);
+  {
+    std::string text = "x_m,y_m,power_db\n";
+    text.reserve(grid.size() * 28);
+    for (Cell c = 0; c < grid.size(); ++c) {
+      const Point2 p = grid.centre(c);
+      text += fmt::format("{},{},{:.4f}\n", p[0], p[1], field.power_db(c));
+    }
+    std::ofstream o(dir / "samples.csv");
+    o << text;
+  }
+  const auto r = test::run_command("ulimit -v 1500000; " + std::string(CAS_CHANNEL_EXE) + " fit --scenario " +
+                                   (dir / "big.yaml").string() + " --samples " + (dir / "samples.csv").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto j = nlohmann::json::parse(r.output);
+  EXPECT_EQ(j["samples"], 1000000);
+  EXPECT_EQ(j["fit_samples"], 20000);
+  std::printf("10^6 samples: %s\n", j.dump().c_str());
+  EXPECT_NEAR(j["xi_db"].get<double>(), 4.0, 0.6);
+  EXPECT_NEAR(j["beta_m"].get<double>(), 4.0, 1.0);
+  EXPECT_NEAR(j["omega_db"].get<double>(), 1.9975, 0.3);
+  EXPECT_NEAR(j["n_pl"].get<double>(), 2.0, 0.3);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace
