@@ -122,6 +122,15 @@ def note(msg):
 # Input
 
 
+def metrics_has_column(path, name):
+    """True if the CSV's header names `name` (False if unreadable: read_csv reports that)."""
+    try:
+        with open(path, "r", encoding="utf-8-sig", newline="") as f:
+            return name in [h.strip() for h in f.readline().split(",")]
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
 def read_csv(path, required, integer=(), binary=()):
     """Reads a numeric CSV with a header; returns {column: float array} for the
     `required` columns (extra columns are allowed and ignored). Raises
@@ -462,6 +471,9 @@ def fig5_error(metrics, summary, args, outdir, written):
                                   gridspec_kw={"height_ratios": [3.2, 1]})
     ax.plot(st, metrics["error_bound"][o], color=OKABE_ITO[0], lw=1.8,
             label="Bhattacharyya bound, spatial average $\\pi_{k,\\mathrm{ave}}$")
+    if "error_probability" in metrics:
+        ax.plot(st, metrics["error_probability"][o], color=OKABE_ITO[1], lw=1.8, ls="-.",
+                label="exact error probability of the fused decision, spatial average")
     ax.plot(st, metrics["empirical_error"][o], color=OKABE_ITO[5], lw=1.6, ls="--",
             label="empirical error (misclassified fraction of cells)")
     if args.logy:
@@ -556,8 +568,10 @@ def main(argv=None):
     if not os.path.isdir(d):
         raise InputError("%s: no such results folder" % d)
     mpath, tpath, spath = (os.path.join(d, n) for n in ("metrics.csv", "trajectories.csv", "summary.json"))
-    metrics = read_csv(mpath, ["step", "error_bound", "empirical_error", "robots_connected"],
-                       integer=("step", "robots_connected"))
+    columns = ["step", "error_bound", "empirical_error", "robots_connected"]
+    if metrics_has_column(mpath, "error_probability"):  # results written before the column existed lack it
+        columns.append("error_probability")
+    metrics = read_csv(mpath, columns, integer=("step", "robots_connected"))
     traj = read_csv(tpath, ["step", "robot", "x_m", "y_m", "connected", "power_db"],
                     integer=("step", "robot"), binary=("connected",))
     check_unique(mpath, metrics, ["step"])
