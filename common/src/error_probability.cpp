@@ -89,6 +89,32 @@ CellErrorProbability fused_error_probability(const std::vector<FusedTerm>& terms
   // 2 snr - kappa 2 sqrt(snr) (and symmetrically below -a_min with bit 0).
   const double a_min =
       snr_min >= kKappa * kKappa / 4 ? 2 * snr_min - 2 * kKappa * std::sqrt(snr_min) : -kKappa * kKappa / 2;
+  if (n == 1) {
+    // One robot (most cells): the fused decision is the robot's bit whenever
+    // g(a_min) > t >= g(-a_min), and the error is that of eq. 8.
+    const DetectionLogs& d = terms[0].logs;
+    const double lo1 = term(d, a_min), hi0 = term(d, -a_min);
+    const double w1[2] = {std::exp(d.log_1m_pd), std::exp(d.log_pd)}, w0[2] = {std::exp(d.log_1m_pf), std::exp(d.log_pf)};
+    double present[2];
+    for (int b = 0; b < 2; ++b) {
+      const double lo = b ? lo1 : d.log_1m_pd - d.log_1m_pf, hi = b ? d.log_pd - d.log_pf : hi0;
+      if (lo > t) {
+        present[b] = 1;
+      } else if (hi <= t) {
+        present[b] = 0;
+      } else if (w1[b] < kDropPattern && w0[b] < kDropPattern) {
+        present[b] = 0;
+      } else {
+        out.snr_free = false;
+        const Gauss g = gauss_of(terms[0], b);
+        present[b] = p_above(&g, 1, t);
+      }
+    }
+    double err = 0;
+    for (int b = 0; b < 2; ++b) err += prior * w1[b] * (1 - present[b]) + (1 - prior) * w0[b] * present[b];
+    out.p = std::clamp(err, 0.0, 1.0);
+    return out;
+  }
   struct Pre {
     double w1[2], w0[2];     // P(u = b | target), P(u = b | none)
     double lo[2], hi[2];     // g over a's range with bit b, any snr >= snr_min
