@@ -206,7 +206,7 @@ CovarianceEstimate VecchiaReml::fit(const std::optional<CovarianceEstimate>& sta
   // (h = 0.02: the objective is smooth on this scale), backtracking, and a
   // step of at most 1.5 (a factor 4.5 in beta or in the nugget's odds). A
   // warm start reuses the last fit's Hessian, scaled by the sample count (the
-  // information grows with it), so an iteration costs a gradient (4
+  // information grows with it), so an iteration costs a gradient (2
   // evaluations) and a step; it is recomputed when that step fails.
   constexpr double h = 0.02;
   double h00 = 0, h01 = 0, h11 = 0;
@@ -217,9 +217,17 @@ CovarianceEstimate VecchiaReml::fit(const std::optional<CovarianceEstimate>& sta
     have_h = h00 * h11 - h01 * h01 > 1e-12 * h00 * h11;
   }
   for (int it = 0; it < 25; ++it) {
-    const double fp0 = F(x0 + h, x1), fm0 = F(x0 - h, x1), f0p = F(x0, x1 + h), f0m = F(x0, x1 - h);
-    const double g0 = (fp0 - fm0) / (2 * h), g1 = (f0p - f0m) / (2 * h);
     const bool fresh = !have_h;
+    double g0, g1, fp0, f0p, fm0 = 0, f0m = 0;
+    fp0 = F(x0 + h, x1), f0p = F(x0, x1 + h);
+    if (fresh) {
+      fm0 = F(x0 - h, x1), f0m = F(x0, x1 - h);
+      g0 = (fp0 - fm0) / (2 * h), g1 = (f0p - f0m) / (2 * h);
+    } else {
+      // With a Hessian at hand, forward differences corrected by its diagonal
+      // (error O(h^2), as the central ones): two evaluations, not four.
+      g0 = (fp0 - f) / h - 0.5 * h * h00, g1 = (f0p - f) / h - 0.5 * h * h11;
+    }
     if (fresh) {
       const double fpp = F(x0 + h, x1 + h), fmm = F(x0 - h, x1 - h);
       h00 = (fp0 - 2 * f + fm0) / (h * h), h11 = (f0p - 2 * f + f0m) / (h * h);
