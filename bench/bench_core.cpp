@@ -125,6 +125,18 @@ void BM_PaperRun(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperRun)->Unit(benchmark::kMillisecond);
 
+// The same with assessment.estimator = variogram (the earlier fit): the
+// estimator's share of BM_PaperRun (the robots' paths differ too).
+void BM_PaperRunVariogram(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  s.assessment.estimator = "variogram";
+  for (auto _ : state) {
+    cas::Simulation sim(s);
+    for (int k = 0; k < s.steps; ++k) benchmark::DoNotOptimize(sim.step());
+  }
+}
+BENCHMARK(BM_PaperRunVariogram)->Unit(benchmark::kMillisecond);
+
 // The ml estimator on N samples of the paper field (1 % survey order, then
 // random cells): one likelihood evaluation, and a fit from scratch.
 cas::VecchiaReml reml_on(std::size_t n) {

@@ -94,10 +94,15 @@ CellErrorProbability fused_error_probability(const std::vector<FusedTerm>& terms
     // g(a_min) > t >= g(-a_min), and the error is that of eq. 8.
     const DetectionLogs& d = terms[0].logs;
     const double lo1 = term(d, a_min), hi0 = term(d, -a_min);
+    const double l0 = d.log_1m_pd - d.log_1m_pf, h1 = d.log_pd - d.log_pf;
+    if (lo1 > t && hi0 <= t) {  // the usual case: 2 exponentials
+      out.p = std::clamp(prior * std::exp(d.log_1m_pd) + (1 - prior) * std::exp(d.log_pf), 0.0, 1.0);
+      return out;
+    }
     const double w1[2] = {std::exp(d.log_1m_pd), std::exp(d.log_pd)}, w0[2] = {std::exp(d.log_1m_pf), std::exp(d.log_pf)};
     double present[2];
     for (int b = 0; b < 2; ++b) {
-      const double lo = b ? lo1 : d.log_1m_pd - d.log_1m_pf, hi = b ? d.log_pd - d.log_pf : hi0;
+      const double lo = b ? lo1 : l0, hi = b ? h1 : hi0;
       if (lo > t) {
         present[b] = 1;
       } else if (hi <= t) {
