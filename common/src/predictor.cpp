@@ -209,11 +209,7 @@ void ChannelPredictor::ensure_table() {
   table_xi_ = p_.xi_db, table_beta_ = p_.beta_m;
 }
 
-double ChannelPredictor::cov(const Site& a, const Site& b) const {
-  if (a.ix != kOffGrid && b.ix != kOffGrid) {
-    const int dx = std::abs(a.ix - b.ix), dy = std::abs(a.iy - b.iy);
-    if (dx <= kTableCells && dy <= kTableCells) return cov_table_[static_cast<std::size_t>(dy) * (kTableCells + 1) + dx];
-  }
+double ChannelPredictor::cov_off_grid(const Site& a, const Site& b) const {
   const double dx = a.p[0] - b.p[0], dy = a.p[1] - b.p[1];
   return p_.xi_db * p_.xi_db * std::exp(-std::sqrt(dx * dx + dy * dy) / p_.beta_m);
 }

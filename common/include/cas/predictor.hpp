@@ -86,7 +86,18 @@ class ChannelPredictor {
   static constexpr int kTableCells = 64;
   Site site_of(const Point2& p) const;
   void ensure_table();
-  double cov(const Site& a, const Site& b) const;
+  // The shadowing covariance xi^2 exp(-|a - b| / beta): a table lookup for
+  // two cell centres up to kTableCells apart (inline: the kriging loops call
+  // it K^2 + K Q times per prediction).
+  double cov(const Site& a, const Site& b) const {
+    if (a.ix != kOffGrid && b.ix != kOffGrid) {
+      const int dx = a.ix > b.ix ? a.ix - b.ix : b.ix - a.ix, dy = a.iy > b.iy ? a.iy - b.iy : b.iy - a.iy;
+      if (dx <= kTableCells && dy <= kTableCells)
+        return cov_table_[static_cast<std::size_t>(dy) * (kTableCells + 1) + static_cast<std::size_t>(dx)];
+    }
+    return cov_off_grid(a, b);
+  }
+  double cov_off_grid(const Site& a, const Site& b) const;
   void nearest(const Point2& q, std::size_t k, std::vector<std::uint32_t>& ids) const;
   void predict_global(const std::vector<Point2>& queries, std::vector<Prediction>& out);
   void predict_local(const Point2& anchor, const std::vector<Point2>& queries, std::vector<Prediction>& out);
