@@ -3,6 +3,8 @@ add_library(cas_common STATIC
   src/detection.cpp
   src/channel.cpp
   src/predictor.cpp
+  src/estimator.cpp
+  src/error_probability.cpp
   src/planner.cpp
   src/horizon_planner.cpp
   src/world.cpp

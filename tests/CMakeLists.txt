@@ -16,8 +16,10 @@ endfunction()
 # Equations and models
 cas_test(test_detection)
 cas_test(test_fusion)
+cas_test(test_error_probability)
 cas_test(test_channel_field)
 cas_test(test_predictor)
+cas_test(test_estimator)
 # Configuration, planning, roles, whole runs, command lines
 cas_test(test_config)
 cas_test(test_planner)

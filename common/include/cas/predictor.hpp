@@ -6,9 +6,11 @@
 //   r = gamma - Gamma^T U^-1 phi,  U = R + omega^2 I,  Delta_theta = (Gamma^T U^-1 Gamma)^-1.
 // theta^ is the GLS estimate, kept current incrementally: each new sample adds
 // one row to a Cholesky factor of U (O(N^2)) and one term to the 2x2 normal
-// equations, never a refactorization. xi, beta, omega come from an exponential
-// semivariogram with nugget fitted to the trend residuals (or are the true
-// values), refitted when the sample count has grown by a quarter. Once the set is larger than
+// equations, never a refactorization. xi, beta, omega come from the MAP
+// estimate of estimator.hpp (assessment.estimator: ml, the default) or from an
+// exponential semivariogram with nugget fitted to the trend residuals
+// (variogram), or are the true values; refitted when the sample count has
+// grown by a quarter (ml: warm-started from the last estimate). Once the set is larger than
 // the neighbourhood, kriging uses the nearest `neighbourhood` samples only.
 #pragma once
 
@@ -20,6 +22,7 @@
 
 #include "cas/channel.hpp"
 #include "cas/config.hpp"
+#include "cas/estimator.hpp"
 #include "cas/grid.hpp"
 
 namespace cas {
@@ -63,6 +66,9 @@ class ChannelPredictor {
   std::uint64_t generation() const { return generation_; }
   // Current estimates: theta^ (GLS) and the covariance parameters.
   ChannelParams params();
+  // The ml estimator's last estimate (none before its first fit, or with
+  // another estimator or the true parameters).
+  const std::optional<CovarianceEstimate>& last_estimate() const { return last_fit_; }
   // Delta_theta, the error covariance of theta^ (row-major 2x2).
   std::array<double, 4> trend_covariance();
 
@@ -80,7 +86,18 @@ class ChannelPredictor {
   static constexpr int kTableCells = 64;
   Site site_of(const Point2& p) const;
   void ensure_table();
-  double cov(const Site& a, const Site& b) const;
+  // The shadowing covariance xi^2 exp(-|a - b| / beta): a table lookup for
+  // two cell centres up to kTableCells apart (inline: the kriging loops call
+  // it K^2 + K Q times per prediction).
+  double cov(const Site& a, const Site& b) const {
+    if (a.ix != kOffGrid && b.ix != kOffGrid) {
+      const int dx = a.ix > b.ix ? a.ix - b.ix : b.ix - a.ix, dy = a.iy > b.iy ? a.iy - b.iy : b.iy - a.iy;
+      if (dx <= kTableCells && dy <= kTableCells)
+        return cov_table_[static_cast<std::size_t>(dy) * (kTableCells + 1) + static_cast<std::size_t>(dx)];
+    }
+    return cov_off_grid(a, b);
+  }
+  double cov_off_grid(const Site& a, const Site& b) const;
   void nearest(const Point2& q, std::size_t k, std::vector<std::uint32_t>& ids) const;
   void predict_global(const std::vector<Point2>& queries, std::vector<Prediction>& out);
   void predict_local(const Point2& anchor, const std::vector<Point2>& queries, std::vector<Prediction>& out);
@@ -90,6 +107,11 @@ class ChannelPredictor {
   AssessmentConfig cfg_;
   bool estimate_;
   ChannelParams p_;
+  // The ml estimator's likelihood (its conditioning sets are found once per
+  // sample) and its last estimate, the next fit's start.
+  VecchiaReml reml_;
+  std::optional<CovarianceEstimate> last_fit_;
+  double var_scale_ = 1.0;  // predictive variance / kriging variance (see refresh())
   // Samples in arrival order.
   std::vector<Point2> pos_;
   std::vector<Site> site_;
