@@ -18,6 +18,7 @@
 #   CAS_LOOPBACK_TOLERANCE  packets allowed per interface (default 0: strict);
 #                           RTPS packets with the sniffer, all packets without
 #   CAS_LOOPBACK_SNIFF      0 disables the sniffer (counters only)
+#   CAS_LOOPBACK_ALL_IFACES 1 also watches virtual interfaces (veth, bridges)
 #   CAS_LOOPBACK_BASELINE   0 skips the idle window, 1 forces it (default:
 #                           only without the sniffer)
 # Exit status: CMD's status if it failed, 3 if traffic left the loopback, 4 if
@@ -32,11 +33,16 @@ fi
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 tolerance="${CAS_LOOPBACK_TOLERANCE:-0}"
 
+# The interfaces that lead off the machine: those backed by a device (a NIC,
+# virtio in a VM). Virtual ones that live inside it (veth pairs, docker and
+# test bridges) carry other tests' containers and namespaces, whose DDS
+# traffic stays on the machine; CAS_LOOPBACK_ALL_IFACES=1 watches them too.
 ifaces=()
 for d in /sys/class/net/*; do
   name="$(basename "$d")"
   [ "$name" = lo ] && continue
   [ -r "$d/statistics/tx_packets" ] || continue
+  [ "${CAS_LOOPBACK_ALL_IFACES:-0}" = 1 ] || [ -e "$d/device" ] || continue
   ifaces+=("$name")
 done
 

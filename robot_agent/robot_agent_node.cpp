@@ -126,7 +126,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
                   map_writer.matched() && report_reader.matched() ? "" : "channel_emulator (maps, reports)");
     return cas_dds::kExitFailure;
   }
-  presence.ensure_unique(std::chrono::milliseconds(500));
+  presence.ensure_unique(std::chrono::milliseconds(250));
   presence.set_ready();
 
   std::uint32_t last_step = 0;
@@ -186,6 +186,13 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
           pending.pop_front();
           continue;
         }
+        // A robot that has done nothing yet and hears of a later step joined
+        // a run in progress: the run already has this robot (another process
+        // of the same run id and identity whose Hello has not reached us).
+        if (last_step == 0 && cmd.step > 1)
+          throw cas_dds::DuplicateIdentity(fmt::format(
+              "duplicate identity: this run is already at step {}, so another process runs as robot {} in it", cmd.step,
+              id));
         if (cmd.step != last_step + 1)
           return fail(fmt::format("step {} announced after step {}: steps were missed", cmd.step, last_step));
         // The reports of the previous step may trail the command (another topic).
@@ -205,6 +212,9 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
         blocked_since = {};
         last_progress = Clock::now();
       }
+    } catch (const cas_dds::DuplicateIdentity& e) {
+      fail(e.what());
+      outcome = cas_dds::kExitDuplicate;
     } catch (const std::exception& e) {
       fail(e.what());
     }
