@@ -7,7 +7,7 @@
 #include "cas/channel.hpp"
 #include "cas/fusion.hpp"
 #include "cas/world.hpp"
-#include "channel_emulator.hpp"  // InvalidMessage, validate_runs
+#include "cas/validate.hpp"
 
 namespace cas {
 namespace {
@@ -30,7 +30,8 @@ BaseStation::BaseStation(const Scenario& s)
       bound_q_(grid_.size()),
       changed_stamp_(grid_.size(), 0),
       touched_stamp_(grid_.size(), 0),
-      scratch_stamp_(grid_.size(), 0) {
+      scratch_stamp_(grid_.size(), 0),
+      bounds_(MessageBounds::of(s)) {
   for (auto& r : robots_) r.slot.assign(grid_.size(), -1);
   // No map yet: L_b = 1 everywhere, the bound is pi0^1/2 (1 - pi0)^1/2.
   const auto q0 = static_cast<std::int64_t>(std::llround(std::exp(log_error_bound(prior_, 0.0)) * kFixedScale));
@@ -40,30 +41,18 @@ BaseStation::BaseStation(const Scenario& s)
 }
 
 void BaseStation::on_outcome(const LinkReport& r) {
-  if (r.robot >= robots_.size()) throw InvalidMessage("outcome for unknown robot " + std::to_string(r.robot));
+  validate(r, bounds_);
   if (r.step != open_step_)
     throw InvalidMessage("outcome of robot " + std::to_string(r.robot) + " for step " + std::to_string(r.step) +
                          " while step " + std::to_string(open_step_) + " is open");
-  if (!grid_.valid(r.cell)) throw InvalidMessage("outcome cell " + std::to_string(r.cell) + " outside the grid");
-  if (!std::isfinite(r.power_db)) throw InvalidMessage("outcome with a non-finite power");
   outcome_[r.robot] = r;
 }
 
 void BaseStation::on_delivered(const DeliveredMap& m) {
-  if (m.robot >= robots_.size()) throw InvalidMessage("map from unknown robot " + std::to_string(m.robot));
+  validate(m, bounds_);
   if (m.step != open_step_)
     throw InvalidMessage("map of robot " + std::to_string(m.robot) + " for step " + std::to_string(m.step) +
                          " while step " + std::to_string(open_step_) + " is open");
-  if (!(m.amplitude > 0) || !std::isfinite(m.amplitude)) throw InvalidMessage("map with a non-positive amplitude");
-  if (m.poses.empty()) throw InvalidMessage("map without poses");
-  for (Cell p : m.poses)
-    if (!grid_.valid(p)) throw InvalidMessage("pose cell " + std::to_string(p) + " outside the grid");
-  const std::size_t n = validate_runs(m.cells, grid_);
-  if (m.soft.size() != n)
-    throw InvalidMessage("map has " + std::to_string(m.soft.size()) + " soft values for " + std::to_string(n) +
-                         " cells");
-  for (float z : m.soft)
-    if (!std::isfinite(z)) throw InvalidMessage("map with a non-finite soft value");
   delivered_[m.robot] = m;
 }
 
@@ -95,6 +84,8 @@ bool BaseStation::consistent(std::uint32_t i, const DeliveredMap& m, std::vector
   const Robot& r = robots_[i];
   const auto& out = outcome_[i];
   if (!out || !out->kept || out->cell != m.poses.back()) return false;
+  // The emulator derives both from one power: h = 10^(P/20), bit for bit.
+  if (m.amplitude != LinkModel::amplitude(out->power_db)) return false;
   if (m.poses.size() != m.step - records_[i].kept_step) return false;
   std::vector<Cell> fresh;
   for (Cell p : m.poses)

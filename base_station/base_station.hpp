@@ -18,6 +18,7 @@
 #include "cas/detection.hpp"
 #include "cas/grid.hpp"
 #include "cas/messages.hpp"
+#include "cas/validate.hpp"
 
 namespace cas {
 
@@ -41,11 +42,11 @@ class BaseStation {
   explicit BaseStation(const Scenario& s);
 
   // The emulator's outcome of a robot's transmission. Throws InvalidMessage
-  // if it cannot belong to the open step.
+  // if it fails cas::validate or cannot belong to the open step.
   void on_outcome(const LinkReport& r);
-  // A kept, delivered map. Shape errors throw InvalidMessage at once; a map
-  // inconsistent with the robot's history is dropped (and counted) when the
-  // step closes.
+  // A kept, delivered map. Shape errors (cas::validate) throw InvalidMessage
+  // at once; a map inconsistent with the robot's history or with its outcome
+  // (cell, amplitude) is dropped (and counted) when the step closes.
   void on_delivered(const DeliveredMap& m);
 
   std::uint32_t open_step() const { return open_step_; }
@@ -109,6 +110,7 @@ class BaseStation {
   std::uint64_t rejected_ = 0;
   double sum_bound_ = 0, sum_empirical_ = 0;
   std::uint32_t steps_closed_ = 0;
+  MessageBounds bounds_;
 };
 
 }  // namespace cas

@@ -7,18 +7,6 @@
 
 namespace cas {
 
-void write_file_atomically(const std::filesystem::path& path, const std::string& text) {
-  const auto tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error("cannot write " + tmp);
-    out << text;
-    out.flush();
-    if (!out) throw std::runtime_error("error writing " + tmp);
-  }
-  std::filesystem::rename(tmp, path);
-}
-
 ResultsWriter::ResultsWriter(const std::filesystem::path& dir, bool flush_each_step) : dir_(dir), flush_(flush_each_step) {
   std::error_code ec;
   std::filesystem::create_directories(dir_, ec);

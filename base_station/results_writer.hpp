@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "base_station.hpp"
+#include "cas/atomic_file.hpp"
 #include "cas/config.hpp"
 
 namespace cas {
@@ -31,8 +32,5 @@ class ResultsWriter {
   std::ofstream metrics_, traj_;
   StepStatus last_{};
 };
-
-// Writes `text` to `path` atomically (temporary file + rename).
-void write_file_atomically(const std::filesystem::path& path, const std::string& text);
 
 }  // namespace cas

@@ -11,18 +11,9 @@
 #include "cas/config.hpp"
 #include "cas/grid.hpp"
 #include "cas/messages.hpp"
+#include "cas/validate.hpp"  // InvalidMessage
 
 namespace cas {
-
-// A message that fails validation (the emulator and base station drop and count these).
-class InvalidMessage : public std::runtime_error {
- public:
-  using std::runtime_error::runtime_error;
-};
-
-// Checks a run list against the grid: runs sorted, disjoint, non-empty, inside.
-// Returns the number of cells. Throws InvalidMessage naming the problem.
-std::size_t validate_runs(const std::vector<CellRun>& runs, const Grid& grid);
 
 class ChannelEmulator {
  public:
@@ -38,8 +29,8 @@ class ChannelEmulator {
     std::optional<DeliveredMap> delivered;  // present iff kept
   };
   // Transmits a decision map from the robot's current cell (its last pose).
-  // Throws InvalidMessage for a malformed map (unknown robot, cells outside
-  // the grid, sizes that do not match).
+  // Throws InvalidMessage for a malformed map (cas::validate: unknown robot,
+  // step outside the run, cells outside the grid, sizes that do not match).
   Outcome transmit(const DecisionMap& m) const;
 
  private:
@@ -47,6 +38,7 @@ class ChannelEmulator {
   Grid grid_;
   ChannelField field_;
   LinkModel link_;
+  MessageBounds bounds_;
 };
 
 }  // namespace cas

@@ -6,6 +6,8 @@ add_library(cas_common STATIC
   src/planner.cpp
   src/world.cpp
   src/csv.cpp
+  src/validate.cpp
+  src/atomic_file.cpp
 )
 target_include_directories(cas_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cas_common

@@ -31,7 +31,8 @@ RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id)
       planner_(make_planner(s.planner.strategy, s, grid_, id)),
       llr_(grid_.size(), 0.0),
       S_(grid_.size(), 0.0),
-      I_(grid_.size(), 0.0) {
+      I_(grid_.size(), 0.0),
+      bounds_(MessageBounds::of(s)) {
   if (id >= s.robots.size())
     throw std::invalid_argument("robot id " + std::to_string(id) + " out of range: the scenario has " +
                                 std::to_string(s.robots.size()) + " robots (ids 0.." +
@@ -45,20 +46,34 @@ RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id)
   }
 }
 
-void RobotAgent::on_survey(const ChannelSurvey& survey) {
-  if (survey.cells.size() != survey.power_db.size())
-    throw std::invalid_argument("channel survey: cells and power_db differ in size");
-  for (std::size_t i = 0; i < survey.cells.size(); ++i) {
-    if (!grid_.valid(survey.cells[i])) throw std::invalid_argument("channel survey: cell outside the grid");
-    predictor_.add_sample(survey.cells[i], survey.power_db[i]);
-  }
-  has_survey_ = true;
+bool RobotAgent::reject(const InvalidMessage& e) {
+  ++rejected_;
+  last_rejection_ = e.what();
+  return false;
 }
 
-void RobotAgent::on_link_report(const LinkReport& r) {
-  if (r.robot != id_ && !scenario_.assessment.share_measurements) return;
-  if (!grid_.valid(r.cell) || r.step <= applied_through_) return;
+bool RobotAgent::on_survey(const ChannelSurvey& survey) {
+  if (has_survey_) return true;  // the survey is latched: a repeat
+  try {
+    validate(survey, bounds_);
+  } catch (const InvalidMessage& e) {
+    return reject(e);
+  }
+  for (std::size_t i = 0; i < survey.cells.size(); ++i) predictor_.add_sample(survey.cells[i], survey.power_db[i]);
+  has_survey_ = true;
+  return true;
+}
+
+bool RobotAgent::on_link_report(const LinkReport& r) {
+  try {
+    validate(r, bounds_);
+  } catch (const InvalidMessage& e) {
+    return reject(e);
+  }
+  if (r.robot != id_ && !scenario_.assessment.share_measurements) return true;
+  if (r.step <= applied_through_) return true;  // a repeat of an applied step
   reports_[{r.step, r.robot}] = r;
+  return true;
 }
 
 bool RobotAgent::has_reports(std::uint32_t step, const std::vector<std::uint32_t>& robots) const {

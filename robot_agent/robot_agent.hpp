@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "cas/config.hpp"
@@ -16,6 +17,7 @@
 #include "cas/messages.hpp"
 #include "cas/planner.hpp"
 #include "cas/predictor.hpp"
+#include "cas/validate.hpp"
 
 namespace cas {
 
@@ -37,13 +39,21 @@ class RobotAgent {
   std::uint32_t id() const { return id_; }
   Cell position() const { return position_; }
 
-  // The a-priori survey; required before the first planning decision.
-  void on_survey(const ChannelSurvey& survey);
+  // The a-priori survey; required before the first planning decision. A
+  // survey that fails cas::validate (a non-finite power, a cell outside the
+  // grid, sizes that differ) is dropped and counted: returns false, never
+  // throws, and the robot keeps waiting for a valid one.
+  bool on_survey(const ChannelSurvey& survey);
   bool has_survey() const { return has_survey_; }
   // A link report of any robot (the own one always matters; others only when
   // measurements are shared). Reports are buffered and applied, in robot-id
-  // order, at the start of the next act().
-  void on_link_report(const LinkReport& r);
+  // order, at the start of the next act(). One that fails cas::validate is
+  // dropped and counted (returns false).
+  bool on_link_report(const LinkReport& r);
+  // Messages dropped by on_survey and on_link_report.
+  std::uint64_t rejected_messages() const { return rejected_; }
+  // The last rejection's reason (empty if none), for the node's log.
+  const std::string& last_rejection() const { return last_rejection_; }
   // Whether the reports of `step` from all `robots` are in (own included).
   bool has_reports(std::uint32_t step, const std::vector<std::uint32_t>& robots) const;
 
@@ -63,6 +73,7 @@ class RobotAgent {
   ChannelPredictor& predictor() { return predictor_; }
 
  private:
+  bool reject(const InvalidMessage& e);  // counts it; returns false
   void apply_reports(std::uint32_t step);
   void plan(std::uint32_t step);
   void sense(std::uint32_t step);
@@ -91,6 +102,9 @@ class RobotAgent {
   Cell position_;
   bool has_survey_ = false;
   std::vector<double> llr_, S_, I_;  // per cell: LLR sum, information sum, I(S)
+  MessageBounds bounds_;
+  std::uint64_t rejected_ = 0;
+  std::string last_rejection_;
   std::vector<Cell> visited_;        // sorted cells with S > 0
   double info_total_ = 0.0;          // area * sum I(S) now
   double info_at_kept_ = 0.0;        // ... at the last kept message (C_k)
