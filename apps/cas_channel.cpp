@@ -8,15 +8,18 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <cmath>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "cas/atomic_file.hpp"
 #include "cas/channel.hpp"
 #include "cas/config.hpp"
 #include "cas/csv.hpp"
 #include "cas/detection.hpp"
 #include "cas/predictor.hpp"
+#include "cas/validate.hpp"
 
 namespace {
 
@@ -29,19 +32,34 @@ struct Samples {
   std::vector<double> value;
 };
 
-Samples read_samples(const std::string& path, const cas::Scenario& s) {
-  cas::CsvTable t;
+cas::CsvTable read_csv(const std::string& path, const std::vector<std::string>& columns) {
   try {
-    t = cas::read_numeric_csv(path, {"x_m", "y_m", "power_db"});
+    return cas::read_numeric_csv(path, columns);
   } catch (const std::runtime_error& e) {
     throw InputError(e.what());
   }
-  Samples out;
+}
+
+// Every point of a samples or query file must lie in the closed workspace.
+void check_inside(const cas::CsvTable& t, const std::string& path, const char* what, const cas::Scenario& s) {
   for (std::size_t i = 0; i < t.rows.size(); ++i) {
     const auto& r = t.rows[i];
     if (r[0] < 0 || r[1] < 0 || r[0] > s.workspace.width_m || r[1] > s.workspace.height_m)
-      throw InputError(fmt::format("{}: sample {} at ({}, {}) is outside the workspace {} x {} m", path, i + 1, r[0],
-                                   r[1], s.workspace.width_m, s.workspace.height_m));
+      throw InputError(fmt::format("{}:{}: {} at ({}, {}) is outside the workspace [0, {}] x [0, {}] m", path,
+                                   t.lines[i], what, r[0], r[1], s.workspace.width_m, s.workspace.height_m));
+  }
+}
+
+Samples read_samples(const std::string& path, const cas::Scenario& s) {
+  const cas::CsvTable t = read_csv(path, {"x_m", "y_m", "power_db"});
+  check_inside(t, path, "sample", s);
+  Samples out;
+  for (std::size_t i = 0; i < t.rows.size(); ++i) {
+    const auto& r = t.rows[i];
+    // The same bound as every power on the wire (cas/validate.hpp).
+    if (!(std::abs(r[2]) <= cas::kMaxMessagePowerDb))
+      throw InputError(fmt::format("{}:{}: field 'power_db' {} is outside +-{} dB", path, t.lines[i], r[2],
+                                   cas::kMaxMessagePowerDb));
     out.pos.push_back({r[0], r[1]});
     out.value.push_back(r[2]);
   }
@@ -49,18 +67,23 @@ Samples read_samples(const std::string& path, const cas::Scenario& s) {
   return out;
 }
 
+// A result that is not a finite number is a failure, never a row of output.
+double finite(double v, const char* what) {
+  if (!std::isfinite(v)) throw std::runtime_error(std::string("the ") + what + " is not a finite number");
+  return v;
+}
+
 cas::PathLoss path_loss(const cas::Scenario& s) { return {s.base_station.position_m, s.channel.min_distance_m}; }
 
 int cmd_field(const cas::Scenario& s, const std::string& out) {
   const cas::Grid g(s.workspace);
   const cas::ChannelField f(s, g);
-  {
-    std::ofstream o(out + ".tmp", std::ios::binary);
-    if (!o) throw InputError("cannot write " + out);
-    o << cas::channel_field_csv(g, f);
-    if (!o.flush()) throw InputError("error writing " + out);
+  for (cas::Cell c = 0; c < g.size(); ++c) finite(f.power_db(c), "channel field");
+  try {
+    cas::write_file_atomically(out, cas::channel_field_csv(g, f));
+  } catch (const std::runtime_error& e) {
+    throw InputError(std::string("--out: ") + e.what());
   }
-  std::filesystem::rename(out + ".tmp", out);
   if (f.shadowing_stats().clipped_fraction > 0)
     std::cerr << fmt::format("cas_channel: warning: circulant embedding clipped {:.3g} of the eigenvalue mass\n",
                              f.shadowing_stats().clipped_fraction);
@@ -82,11 +105,11 @@ int cmd_fit(const cas::Scenario& s, const std::string& samples_path) {
   auto pred = make_predictor(s, smp, false);
   const cas::ChannelParams p = pred.params();
   nlohmann::json j;
-  j["K_db"] = p.K_db;
-  j["n_pl"] = p.n_pl;
-  j["xi_db"] = p.xi_db;
-  j["beta_m"] = p.beta_m;
-  j["omega_db"] = p.omega_db;
+  j["K_db"] = finite(p.K_db, "fitted K_db");
+  j["n_pl"] = finite(p.n_pl, "fitted n_pl");
+  j["xi_db"] = finite(p.xi_db, "fitted xi_db");
+  j["beta_m"] = finite(p.beta_m, "fitted beta_m");
+  j["omega_db"] = finite(p.omega_db, "fitted omega_db");
   j["samples"] = smp.pos.size();
   std::cout << j.dump(2) << "\n";
   return 0;
@@ -94,12 +117,8 @@ int cmd_fit(const cas::Scenario& s, const std::string& samples_path) {
 
 int cmd_predict(const cas::Scenario& s, const std::string& samples_path, const std::string& query_path, bool true_params) {
   const Samples smp = read_samples(samples_path, s);
-  cas::CsvTable q;
-  try {
-    q = cas::read_numeric_csv(query_path, {"x_m", "y_m"});
-  } catch (const std::runtime_error& e) {
-    throw InputError(e.what());
-  }
+  const cas::CsvTable q = read_csv(query_path, {"x_m", "y_m"});
+  check_inside(q, query_path, "query", s);
   auto pred = make_predictor(s, smp, true_params);
   const cas::LinkModel link(s.channel);
   std::ostringstream os;
@@ -109,7 +128,8 @@ int cmd_predict(const cas::Scenario& s, const std::string& samples_path, const s
     const cas::Point2 pt{r[0], r[1]};
     pred.predict(pt, {pt}, out);
     const double pc = cas::q_function((link.power_threshold_db() - out[0].mean_db) / out[0].std_db);  // eq. 13
-    os << fmt::format("{},{},{},{},{}\n", r[0], r[1], out[0].mean_db, out[0].std_db, pc);
+    os << fmt::format("{},{},{},{},{}\n", r[0], r[1], finite(out[0].mean_db, "predicted mean"),
+                      finite(out[0].std_db, "predicted standard deviation"), finite(pc, "connection probability"));
   }
   std::cout << os.str();
   return 0;
@@ -120,9 +140,8 @@ int cmd_predict(const cas::Scenario& s, const std::string& samples_path, const s
 int main(int argc, char** argv) {
   CLI::App app{"cas_channel: channel field, parameter fit and prediction"};
   app.require_subcommand(1);
-  std::string scenario_path, out, samples, query;
-  std::optional<std::uint64_t> seed;
-  bool true_params = false;
+  std::string scenario_path, out, samples, query, seed;
+  bool true_params = false, allow_large = false;
   auto* field = app.add_subcommand("field", "write the true channel field of a scenario");
   field->add_option("--scenario", scenario_path, "scenario YAML")->required();
   field->add_option("--seed", seed, "override the scenario seed");
@@ -134,6 +153,8 @@ int main(int argc, char** argv) {
   predict->add_option("--scenario", scenario_path, "scenario YAML")->required();
   predict->add_option("--samples", samples, "CSV x_m,y_m,power_db")->required();
   predict->add_option("--query", query, "CSV x_m,y_m")->required();
+  for (auto* sub : {field, fit, predict})
+    sub->add_flag("--allow-large", allow_large, "raise the scenario's resource ceiling 64-fold (README: limits)");
   predict->add_flag("--true-params", true_params, "use the scenario's xi, beta, omega instead of estimating them");
   try {
     app.parse(argc, argv);
@@ -143,8 +164,13 @@ int main(int argc, char** argv) {
   }
   try {
     std::vector<std::string> overrides;
-    if (seed) overrides.push_back("seed=" + std::to_string(*seed));
-    const cas::Scenario s = cas::load_scenario(scenario_path, overrides);
+    if (!seed.empty()) {
+      if (!cas::parse_unsigned(seed))
+        throw cas::ConfigError("--seed " + seed + ": expected an integer in 0.." + std::to_string(UINT64_MAX));
+      overrides.push_back("seed=" + seed);
+    }
+    const cas::Scenario s = cas::load_scenario(
+        scenario_path, overrides, allow_large ? cas::ResourceLimits::large() : cas::ResourceLimits{});
     if (*field) return cmd_field(s, out);
     if (*fit) return cmd_fit(s, samples);
     return cmd_predict(s, samples, query, true_params);

@@ -25,6 +25,7 @@
 namespace {
 
 using Clock = std::chrono::steady_clock;
+constexpr int kMaxJobs = 1024;  // --jobs
 
 struct DumpRequest {
   std::uint32_t robot = 0, step = 0;
@@ -33,19 +34,14 @@ struct DumpRequest {
 std::optional<DumpRequest> parse_dump(const std::string& spec, const cas::Scenario& s) {
   if (spec.empty()) return std::nullopt;
   const auto colon = spec.find(':');
-  DumpRequest d;
-  try {
-    if (colon == std::string::npos) throw std::invalid_argument("");
-    d.robot = static_cast<std::uint32_t>(std::stoul(spec.substr(0, colon)));
-    d.step = static_cast<std::uint32_t>(std::stoul(spec.substr(colon + 1)));
-  } catch (const std::exception&) {
-    throw cas::ConfigError("--dump-objective " + spec + ": expected ROBOT:STEP, e.g. 0:40");
-  }
-  if (d.robot >= s.robots.size())
-    throw cas::ConfigError("--dump-objective " + spec + ": robot " + std::to_string(d.robot) + " does not exist");
-  if (d.step < 1 || d.step >= static_cast<std::uint32_t>(s.steps))
+  const auto robot = colon == std::string::npos ? std::nullopt : cas::parse_unsigned(spec.substr(0, colon));
+  const auto step = colon == std::string::npos ? std::nullopt : cas::parse_unsigned(spec.substr(colon + 1));
+  if (!robot || !step) throw cas::ConfigError("--dump-objective " + spec + ": expected ROBOT:STEP, e.g. 0:40");
+  if (*robot >= s.robots.size())
+    throw cas::ConfigError("--dump-objective " + spec + ": robot " + std::to_string(*robot) + " does not exist");
+  if (*step < 1 || *step >= static_cast<std::uint64_t>(s.steps))
     throw cas::ConfigError("--dump-objective " + spec + ": step must be in 1.." + std::to_string(s.steps - 1));
-  return d;
+  return DumpRequest{static_cast<std::uint32_t>(*robot), static_cast<std::uint32_t>(*step)};
 }
 
 std::vector<std::string> split_list(const std::string& s) {
@@ -170,12 +166,11 @@ int run_montecarlo(const cas::Scenario& s, const std::vector<std::string>& strat
 
 int main(int argc, char** argv) {
   CLI::App app{"cas_sim: single-process simulator of communication-aware surveillance"};
-  std::string scenario_path, out_dir, strategy, dump_spec;
-  std::optional<std::uint64_t> seed;
+  std::string scenario_path, out_dir, strategy, dump_spec, seed;
   std::optional<int> steps;
   std::vector<std::string> sets;
   int runs = 0, jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  bool describe = false, maps = false, no_maps = false, quiet = false, verbose = false;
+  bool describe = false, maps = false, no_maps = false, quiet = false, verbose = false, allow_large = false;
   app.add_option("--scenario", scenario_path, "scenario YAML file")->required();
   app.add_option("--seed", seed, "override the scenario seed (the first seed with --runs)");
   app.add_option("--steps", steps, "override the number of steps");
@@ -188,6 +183,8 @@ int main(int argc, char** argv) {
   app.add_flag("--maps", maps, "always write maps.csv and field.csv (default: up to 400k cells)");
   app.add_flag("--no-maps", no_maps, "never write maps.csv and field.csv");
   app.add_flag("--describe", describe, "print the scenario (after overrides) as JSON and exit; runs nothing");
+  app.add_flag("--allow-large", allow_large,
+               "raise the resource ceiling (memory, work, output) 64-fold: see README, Bad input and limits");
   app.add_flag("--quiet", quiet, "no progress line, no summary line");
   app.add_flag("--verbose", verbose, "log every step");
   try {
@@ -205,18 +202,39 @@ int main(int argc, char** argv) {
   std::optional<DumpRequest> dump;
   std::vector<std::string> strategies;
   try {
+    const cas::ResourceLimits limits = allow_large ? cas::ResourceLimits::large() : cas::ResourceLimits{};
     std::vector<std::string> overrides = sets;
-    if (seed) overrides.push_back("seed=" + std::to_string(*seed));
+    if (!seed.empty()) {
+      if (!cas::parse_unsigned(seed))
+        throw cas::ConfigError("--seed " + seed + ": expected an integer in 0.." + std::to_string(UINT64_MAX));
+      overrides.push_back("seed=" + seed);
+    }
     if (steps) overrides.push_back("steps=" + std::to_string(*steps));
     strategies = split_list(strategy);
     if (strategies.size() > 1 && runs == 0)
       throw cas::ConfigError("--strategy " + strategy + ": a list of strategies needs --runs N");
     if (strategies.size() == 1) overrides.push_back("planner.strategy=" + strategies[0]);
-    s = cas::load_scenario(scenario_path, overrides);
-    for (const auto& st : strategies) cas::parse_scenario("", "--strategy", {"planner.strategy=" + st});
+    s = cas::load_scenario(scenario_path, overrides, limits);
+    // Each strategy of a list with this scenario (a lawnmower needs lanes a cell apart).
+    for (const auto& st : strategies) {
+      auto with = overrides;
+      with.push_back("planner.strategy=" + st);
+      cas::load_scenario(scenario_path, with, limits);
+    }
     if (strategies.empty()) strategies = {s.planner.strategy};
     dump = parse_dump(dump_spec, s);
     if (dump && runs) throw cas::ConfigError("--dump-objective applies to a single run, not to --runs");
+    if (runs) {
+      if (jobs > kMaxJobs)
+        throw cas::ConfigError("--jobs " + std::to_string(jobs) + ": at most " + std::to_string(kMaxJobs) +
+                               " parallel runs");
+      const double total = static_cast<double>(runs) * static_cast<double>(strategies.size());
+      jobs = static_cast<int>(std::min<double>(jobs, total));  // no idle threads
+      cas::check_resources(s, limits, total, jobs);
+    }
+    std::error_code ec;
+    if (!out_dir.empty() && std::filesystem::exists(out_dir, ec) && !std::filesystem::is_directory(out_dir, ec))
+      throw cas::ConfigError("--out " + out_dir + ": exists and is not a folder");
   } catch (const cas::ConfigError& e) {
     spdlog::error("{}", e.what());
     return 2;

@@ -3,7 +3,9 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -29,7 +31,11 @@ struct Origins {
   std::set<std::string> overridden;
 
   std::string where(const std::string& key) const {
-    if (overridden.count(key)) return "--set " + key;
+    // A key set by --set, or inside a value that --set replaced.
+    for (std::string k = key;; k = k.substr(0, k.rfind('.'))) {
+      if (overridden.count(k)) return "--set " + k;
+      if (k.find('.') == std::string::npos) break;
+    }
     auto it = line.find(key);
     if (it != line.end() && it->second > 0) return file + ":" + std::to_string(it->second);
     return file;
@@ -69,7 +75,7 @@ class Reader {
     };
     out.visit(field);
     for (const auto& kv : n) {
-      const std::string k = kv.first.as<std::string>();
+      const std::string k = kv.first.Scalar();  // a plain, unique key: check_tree
       if (!known.count(k)) {
         std::string list;
         for (const auto& s : known) list += (list.empty() ? "" : ", ") + s;
@@ -96,9 +102,10 @@ class Reader {
     out = scalar<int>(n, key, "an integer");
   }
   void read_value(const YAML::Node& n, const std::string& key, std::uint64_t& out) {
-    if (n.IsScalar() && !n.Scalar().empty() && n.Scalar()[0] == '-')
-      o_.fail(key, "expected a non-negative integer, got '" + n.Scalar() + "'");
-    out = scalar<std::uint64_t>(n, key, "a non-negative integer");
+    if (!n.IsScalar()) o_.fail(key, "expected a non-negative integer");
+    const auto v = parse_unsigned(n.Scalar());
+    if (!v) o_.fail(key, "expected a non-negative integer up to " + std::to_string(UINT64_MAX) + ", got '" + n.Scalar() + "'");
+    out = *v;
   }
   void read_value(const YAML::Node& n, const std::string& key, bool& out) {
     out = scalar<bool>(n, key, "true or false");
@@ -155,42 +162,101 @@ class Writer {
   YAML::Emitter& e_;
 };
 
+// Before anything is read: every key a plain scalar and unique in its
+// mapping, no explicit tags, and a bounded number of nodes (aliases can make a
+// small file a huge tree). `origin` is the file (with lines) or "--set KEY".
+class TreeCheck {
+ public:
+  TreeCheck(std::string origin, bool lines) : origin_(std::move(origin)), lines_(lines) {}
+  void run(const YAML::Node& n, const std::string& key) {
+    if (++nodes_ > kMaxNodes)
+      throw ConfigError(origin_ + ": more than " + std::to_string(kMaxNodes) + " YAML nodes (aliases?)");
+    check_tag(n, key);
+    if (n.IsMap()) {
+      std::map<std::string, int> seen;
+      for (const auto& kv : n) {
+        const std::string where = key.empty() ? "(top level)" : key;
+        if (!kv.first.IsScalar())
+          fail(kv.first, where, "a key must be a plain name, not a list or a mapping");
+        const std::string k = kv.first.Scalar();
+        check_tag(kv.first, join(key, k));
+        const int line = kv.first.Mark().line + 1;
+        auto [it, fresh] = seen.emplace(k, line);
+        if (!fresh) fail(kv.first, join(key, k), "duplicate key (first at line " + std::to_string(it->second) + ")");
+        run(kv.second, join(key, k));
+      }
+    } else if (n.IsSequence()) {
+      for (std::size_t i = 0; i < n.size(); ++i) run(n[i], join(key, std::to_string(i)));
+    }
+  }
+
+ private:
+  static constexpr std::size_t kMaxNodes = 1000000;
+  void check_tag(const YAML::Node& n, const std::string& key) const {
+    const std::string& t = n.Tag();
+    if (!t.empty() && t != "?" && t != "!") fail(n, key, "explicit YAML tags are not supported (got '" + t + "')");
+  }
+  [[noreturn]] void fail(const YAML::Node& n, const std::string& key, const std::string& msg) const {
+    std::string at = origin_;
+    if (lines_ && n.Mark().line >= 0) at += ":" + std::to_string(n.Mark().line + 1);
+    throw ConfigError(at + ": key '" + key + "': " + msg);
+  }
+  std::string origin_;
+  bool lines_;
+  std::size_t nodes_ = 0;
+};
+
+// YAML text -> exactly one document (an empty text is a null document).
+YAML::Node load_one_document(const std::string& text, const std::string& origin) {
+  std::vector<YAML::Node> docs;
+  try {
+    docs = YAML::LoadAll(text);
+  } catch (const YAML::ParserException& e) {
+    throw ConfigError(origin + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(origin + ": not valid YAML: " + e.msg);
+  }
+  if (docs.size() > 1) {
+    const int line = docs[1].Mark().line;
+    throw ConfigError(origin + (line >= 0 ? ":" + std::to_string(line + 1) : std::string()) +
+                      ": a second YAML document ('---'); a scenario is one document");
+  }
+  return docs.empty() ? YAML::Node() : docs[0];
+}
+
 // --set a.b.c=value: the value is parsed as YAML (numbers, lists, booleans).
 void apply_override(YAML::Node& root, const std::string& spec, Origins& o) {
   const auto eq = spec.find('=');
   if (eq == std::string::npos || eq == 0)
     throw ConfigError("--set " + spec + ": expected KEY=VALUE with a dotted key, e.g. workspace.cell_m=0.25");
   const std::string key = spec.substr(0, eq);
-  YAML::Node value;
-  try {
-    value = YAML::Load(spec.substr(eq + 1));
-  } catch (const YAML::Exception& e) {
-    throw ConfigError("--set " + key + ": value is not valid YAML: " + e.msg);
-  }
+  const YAML::Node value = load_one_document(spec.substr(eq + 1), "--set " + key);
+  TreeCheck("--set " + key, false).run(value, key);
   std::vector<std::string> parts;
   std::stringstream ss(key);
   for (std::string p; std::getline(ss, p, '.');) {
     if (p.empty()) throw ConfigError("--set " + key + ": empty component in the dotted key");
     parts.push_back(p);
   }
+  if (key.back() == '.') throw ConfigError("--set " + key + ": empty component in the dotted key");
   YAML::Node cur = root;
+  std::string prefix;
   for (std::size_t i = 0; i < parts.size(); ++i) {
     const std::string& p = parts[i];
     const bool last = i + 1 == parts.size();
+    if (cur.IsScalar())
+      throw ConfigError("--set " + key + ": '" + prefix + "' is a value, not a mapping or a list, so it has no '" + p +
+                        "'");
     if (cur.IsSequence()) {
-      std::size_t idx = 0;
-      try {
-        idx = std::stoul(p);
-      } catch (...) {
-        throw ConfigError("--set " + key + ": '" + p + "' must be a list index");
-      }
-      if (idx >= cur.size())
+      const auto idx = parse_unsigned(p);
+      if (!idx) throw ConfigError("--set " + key + ": '" + p + "' must be a list index (digits only)");
+      if (*idx >= cur.size())
         throw ConfigError("--set " + key + ": index " + p + " is past the end of the list (" +
                           std::to_string(cur.size()) + " items)");
       if (last) {
-        cur[idx] = value;
+        cur[*idx] = value;
       } else {
-        YAML::Node next = cur[idx];
+        YAML::Node next = cur[*idx];
         cur.reset(next);
       }
     } else {
@@ -202,6 +268,7 @@ void apply_override(YAML::Node& root, const std::string& spec, Origins& o) {
         cur.reset(next);
       }
     }
+    prefix = join(prefix, p);
   }
   o.overridden.insert(key);
 }
@@ -215,21 +282,124 @@ std::string num(double v) {
   os << v;
   return os.str();
 }
+std::string fmt_g(double v) {
+  std::ostringstream os;
+  os.precision(3);
+  os << v;
+  return os.str();
+}
 
-void validate(const Scenario& s, const Origins& o) {
+constexpr double kMinLengthM = 1e-6;       // a micrometre
+constexpr double kMaxLengthM = 1e7;        // ten thousand kilometres
+constexpr double kMinInformation = 1e-9;   // A^2 / sigma^2 per look
+constexpr double kMaxInformation = 1e6;
+
+// Geometry of the resource estimate: cells of the grid and of a disk.
+struct Footprint {
+  double cells = 0, robots = 0, steps = 0;
+  double sensing_disk = 0, motion_disk = 0;  // offsets per disk
+  double samples = 0;                        // per robot predictor, at most
+  double neighbourhood = 0;
+};
+
+Footprint footprint(const Scenario& s) {
+  Footprint f;
+  const auto& w = s.workspace;
+  const double nx = std::round(w.width_m / w.cell_m), ny = std::round(w.height_m / w.cell_m);
+  f.cells = nx * ny;
+  f.robots = static_cast<double>(s.robots.size());
+  f.steps = s.steps;
+  // Grid::disk scans a square of half side min(r / h, nx + ny) + 2 cells.
+  auto disk = [&](double radius_m) {
+    const double r = std::min(radius_m / w.cell_m, nx + ny) + 2;
+    return std::min(4 * r * r, 3.2 * (r + 1) * (r + 1));
+  };
+  f.sensing_disk = disk(s.sensing.range_m);
+  f.motion_disk = disk(s.motion.d_max_m);
+  const double survey = std::round(s.assessment.prior_fraction * f.cells);
+  f.samples = std::min<double>(s.assessment.max_trend_samples,
+                               survey + f.steps * (s.assessment.share_measurements ? f.robots : 1));
+  f.neighbourhood = s.assessment.neighbourhood;
+  return f;
+}
+
+std::string human_bytes(double b) {
+  const char* unit[] = {"B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"};
+  int u = 0;
+  while (b >= 1024 && u < 6) b /= 1024, ++u;
+  return fmt_g(b) + " " + unit[u];
+}
+
+// Checks one run's estimate against the limits; `fail(key, message)` throws.
+template <class Fail>
+void check_footprint(const Scenario& s, const ResourceLimits& lim, double runs, double parallel, Fail fail) {
+  const Footprint f = footprint(s);
+  const ResourceEstimate e = estimate_resources(s, runs, parallel);
+  const std::string raise = "; a smaller scenario, or --allow-large (cas_sim, cas_channel) raises the limit 64-fold";
+  // Which key dominates: the largest term of the estimate, each relative to
+  // the paper scenario where a multiplier is shared.
+  auto pick = [](std::initializer_list<std::pair<const char*, double>> terms) {
+    const char* best = terms.begin()->first;
+    double v = -1;
+    for (const auto& [k, x] : terms)
+      if (x > v) v = x, best = k;
+    return best;
+  };
+  if (e.memory_bytes > lim.memory_bytes) {
+    const char* key = pick({{"workspace.cell_m", f.cells * 100},
+                            {"robots", f.cells * 32 * f.robots},
+                            {"sensing.range_m", f.robots * f.sensing_disk * 48},
+                            {"motion.d_max_m", f.robots * f.motion_disk * 48},
+                            {"assessment.max_trend_samples", f.robots * 8 * f.samples * f.samples}});
+    fail(key, "the scenario needs about " + human_bytes(e.memory_bytes) + " of memory (" + fmt_g(f.cells) +
+                  " cells, " + fmt_g(f.robots) + " robots, sensing disk of " + fmt_g(f.sensing_disk) +
+                  " cells, motion disk of " + fmt_g(f.motion_disk) + "), above the limit of " +
+                  human_bytes(lim.memory_bytes) + raise);
+  }
+  if (e.work > lim.work) {
+    const double step_cost = f.motion_disk * f.sensing_disk, field = f.cells * 40;
+    const char* key = field > f.steps * f.robots * step_cost
+                          ? "workspace.cell_m"
+                          : pick({{"steps", f.steps / 150},
+                                  {"robots", f.robots / 3},
+                                  {"sensing.range_m", f.sensing_disk / 160},
+                                  {"motion.d_max_m", f.motion_disk / 80},
+                                  {"assessment.neighbourhood", f.neighbourhood / 24}});
+    fail(key, "the scenario needs about " + fmt_g(e.work) + " operations (" + fmt_g(runs) + " run(s) of " +
+                  fmt_g(f.steps) + " steps x " + fmt_g(f.robots) + " robots, motion disk " + fmt_g(f.motion_disk) +
+                  " x sensing disk " + fmt_g(f.sensing_disk) + " cells per robot-step), above the limit of " +
+                  fmt_g(lim.work) + raise);
+  }
+  if (e.output_bytes > lim.output_bytes)
+    fail(f.steps / 150 >= f.robots / 3 ? "steps" : "robots",
+         "the results would be about " + human_bytes(e.output_bytes) + " (" + fmt_g(runs) + " run(s) of " +
+             fmt_g(f.steps) + " steps x " + fmt_g(f.robots) + " robots), above the limit of " +
+             human_bytes(lim.output_bytes) + raise);
+}
+
+void validate(const Scenario& s, const Origins& o, const ResourceLimits& limits) {
   if (s.steps < 1) o.fail("steps", "must be at least 1 (got " + std::to_string(s.steps) + ")");
   const auto& w = s.workspace;
-  if (!(w.cell_m > 0)) o.fail("workspace.cell_m", "must be > 0 (got " + num(w.cell_m) + ")");
+  if (!(w.cell_m >= kMinLengthM && w.cell_m <= kMaxLengthM))
+    o.fail("workspace.cell_m", w.cell_m > 0 ? "must be in [" + num(kMinLengthM) + ", " + num(kMaxLengthM) +
+                                                  "] m (got " + num(w.cell_m) + ")"
+                                            : "must be > 0 (got " + num(w.cell_m) + ")");
   if (!(w.width_m > 0)) o.fail("workspace.width_m", "must be > 0 (got " + num(w.width_m) + ")");
   if (!(w.height_m > 0)) o.fail("workspace.height_m", "must be > 0 (got " + num(w.height_m) + ")");
   for (auto [key, len] : {std::pair<const char*, double>{"workspace.width_m", w.width_m},
                           {"workspace.height_m", w.height_m}}) {
+    if (len > kMaxLengthM) o.fail(key, "at most " + num(kMaxLengthM) + " m (got " + num(len) + ")");
     const double cells = len / w.cell_m;
+    if (std::round(cells) < 1)
+      o.fail(key, "must hold at least one cell of cell_m " + num(w.cell_m) + " (got " + num(len) + ")");
     if (std::abs(cells - std::round(cells)) > 1e-6 * std::max(1.0, cells))
       o.fail(key, "must be a whole number of cells of cell_m " + num(w.cell_m) + " (got " + num(len) + ")");
     if (std::round(cells) > 65535)
       o.fail(key, "more than 65535 cells along one side (got " + num(std::round(cells)) + ")");
   }
+  for (double v : s.base_station.position_m)
+    if (!(std::abs(v) <= kMaxLengthM))
+      o.fail("base_station.position_m", "coordinates must be within +-" + num(kMaxLengthM) + " m");
   if (s.targets.density < 0 || s.targets.density > 1)
     o.fail("targets.density", "must be a probability in [0, 1] (got " + num(s.targets.density) + ")");
   for (std::size_t i = 0; i < s.targets.positions_m.size(); ++i)
@@ -238,29 +408,79 @@ void validate(const Scenario& s, const Origins& o) {
   if (!(s.prior > 0 && s.prior < 1))
     o.fail("prior", "must be a probability in (0, 1) (got " + num(s.prior) + ")");
   if (s.robots.empty()) o.fail("robots", "at least one robot is needed");
+  if (s.robots.size() > kMaxRobots)
+    o.fail("robots", "at most " + std::to_string(kMaxRobots) + " robots (got " + std::to_string(s.robots.size()) + ")");
   for (std::size_t i = 0; i < s.robots.size(); ++i)
     if (!inside(s, s.robots[i].start_m))
       o.fail("robots." + std::to_string(i) + ".start_m",
              "robot " + std::to_string(i) + " starts outside the workspace [0, " + num(w.width_m) + ") x [0, " +
                  num(w.height_m) + ")");
-  if (s.robots.size() > 4096) o.fail("robots", "at most 4096 robots");
   if (!(s.motion.d_max_m >= w.cell_m))
     o.fail("motion.d_max_m", "must be at least one cell (" + num(w.cell_m) + " m), got " + num(s.motion.d_max_m));
   const auto& se = s.sensing;
   if (!(se.A > 0)) o.fail("sensing.A", "must be > 0 (got " + num(se.A) + ")");
+  if (!(se.A <= 1e6)) o.fail("sensing.A", "at most 1e6 (got " + num(se.A) + ")");
   if (!(se.nu >= 0)) o.fail("sensing.nu", "must be >= 0 (got " + num(se.nu) + ")");
   if (!(se.epsilon > 0)) o.fail("sensing.epsilon", "must be > 0 (got " + num(se.epsilon) + ")");
   if (!(se.range_m > 0)) o.fail("sensing.range_m", "must be > 0 (got " + num(se.range_m) + ")");
+  {
+    // The information per look, w = A^2 / (nu d^2 + epsilon), between the
+    // disk's centre and its edge: positive (or nothing is ever learned and the
+    // maps stop growing) and small enough that sums over a run stay finite.
+    const double w_max = se.A * se.A / se.epsilon;
+    const double edge = std::min(se.range_m, std::hypot(w.width_m, w.height_m));
+    const double w_min = se.A * se.A / (se.nu * edge * edge + se.epsilon);
+    if (!(w_max <= kMaxInformation))
+      o.fail("sensing.epsilon", "the information per look A^2/epsilon = " + num(w_max) + " exceeds " +
+                                    num(kMaxInformation) + " (A " + num(se.A) + ", epsilon " + num(se.epsilon) + ")");
+    if (!(w_min >= kMinInformation))
+      o.fail(se.nu * edge * edge > se.epsilon ? "sensing.nu" : "sensing.A",
+             "the information per look A^2/(nu d^2 + epsilon) at the disk's edge is " + num(w_min) + ", below " +
+                 num(kMinInformation) + ": nothing would be learned");
+  }
   const auto& c = s.channel;
   if (!(c.xi_db >= 0)) o.fail("channel.xi_db", "must be >= 0 (got " + num(c.xi_db) + ")");
   if (!(c.beta_m > 0)) o.fail("channel.beta_m", "must be > 0 (got " + num(c.beta_m) + ")");
+  if (!(c.beta_m <= kMaxLengthM)) o.fail("channel.beta_m", "at most " + num(kMaxLengthM) + " m");
   if (!(c.omega_db > 0)) o.fail("channel.omega_db", "must be > 0 (got " + num(c.omega_db) + ")");
   if (!(c.min_distance_m > 0)) o.fail("channel.min_distance_m", "must be > 0 (got " + num(c.min_distance_m) + ")");
+  if (!(c.min_distance_m >= kMinLengthM && c.min_distance_m <= kMaxLengthM))
+    o.fail("channel.min_distance_m", "must be in [" + num(kMinLengthM) + ", " + num(kMaxLengthM) + "] m");
+  {
+    // Every power of the field stays within +-kMaxFieldPowerDb: path loss over
+    // the distances the workspace spans, and ten standard deviations of
+    // shadowing and multipath.
+    const auto& b = s.base_station.position_m;
+    const double far = std::hypot(std::max(std::abs(b[0]), std::abs(w.width_m - b[0])),
+                                  std::max(std::abs(b[1]), std::abs(w.height_m - b[1])));
+    const double log_span = std::max(std::abs(std::log10(c.min_distance_m)),
+                                     std::abs(std::log10(std::max(far, c.min_distance_m))));
+    const std::pair<const char*, double> terms[] = {{"channel.K_db", std::abs(c.K_db)},
+                                                    {"channel.n_pl", 10 * std::abs(c.n_pl) * log_span},
+                                                    {"channel.xi_db", 10 * c.xi_db},
+                                                    {"channel.omega_db", 10 * c.omega_db}};
+    double total = 0;
+    const std::pair<const char*, double>* big = &terms[0];
+    for (const auto& t : terms) {
+      total += t.second;
+      if (t.second > big->second) big = &t;
+    }
+    if (!(total <= kMaxFieldPowerDb))
+      o.fail(big->first, "the channel power could reach " + num(total) + " dB (|K_db| + 10 |n_pl| log10 of the "
+                         "distances + 10 (xi_db + omega_db)), beyond +-" + num(kMaxFieldPowerDb) + " dB");
+    if (!(std::abs(c.noise_db) <= kMaxFieldPowerDb))
+      o.fail("channel.noise_db", "must be within +-" + num(kMaxFieldPowerDb) + " dB (got " + num(c.noise_db) + ")");
+    if (!(std::abs(c.noise_db + c.snr_threshold_db) <= kMaxFieldPowerDb))
+      o.fail("channel.snr_threshold_db", "the power threshold noise_db + snr_threshold_db must be within +-" +
+                                             num(kMaxFieldPowerDb) + " dB");
+  }
   const auto& a = s.assessment;
   if (a.prior_fraction < 0 || a.prior_fraction > 1)
     o.fail("assessment.prior_fraction", "must be a fraction in [0, 1] (got " + num(a.prior_fraction) + ")");
   if (a.neighbourhood < 1) o.fail("assessment.neighbourhood", "must be at least 1");
+  if (a.neighbourhood > 1024) o.fail("assessment.neighbourhood", "at most 1024");
   if (a.max_trend_samples < 2) o.fail("assessment.max_trend_samples", "must be at least 2");
+  if (a.max_trend_samples > 65536) o.fail("assessment.max_trend_samples", "at most 65536");
   const auto known = known_strategies();
   if (std::find(known.begin(), known.end(), s.planner.strategy) == known.end()) {
     std::string list;
@@ -268,38 +488,111 @@ void validate(const Scenario& s, const Origins& o) {
     o.fail("planner.strategy", "unknown strategy '" + s.planner.strategy + "' (known: " + list + ")");
   }
   if (!(s.planner.lane_spacing_m >= 0)) o.fail("planner.lane_spacing_m", "must be >= 0");
+  if (s.planner.strategy == "lawnmower") {
+    const double spacing = s.planner.lane_spacing_m > 0 ? s.planner.lane_spacing_m : 1.5 * se.range_m;
+    if (!(spacing >= w.cell_m))
+      o.fail("planner.lane_spacing_m", "lawnmower lanes " + num(spacing) + " m apart (0 = 1.5 x sensing.range_m) "
+                                       "must be at least one cell (" + num(w.cell_m) + " m)");
+  }
+  check_footprint(s, limits, 1, 1, [&](const char* key, const std::string& msg) { o.fail(key, msg); });
 }
 
 }  // namespace
 
-Scenario parse_scenario(const std::string& yaml_text, const std::string& origin,
-                        const std::vector<std::string>& overrides) {
+namespace {
+Scenario parse(const std::string& yaml_text, const std::string& origin, const std::vector<std::string>& overrides,
+               const ResourceLimits& limits, bool require_keys) {
   Origins o;
   o.file = origin;
-  YAML::Node root;
-  try {
-    root = YAML::Load(yaml_text);
-  } catch (const YAML::ParserException& e) {
-    throw ConfigError(origin + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
+  YAML::Node root = load_one_document(yaml_text, origin);
+  if (!root || root.IsNull()) {
+    if (require_keys)
+      throw ConfigError(origin + ": no scenario keys (an empty file would run the defaults; write 'seed: 1' for "
+                        "those)");
+    root = YAML::Node(YAML::NodeType::Map);
   }
-  if (!root || root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
   if (!root.IsMap()) throw ConfigError(origin + ": expected a mapping of scenario keys at the top level");
-  for (const auto& spec : overrides) apply_override(root, spec, o);
+  TreeCheck(origin, true).run(root, "");
   Scenario s;
-  Reader r(o);
-  r.read(root, "", s);
-  validate(s, o);
+  try {
+    for (const auto& spec : overrides) apply_override(root, spec, o);
+    Reader r(o);
+    r.read(root, "", s);
+  } catch (const YAML::Exception& e) {  // a safety net: every case above is checked first
+    throw ConfigError(origin + ": " + e.msg);
+  }
+  validate(s, o, limits);
+  return s;
+}
+}  // namespace
+
+Scenario parse_scenario(const std::string& yaml_text, const std::string& origin,
+                        const std::vector<std::string>& overrides, const ResourceLimits& limits) {
+  return parse(yaml_text, origin, overrides, limits, false);
+}
+
+Scenario load_scenario(const std::string& path, const std::vector<std::string>& overrides,
+                       const ResourceLimits& limits) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw ConfigError(path + ": is a folder, not a scenario file");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(path + ": cannot open the scenario file");
+  // A bounded read: /dev/zero or a huge file must not exhaust the memory.
+  std::string text(kMaxScenarioBytes + 1, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  if (text.size() > kMaxScenarioBytes)
+    throw ConfigError(path + ": larger than " + std::to_string(kMaxScenarioBytes >> 20) + " MiB: not a scenario file");
+  if (text.empty()) throw ConfigError(path + ": empty file (0 bytes)");
+  if (text.find('\0') != std::string::npos) throw ConfigError(path + ": not a text file (holds NUL bytes)");
+  Scenario s = parse(text, path, overrides, limits, true);
+  s.name = std::filesystem::path(path).stem().string();
   return s;
 }
 
-Scenario load_scenario(const std::string& path, const std::vector<std::string>& overrides) {
-  std::ifstream in(path);
-  if (!in) throw ConfigError(path + ": cannot open the scenario file");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  Scenario s = parse_scenario(ss.str(), path, overrides);
-  s.name = std::filesystem::path(path).stem().string();
-  return s;
+ResourceLimits ResourceLimits::large() {
+  ResourceLimits l;
+  l.memory_bytes *= 64;
+  l.work *= 64;
+  l.output_bytes *= 64;
+  return l;
+}
+
+ResourceEstimate estimate_resources(const Scenario& s, double runs, double parallel) {
+  const Footprint f = footprint(s);
+  ResourceEstimate e;
+  // Per cell: the field and its FFT embedding, the base station's state, and
+  // per robot its maps (LLR, S, I(S), targets) and the base station's slot.
+  const double per_run = f.cells * (100 + 32 * f.robots) + f.robots * 48 * (f.sensing_disk + f.motion_disk) +
+                         f.robots * 8 * f.samples * f.samples;
+  e.memory_bytes = per_run * std::max(1.0, std::min(parallel, runs));
+  // Per robot-step: every candidate's sensing gain over the disk, kriging in
+  // the neighbourhood, and the base station's rebuild of the disk; per run the
+  // field's FFT.
+  const double robot_step = f.motion_disk * f.sensing_disk + f.motion_disk * f.neighbourhood +
+                            f.neighbourhood * f.neighbourhood * f.neighbourhood + 3 * f.sensing_disk;
+  e.work = runs * (f.steps * f.robots * robot_step + f.cells * 40);
+  // metrics.csv and trajectories.csv rows; maps.csv and field.csv up to 400k cells.
+  e.output_bytes = runs * (f.steps * (60 + 60 * f.robots) + (f.cells <= 400000 ? f.cells * 90 : 0));
+  return e;
+}
+
+void check_resources(const Scenario& s, const ResourceLimits& limits, double runs, double parallel) {
+  check_footprint(s, limits, runs, parallel, [&](const char* key, const std::string& msg) {
+    throw ConfigError(std::string(runs > 1 ? "--runs" : "scenario") + ": key '" + key + "': " + msg);
+  });
+}
+
+std::optional<std::uint64_t> parse_unsigned(const std::string& text) {
+  if (text.empty() || text.size() > 20) return std::nullopt;
+  std::uint64_t v = 0;
+  for (char ch : text) {
+    if (ch < '0' || ch > '9') return std::nullopt;
+    const std::uint64_t d = static_cast<std::uint64_t>(ch - '0');
+    if (v > (UINT64_MAX - d) / 10) return std::nullopt;
+    v = v * 10 + d;
+  }
+  return v;
 }
 
 std::string to_yaml(const Scenario& s) {

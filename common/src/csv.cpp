@@ -1,6 +1,7 @@
 #include "cas/csv.hpp"
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -18,15 +19,36 @@ std::vector<std::string> split(const std::string& line) {
   if (!line.empty() && line.back() == ',') out.emplace_back();
   return out;
 }
+
+// One line, at most kMaxCsvLine characters; false at the end of the input.
+bool read_line(std::istream& in, std::string& line, const std::string& path, int lineno) {
+  line.clear();
+  if (!in.good()) return false;
+  bool any = false;
+  for (int ch; (ch = in.get()) != std::char_traits<char>::eof();) {
+    any = true;
+    if (ch == '\n') return true;
+    if (line.size() >= kMaxCsvLine)
+      throw std::runtime_error(path + ":" + std::to_string(lineno) + ": line longer than " +
+                               std::to_string(kMaxCsvLine) + " characters: not a CSV file");
+    line.push_back(static_cast<char>(ch));
+  }
+  return any;
+}
 }  // namespace
 
 CsvTable read_numeric_csv(const std::string& path, const std::vector<std::string>& required) {
-  std::ifstream in(path);
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) throw std::runtime_error(path + ": is a folder, not a CSV file");
+  std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path + ": cannot open");
+  return read_numeric_csv(in, path, required);
+}
+
+CsvTable read_numeric_csv(std::istream& in, const std::string& path, const std::vector<std::string>& required) {
   std::string line;
-  int lineno = 0;
-  if (!std::getline(in, line)) throw std::runtime_error(path + ": empty file (expected a header line)");
-  ++lineno;
+  int lineno = 1;
+  if (!read_line(in, line, path, lineno)) throw std::runtime_error(path + ": empty file (expected a header line)");
   const auto header = split(line);
   std::vector<std::size_t> idx;
   for (const auto& name : required) {
@@ -41,7 +63,7 @@ CsvTable read_numeric_csv(const std::string& path, const std::vector<std::string
   }
   CsvTable t;
   t.header = required;
-  while (std::getline(in, line)) {
+  while (read_line(in, line, path, lineno + 1)) {
     ++lineno;
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     const auto f = split(line);
@@ -61,7 +83,11 @@ CsvTable read_numeric_csv(const std::string& path, const std::vector<std::string
         throw std::runtime_error(path + ":" + std::to_string(lineno) + ": field '" + required[j] + "' is not a finite number: '" + s + "'");
       row.push_back(v);
     }
+    if (t.rows.size() >= kMaxCsvRows)
+      throw std::runtime_error(path + ":" + std::to_string(lineno) + ": more than " + std::to_string(kMaxCsvRows) +
+                               " rows");
     t.rows.push_back(std::move(row));
+    t.lines.push_back(lineno);
   }
   return t;
 }

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <stdexcept>
@@ -149,12 +150,45 @@ class ConfigError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// Hard limits of a scenario (README, "Bad input and limits").
+constexpr std::size_t kMaxRobots = 256;               // `robots`
+constexpr std::size_t kMaxScenarioBytes = 4u << 20;   // a scenario file: 4 MiB
+constexpr double kMaxFieldPowerDb = 500.0;            // |K_db| + path loss + 10 (xi + omega)
+
+// The resource ceiling: the loader estimates what a scenario needs (memory of
+// the grid, the robots' maps, the sensing and motion disks and the predictors;
+// inner-loop operations over all steps; bytes of output) and refuses one
+// beyond these, naming the key that dominates and the limit.
+struct ResourceLimits {
+  double memory_bytes = 4.0 * (1ull << 30);  // 4 GiB
+  double work = 2e12;                        // inner-loop operations (~1.5 ns each here: ~50 min)
+  double output_bytes = 4.0 * (1ull << 30);  // 4 GiB of CSV
+  // --allow-large: every ceiling 64 times higher.
+  static ResourceLimits large();
+};
+struct ResourceEstimate {
+  double memory_bytes = 0, work = 0, output_bytes = 0;
+};
+// What one run needs (`runs` runs, `parallel` of them at once, for Monte Carlo).
+ResourceEstimate estimate_resources(const Scenario& s, double runs = 1, double parallel = 1);
+// Throws ConfigError naming the dominant key and the limit when over.
+void check_resources(const Scenario& s, const ResourceLimits& limits, double runs = 1, double parallel = 1);
+
 // Loads and validates a scenario. `overrides` are "dotted.key=yaml_value"
-// strings (the --set flag), applied before validation. Throws ConfigError.
-Scenario load_scenario(const std::string& path, const std::vector<std::string>& overrides = {});
-// Parses a scenario from YAML text (`origin` names it in messages).
+// strings (the --set flag), applied before validation. Throws ConfigError for
+// a file that is missing, not a regular file, empty, larger than
+// kMaxScenarioBytes, not one YAML document of plain keys, invalid, or beyond
+// `limits`.
+Scenario load_scenario(const std::string& path, const std::vector<std::string>& overrides = {},
+                       const ResourceLimits& limits = {});
+// Parses a scenario from YAML text (`origin` names it in messages); empty
+// text gives the defaults.
 Scenario parse_scenario(const std::string& yaml_text, const std::string& origin,
-                        const std::vector<std::string>& overrides = {});
+                        const std::vector<std::string>& overrides = {}, const ResourceLimits& limits = {});
+
+// A whole decimal number without sign, spaces or suffix that fits 64 bits
+// ("18446744073709551615" yes; "-1", "1x", "2^64", "" no).
+std::optional<std::uint64_t> parse_unsigned(const std::string& text);
 // The scenario as YAML, every key written (defaults included).
 std::string to_yaml(const Scenario& s);
 

@@ -3,6 +3,7 @@
 // iy * nx + ix. Positions of robots are cells.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <optional>
@@ -43,10 +44,10 @@ class Grid {
   Point2 centre(Cell c) const { return {(ix(c) + 0.5) * cell_m_, (iy(c) + 0.5) * cell_m_}; }
   // The cell containing a point, if the point is inside the workspace.
   std::optional<Cell> cell_at(const Point2& p) const {
-    const int i = static_cast<int>(std::floor(p[0] / cell_m_));
-    const int j = static_cast<int>(std::floor(p[1] / cell_m_));
-    if (!contains(i, j)) return std::nullopt;
-    return index(i, j);
+    const double x = std::floor(p[0] / cell_m_), y = std::floor(p[1] / cell_m_);
+    // Compared as doubles before any cast (NaN fails both tests).
+    if (!(x >= 0 && y >= 0 && x < nx_ && y < ny_)) return std::nullopt;
+    return index(static_cast<int>(x), static_cast<int>(y));
   }
   double distance_m(Cell a, Cell b) const {
     const double dx = (ix(a) - ix(b)) * cell_m_, dy = (iy(a) - iy(b)) * cell_m_;
@@ -58,7 +59,12 @@ class Grid {
   // loop over a disk uses, so results never depend on iteration order.
   std::vector<Offset> disk(double radius_m, bool inclusive) const {
     std::vector<Offset> out;
-    const int r = static_cast<int>(std::ceil(radius_m / cell_m_)) + 1;
+    // No offset of a disk larger than the grid can be used (every caller
+    // keeps only offsets inside the grid), so the scan stops at nx + ny cells:
+    // an exact result, and no overflow in the cast for any radius.
+    const double reach = std::ceil(radius_m / cell_m_);
+    if (!(reach >= 0)) return out;  // NaN or negative radius: an empty disk
+    const int r = static_cast<int>(std::min(reach, static_cast<double>(nx_) + ny_)) + 1;
     for (int dy = -r; dy <= r; ++dy)
       for (int dx = -r; dx <= r; ++dx) {
         const double d = std::sqrt(double(dx) * dx + double(dy) * dy) * cell_m_;
