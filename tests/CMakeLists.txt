@@ -25,6 +25,8 @@ cas_test(test_roles)
 cas_test(test_simulation)
 cas_test(test_cli)
 cas_test(test_montecarlo)
+cas_test(test_bad_input)
+cas_test(test_validate)
 
 # End-to-end tests of the distributed system (one DDS domain per case).
 if(CAS_BUILD_DDS)
