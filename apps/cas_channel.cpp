@@ -19,53 +19,11 @@
 #include "cas/csv.hpp"
 #include "cas/detection.hpp"
 #include "cas/predictor.hpp"
-#include "cas/validate.hpp"
+#include "channel_inputs.hpp"
 
 namespace {
 
-struct InputError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
-struct Samples {
-  std::vector<cas::Point2> pos;
-  std::vector<double> value;
-};
-
-cas::CsvTable read_csv(const std::string& path, const std::vector<std::string>& columns) {
-  try {
-    return cas::read_numeric_csv(path, columns);
-  } catch (const std::runtime_error& e) {
-    throw InputError(e.what());
-  }
-}
-
-// Every point of a samples or query file must lie in the closed workspace.
-void check_inside(const cas::CsvTable& t, const std::string& path, const char* what, const cas::Scenario& s) {
-  for (std::size_t i = 0; i < t.rows.size(); ++i) {
-    const auto& r = t.rows[i];
-    if (r[0] < 0 || r[1] < 0 || r[0] > s.workspace.width_m || r[1] > s.workspace.height_m)
-      throw InputError(fmt::format("{}:{}: {} at ({}, {}) is outside the workspace [0, {}] x [0, {}] m", path,
-                                   t.lines[i], what, r[0], r[1], s.workspace.width_m, s.workspace.height_m));
-  }
-}
-
-Samples read_samples(const std::string& path, const cas::Scenario& s) {
-  const cas::CsvTable t = read_csv(path, {"x_m", "y_m", "power_db"});
-  check_inside(t, path, "sample", s);
-  Samples out;
-  for (std::size_t i = 0; i < t.rows.size(); ++i) {
-    const auto& r = t.rows[i];
-    // The same bound as every power on the wire (cas/validate.hpp).
-    if (!(std::abs(r[2]) <= cas::kMaxMessagePowerDb))
-      throw InputError(fmt::format("{}:{}: field 'power_db' {} is outside +-{} dB", path, t.lines[i], r[2],
-                                   cas::kMaxMessagePowerDb));
-    out.pos.push_back({r[0], r[1]});
-    out.value.push_back(r[2]);
-  }
-  if (out.pos.size() < 3) throw InputError(path + ": at least 3 samples are needed, got " + std::to_string(out.pos.size()));
-  return out;
-}
+using cas::InputError;
 
 // A result that is not a finite number is a failure, never a row of output.
 double finite(double v, const char* what) {
@@ -90,7 +48,7 @@ int cmd_field(const cas::Scenario& s, const std::string& out) {
   return 0;
 }
 
-cas::ChannelPredictor make_predictor(const cas::Scenario& s, const Samples& smp, bool true_params) {
+cas::ChannelPredictor make_predictor(const cas::Scenario& s, const cas::ChannelSamples& smp, bool true_params) {
   cas::AssessmentConfig a = s.assessment;
   a.max_trend_samples = std::max<int>(a.max_trend_samples, static_cast<int>(smp.pos.size()));
   std::optional<cas::ChannelParams> tp;
@@ -101,7 +59,7 @@ cas::ChannelPredictor make_predictor(const cas::Scenario& s, const Samples& smp,
 }
 
 int cmd_fit(const cas::Scenario& s, const std::string& samples_path) {
-  const Samples smp = read_samples(samples_path, s);
+  const cas::ChannelSamples smp = cas::read_channel_samples(samples_path, s);
   auto pred = make_predictor(s, smp, false);
   const cas::ChannelParams p = pred.params();
   nlohmann::json j;
@@ -116,9 +74,8 @@ int cmd_fit(const cas::Scenario& s, const std::string& samples_path) {
 }
 
 int cmd_predict(const cas::Scenario& s, const std::string& samples_path, const std::string& query_path, bool true_params) {
-  const Samples smp = read_samples(samples_path, s);
-  const cas::CsvTable q = read_csv(query_path, {"x_m", "y_m"});
-  check_inside(q, query_path, "query", s);
+  const cas::ChannelSamples smp = cas::read_channel_samples(samples_path, s);
+  const cas::CsvTable q = cas::read_channel_queries(query_path, s);
   auto pred = make_predictor(s, smp, true_params);
   const cas::LinkModel link(s.channel);
   std::ostringstream os;
