@@ -15,6 +15,25 @@ add_compile_options(-Wall -Wextra -Wpedantic -ffp-contract=off)
 option(CAS_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(CAS_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(CAS_BUILD_DDS "Build the Fast DDS nodes" ON)
+# Sanitizers and fuzzing (README, "Sanitizers and fuzzing"). The ctest tests of
+# label `sanitize` and `fuzz` configure and build such a tree themselves
+# (tests/sanitize/), so the main build needs none of these.
+option(CAS_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(CAS_FUZZ "Build the libFuzzer targets of fuzz/ (needs clang)" OFF)
+option(CAS_SANITIZE_TESTS "Register the sanitizer and fuzz tests (they build a sanitizer tree)" ON)
+if(CAS_SANITIZE)
+  # Every finding aborts the process (no recovery), so a test cannot pass over it.
+  add_compile_options(-fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined,float-cast-overflow)
+endif()
+if(CAS_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "CAS_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++-14")
+  endif()
+  # Coverage feedback from every library; only the fuzz targets link the driver.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
@@ -43,6 +62,9 @@ add_subdirectory(apps)
 if(CAS_BUILD_TESTS)
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
+endif()
+if(CAS_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 if(CAS_BUILD_BENCH)
   find_package(benchmark REQUIRED)

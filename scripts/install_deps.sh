@@ -6,6 +6,7 @@ pkgs=(
   cmake g++ make pkg-config
   libeigen3-dev libyaml-cpp-dev libfftw3-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  clang-14 libclang-rt-14-dev
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools default-jre-headless
   python3 python3-matplotlib python3-numpy
   iproute2 procps util-linux docker-compose

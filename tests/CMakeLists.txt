@@ -55,3 +55,35 @@ endif()
 # Dockerfile (no Docker engine is needed). Skipped (77) without docker-compose.
 add_test(NAME docker_compose_config COMMAND ${PROJECT_SOURCE_DIR}/docker/check.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(docker_compose_config PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS deploy)
+
+# Sanitizers and fuzzing (README, "Sanitizers and fuzzing"): one test builds a
+# separate tree with clang, ASan + UBSan and the libFuzzer targets
+# (tests/sanitize/tree.sh); the others run in it: every unit test, the
+# distributed paper run, and each fuzz target for a bounded time from its
+# committed corpus. Not registered inside that tree itself.
+if(CAS_SANITIZE_TESTS AND NOT CAS_SANITIZE)
+  set(CAS_SANITIZE_TREE ${PROJECT_BINARY_DIR}/sanitize-tree CACHE PATH "where the sanitize tests build the sanitizer tree")
+  set(CAS_SAN ${CMAKE_CURRENT_SOURCE_DIR}/sanitize)
+  add_test(NAME sanitize_build COMMAND ${CAS_SAN}/tree.sh ${PROJECT_BINARY_DIR} ${CAS_SANITIZE_TREE})
+  set_tests_properties(sanitize_build PROPERTIES LABELS "sanitize;fuzz" TIMEOUT 3600 RUN_SERIAL TRUE
+                       FIXTURES_SETUP cas_sanitize_tree)
+  add_test(NAME sanitize_unit COMMAND ${CAS_SAN}/unit.sh ${CAS_SANITIZE_TREE})
+  set_tests_properties(sanitize_unit PROPERTIES LABELS sanitize TIMEOUT 1800 RUN_SERIAL TRUE
+                       FIXTURES_REQUIRED cas_sanitize_tree)
+  if(CAS_BUILD_DDS)
+    add_test(NAME sanitize_e2e_paper COMMAND ${CMAKE_COMMAND} -E env
+             ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+             ${CMAKE_CURRENT_SOURCE_DIR}/e2e/dds_e2e.sh ${CAS_SANITIZE_TREE} paper)
+    set_tests_properties(sanitize_e2e_paper PROPERTIES LABELS "sanitize;dds;e2e" TIMEOUT 300 RUN_SERIAL TRUE
+                         FIXTURES_REQUIRED cas_sanitize_tree)
+  endif()
+  set(CAS_FUZZ_SECONDS 20 CACHE STRING "seconds each fuzz target runs in ctest")
+  set(cas_fuzz_targets fuzz_scenario_yaml fuzz_scenario_set fuzz_channel_csv)
+  if(CAS_BUILD_DDS)
+    list(APPEND cas_fuzz_targets fuzz_messages)
+  endif()
+  foreach(t ${cas_fuzz_targets})
+    add_test(NAME ${t} COMMAND ${CAS_SAN}/fuzz.sh ${CAS_SANITIZE_TREE} ${t} ${CAS_FUZZ_SECONDS})
+    set_tests_properties(${t} PROPERTIES LABELS fuzz TIMEOUT 300 FIXTURES_REQUIRED cas_sanitize_tree)
+  endforeach()
+endif()

@@ -1,0 +1,2 @@
+base: &b {position_m: [1, 2]}
+base_station: *b

@@ -1,0 +1,2 @@
+seed: !!int 1
+steps: !x 3

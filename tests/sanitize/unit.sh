@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Runs every unit test (the GoogleTest programs: equations, config, roles,
+# whole runs, command lines, bad input) of the sanitizer tree.
+#   tests/sanitize/unit.sh TREE
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+. "$here/env.sh"
+tree=$1
+start=$(date +%s)
+# The DDS, deployment and tool tests are not unit tests; the distributed paper
+# run has its own test (sanitize_e2e_paper).
+ctest --test-dir "$tree" -LE "dds|e2e|deploy|tools" -j"$(nproc)" --output-on-failure --timeout 900
+echo "sanitize: unit tests in $(( $(date +%s) - start )) s"
