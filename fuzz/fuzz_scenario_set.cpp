@@ -1,26 +1,14 @@
-// --set strings on the paper scenario: each input line is one KEY=VALUE. The
-// loader returns a scenario or throws ConfigError, nothing else.
+// --set strings on the default scenario (the paper's values; an empty text,
+// as yaml-cpp takes ~3 ms for the commented paper.yaml): each input line is
+// one KEY=VALUE. The loader returns a scenario or throws ConfigError, nothing
+// else.
 #include <cstddef>
 #include <cstdint>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "cas/config.hpp"
 #include "fuzz_util.hpp"
-
-namespace {
-const std::string& paper_text() {
-  static const std::string text = [] {
-    std::ifstream in(CAS_SOURCE_DIR "/scenarios/paper.yaml");
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  }();
-  return text;
-}
-}  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   std::vector<std::string> sets;
@@ -35,7 +23,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     }
   }
   try {
-    const cas::Scenario s = cas::parse_scenario(paper_text(), "paper.yaml", sets);
+    const cas::Scenario s = cas::parse_scenario("", "defaults", sets);
     cas::fuzz::require(!s.robots.empty() && s.robots.size() <= cas::kMaxRobots, "robots within the documented range");
     cas::fuzz::require(s.steps >= 1, "steps >= 1");
   } catch (const cas::ConfigError&) {

@@ -87,7 +87,10 @@ TEST_F(BadInput, DuplicateKeys) {
 }
 
 TEST_F(BadInput, SecondDocument) {
-  sim("--scenario " + file("two.yaml", "seed: 1\n---\nseed: 2\n"), {"two.yaml:3", "second YAML document"});
+  sim("--scenario " + file("two.yaml", "seed: 1\n---\nseed: 2\n"), {"two.yaml:2", "second YAML document"});
+  // yaml-cpp's LoadAll never returns on a stray ',' (found by fuzz_scenario_set).
+  sim("--scenario " + file("comma.yaml", ",\n"), {"comma.yaml:1", "stray ','"});
+  sim("--scenario " + kPaper + " --set x=,d=", {"--set x", "stray ','"});
   sim("--scenario " + kPaper + " --set \"$(printf 'seed=1\\n---\\n2')\"", {"--set seed", "second YAML document"});
 }
 

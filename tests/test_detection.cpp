@@ -587,10 +587,10 @@ TEST(SensingModel, DiskOfThreeMetresOnHalfMetreCells) {
     ASSERT_NE(it, model.disk().end()) << v.dx << "," << v.dy;
     EXPECT_NEAR(it->weight, v.weight, 1e-14) << v.dx << "," << v.dy;
   }
-  for (auto [dx, dy] : {std::pair{6, 0}, {0, -6}, {5, 4}, {4, 5}})  // d = 3, 3, 3.2, 3.2: outside
+  for (const auto& o : {std::pair{6, 0}, {0, -6}, {5, 4}, {4, 5}})  // d = 3, 3, 3.2, 3.2: outside
     EXPECT_TRUE(std::none_of(model.disk().begin(), model.disk().end(),
-                             [&](const DiskCell& c) { return c.dx == dx && c.dy == dy; }))
-        << dx << "," << dy;
+                             [&](const DiskCell& c) { return c.dx == o.first && c.dy == o.second; }))
+        << o.first << "," << o.second;
   EXPECT_DOUBLE_EQ(model.noise_variance(2.0), 3.0);  // 0.5 * 4 + 1
 }
 

@@ -1,6 +1,7 @@
 // YAML <-> Scenario. yaml-cpp is used in this file only.
 #include "cas/config.hpp"
 
+#include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -206,22 +207,49 @@ class TreeCheck {
   std::size_t nodes_ = 0;
 };
 
+// Counts the documents of a YAML stream (the first two), from the parser's events.
+class DocumentStarts : public YAML::EventHandler {
+ public:
+  std::vector<YAML::Mark> marks;
+  void OnDocumentStart(const YAML::Mark& m) override { marks.push_back(m); }
+  void OnDocumentEnd() override {}
+  void OnNull(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnAlias(const YAML::Mark&, YAML::anchor_t) override {}
+  void OnScalar(const YAML::Mark&, const std::string&, YAML::anchor_t, const std::string&) override {}
+  void OnSequenceStart(const YAML::Mark&, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {}
+  void OnSequenceEnd() override {}
+  void OnMapStart(const YAML::Mark&, const std::string&, YAML::anchor_t, YAML::EmitterStyle::value) override {}
+  void OnMapEnd() override {}
+};
+
 // YAML text -> exactly one document (an empty text is a null document).
-YAML::Node load_one_document(const std::string& text, const std::string& origin) {
-  std::vector<YAML::Node> docs;
+// Not YAML::LoadAll: on a stray ',' at the top level yaml-cpp 0.7 reports a
+// new document forever without reading on (found by fuzz_scenario_set), so at
+// most two documents are asked for.
+YAML::Node load_one_document(const std::string& text, const std::string& origin, bool lines) {
+  auto at = [&](const YAML::Mark& m) {
+    return lines && m.line >= 0 ? origin + ":" + std::to_string(m.line + 1) : origin;
+  };
   try {
-    docs = YAML::LoadAll(text);
+    std::istringstream in(text);
+    YAML::Parser parser(in);
+    DocumentStarts docs;
+    for (int i = 0; i < 2 && parser.HandleNextDocument(docs); ++i) {
+    }
+    if (docs.marks.size() > 1) {
+      const YAML::Mark& m = docs.marks[1];
+      if (m.pos == docs.marks[0].pos)
+        throw ConfigError(at(m) + ": not valid YAML: stray '" +
+                          (m.pos >= 0 && static_cast<std::size_t>(m.pos) < text.size() ? text.substr(m.pos, 1) : "?") +
+                          "' at the top level");
+      throw ConfigError(at(m) + ": a second YAML document ('---'); a scenario is one document");
+    }
+    return YAML::Load(text);
   } catch (const YAML::ParserException& e) {
-    throw ConfigError(origin + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg);
+    throw ConfigError(at(e.mark) + ": not valid YAML: " + e.msg);
   } catch (const YAML::Exception& e) {
     throw ConfigError(origin + ": not valid YAML: " + e.msg);
   }
-  if (docs.size() > 1) {
-    const int line = docs[1].Mark().line;
-    throw ConfigError(origin + (line >= 0 ? ":" + std::to_string(line + 1) : std::string()) +
-                      ": a second YAML document ('---'); a scenario is one document");
-  }
-  return docs.empty() ? YAML::Node() : docs[0];
 }
 
 // --set a.b.c=value: the value is parsed as YAML (numbers, lists, booleans).
@@ -230,7 +258,7 @@ void apply_override(YAML::Node& root, const std::string& spec, Origins& o) {
   if (eq == std::string::npos || eq == 0)
     throw ConfigError("--set " + spec + ": expected KEY=VALUE with a dotted key, e.g. workspace.cell_m=0.25");
   const std::string key = spec.substr(0, eq);
-  const YAML::Node value = load_one_document(spec.substr(eq + 1), "--set " + key);
+  const YAML::Node value = load_one_document(spec.substr(eq + 1), "--set " + key, false);
   TreeCheck("--set " + key, false).run(value, key);
   std::vector<std::string> parts;
   std::stringstream ss(key);
@@ -504,7 +532,7 @@ Scenario parse(const std::string& yaml_text, const std::string& origin, const st
                const ResourceLimits& limits, bool require_keys) {
   Origins o;
   o.file = origin;
-  YAML::Node root = load_one_document(yaml_text, origin);
+  YAML::Node root = load_one_document(yaml_text, origin, true);
   if (!root || root.IsNull()) {
     if (require_keys)
       throw ConfigError(origin + ": no scenario keys (an empty file would run the defaults; write 'seed: 1' for "
