@@ -71,8 +71,12 @@ if(CAS_SANITIZE_TESTS AND NOT CAS_SANITIZE)
   set_tests_properties(sanitize_unit PROPERTIES LABELS sanitize TIMEOUT 1800 RUN_SERIAL TRUE
                        FIXTURES_REQUIRED cas_sanitize_tree)
   if(CAS_BUILD_DDS)
+    # new_delete_type_mismatch=0: libfastrtps 2.9.1 itself deletes its
+    # StatisticsWriterImpl / StatisticsReaderImpl with the wrong size at
+    # shutdown (inside the library, not in this project); every other check stays on.
     add_test(NAME sanitize_e2e_paper COMMAND ${CMAKE_COMMAND} -E env
-             ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+             ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:abort_on_error=1:new_delete_type_mismatch=0
+             UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
              ${CMAKE_CURRENT_SOURCE_DIR}/e2e/dds_e2e.sh ${CAS_SANITIZE_TREE} paper)
     set_tests_properties(sanitize_e2e_paper PROPERTIES LABELS "sanitize;dds;e2e" TIMEOUT 300 RUN_SERIAL TRUE
                          FIXTURES_REQUIRED cas_sanitize_tree)
