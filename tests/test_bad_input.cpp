@@ -91,6 +91,8 @@ TEST_F(BadInput, SecondDocument) {
   // yaml-cpp's LoadAll never returns on a stray ',' (found by fuzz_scenario_set).
   sim("--scenario " + file("comma.yaml", ",\n"), {"comma.yaml:1", "stray ','"});
   sim("--scenario " + kPaper + " --set x=,d=", {"--set x", "stray ','"});
+  // An anchor that holds its own alias is a cycle (found by fuzz_scenario_yaml).
+  sim("--scenario " + file("cycle.yaml", "base_station: &b\n  position_m: *b\n"), {"cycle.yaml", "alias of itself"});
   sim("--scenario " + kPaper + " --set \"$(printf 'seed=1\\n---\\n2')\"", {"--set seed", "second YAML document"});
 }
 

@@ -169,9 +169,13 @@ class Writer {
 class TreeCheck {
  public:
   TreeCheck(std::string origin, bool lines) : origin_(std::move(origin)), lines_(lines) {}
-  void run(const YAML::Node& n, const std::string& key) {
+  void run(const YAML::Node& n, const std::string& key, int depth = 0) {
     if (++nodes_ > kMaxNodes)
       throw ConfigError(origin_ + ": more than " + std::to_string(kMaxNodes) + " YAML nodes (aliases?)");
+    // A scenario nests 4 levels (robots.0.start_m.1); an anchor holding its
+    // own alias is a cycle (found by fuzz_scenario_yaml).
+    if (depth > kMaxDepth)
+      fail(n, key.substr(0, 200), "nested deeper than " + std::to_string(kMaxDepth) + " levels (an alias of itself?)");
     check_tag(n, key);
     if (n.IsMap()) {
       std::map<std::string, int> seen;
@@ -184,15 +188,16 @@ class TreeCheck {
         const int line = kv.first.Mark().line + 1;
         auto [it, fresh] = seen.emplace(k, line);
         if (!fresh) fail(kv.first, join(key, k), "duplicate key (first at line " + std::to_string(it->second) + ")");
-        run(kv.second, join(key, k));
+        run(kv.second, join(key, k), depth + 1);
       }
     } else if (n.IsSequence()) {
-      for (std::size_t i = 0; i < n.size(); ++i) run(n[i], join(key, std::to_string(i)));
+      for (std::size_t i = 0; i < n.size(); ++i) run(n[i], join(key, std::to_string(i)), depth + 1);
     }
   }
 
  private:
   static constexpr std::size_t kMaxNodes = 1000000;
+  static constexpr int kMaxDepth = 32;
   void check_tag(const YAML::Node& n, const std::string& key) const {
     const std::string& t = n.Tag();
     if (!t.empty() && t != "?" && t != "!") fail(n, key, "explicit YAML tags are not supported (got '" + t + "')");
