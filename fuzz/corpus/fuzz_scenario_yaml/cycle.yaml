@@ -1,0 +1,2 @@
+base_station: &b
+  position_m: *b
