@@ -8,10 +8,12 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <cmath>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "cas/atomic_file.hpp"
 #include "cas/channel.hpp"
 #include "cas/config.hpp"
 #include "cas/csv.hpp"
@@ -19,36 +21,16 @@
 #include "cas/estimator.hpp"
 #include "cas/predictor.hpp"
 #include "cas/rng.hpp"
+#include "channel_inputs.hpp"
 
 namespace {
 
-struct InputError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
+using cas::InputError;
 
-struct Samples {
-  std::vector<cas::Point2> pos;
-  std::vector<double> value;
-};
-
-Samples read_samples(const std::string& path, const cas::Scenario& s) {
-  cas::CsvTable t;
-  try {
-    t = cas::read_numeric_csv(path, {"x_m", "y_m", "power_db"});
-  } catch (const std::runtime_error& e) {
-    throw InputError(e.what());
-  }
-  Samples out;
-  for (std::size_t i = 0; i < t.rows.size(); ++i) {
-    const auto& r = t.rows[i];
-    if (r[0] < 0 || r[1] < 0 || r[0] > s.workspace.width_m || r[1] > s.workspace.height_m)
-      throw InputError(fmt::format("{}: sample {} at ({}, {}) is outside the workspace {} x {} m", path, i + 1, r[0],
-                                   r[1], s.workspace.width_m, s.workspace.height_m));
-    out.pos.push_back({r[0], r[1]});
-    out.value.push_back(r[2]);
-  }
-  if (out.pos.size() < 3) throw InputError(path + ": at least 3 samples are needed, got " + std::to_string(out.pos.size()));
-  return out;
+// A result that is not a finite number is a failure, never a row of output.
+double finite(double v, const char* what) {
+  if (!std::isfinite(v)) throw std::runtime_error(std::string("the ") + what + " is not a finite number");
+  return v;
 }
 
 cas::PathLoss path_loss(const cas::Scenario& s) { return {s.base_station.position_m, s.channel.min_distance_m}; }
@@ -56,20 +38,19 @@ cas::PathLoss path_loss(const cas::Scenario& s) { return {s.base_station.positio
 int cmd_field(const cas::Scenario& s, const std::string& out) {
   const cas::Grid g(s.workspace);
   const cas::ChannelField f(s, g);
-  {
-    std::ofstream o(out + ".tmp", std::ios::binary);
-    if (!o) throw InputError("cannot write " + out);
-    o << cas::channel_field_csv(g, f);
-    if (!o.flush()) throw InputError("error writing " + out);
+  for (cas::Cell c = 0; c < g.size(); ++c) finite(f.power_db(c), "channel field");
+  try {
+    cas::write_file_atomically(out, cas::channel_field_csv(g, f));
+  } catch (const std::runtime_error& e) {
+    throw InputError(std::string("--out: ") + e.what());
   }
-  std::filesystem::rename(out + ".tmp", out);
   if (f.shadowing_stats().clipped_fraction > 0)
     std::cerr << fmt::format("cas_channel: warning: circulant embedding clipped {:.3g} of the eigenvalue mass\n",
                              f.shadowing_stats().clipped_fraction);
   return 0;
 }
 
-cas::ChannelPredictor make_predictor(const cas::Scenario& s, const Samples& smp, bool true_params) {
+cas::ChannelPredictor make_predictor(const cas::Scenario& s, const cas::ChannelSamples& smp, bool true_params) {
   cas::AssessmentConfig a = s.assessment;
   a.max_trend_samples = std::max<int>(a.max_trend_samples, static_cast<int>(smp.pos.size()));
   std::optional<cas::ChannelParams> tp;
@@ -86,8 +67,9 @@ cas::ChannelPredictor make_predictor(const cas::Scenario& s, const Samples& smp,
 constexpr std::size_t kMaxFitSamples = 20000;
 
 int cmd_fit(const cas::Scenario& s, const std::string& samples_path) {
-  const Samples smp = read_samples(samples_path, s);
+  const cas::ChannelSamples smp = cas::read_channel_samples(samples_path, s);
   nlohmann::json j;
+  cas::ChannelParams p;
   if (s.assessment.estimator == "ml") {
     const std::size_t N = smp.pos.size(), n = std::min(N, kMaxFitSamples);
     std::vector<std::size_t> order(N);
@@ -98,15 +80,19 @@ int cmd_fit(const cas::Scenario& s, const std::string& samples_path) {
     cas::VecchiaReml v(10, s.workspace.cell_m, s.workspace.width_m, s.workspace.height_m);
     for (std::size_t i = 0; i < n; ++i) v.add(smp.pos[order[i]], smp.value[order[i]], pl.log_term(smp.pos[order[i]]));
     const cas::CovarianceEstimate e = v.fit();
-    j["K_db"] = e.K_db, j["n_pl"] = e.n_pl, j["xi_db"] = e.xi_db, j["beta_m"] = e.beta_m, j["omega_db"] = e.omega_db;
+    p.K_db = e.K_db, p.n_pl = e.n_pl, p.xi_db = e.xi_db, p.beta_m = e.beta_m, p.omega_db = e.omega_db;
     j["fit_samples"] = n;
   } else {
     cas::AssessmentConfig a = s.assessment;  // the trend from the first max_trend_samples (bounded)
     cas::ChannelPredictor pred(cas::Grid(s.workspace), path_loss(s), a, std::nullopt);
     for (std::size_t i = 0; i < smp.pos.size(); ++i) pred.add_sample_at(smp.pos[i], smp.value[i]);
-    const cas::ChannelParams p = pred.params();
-    j["K_db"] = p.K_db, j["n_pl"] = p.n_pl, j["xi_db"] = p.xi_db, j["beta_m"] = p.beta_m, j["omega_db"] = p.omega_db;
+    p = pred.params();
   }
+  j["K_db"] = finite(p.K_db, "fitted K_db");
+  j["n_pl"] = finite(p.n_pl, "fitted n_pl");
+  j["xi_db"] = finite(p.xi_db, "fitted xi_db");
+  j["beta_m"] = finite(p.beta_m, "fitted beta_m");
+  j["omega_db"] = finite(p.omega_db, "fitted omega_db");
   j["samples"] = smp.pos.size();
   j["estimator"] = s.assessment.estimator;
   std::cout << j.dump(2) << "\n";
@@ -114,13 +100,8 @@ int cmd_fit(const cas::Scenario& s, const std::string& samples_path) {
 }
 
 int cmd_predict(const cas::Scenario& s, const std::string& samples_path, const std::string& query_path, bool true_params) {
-  const Samples smp = read_samples(samples_path, s);
-  cas::CsvTable q;
-  try {
-    q = cas::read_numeric_csv(query_path, {"x_m", "y_m"});
-  } catch (const std::runtime_error& e) {
-    throw InputError(e.what());
-  }
+  const cas::ChannelSamples smp = cas::read_channel_samples(samples_path, s);
+  const cas::CsvTable q = cas::read_channel_queries(query_path, s);
   auto pred = make_predictor(s, smp, true_params);
   const cas::LinkModel link(s.channel);
   std::ostringstream os;
@@ -130,7 +111,8 @@ int cmd_predict(const cas::Scenario& s, const std::string& samples_path, const s
     const cas::Point2 pt{r[0], r[1]};
     pred.predict(pt, {pt}, out);
     const double pc = cas::q_function((link.power_threshold_db() - out[0].mean_db) / out[0].std_db);  // eq. 13
-    os << fmt::format("{},{},{},{},{}\n", r[0], r[1], out[0].mean_db, out[0].std_db, pc);
+    os << fmt::format("{},{},{},{},{}\n", r[0], r[1], finite(out[0].mean_db, "predicted mean"),
+                      finite(out[0].std_db, "predicted standard deviation"), finite(pc, "connection probability"));
   }
   std::cout << os.str();
   return 0;
@@ -141,9 +123,8 @@ int cmd_predict(const cas::Scenario& s, const std::string& samples_path, const s
 int main(int argc, char** argv) {
   CLI::App app{"cas_channel: channel field, parameter fit and prediction"};
   app.require_subcommand(1);
-  std::string scenario_path, out, samples, query;
-  std::optional<std::uint64_t> seed;
-  bool true_params = false;
+  std::string scenario_path, out, samples, query, seed;
+  bool true_params = false, allow_large = false;
   auto* field = app.add_subcommand("field", "write the true channel field of a scenario");
   field->add_option("--scenario", scenario_path, "scenario YAML")->required();
   field->add_option("--seed", seed, "override the scenario seed");
@@ -155,6 +136,8 @@ int main(int argc, char** argv) {
   predict->add_option("--scenario", scenario_path, "scenario YAML")->required();
   predict->add_option("--samples", samples, "CSV x_m,y_m,power_db")->required();
   predict->add_option("--query", query, "CSV x_m,y_m")->required();
+  for (auto* sub : {field, fit, predict})
+    sub->add_flag("--allow-large", allow_large, "raise the scenario's resource ceiling 64-fold (README: limits)");
   predict->add_flag("--true-params", true_params, "use the scenario's xi, beta, omega instead of estimating them");
   try {
     app.parse(argc, argv);
@@ -164,8 +147,13 @@ int main(int argc, char** argv) {
   }
   try {
     std::vector<std::string> overrides;
-    if (seed) overrides.push_back("seed=" + std::to_string(*seed));
-    const cas::Scenario s = cas::load_scenario(scenario_path, overrides);
+    if (!seed.empty()) {
+      if (!cas::parse_unsigned(seed))
+        throw cas::ConfigError("--seed " + seed + ": expected an integer in 0.." + std::to_string(UINT64_MAX));
+      overrides.push_back("seed=" + seed);
+    }
+    const cas::Scenario s = cas::load_scenario(
+        scenario_path, overrides, allow_large ? cas::ResourceLimits::large() : cas::ResourceLimits{});
     if (*field) return cmd_field(s, out);
     if (*fit) return cmd_fit(s, samples);
     return cmd_predict(s, samples, query, true_params);

@@ -84,18 +84,14 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
         pending.push_back(std::move(*c));
         continue;
       }
-      // The role logic validates what it is given and throws on junk; a
-      // junk sample is dropped, counted and logged, never fatal.
+      // The role logic validates what it is given: a junk sample is
+      // dropped and counted there, and logged here at a bounded rate.
       const bool is_survey = std::holds_alternative<cas::ChannelSurvey>(ev);
-      try {
-        if (is_survey) {
-          if (!agent.has_survey()) agent.on_survey(std::get<cas::ChannelSurvey>(ev));
-        } else {
-          agent.on_link_report(std::get<cas::LinkReport>(ev));
-        }
-      } catch (const std::exception& e) {
-        junk.warn(fmt::format("dropped a malformed {}: {}", is_survey ? "channel survey" : "link report", e.what()));
-      }
+      const bool ok = is_survey ? agent.on_survey(std::get<cas::ChannelSurvey>(ev))
+                                : agent.on_link_report(std::get<cas::LinkReport>(ev));
+      if (!ok)
+        junk.warn(fmt::format("dropped a malformed {}: {}", is_survey ? "channel survey" : "link report",
+                              agent.last_rejection()));
     }
   };
   const bool have_survey = cas_dds::wait_until(
