@@ -18,6 +18,7 @@
 #include "cas_dds/node_main.hpp"
 #include "cas_dds/presence.hpp"
 #include "cas_dds/types.hpp"
+#include "cas/validate.hpp"
 #include "channel_emulator.hpp"
 
 namespace {
@@ -85,8 +86,16 @@ int run(const cas_dds::NodeOptions& opt) {
     map_readers.push_back(std::make_unique<cas_dds::Reader<cas_idl::DecisionMap>>(
         p, cas_dds::topics::decision_map_topic(i), cas_dds::topics::kDecisionMap.profile,
         [&handle, i](const cas_idl::DecisionMap& w) { handle(i, w); }));
+  // Only a well-formed final command (step = steps + 1) ends the emulator.
+  const cas::MessageBounds bounds = cas::MessageBounds::of(s);
   cas_dds::Reader<cas_idl::StepCommand> command_reader(p, cas_dds::topics::kStepCommand, [&](const cas_idl::StepCommand& w) {
-    if (w.final()) finals.push(true);
+    if (!w.final()) return;
+    try {
+      cas::validate(cas_dds::from_wire(w), bounds);
+      finals.push(true);
+    } catch (const cas::InvalidMessage& e) {
+      junk.warn(std::string("dropped a malformed step command: ") + e.what());
+    }
   });
   p.enable();
   presence.start();

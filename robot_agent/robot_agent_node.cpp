@@ -22,6 +22,7 @@
 #include "cas_dds/node_main.hpp"
 #include "cas_dds/presence.hpp"
 #include "cas_dds/types.hpp"
+#include "cas/validate.hpp"
 #include "robot_agent.hpp"
 
 namespace {
@@ -78,10 +79,16 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   const auto discovery = cas_dds::seconds_ms(opt.discovery_timeout_s);
   std::deque<cas::StepCommand> pending;
   cas_dds::RateLimitedLog junk;
+  const cas::MessageBounds bounds = cas::MessageBounds::of(s);
   auto dispatch = [&](std::vector<Event> events) {
     for (auto& ev : events) {
       if (auto* c = std::get_if<cas::StepCommand>(&ev)) {
-        pending.push_back(std::move(*c));
+        try {
+          cas::validate(*c, bounds);
+          pending.push_back(std::move(*c));
+        } catch (const cas::InvalidMessage& e) {
+          junk.warn(std::string("dropped a malformed step command: ") + e.what());
+        }
         continue;
       }
       // The role logic validates what it is given: a junk sample is

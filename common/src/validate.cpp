@@ -93,6 +93,7 @@ void validate(const StepCommand& m, const MessageBounds& b) {
     check_step(msg, m.step, b);
   }
   check_robot_list(msg, "reported_robots", m.reported_robots, b);
+  check_robot_list(msg, "lost_robots", m.lost_robots, b);
 }
 
 std::size_t validate(const DecisionMap& m, const MessageBounds& b) {
