@@ -3,7 +3,8 @@
 #
 #   docker/check.sh [--build] [BUILD_DIR]
 #
-#  1. compose: `docker-compose config -q` on docker-compose.yml (as is, with
+#  1. compose: docker-compose.yml is compose_for.sh's output for paper.yaml;
+#     `docker-compose config -q` on it (as is, with
 #     the `discovery` profile, and with CAS_DISCOVERY_SERVER set);
 #  2. Dockerfile: every COPY source exists in the repository; every file the
 #     runtime stage copies from the build stage is made there (a build.sh
@@ -61,6 +62,15 @@ else
   skipped_compose=1
 fi
 
+# docker-compose.yml is docker/compose_for.sh's output for paper.yaml.
+if command -v python3 >/dev/null 2>&1 && python3 -c 'import yaml' 2>/dev/null; then
+  if "$here/compose_for.sh" "$repo/scenarios/paper.yaml" --context .. | cmp -s - "$compose"; then
+    ok "docker-compose.yml = docker/compose_for.sh scenarios/paper.yaml --context .."
+  else
+    bad "docker-compose.yml is not what docker/compose_for.sh scenarios/paper.yaml --context .. writes (regenerate it)"
+  fi
+fi
+
 # --- 2. Dockerfile COPY sources ---------------------------------------------------
 stage=""
 build_copies=()     # destinations of the build stage's COPYs (repo -> image)
@@ -82,10 +92,12 @@ while read -r instr rest; do
         if [ -z "$from" ]; then
           if [ -e "$repo/${s%/}" ]; then
             [[ "$s" != */ ]] || [ -d "$repo/$s" ] || bad "COPY $s: not a folder"
-            [ "$stage" = build ] && build_copies+=("$dest")
+            case "$stage" in sources|build) build_copies+=("$dest") ;; esac
           else
             bad "COPY source '$s' does not exist in the repository"
           fi
+        elif [ "$from" = sources ]; then
+          [ "$stage" = build ] || bad "COPY --from=sources outside the build stage"
         else
           [ "$from" = build ] || bad "COPY --from=$from: unknown stage"
           runtime_from+=("$s")
@@ -236,8 +248,9 @@ if [ "$do_build" = 1 ]; then
     case "${instr^^}" in
       FROM) stage=$(sed -nE 's/.* AS ([A-Za-z0-9_-]+).*/\1/ip' <<<"$rest") ;;
       COPY)
-        [ "$stage" = build ] || continue
+        case "$stage" in sources|build) ;; *) continue ;; esac
         read -r -a words <<<"$rest"
+        [[ "${words[0]}" == --from=* ]] && continue  # the sources stage's files, copied above
         dest=${words[-1]}
         unset 'words[-1]'
         case "$dest" in /opt/cas/*|/opt/cas) ;; *) continue ;; esac

@@ -1,23 +1,24 @@
 # The distributed system as containers on one bridge network: the base
-# station, the channel emulator and the paper's 3 robots, one service each,
-# over Fast DDS with UDP only (dds/profiles/udp_only.xml: no shared memory).
+# station, the channel emulator and the 3 robots of paper.yaml, one
+# service each, over Fast DDS with UDP only (dds/profiles/udp_only.xml: no
+# shared memory). Written by docker/compose_for.sh (any team size:
+# docker/compose_for.sh SCENARIO > compose.yml).
 #
-#   docker-compose -f docker/docker-compose.yml build
-#   docker-compose -f docker/docker-compose.yml up
+#   docker/image.sh        (or: docker-compose -f THIS_FILE build)
+#   docker-compose -f THIS_FILE up
 #
 # Results go to the named volume `results` (/results/$CAS_RUN in the base
 # station's container). With Discovery Server discovery instead of multicast:
 #
 #   export CAS_DISCOVERY_SERVER=172.28.5.2:11811     # the `discovery` service
-#   docker-compose -f docker/docker-compose.yml --profile discovery up -d discovery
-#   docker-compose -f docker/docker-compose.yml up base_station channel_emulator robot_0 robot_1 robot_2
+#   docker-compose -f THIS_FILE --profile discovery up
 #
 # Variables (all optional): CAS_SCENARIO (a file in the image, default
 # /opt/cas/scenarios/paper.yaml), CAS_ARGS (more flags for every node, e.g.
 # "--seed 5 --set steps=60"), CAS_RUN (results subfolder, default paper),
 # CAS_RESULTS (volume or host path mounted at /results), CAS_USER (uid:gid
-# in the containers), CAS_DOMAIN, CAS_DISCOVERY_SERVER, CAS_SUBNET and
-# CAS_DISCOVERY_IP. Adding robots: docs/deployment.md. No top-level `name:`
+# in the containers), CAS_IMAGE, CAS_DOMAIN, CAS_DISCOVERY_SERVER, CAS_SUBNET
+# and CAS_DISCOVERY_IP. See docs/deployment.md. No top-level `name:`
 # (docker-compose 1.29 rejects it): the project is named after this folder
 # unless -p NAME / COMPOSE_PROJECT_NAME says otherwise.
 
@@ -32,13 +33,16 @@ x-env: &env
   CAS_DISCOVERY_SERVER: "${CAS_DISCOVERY_SERVER:-}"
 
 # What every node shares. Each command runs through `sh -c "exec ..."`, so the
-# program is PID 1 (it handles SIGTERM) and $CAS_ARGS is split into flags.
-# `$$` leaves a `$` for the container's shell.
+# program is PID 1 (it handles SIGTERM, and the image's health check reads
+# its heartbeat) and $CAS_ARGS is split into flags. `$$` leaves a `$` for
+# the container's shell. The build uses the host's network: the only way to
+# the Debian mirror on an engine without NAT.
 x-node: &node
-  image: cas-surveillance:latest
+  image: "${CAS_IMAGE:-cas-surveillance:latest}"
   build:
     context: ..
     dockerfile: docker/Dockerfile
+    network: host
   user: "${CAS_USER:-10001:10001}"
   environment: *env
   networks:
@@ -59,8 +63,8 @@ services:
     <<: *node
     command: ["sh", "-c", "exec channel_emulator --scenario \"$$CAS_SCENARIO\" $$CAS_ARGS"]
 
-  # One service per robot of the scenario (paper.yaml: 3), --id = its index
-  # in the scenario's robots list.
+  # One service per robot of the scenario, --id = its index in the
+  # scenario's robots list.
   robot_0:
     <<: *node
     command: ["sh", "-c", "exec robot_agent --scenario \"$$CAS_SCENARIO\" --id 0 $$CAS_ARGS"]

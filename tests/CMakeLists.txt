@@ -53,3 +53,19 @@ endif()
 # Dockerfile (no Docker engine is needed). Skipped (77) without docker-compose.
 add_test(NAME docker_compose_config COMMAND ${PROJECT_SOURCE_DIR}/docker/check.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(docker_compose_config PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS deploy)
+
+# The docker-compose deployment on a real engine (label docker): the setup
+# starts an engine (the running one, else a private dockerd) and builds the
+# image once (cold about 13 min on 2 cores, cached about 1 min); every case
+# runs against it; the cleanup removes what the cases made and stops a
+# private engine. Skipped (77) without an engine when not root.
+add_test(NAME docker_setup COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docker/docker_e2e.sh ${PROJECT_BINARY_DIR} setup)
+set_tests_properties(docker_setup PROPERTIES FIXTURES_SETUP docker LABELS docker TIMEOUT 2700 COST 10000
+                     SKIP_RETURN_CODE 77)
+foreach(case paper discovery kill team8)
+  add_test(NAME docker_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docker/docker_e2e.sh ${PROJECT_BINARY_DIR} ${case})
+  set_tests_properties(docker_e2e_${case} PROPERTIES FIXTURES_REQUIRED docker LABELS docker TIMEOUT 400 RUN_SERIAL TRUE
+                       SKIP_RETURN_CODE 77)
+endforeach()
+add_test(NAME docker_cleanup COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docker/docker_e2e.sh ${PROJECT_BINARY_DIR} cleanup)
+set_tests_properties(docker_cleanup PROPERTIES FIXTURES_CLEANUP docker LABELS docker TIMEOUT 300 SKIP_RETURN_CODE 77)

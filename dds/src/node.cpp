@@ -3,14 +3,43 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <csignal>
 #include <cstdlib>
+#include <cstring>
 #include <thread>
 
 namespace cas_dds {
 namespace {
 std::atomic<bool> g_interrupted{false};
 extern "C" void on_signal(int) { g_interrupted.store(true); }
+
+// The heartbeat file (set once, while parsing) and when it was last renewed.
+std::string g_heartbeat;
+std::atomic<std::int64_t> g_last_beat_ms{-1000000};
+
+// Renews the file's modification time, creating it if needed; false on failure.
+bool touch(const std::string& path) {
+  if (::utimensat(AT_FDCWD, path.c_str(), nullptr, 0) == 0) return true;
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) return false;
+  ::close(fd);
+  return true;
+}
+
+void beat() {
+  if (g_heartbeat.empty()) return;
+  const std::int64_t now = std::chrono::duration_cast<std::chrono::milliseconds>(
+                               std::chrono::steady_clock::now().time_since_epoch())
+                               .count();
+  std::int64_t last = g_last_beat_ms.load(std::memory_order_relaxed);
+  if (now - last < 1000 || !g_last_beat_ms.compare_exchange_strong(last, now)) return;
+  touch(g_heartbeat);
+}
 }  // namespace
 
 void NodeOptions::add_to(CLI::App& app) {
@@ -25,6 +54,13 @@ void NodeOptions::add_to(CLI::App& app) {
                  "discovery; '' = the profile's discovery, ignoring $CAS_DISCOVERY_SERVER)");
   app.add_option("--discovery-timeout", discovery_timeout_s, "seconds to wait for the other nodes")
       ->check(CLI::PositiveNumber);
+  app.add_option("--heartbeat", heartbeat,
+                 "touch FILE about once a second while the node runs, for health checks (default: $CAS_HEARTBEAT)")
+      ->envname("CAS_HEARTBEAT")
+      ->check([](const std::string& f) {
+        return f.empty() || touch(f) ? std::string() : "cannot write the heartbeat file " + f + ": " + std::strerror(errno);
+      })
+      ->each([](const std::string& f) { g_heartbeat = f; });
   app.add_flag("--verbose", verbose, "log every step");
   app.add_flag("--quiet", quiet, "log warnings and errors only");
 }
@@ -75,7 +111,10 @@ void install_signal_handlers() {
   std::signal(SIGTERM, on_signal);
 }
 
-bool interrupted() { return g_interrupted.load(); }
+bool interrupted() {
+  beat();
+  return g_interrupted.load();
+}
 
 bool wait_until(const std::function<bool()>& ready, std::chrono::milliseconds timeout) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;

@@ -42,6 +42,10 @@ struct NodeOptions {
   // ROS_DISCOVERY_SERVER is set; an explicit server list here wins over it.)
   std::optional<std::string> discovery_server;
   double discovery_timeout_s = 30.0;
+  // --heartbeat FILE (default $CAS_HEARTBEAT; empty: none): a file whose
+  // modification time interrupted() renews about once a second, so a health
+  // check can tell a node whose loops run from a stuck one.
+  std::string heartbeat;
   bool verbose = false, quiet = false;
 
   void add_to(CLI::App& app);
@@ -61,7 +65,8 @@ struct NodeOptions {
 // Sets up the global logger: "[time] [role] level: message" on stderr.
 void init_logging(const std::string& role, bool verbose, bool quiet);
 
-// SIGINT / SIGTERM set a flag that the node's loops poll.
+// SIGINT / SIGTERM set a flag that the node's loops poll. Polling it also
+// renews the --heartbeat file (at most once a second).
 void install_signal_handlers();
 bool interrupted();
 

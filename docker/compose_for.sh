@@ -1,0 +1,168 @@
+#!/usr/bin/env bash
+# Writes a docker-compose file for a scenario, one robot service per robot:
+#
+#   docker/compose_for.sh SCENARIO [--robots N] [--context DIR] > compose.yml
+#   docker-compose -f compose.yml up
+#
+# SCENARIO: a file of the repository's scenarios/ (the image has them under
+# /opt/cas/scenarios/), or any other scenario file, which is then mounted
+# read-only into every node (at /opt/cas/scenarios/custom/NAME; an engine on
+# this machine can mount it). N: the robot count, by default the length of
+# the scenario's `robots` list (3 where the file has none); give it when
+# CAS_ARGS changes the list (--set robots=...). DIR: the build context as
+# written in the file (default: the repository's absolute path).
+# docker/docker-compose.yml is this script's output for scenarios/paper.yaml
+# with --context .. (docker/check.sh checks that they agree).
+# Exit status: 0 ok, 2 bad arguments or scenario.
+set -euo pipefail
+repo=$(cd "$(dirname "$0")/.." && pwd)
+die() { echo "compose_for.sh: $*" >&2; exit 2; }
+
+scenario="" robots="" context=$repo
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --robots) robots=${2:-}; shift 2 || die "--robots needs a count" ;;
+    --context) context=${2:-}; shift 2 || die "--context needs a folder" ;;
+    -h|--help) sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -*) die "unknown option '$1'" ;;
+    *) [ -z "$scenario" ] || die "one scenario only ('$scenario', '$1')"; scenario=$1; shift ;;
+  esac
+done
+[ -n "$scenario" ] || die "usage: compose_for.sh SCENARIO [--robots N] [--context DIR]"
+[ -f "$scenario" ] || die "scenario '$scenario': no such file"
+host_path=$(cd "$(dirname "$scenario")" && pwd)/$(basename "$scenario")
+name=$(basename "$scenario")
+case "$name" in *[!A-Za-z0-9._-]*) die "scenario file name '$name': letters, digits, '.', '_', '-' only" ;; esac
+
+count_robots() {
+  python3 - "$1" <<'PY'
+import sys, yaml
+doc = yaml.safe_load(open(sys.argv[1])) or {}
+if not isinstance(doc, dict):
+    sys.exit("not a YAML mapping")
+r = doc.get("robots", [None] * 3)  # the default team: 3 robots
+if not isinstance(r, list) or not r:
+    sys.exit("'robots' is not a non-empty list")
+print(len(r))
+PY
+}
+if [ -z "$robots" ]; then
+  robots=$(count_robots "$host_path" 2>&1) || die "scenario '$scenario': ${robots##*$'\n'} (or give --robots N)"
+fi
+[[ "$robots" =~ ^[1-9][0-9]{0,3}$ ]] || die "--robots: a count from 1 to 9999, not '$robots'"
+
+mount=""
+if [ "$host_path" = "$repo/scenarios/$name" ]; then
+  image_path=/opt/cas/scenarios/$name
+else
+  image_path=/opt/cas/scenarios/custom/$name
+  mount="\"$host_path:$image_path:ro\""
+fi
+
+cat <<EOF
+# The distributed system as containers on one bridge network: the base
+# station, the channel emulator and the $robots robots of $name, one
+# service each, over Fast DDS with UDP only (dds/profiles/udp_only.xml: no
+# shared memory). Written by docker/compose_for.sh (any team size:
+# docker/compose_for.sh SCENARIO > compose.yml).
+#
+#   docker/image.sh        (or: docker-compose -f THIS_FILE build)
+#   docker-compose -f THIS_FILE up
+#
+# Results go to the named volume \`results\` (/results/\$CAS_RUN in the base
+# station's container). With Discovery Server discovery instead of multicast:
+#
+#   export CAS_DISCOVERY_SERVER=172.28.5.2:11811     # the \`discovery\` service
+#   docker-compose -f THIS_FILE --profile discovery up
+#
+# Variables (all optional): CAS_SCENARIO (a file in the image, default
+# $image_path), CAS_ARGS (more flags for every node, e.g.
+# "--seed 5 --set steps=60"), CAS_RUN (results subfolder, default paper),
+# CAS_RESULTS (volume or host path mounted at /results), CAS_USER (uid:gid
+# in the containers), CAS_IMAGE, CAS_DOMAIN, CAS_DISCOVERY_SERVER, CAS_SUBNET
+# and CAS_DISCOVERY_IP. See docs/deployment.md. No top-level \`name:\`
+# (docker-compose 1.29 rejects it): the project is named after this folder
+# unless -p NAME / COMPOSE_PROJECT_NAME says otherwise.
+
+# The environment of every node.
+x-env: &env
+  FASTRTPS_DEFAULT_PROFILES_FILE: /opt/cas/dds/profiles/udp_only.xml
+  CAS_SCENARIO: "\${CAS_SCENARIO:-$image_path}"
+  CAS_ARGS: "\${CAS_ARGS:-}"
+  CAS_DOMAIN: "\${CAS_DOMAIN:-0}"
+  # Empty: multicast discovery (the profile's). HOST:PORT: Discovery Server
+  # client (the nodes read this variable; see --discovery-server).
+  CAS_DISCOVERY_SERVER: "\${CAS_DISCOVERY_SERVER:-}"
+
+# What every node shares. Each command runs through \`sh -c "exec ..."\`, so the
+# program is PID 1 (it handles SIGTERM, and the image's health check reads
+# its heartbeat) and \$CAS_ARGS is split into flags. \`\$\$\` leaves a \`\$\` for
+# the container's shell. The build uses the host's network: the only way to
+# the Debian mirror on an engine without NAT.
+x-node: &node
+  image: "\${CAS_IMAGE:-cas-surveillance:latest}"
+  build:
+    context: $context
+    dockerfile: docker/Dockerfile
+    network: host
+  user: "\${CAS_USER:-10001:10001}"
+  environment: *env
+  networks:
+    - cas
+  stop_grace_period: 5s
+EOF
+[ -z "$mount" ] || printf '  volumes:\n    - %s\n' "$mount"
+cat <<EOF
+
+services:
+  base_station:
+    <<: *node
+    command: ["sh", "-c", "exec base_station --scenario \\"\$\$CAS_SCENARIO\\" --out \\"/results/\$\$CAS_RUN\\" \$\$CAS_ARGS"]
+    environment:
+      <<: *env
+      CAS_RUN: "\${CAS_RUN:-paper}"
+    volumes:
+      - "\${CAS_RESULTS:-results}:/results"
+EOF
+[ -z "$mount" ] || printf '      - %s\n' "$mount"
+cat <<EOF
+
+  channel_emulator:
+    <<: *node
+    command: ["sh", "-c", "exec channel_emulator --scenario \\"\$\$CAS_SCENARIO\\" \$\$CAS_ARGS"]
+
+  # One service per robot of the scenario, --id = its index in the
+  # scenario's robots list.
+EOF
+for ((i = 0; i < robots; i++)); do
+  cat <<EOF
+  robot_$i:
+    <<: *node
+    command: ["sh", "-c", "exec robot_agent --scenario \\"\$\$CAS_SCENARIO\\" --id $i \$\$CAS_ARGS"]
+EOF
+done
+cat <<EOF
+
+  # Optional (compose profile \`discovery\`): a Fast DDS Discovery Server, for
+  # networks without multicast. A fixed address, so that the nodes need no
+  # name lookup (they may start before this container exists, and a failed
+  # lookup is a bad-input exit). UDPv4 only (discovery_server.xml).
+  discovery:
+    <<: *node
+    profiles: ["discovery"]
+    command: ["fast-discovery-server", "-i", "0", "-p", "11811",
+              "-x", "/opt/cas/dds/profiles/discovery_server.xml"]
+    networks:
+      cas:
+        ipv4_address: "\${CAS_DISCOVERY_IP:-172.28.5.2}"
+
+networks:
+  cas:
+    driver: bridge
+    ipam:
+      config:
+        - subnet: "\${CAS_SUBNET:-172.28.5.0/24}"
+
+volumes:
+  results:
+EOF
