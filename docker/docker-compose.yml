@@ -17,8 +17,8 @@
 # /opt/cas/scenarios/paper.yaml), CAS_ARGS (more flags for every node, e.g.
 # "--seed 5 --set steps=60"), CAS_RUN (results subfolder, default paper),
 # CAS_RESULTS (volume or host path mounted at /results), CAS_USER (uid:gid
-# in the containers), CAS_IMAGE, CAS_DOMAIN, CAS_DISCOVERY_SERVER, CAS_SUBNET
-# and CAS_DISCOVERY_IP. See docs/deployment.md. No top-level `name:`
+# in the containers), CAS_IMAGE, CAS_DOMAIN, CAS_DISCOVERY_SERVER, CAS_SUBNET,
+# CAS_IP_RANGE and CAS_DISCOVERY_IP. See docs/deployment.md. No top-level `name:`
 # (docker-compose 1.29 rejects it): the project is named after this folder
 # unless -p NAME / COMPOSE_PROJECT_NAME says otherwise.
 
@@ -94,6 +94,9 @@ networks:
     ipam:
       config:
         - subnet: "${CAS_SUBNET:-172.28.5.0/24}"
+          # Containers get addresses from the upper half only, so the
+          # discovery server's fixed one is never taken by a node started first.
+          ip_range: "${CAS_IP_RANGE:-172.28.5.128/25}"
 
 volumes:
   results:

@@ -65,7 +65,7 @@ external_host() {
 with_lock() { mkdir -p "$root"; exec 9>"$root/lock"; flock -w 600 9 || die "could not lock $root/lock"; }
 
 install_packages() {
-  local missing=() p
+  local missing=()
   command -v dockerd >/dev/null || missing+=(docker.io)
   command -v debootstrap >/dev/null || missing+=(debootstrap)
   [ ${#missing[@]} -eq 0 ] && return 0

@@ -17,8 +17,9 @@ id_of() { docker image inspect -f '{{.Id}}' "$1" 2>/dev/null || true; }
 old=$(id_of "$image") old_build=$(id_of "$build_tag")
 t0=$(date +%s)
 export DOCKER_BUILDKIT=0
-docker build -q --network host -f "$repo/docker/Dockerfile" --target build -t "$build_tag" "$repo" >/dev/null
 docker build -q --network host -f "$repo/docker/Dockerfile" -t "$image" "$repo" >/dev/null
+# The same build stage again, from the cache: only to tag it.
+docker build -q --network host -f "$repo/docker/Dockerfile" --target build -t "$build_tag" "$repo" >/dev/null
 t1=$(date +%s)
 for id in "$old" "$old_build"; do
   [ -n "$id" ] || continue

@@ -105,7 +105,7 @@ trap 'exit 130' INT TERM
 # A /24 of 172.28.0.0/16 per case and build dir (compose refuses overlapping
 # subnets), and a DDS domain of its own.
 n=$(( (16#${hash:0:4} + $(printf '%s' "$case" | cksum | cut -d' ' -f1)) % 200 + 20 ))
-export CAS_SUBNET="172.28.$n.0/24" CAS_DISCOVERY_IP="172.28.$n.2"
+export CAS_SUBNET="172.28.$n.0/24" CAS_IP_RANGE="172.28.$n.128/25" CAS_DISCOVERY_IP="172.28.$n.2"
 export CAS_DOMAIN=$(( 210 + n % 20 )) CAS_RUN=run CAS_ARGS="" CAS_DISCOVERY_SERVER=""
 unset CAS_SCENARIO CAS_RESULTS CAS_USER
 
@@ -164,7 +164,8 @@ case "$case" in
     run_compose
     nodes_exit_ok
     for s in base_station channel_emulator robot_0; do
-      dc logs --no-color "$s" | grep -q "client of discovery server id 0 at $CAS_DISCOVERY_IP:11811" ||
+      dc logs --no-color "$s" >"$tmp/$s.log" 2>&1
+      grep -q "client of discovery server id 0 at $CAS_DISCOVERY_IP:11811" "$tmp/$s.log" ||
         fail "$s did not run as a Discovery Server client"
     done
     results_out
