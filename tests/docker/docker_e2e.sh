@@ -109,7 +109,14 @@ export CAS_SUBNET="172.28.$n.0/24" CAS_IP_RANGE="172.28.$n.128/25" CAS_DISCOVERY
 export CAS_DOMAIN=$(( 210 + n % 20 )) CAS_RUN=run CAS_ARGS="" CAS_DISCOVERY_SERVER=""
 unset CAS_SCENARIO CAS_RESULTS CAS_USER
 
-container() { dc ps -q "$1"; }
+# Container ids, looked up once after `up` (docker-compose is slow to start).
+declare -A cid=()
+collect_ids() {
+  local id s
+  while read -r id s; do cid[$s]=$id; done < <(docker ps -a --filter "label=com.docker.compose.project=$project" \
+    --format '{{.ID}} {{.Label "com.docker.compose.service"}}')
+}
+container() { [ -n "${cid[$1]:-}" ] || cid[$1]=$(dc ps -q "$1"); echo "${cid[$1]}"; }
 wait_exit() {  # wait_exit SERVICE TIMEOUT_S: the container's exit code
   local c; c=$(container "$1")
   timeout "$2" docker wait "$c" || fail "$1 still running after $2 s"
@@ -138,6 +145,7 @@ run_compose() {  # run_compose: up, wait for the base station, time it
   local t0 t1
   t0=$(date +%s.%N)
   dc up -d --no-build >/dev/null 2>"$tmp/up.log" || { cat "$tmp/up.log" >&2; fail "docker-compose up failed"; }
+  collect_ids
   local code; code=$(wait_exit base_station 240)
   t1=$(date +%s.%N)
   for s in $(dc config --services); do [ "$s" = discovery ] || timeout 60 docker wait "$(container "$s")" >/dev/null; done
@@ -184,8 +192,10 @@ case "$case" in
       done
     } >"$override"
     dc up -d --no-build >/dev/null 2>"$tmp/up.log" || { cat "$tmp/up.log" >&2; fail "docker-compose up failed"; }
+    collect_ids
     wait_health() {  # wait_health SERVICE STATUS TIMEOUT_S
-      for _ in $(seq 1 $(( $3 * 5 ))); do [ "$(health "$1")" = "$2" ] && return 0; sleep 0.2; done
+      local end=$(( $(date +%s) + $3 ))
+      while [ "$(date +%s)" -le "$end" ]; do [ "$(health "$1")" = "$2" ] && return 0; sleep 0.2; done
       fail "$1 not $2 within $3 s (now $(health "$1"))"
     }
     for s in base_station channel_emulator robot_0 robot_1 robot_2; do wait_health "$s" healthy 40; done
@@ -199,7 +209,7 @@ case "$case" in
       kill -STOP "$pid"
       wait_health robot_2 unhealthy 20
       for s in base_station channel_emulator robot_0; do [ "$(health "$s")" = healthy ] || fail "$s not healthy"; done
-      log "robot_2 frozen: unhealthy ($(docker inspect -f '{{(index .State.Health.Log 0).Output}}' "$(container robot_2)" | tr -d '\n' | tail -c 80)), the others healthy"
+      log "robot_2 frozen: unhealthy ($(docker inspect -f '{{json .State.Health.Log}}' "$(container robot_2)" | python3 -c 'import json, sys; print(json.load(sys.stdin)[-1]["Output"].strip())')), the others healthy"
       docker kill "$(container robot_2)" >/dev/null
       lost_expected="[1,2]"
     else
