@@ -84,7 +84,7 @@ start_private() {
     stop_private
   fi
   # What a killed engine left behind (its runtime state only; the data root stays).
-  rm -rf "$run"
+  clear_run
   mkdir -p "$run" "$root/data"
   say "starting a private dockerd (data root $root/data, socket $sock, log $log)"
   setsid dockerd --storage-driver=vfs --iptables=false --ip6tables=false --ip-forward=false --ip-masq=false \
@@ -102,12 +102,19 @@ start_private() {
 
 stop_private() {
   local pid
-  pid=$(private_pid) || { rm -rf "$run"; return 0; }
+  pid=$(private_pid) || { clear_run; return 0; }
   say "stopping the private dockerd $pid"
   kill -TERM "$pid"
   for _ in $(seq 1 150); do [ -d "/proc/$pid" ] || break; sleep 0.2; done
   if [ -d "/proc/$pid" ]; then say "dockerd $pid still runs after 30 s: SIGKILL"; kill -KILL "$pid"; sleep 1; fi
   # containerd and shims it started follow it; their runtime state goes with $run.
+  clear_run
+}
+
+# Removes the private engine's runtime folder, unmounting what dockerd left
+# mounted there (network namespace files).
+clear_run() {
+  awk -v r="$run/" 'index($2, r) == 1 { print $2 }' /proc/mounts | sort -r | while read -r m; do umount -l "$m" || true; done
   rm -rf "$run"
 }
 
