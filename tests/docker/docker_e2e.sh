@@ -125,6 +125,9 @@ exit_code() { docker inspect -f '{{.State.ExitCode}}' "$(container "$1")"; }
 health() { docker inspect -f '{{if .State.Health}}{{.State.Health.Status}}{{else}}none{{end}}' "$(container "$1")"; }
 results_out() {  # copies /results/$CAS_RUN out of the base station's volume into $tmp/docker
   docker cp "$(container base_station):/results/$CAS_RUN" "$tmp/docker" || fail "no results in the volume"
+  python3 -c 'import json, sys; s = json.load(open(sys.argv[1]))
+print("docker_e2e: base station: all ready after %.2f s, whole run %.2f s" % (s.get("discovery_seconds", 0), s["wall_seconds"]), file=sys.stderr)' \
+    "$tmp/docker/summary.json" || fail "no summary.json"
 }
 same_as_cas_sim() {  # same_as_cas_sim SCENARIO [cas_sim flags...]
   local scenario=$1; shift
