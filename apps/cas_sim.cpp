@@ -179,7 +179,7 @@ int main(int argc, char** argv) {
   app.add_option("--scenario", scenario_path, "scenario YAML file")->required();
   app.add_option("--seed", seed, "override the scenario seed (the first seed with --runs)");
   app.add_option("--steps", steps, "override the number of steps");
-  app.add_option("--strategy", strategy, "override planner.strategy; with --runs a comma-separated list");
+  app.add_option("--strategy", strategy, "override planner.strategy; with --runs a comma-separated list; an entry NAME:KEY=VALUE also sets planner.NAME.KEY");
   app.add_option("--out", out_dir, "results folder (default results/<scenario>-<seed>, or results/<scenario>-mc)");
   app.add_option("--set", sets, "override any scenario key: --set workspace.cell_m=0.25")->take_all();
   app.add_option("--dump-objective", dump_spec, "write objective_<ROBOT>_<STEP>.csv (Fig. 3): ROBOT:STEP");
@@ -211,9 +211,10 @@ int main(int argc, char** argv) {
     strategies = split_list(strategy);
     if (strategies.size() > 1 && runs == 0)
       throw cas::ConfigError("--strategy " + strategy + ": a list of strategies needs --runs N");
-    if (strategies.size() == 1) overrides.push_back("planner.strategy=" + strategies[0]);
+    if (strategies.size() == 1)
+      for (const auto& o : cas::parse_variant(strategies[0]).overrides) overrides.push_back(o);
     s = cas::load_scenario(scenario_path, overrides);
-    for (const auto& st : strategies) cas::parse_scenario("", "--strategy", {"planner.strategy=" + st});
+    for (const auto& st : strategies) cas::apply_variant(s, cas::parse_variant(st));
     if (strategies.empty()) strategies = {s.planner.strategy};
     dump = parse_dump(dump_spec, s);
     if (dump && runs) throw cas::ConfigError("--dump-objective applies to a single run, not to --runs");

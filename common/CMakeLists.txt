@@ -3,7 +3,10 @@ add_library(cas_common STATIC
   src/detection.cpp
   src/channel.cpp
   src/predictor.cpp
+  src/estimator.cpp
+  src/error_probability.cpp
   src/planner.cpp
+  src/horizon_planner.cpp
   src/world.cpp
   src/csv.cpp
   src/run_id.cpp

@@ -16,11 +16,14 @@ endfunction()
 # Equations and models
 cas_test(test_detection)
 cas_test(test_fusion)
+cas_test(test_error_probability)
 cas_test(test_channel_field)
 cas_test(test_predictor)
+cas_test(test_estimator)
 # Configuration, planning, roles, whole runs, command lines
 cas_test(test_config)
 cas_test(test_planner)
+cas_test(test_horizon_planner)
 cas_test(test_roles)
 cas_test(test_simulation)
 cas_test(test_cli)
@@ -28,10 +31,32 @@ cas_test(test_montecarlo)
 
 # End-to-end tests of the distributed system (one DDS domain per case).
 if(CAS_BUILD_DDS)
-  foreach(case paper shared corner order_base_first order_robots_first order_emulator_last kill_robot interrupt two_runs
+  foreach(case paper shared horizon corner order_base_first order_robots_first order_emulator_last kill_robot interrupt two_runs
           malformed duplicate_id discovery_timeout bad_input)
     add_test(NAME dds_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/dds_e2e.sh ${PROJECT_BINARY_DIR} ${case})
     set_tests_properties(dds_e2e_${case} PROPERTIES LABELS "dds;e2e" TIMEOUT 180 RUN_SERIAL TRUE)
+  endforeach()
+endif()
+
+# Team sizes other than the shipped three (tests/e2e/team_e2e.sh): 1, 4, 8
+# (shared measurements), large.yaml's 16 on 10^6 cells, start orders at 8,
+# a machine under load, a kill at 16; 32 and 64 robots are labelled slow
+# (they run in .ci/run too).
+if(CAS_BUILD_DDS)
+  foreach(case team1 team4_corners team8_shared large order8_robots_first order8_base_first order8_emulator_last
+          load kill16 team32 team64)
+    add_test(NAME team_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/team_e2e.sh ${PROJECT_BINARY_DIR} ${case})
+    set_tests_properties(team_e2e_${case} PROPERTIES LABELS "dds;e2e;team" TIMEOUT 300 RUN_SERIAL TRUE)
+  endforeach()
+  set_tests_properties(team_e2e_team32 team_e2e_team64 PROPERTIES LABELS "dds;e2e;team;slow")
+endif()
+
+# Faults and shared domains (tests/e2e/fault_e2e.sh): two runs on one domain,
+# the same run twice, a paused robot, 10 % and 30 % datagram loss.
+if(CAS_BUILD_DDS)
+  foreach(case two_runs_one_domain same_run_twice pause lossy10 lossy30)
+    add_test(NAME fault_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/fault_e2e.sh ${PROJECT_BINARY_DIR} ${case})
+    set_tests_properties(fault_e2e_${case} PROPERTIES LABELS "dds;e2e;fault" TIMEOUT 300 RUN_SERIAL TRUE)
   endforeach()
 endif()
 

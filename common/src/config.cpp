@@ -1,5 +1,6 @@
 // YAML <-> Scenario. yaml-cpp is used in this file only.
 #include "cas/config.hpp"
+#include "cas/estimator.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -261,6 +262,8 @@ void validate(const Scenario& s, const Origins& o) {
     o.fail("assessment.prior_fraction", "must be a fraction in [0, 1] (got " + num(a.prior_fraction) + ")");
   if (a.neighbourhood < 1) o.fail("assessment.neighbourhood", "must be at least 1");
   if (a.max_trend_samples < 2) o.fail("assessment.max_trend_samples", "must be at least 2");
+  if (const auto est = known_estimators(); std::find(est.begin(), est.end(), a.estimator) == est.end())
+    o.fail("assessment.estimator", "unknown estimator '" + a.estimator + "' (known: ml, variogram)");
   const auto known = known_strategies();
   if (std::find(known.begin(), known.end(), s.planner.strategy) == known.end()) {
     std::string list;
@@ -268,6 +271,16 @@ void validate(const Scenario& s, const Origins& o) {
     o.fail("planner.strategy", "unknown strategy '" + s.planner.strategy + "' (known: " + list + ")");
   }
   if (!(s.planner.lane_spacing_m >= 0)) o.fail("planner.lane_spacing_m", "must be >= 0");
+  const HorizonConfig& h = s.planner.horizon;
+  if (h.steps < 1 || h.steps > 16) o.fail("planner.horizon.steps", "must be in 1..16");
+  if (h.beam_width < 1) o.fail("planner.horizon.beam_width", "must be >= 1");
+  if (h.branching < 1) o.fail("planner.horizon.branching", "must be >= 1");
+  if (!(h.connect_weight >= 0) || !std::isfinite(h.connect_weight))
+    o.fail("planner.horizon.connect_weight", "must be finite and >= 0");
+  if (!(h.final_weight >= 0) || !std::isfinite(h.final_weight))
+    o.fail("planner.horizon.final_weight", "must be finite and >= 0");
+  if (!(h.territory_weight >= 0 && h.territory_weight <= 1))
+    o.fail("planner.horizon.territory_weight", "must be in [0, 1]");
 }
 
 }  // namespace

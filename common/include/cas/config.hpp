@@ -95,21 +95,43 @@ struct AssessmentConfig {
   bool estimate_parameters = true;  // estimate xi, beta, omega, theta (else true values)
   int neighbourhood = 24;           // kriging uses the nearest samples beyond this many
   int max_trend_samples = 512;      // samples in the incremental GLS trend fit
+  std::string estimator = "ml";     // xi, beta, omega: "ml" (Vecchia REML + weak priors) or "variogram"
   template <class A> void visit(A& a) {
     a("prior_fraction", prior_fraction);
     a("share_measurements", share_measurements);
     a("estimate_parameters", estimate_parameters);
     a("neighbourhood", neighbourhood);
     a("max_trend_samples", max_trend_samples);
+    a("estimator", estimator);
+  }
+};
+
+// The look-ahead planner (strategy "horizon", horizon_planner.hpp).
+struct HorizonConfig {
+  int steps = 6;                  // look-ahead depth H, in steps (1..16)
+  int beam_width = 8;             // paths kept at each depth (>= 1)
+  int branching = 12;             // moves tried per path after its first step (>= 1), plus staying
+  double connect_weight = 0.0;    // value of an expected connected step, in cells of error factor (>= 0)
+  double territory_weight = 0.5;  // weight of cells nearer another robot's start, in [0, 1]
+  double final_weight = 0.0;      // weight of the final bound beside the time-averaged one (>= 0)
+  template <class A> void visit(A& a) {
+    a("steps", steps);
+    a("beam_width", beam_width);
+    a("branching", branching);
+    a("connect_weight", connect_weight);
+    a("territory_weight", territory_weight);
+    a("final_weight", final_weight);
   }
 };
 
 struct PlannerConfig {
   std::string strategy = "comm_aware";
   double lane_spacing_m = 0.0;  // lawnmower lane spacing; 0 = 1.5 x sensing range
+  HorizonConfig horizon;
   template <class A> void visit(A& a) {
     a("strategy", strategy);
     a("lane_spacing_m", lane_spacing_m);
+    a("horizon", horizon);
   }
 };
 
