@@ -43,6 +43,10 @@ struct NodeOptions {
   // ROS_DISCOVERY_SERVER is set; an explicit server list here wins over it.)
   std::optional<std::string> discovery_server;
   double discovery_timeout_s = 30.0;
+  // --heartbeat FILE (default $CAS_HEARTBEAT; empty: none): a file whose
+  // modification time interrupted() renews about once a second, so a health
+  // check can tell a node whose loops run from a stuck one.
+  std::string heartbeat;
   // --peer-grace: how long a peer whose liveliness lapsed may take to come
   // back before it counts as lost (see presence.hpp for the whole rule).
   double peer_grace_s = 2.0;
@@ -92,7 +96,8 @@ class RateLimitedLog {
 void init_logging(const std::string& role, bool verbose, bool quiet);
 
 // SIGINT / SIGTERM set a flag that the node's loops poll; SIGCONT (the
-// process was stopped and continued) sets another.
+// process was stopped and continued) sets another. Polling interrupted()
+// also renews the --heartbeat file (at most once a second).
 void install_signal_handlers();
 bool interrupted();
 // True once after each SIGCONT: the process was stopped (SIGSTOP, Ctrl-Z)
