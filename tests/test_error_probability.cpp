@@ -113,6 +113,30 @@ TEST(FusedErrorProbability, NeverAboveTheBoundAtTheKeptSnrs) {
   }
 }
 
+TEST(FusedErrorProbability, CrowdedCellsGetTheBoundOfEq11) {
+  // More than kMaxExactTerms maps at a cell (a 32-robot team's crowded
+  // cells): the bound of eqs. 10-11, computed independently here; up to
+  // kMaxExactTerms, the exact value. Weak maps (S = 0.5) prune no pattern, so
+  // the exact sum would be 2^n patterns.
+  for (int n : {kMaxExactTerms, kMaxExactTerms + 1, 32, 64}) {
+    const double prior = 0.5, t = decision_threshold(prior);
+    std::vector<FusedTerm> terms;
+    double sum_log_b = 0;
+    for (int i = 0; i < n; ++i) {
+      terms.push_back({detection_logs(0.5 + 0.01 * i, t), 200.0});
+      sum_log_b += log_bhattacharyya(terms.back().logs);
+    }
+    const auto r = fused_error_probability(terms, prior, t, 158.5);
+    if (n <= kMaxExactTerms) {
+      EXPECT_TRUE(r.exact) << n;
+      EXPECT_LE(r.p, std::exp(log_error_bound(prior, sum_log_b)) * (1 + 1e-12)) << n;
+    } else {
+      EXPECT_FALSE(r.exact) << n;
+      EXPECT_NEAR(r.p, std::exp(log_error_bound(prior, sum_log_b)), 1e-14) << n;
+    }
+  }
+}
+
 TEST(FusedErrorProbability, NoRobotIsThePriorsDecision) {
   EXPECT_DOUBLE_EQ(fused_error_probability({}, 0.5, 0.0, 158.5).p, 0.5);   // ties go to "absent": error pi0
   EXPECT_DOUBLE_EQ(fused_error_probability({}, 0.3, decision_threshold(0.3), 158.5).p, 0.3);

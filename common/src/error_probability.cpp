@@ -85,6 +85,20 @@ CellErrorProbability fused_error_probability(const std::vector<FusedTerm>& terms
     out.p = 0.0 > t ? 1 - prior : prior;  // the prior's decision
     return out;
   }
+  // The sum over bit patterns is exponential in the number of maps fused at
+  // the cell: beyond kMaxExactTerms (a large team's crowded cells) the cell
+  // gets the s = 1/2 bound of eqs. 10-11 instead, which does not depend on
+  // the links (README, "The exact error probability").
+  if (n > kMaxExactTerms) {
+    double log_b = 0.5 * (std::log(prior) + std::log1p(-prior));
+    for (const FusedTerm& f : terms) {
+      const DetectionLogs& d = f.logs;
+      log_b += log_add_exp(0.5 * (d.log_pd + d.log_pf), 0.5 * (d.log_1m_pd + d.log_1m_pf));
+    }
+    out.p = std::clamp(std::exp(log_b), 0.0, 1.0);
+    out.exact = false;
+    return out;
+  }
   // Over all snr >= snr_min, a with bit 1 stays above a_min = min over snr of
   // 2 snr - kappa 2 sqrt(snr) (and symmetrically below -a_min with bit 0).
   const double a_min =

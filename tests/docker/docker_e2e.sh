@@ -203,6 +203,13 @@ case "$case" in
     }
     for s in base_station channel_emulator robot_0 robot_1 robot_2; do wait_health "$s" healthy 40; done
     log "every node healthy"
+    # Healthy is alive, not yet running steps: wait until the run started.
+    end=$(( $(date +%s) + 60 ))
+    until docker logs "$(container base_station)" 2>&1 | grep -q "ready after"; do
+      [ "$(date +%s)" -le "$end" ] || fail "the run did not start within 60 s"
+      sleep 0.2
+    done
+    sleep 1
     [ "$(docker inspect -f '{{.State.Running}}' "$(container base_station)")" = true ] ||
       fail "the run ended before the faults: raise CAS_KILL_STEPS"
     docker kill "$(container robot_1)" >/dev/null

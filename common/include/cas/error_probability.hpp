@@ -38,7 +38,12 @@ struct FusedTerm {
 struct CellErrorProbability {
   double p = 0;
   bool snr_free = true;
+  bool exact = true;  // false: more than kMaxExactTerms maps, p is the bound of eq. 11
 };
+
+// Cells where more maps than this are fused get the bound of eqs. 10-11
+// (the exact sum over bit patterns is exponential in their number).
+inline constexpr int kMaxExactTerms = 8;
 
 // `terms` in robot-id order (the fusion's summation order); t = log((1 - pi0) / pi0).
 CellErrorProbability fused_error_probability(const std::vector<FusedTerm>& terms, double prior, double t,
