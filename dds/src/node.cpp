@@ -138,10 +138,6 @@ void RateLimitedLog::warn(const std::string& message) {
   last_ = now;
 }
 
-std::uint64_t RateLimitedLog::total() const {
-  std::lock_guard<std::mutex> lock(mutex_);
-  return total_;
-}
 
 void init_logging(const std::string& role, bool verbose, bool quiet) {
   auto logger = spdlog::stderr_color_mt(role);

@@ -83,7 +83,6 @@ struct Presence::State_ {
   mutable std::condition_variable cv;
   std::map<PeerId, Peer> peers;  // the watched ones
   std::string duplicate;
-  std::uint64_t ignored = 0;
 
   // The incarnation that counts: among the live ones the oldest (of two live
   // processes with one identity the older runs on and the newer refuses),
@@ -150,10 +149,8 @@ struct Presence::State_ {
         // A Hello must name the identity of its topic, carry our run id and
         // protocol and a non-zero nonce; anything else is noise or forgery.
         if (hello.role() != expected.role || hello.id() != expected.id || hello.run_id() != run_id ||
-            hello.protocol() != cas::kProtocolVersion || hello.instance_nonce() == 0) {
-          ++ignored;
+            hello.protocol() != cas::kProtocolVersion || hello.instance_nonce() == 0)
           continue;
-        }
         if (expected == self) {
           // The newer of the two claims is the duplicate; the older one runs on.
           const bool other_is_older = hello.started_ns() < started_ns ||
@@ -385,11 +382,6 @@ void Presence::throw_if_duplicate() const {
   if (!state_->duplicate.empty()) throw DuplicateIdentity("duplicate identity: " + state_->duplicate);
 }
 
-std::uint64_t Presence::ignored_hellos() const {
-  std::lock_guard<std::mutex> lock(state_->mutex);
-  return state_->ignored;
-}
-
 std::chrono::milliseconds Presence::longest_assert_gap() const {
   return std::chrono::milliseconds(state_->longest_gap_ms.load());
 }
@@ -402,6 +394,5 @@ std::chrono::milliseconds Presence::since_last_assert() const {
 }
 
 std::uint64_t Presence::nonce() const { return state_->nonce; }
-const PeerId& Presence::self() const { return state_->self; }
 
 }  // namespace cas_dds

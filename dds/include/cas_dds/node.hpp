@@ -82,10 +82,9 @@ class RateLimitedLog {
   explicit RateLimitedLog(std::size_t burst = 10, std::chrono::milliseconds period = std::chrono::seconds(1))
       : burst_(burst), period_(period) {}
   void warn(const std::string& message);
-  std::uint64_t total() const;
 
  private:
-  mutable std::mutex mutex_;
+  std::mutex mutex_;
   std::size_t burst_;
   std::chrono::milliseconds period_;
   std::uint64_t total_ = 0, suppressed_ = 0;

@@ -104,9 +104,6 @@ class Presence {
   // meanwhile (returns early then).
   void ensure_unique(std::chrono::milliseconds settle) const;
   void throw_if_duplicate() const;
-  // Hellos ignored because they carried another run id or protocol, or
-  // contradicted their topic (see README, "What an unsecured domain trusts").
-  std::uint64_t ignored_hellos() const;
 
   // The longest time between two liveliness assertions of this node so far.
   // Longer than the lease means the peers saw this node lapse (it was
@@ -116,7 +113,6 @@ class Presence {
   std::chrono::milliseconds since_last_assert() const;
 
   std::uint64_t nonce() const;
-  const PeerId& self() const;
 
   struct State_;  // defined in presence.cpp
 
