@@ -51,6 +51,10 @@ BaseStation::BaseStation(const Scenario& s)
 
 void BaseStation::on_outcome(const LinkReport& r) {
   validate(r, bounds_);
+  if (r.step < open_step_) {  // for a step closed without it: late, not malformed
+    ++late_;
+    return;
+  }
   if (r.step != open_step_)
     throw InvalidMessage("outcome of robot " + std::to_string(r.robot) + " for step " + std::to_string(r.step) +
                          " while step " + std::to_string(open_step_) + " is open");
@@ -59,6 +63,10 @@ void BaseStation::on_outcome(const LinkReport& r) {
 
 void BaseStation::on_delivered(const DeliveredMap& m) {
   validate(m, bounds_);
+  if (m.step < open_step_) {
+    ++late_;
+    return;
+  }
   if (m.step != open_step_)
     throw InvalidMessage("map of robot " + std::to_string(m.robot) + " for step " + std::to_string(m.step) +
                          " while step " + std::to_string(open_step_) + " is open");

@@ -42,11 +42,13 @@ class BaseStation {
   explicit BaseStation(const Scenario& s);
 
   // The emulator's outcome of a robot's transmission. Throws InvalidMessage
-  // if it fails cas::validate or cannot belong to the open step.
+  // if it fails cas::validate or is for a later step than the open one; one
+  // for a step already closed is counted as late and ignored.
   void on_outcome(const LinkReport& r);
   // A kept, delivered map. Shape errors (cas::validate) throw InvalidMessage
   // at once; a map inconsistent with the robot's history or with its outcome
-  // (cell, amplitude) is dropped (and counted) when the step closes.
+  // (cell, amplitude) is dropped (and counted) when the step closes. Late
+  // maps are counted and ignored, as outcomes are.
   void on_delivered(const DeliveredMap& m);
 
   std::uint32_t open_step() const { return open_step_; }
@@ -65,6 +67,10 @@ class BaseStation {
   const std::vector<RobotRecord>& records() const { return records_; }
   std::uint64_t rejected_messages() const { return rejected_; }
   void count_rejected() { ++rejected_; }
+  // Well-formed maps and link reports of a step that had already closed (a
+  // robot declared lost, or paused, whose last step was still in flight):
+  // ignored, and counted apart from the malformed ones.
+  std::uint64_t late_messages() const { return late_; }
   double mean_error_bound() const { return steps_closed_ ? sum_bound_ / steps_closed_ : 0.0; }
   double mean_empirical_error() const { return steps_closed_ ? sum_empirical_ / steps_closed_ : 0.0; }
   // The exact error probability of the fused decision per cell (error_probability.hpp).
@@ -118,6 +124,7 @@ class BaseStation {
   std::uint32_t stamp_ = 0;
   std::vector<TrajectoryRow> rows_;
   std::uint64_t rejected_ = 0;
+  std::uint64_t late_ = 0;
   double sum_bound_ = 0, sum_empirical_ = 0;
   std::uint32_t steps_closed_ = 0;
   MessageBounds bounds_;

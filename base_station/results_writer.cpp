@@ -71,6 +71,7 @@ void ResultsWriter::write_summary(const Scenario& s, const BaseStation& bs, doub
   j["connected_after_first_fraction"] = after_n ? json(after_sum / after_n) : json(nullptr);
   j["lost_robots"] = bs.lost_robots();
   j["rejected_messages"] = bs.rejected_messages();
+  j["late_messages"] = bs.late_messages();
   j["per_robot"] = per;
   j["power_threshold_db"] = s.channel.noise_db + s.channel.snr_threshold_db;
   j["base_station_m"] = {s.base_station.position_m[0], s.base_station.position_m[1]};

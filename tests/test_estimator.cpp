@@ -285,7 +285,8 @@ TEST(EstimatorRecovery, SpreadShrinksAndTheMeanApproachesTheTruthAsSamplesGrow) 
 
 TEST(CasChannelFit, BoundedForAMillionSamples) {
   // 10^6 samples (every cell of a 500 m square, 1000 x 1000 cells, the
-  // paper's channel): `cas_channel fit` under a 1.5 GB address-space limit.
+  // paper's channel): `cas_channel fit` peaks below 1.5 GB resident (3 GB
+  // under AddressSanitizer, whose redzones and quarantine add to every block).
   const auto dir = test::temp_dir("fit_million");
   Scenario s;
   s.seed = 4;
@@ -308,9 +309,12 @@ TEST(CasChannelFit, BoundedForAMillionSamples) {
     std::ofstream o(dir / "samples.csv");
     o << text;
   }
-  const auto r = test::run_command("ulimit -v 1500000; " + std::string(CAS_CHANNEL_EXE) + " fit --scenario " +
-                                   (dir / "big.yaml").string() + " --samples " + (dir / "samples.csv").string());
+  const auto r = test::run_command(std::string(CAS_CHANNEL_EXE) + " fit --scenario " + (dir / "big.yaml").string() +
+                                   " --samples " + (dir / "samples.csv").string());
   ASSERT_EQ(r.status, 0) << r.output;
+  const double peak_mb = test::peak_child_rss_mb();
+  std::printf("cas_channel fit of 10^6 samples: peak resident %.0f MB\n", peak_mb);
+  EXPECT_LT(peak_mb, test::kAddressSanitizer ? 3000.0 : 1500.0);
   const auto j = nlohmann::json::parse(r.output);
   EXPECT_EQ(j["samples"], 1000000);
   EXPECT_EQ(j["fit_samples"], 20000);

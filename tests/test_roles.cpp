@@ -126,6 +126,30 @@ TEST(BaseStation, RejectsMalformedAndInconsistentMaps) {
   EXPECT_DOUBLE_EQ(bs.information_sum(2, m.poses[0]), 0.0);
 }
 
+// A well-formed map or report of a step that closed without it (the robot was
+// paused, or declared lost, while its step was in flight) is late: counted
+// apart from the malformed ones, and changes nothing.
+TEST(BaseStation, CountsMessagesOfAClosedStepAsLate) {
+  Scenario s = test::paper_scenario();
+  s.robots[2].start_m = {15.2, 15.8};
+  const ChannelEmulator em(s);
+  BaseStation bs(s);
+  RobotAgent r(s, 2);
+  const auto out = em.transmit(r.act(1));
+  ASSERT_TRUE(out.delivered);
+  bs.mark_lost(2);
+  bs.close_step();  // step 1 closes without robot 2
+  const auto decisions = bs.fused_decisions();
+  EXPECT_NO_THROW(bs.on_outcome(out.report));
+  EXPECT_NO_THROW(bs.on_delivered(*out.delivered));
+  EXPECT_EQ(bs.late_messages(), 2u);
+  EXPECT_EQ(bs.rejected_messages(), 0u);
+  EXPECT_TRUE(bs.reported().empty());
+  bs.close_step();
+  EXPECT_EQ(bs.fused_decisions(), decisions);
+  EXPECT_EQ(bs.rejected_messages(), 0u);
+}
+
 // The base station's S of each robot's last kept map equals, bit for bit, the
 // robot's own S at that time; and its metrics equal a direct recomputation.
 TEST(BaseStation, ReconstructsInformationExactlyAndScoresCorrectly) {

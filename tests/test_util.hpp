@@ -1,6 +1,7 @@
 // Shared helpers for the tests.
 #pragma once
 
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -49,5 +50,29 @@ inline CommandResult run_command(const std::string& cmd) {
   r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
   return r;
 }
+
+// The largest resident set (MB) of any child this process has waited for
+// (run_command's shell and what it ran): a memory ceiling that, unlike
+// `ulimit -v`, also holds under AddressSanitizer, which reserves terabytes of
+// address space for its shadow memory.
+inline double peak_child_rss_mb() {
+  rusage u{};
+  ::getrusage(RUSAGE_CHILDREN, &u);
+  return static_cast<double>(u.ru_maxrss) / 1024.0;  // ru_maxrss is in KB on Linux
+}
+
+// True in a build with AddressSanitizer (which roughly doubles memory use).
+constexpr bool kAddressSanitizer =
+#if defined(__SANITIZE_ADDRESS__)
+    true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+    true;
+#else
+    false;
+#endif
+#else
+    false;
+#endif
 
 }  // namespace cas::test
