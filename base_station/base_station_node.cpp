@@ -116,6 +116,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   announce(1, false);
   auto step_start = std::chrono::steady_clock::now();
   for (int k = 1; k <= s.steps; ++k) {
+    cas_dds::note_progress();  // steps that close at once never poll interrupted()
     const auto deadline = step_start + step_timeout;
     while (!bs.ready_to_close(live)) {
       if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;

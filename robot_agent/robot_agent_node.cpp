@@ -207,6 +207,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
           return;
         }
         const cas::DecisionMap m = agent.act(cmd.step);
+        cas_dds::note_progress();  // a step computed on a callback thread is progress too
         if (!map_writer.write(cas_dds::to_wire(m)))
           return fail(fmt::format("could not publish the map of step {}", cmd.step));
         spdlog::debug("step {}: at cell {}, map of {} runs", cmd.step, agent.position(), m.cells.size());

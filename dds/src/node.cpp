@@ -43,8 +43,51 @@ void beat() {
   if (now - last < 1000 || !g_last_beat_ms.compare_exchange_strong(last, now)) return;
   touch(g_heartbeat);
 }
-extern "C" void on_continue(int) { g_continued.store(true); }
+// When the node's loops last ran (steady-clock ms; 0 = "just now", set by
+// the SIGCONT handler so that a long stop is not mistaken for a stall).
+std::atomic<std::int64_t> g_last_progress_ms{0};
+std::int64_t steady_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+extern "C" void on_continue(int) {
+  g_continued.store(true);
+  g_last_progress_ms.store(0);
+}
 }  // namespace
+
+void note_progress() {
+  g_last_progress_ms.store(steady_ms(), std::memory_order_relaxed);
+  beat();
+}
+
+void start_stall_watchdog(double limit_s) {
+  if (limit_s <= 0) return;
+  note_progress();
+  std::thread([limit_ms = static_cast<std::int64_t>(limit_s * 1000.0)] {
+    std::int64_t woke = steady_ms();
+    for (;;) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(250));
+      std::int64_t last = g_last_progress_ms.load();
+      const std::int64_t now = steady_ms();
+      // Continued after a stop (the handler's mark), or this thread itself
+      // was not scheduled for a second (stopped before the handler ran, or
+      // starved): the other threads get the same chance to run again.
+      const bool was_stopped = last == 0 || now - woke > 1000;
+      woke = now;
+      if (was_stopped) {
+        g_last_progress_ms.compare_exchange_strong(last, now);
+        continue;
+      }
+      if (now - last <= limit_ms) continue;
+      spdlog::critical("the node's loops have not run for {:.1f} s (a call into the middleware that never "
+                       "returned?): exiting (--stall-timeout {} s)",
+                       (now - last) / 1000.0, limit_ms / 1000.0);
+      spdlog::default_logger()->flush();
+      std::_Exit(kExitFailure);
+    }
+  }).detach();
+}
 
 void NodeOptions::add_to(CLI::App& app) {
   app.add_option("--scenario", scenario_path, "scenario YAML file")->required();
@@ -67,6 +110,10 @@ void NodeOptions::add_to(CLI::App& app) {
       ->each([](const std::string& f) { g_heartbeat = f; });
   app.add_option("--peer-grace", peer_grace_s,
                  "seconds a peer whose liveliness lapsed may take to come back before it counts as lost")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--stall-timeout", stall_timeout_s,
+                 "seconds the node's loops may stay still (a blocked middleware call) before it exits with "
+                 "status 1; 0 = never")
       ->check(CLI::NonNegativeNumber);
   app.add_flag("--verbose", verbose, "log every step");
   app.add_flag("--quiet", quiet, "log warnings and errors only");
@@ -155,7 +202,7 @@ void install_signal_handlers() {
 bool take_continued() { return g_continued.exchange(false); }
 
 bool interrupted() {
-  beat();
+  note_progress();
   return g_interrupted.load();
 }
 

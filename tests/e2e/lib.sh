@@ -6,7 +6,8 @@ set -euo pipefail
 build=$(cd "$1" && pwd)
 case_name=$2
 src=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
-export FASTRTPS_DEFAULT_PROFILES_FILE="$src/dds/profiles/loopback.xml"
+# CAS_E2E_PROFILES: another loopback-only profile file to run the cases with.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${CAS_E2E_PROFILES:-$src/dds/profiles/loopback.xml}"
 work=$(mktemp -d "${TMPDIR:-/tmp}/cas_e2e_${case_name}_XXXX")
 pids=()
 # The /dev/shm files before the case: a case must leave none of its own.

@@ -173,9 +173,9 @@ class ConfigError : public std::runtime_error {
 };
 
 // Hard limits of a scenario (README, "Bad input and limits").
-// What the distributed system is tested at: 32 robots (34 processes per run).
-// At 64, discovery on loopback does not converge within 30 s here (issue 7).
-constexpr std::size_t kMaxRobots = 32;                // `robots`
+// The largest team the distributed system is tested at: 64 robots (66
+// processes per run; tests/e2e/team_e2e.sh, case team64).
+constexpr std::size_t kMaxRobots = 64;                // `robots`
 constexpr std::size_t kMaxScenarioBytes = 4u << 20;   // a scenario file: 4 MiB
 constexpr double kMaxFieldPowerDb = 500.0;            // |K_db| + path loss + 10 (xi + omega)
 

@@ -50,6 +50,8 @@ struct NodeOptions {
   // --peer-grace: how long a peer whose liveliness lapsed may take to come
   // back before it counts as lost (see presence.hpp for the whole rule).
   double peer_grace_s = 2.0;
+  // --stall-timeout: the watchdog's limit (start_stall_watchdog); 0 = off.
+  double stall_timeout_s = 120.0;
   bool verbose = false, quiet = false;
 
   void add_to(CLI::App& app);
@@ -99,6 +101,15 @@ void init_logging(const std::string& role, bool verbose, bool quiet);
 // also renews the --heartbeat file (at most once a second).
 void install_signal_handlers();
 bool interrupted();
+// Marks that the node's loops ran (interrupted() does too; call it where a
+// long computation runs without polling). Renews the --heartbeat file.
+void note_progress();
+// A thread that ends the process with kExitFailure, after logging why, once
+// nothing has called note_progress() / interrupted() for `limit_s` seconds:
+// a call into the middleware that never returns (a deadlock) must not leave
+// a node hanging for ever. Time spent stopped (SIGSTOP) does not count.
+// limit_s <= 0: no watchdog.
+void start_stall_watchdog(double limit_s);
 // True once after each SIGCONT: the process was stopped (SIGSTOP, Ctrl-Z)
 // for an unknown time, and its peers may have declared it lost meanwhile.
 bool take_continued();

@@ -24,6 +24,7 @@ inline int node_main(CLI::App& app, int argc, char** argv, const NodeOptions& op
   }
   init_logging(role(), opt.verbose, opt.quiet);
   install_signal_handlers();
+  start_stall_watchdog(opt.stall_timeout_s);
   try {
     return run();
   } catch (const cas::ConfigError& e) {
