@@ -5,7 +5,15 @@
 #
 #   scripts/run_local.sh SCENARIO [--out DIR] [--seed N] [--domain N]
 #                        [--build-dir DIR] [--set KEY=VALUE]... [--verbose]
+#                        [--discovery server|simple]
 #                        [-- NODE_FLAGS...]   (passed to every node)
+#
+# Discovery (README, "Discovery"): by default the run has a Fast DDS
+# Discovery Server of its own on 127.0.0.1 (a free port; log in
+# DIR/logs/discovery_server.log), which keeps discovery linear in the team
+# size; `--discovery simple` uses the profile's unicast discovery instead.
+# A --discovery-server in NODE_FLAGS, or $CAS_DISCOVERY_SERVER, names a
+# server the user runs, and none is started.
 #
 # Ends when its processes end: reports each process's real exit status, exits
 # non-zero if any failed, stops the rest when the base station is done, and
@@ -14,12 +22,12 @@
 # another's). Logs of each process go to DIR/logs/.
 set -uo pipefail
 
-usage() { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; }
 here=$(cd "$(dirname "$0")/.." && pwd)
 [ $# -ge 1 ] || { usage >&2; exit 2; }
 case "$1" in -h|--help) usage; exit 0 ;; esac
 scenario=$1; shift
-out="" seed="" domain="${CAS_DOMAIN:-}" build="${CAS_BUILD_DIR:-$here/build}" verbose=""
+out="" seed="" domain="${CAS_DOMAIN:-}" build="${CAS_BUILD_DIR:-$here/build}" verbose="" discovery=server
 sets=() node_flags=()
 need() { [ $# -ge 2 ] || { echo "run_local.sh: $1 needs a value" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
@@ -30,12 +38,27 @@ while [ $# -gt 0 ]; do
     --build-dir) need "$@"; build=$2; shift 2 ;;
     --set) need "$@"; sets+=(--set "$2"); shift 2 ;;
     --verbose) verbose=--verbose; shift ;;
+    --discovery) need "$@"; discovery=$2; shift 2 ;;
     --) shift; node_flags=("$@"); break ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run_local.sh: unknown argument '$1'" >&2; usage >&2; exit 2 ;;
   esac
 done
 [ -f "$scenario" ] || { echo "run_local.sh: no scenario file '$scenario'" >&2; exit 2; }
+case "$discovery" in
+  server | simple) ;;
+  *) echo "run_local.sh: --discovery must be 'server' or 'simple' (got '$discovery')" >&2; exit 2 ;;
+esac
+# A server of the user's own: the nodes are its clients already.
+for f in "${node_flags[@]+"${node_flags[@]}"}"; do
+  case "$f" in --discovery-server | --discovery-server=*) discovery=given ;; esac
+done
+[ "$discovery" = server ] && [ -n "${CAS_DISCOVERY_SERVER:-}" ] && discovery=given
+ds_exe=""
+if [ "$discovery" = server ]; then
+  ds_exe=$(command -v fast-discovery-server) ||
+    { echo "run_local.sh: fast-discovery-server not found (Debian: apt-get install fastdds-tools), or use --discovery simple" >&2; exit 2; }
+fi
 for exe in apps/cas_sim channel_emulator/channel_emulator base_station/base_station robot_agent/robot_agent; do
   [ -x "$build/$exe" ] || { echo "run_local.sh: $build/$exe is missing: build first (scripts/test.sh or cmake --build $build)" >&2; exit 2; }
 done
@@ -50,6 +73,13 @@ steps=$(field steps)
 [ -n "$out" ] || out="$here/$(field out)"
 [ -n "$domain" ] || domain=$(( (RANDOM % 100) + 100 ))
 common+=(--domain "$domain" $verbose "${node_flags[@]}")
+ds_port=""
+if [ "$discovery" = server ]; then
+  # A port the kernel has free on 127.0.0.1 now (the server takes it at once).
+  ds_port=$(python3 -c 'import socket; s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])') ||
+    { echo "run_local.sh: could not find a free UDP port on 127.0.0.1 for the discovery server" >&2; exit 1; }
+  common+=(--discovery-server "127.0.0.1:$ds_port")
+fi
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$here/dds/profiles/loopback.xml}"
 
 mkdir -p "$out/logs" || exit 2
@@ -80,14 +110,31 @@ cleanup() {
   done
   for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && kill -KILL "$p" 2>/dev/null; done
   for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
+  stop_discovery_server
   if [ "$abnormal" -ne 0 ]; then
     "$here/dds/shm_clean.sh" --only "$shm_list" >/dev/null 2>&1 || true
   fi
   rm -f "$shm_list"
   exit "$rc"
 }
+ds_pid=""
+# The server stops on SIGINT (it ignores SIGTERM); it holds no shared memory.
+stop_discovery_server() {
+  [ -n "$ds_pid" ] || return 0
+  kill -INT "$ds_pid" 2>/dev/null
+  for _ in $(seq 20); do kill -0 "$ds_pid" 2>/dev/null || break; sleep 0.05; done
+  kill -KILL "$ds_pid" 2>/dev/null
+  wait "$ds_pid" 2>/dev/null
+  ds_pid=""
+}
 trap cleanup EXIT
 trap 'echo "run_local.sh: interrupted" >&2; exit 130' INT TERM
+
+if [ "$discovery" = server ]; then
+  "$ds_exe" -i 0 -l 127.0.0.1 -p "$ds_port" -x "$here/dds/profiles/discovery_server_loopback.xml" \
+    >"$out/logs/discovery_server.log" 2>&1 &
+  ds_pid=$!
+fi
 
 start() {  # start NAME CMD...
   local name=$1; shift

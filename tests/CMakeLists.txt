@@ -46,16 +46,15 @@ endif()
 
 # Team sizes other than the shipped three (tests/e2e/team_e2e.sh): 1, 4, 8
 # (shared measurements), large.yaml's 16 on 10^6 cells, start orders at 8,
-# a machine under load, a kill at 16; 32 robots (the loader's maximum) is
-# labelled slow (it runs in .ci/run too). The script's team64 case is not
-# registered: at 64 robots discovery does not converge here yet (issue 7).
+# a machine under load, a kill at 16; 32 and 64 robots (the loader's
+# maximum) are labelled slow (they run in .ci/run too).
 if(CAS_BUILD_DDS)
   foreach(case team1 team4_corners team8_shared large order8_robots_first order8_base_first order8_emulator_last
-          load kill16 team32)
+          load kill16 team32 team64)
     add_test(NAME team_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/team_e2e.sh ${PROJECT_BINARY_DIR} ${case})
     set_tests_properties(team_e2e_${case} PROPERTIES LABELS "dds;e2e;team" TIMEOUT 300 RUN_SERIAL TRUE)
   endforeach()
-  set_tests_properties(team_e2e_team32 PROPERTIES LABELS "dds;e2e;team;slow")
+  set_tests_properties(team_e2e_team32 team_e2e_team64 PROPERTIES LABELS "dds;e2e;team;slow")
 endif()
 
 # Faults and shared domains (tests/e2e/fault_e2e.sh): two runs on one domain,

@@ -179,6 +179,10 @@ void route_fastdds_log_to_stderr() {
 void make_discovery_client(dds::DomainParticipantQos& qos, const std::vector<DiscoveryServer>& servers) {
   auto& discovery = qos.wire_protocol().builtin.discovery_config;
   discovery.discoveryProtocol = rtps::DiscoveryProtocol_t::CLIENT;
+  // How often a client pings servers it has not matched yet (and resends
+  // its announcement): the 450 ms default puts up to that much on every
+  // start-up. 50 ms of unicast datagrams per client is negligible.
+  discovery.discoveryServer_client_syncperiod = eprosima::fastrtps::Duration_t(0, 50000000);
   discovery.m_DiscoveryServers.clear();
   for (const DiscoveryServer& s : servers) {
     rtps::RemoteServerAttributes remote;

@@ -91,6 +91,10 @@ case "$case_name" in
     grep -q "interrupted" "$work/run.log" || fail "no message: $(cat "$work/run.log")"
     sleep 0.5
     if pgrep -f -- "--domain $d" >/dev/null; then fail "processes left: $(pgrep -fa -- "--domain $d")"; fi
+    # The run's own Discovery Server stops with it.
+    port=$(sed -nE 's/.*UDPv4:\[127\.0\.0\.1\]:([0-9]+).*/\1/p' "$work/dds/logs/discovery_server.log")
+    [ -n "$port" ] || fail "no discovery server was started: $(cat "$work/dds/logs/discovery_server.log")"
+    if pgrep -f -- "fast-discovery-server .*-p $port " >/dev/null; then fail "the discovery server was left running"; fi
     ls /dev/shm >"$work/shm_after" 2>/dev/null || true
     left=$(comm -13 <(sort "$work/shm_before") <(sort "$work/shm_after") | grep -c fastrtps || true)
     [ "$left" -eq 0 ] || fail "$left shared-memory files left in /dev/shm"
@@ -161,6 +165,11 @@ case "$case_name" in
     grep -q "out of range" "$work/err.log" || fail "robot id 7: $(cat "$work/err.log")"
     rc=0; CAS_DOMAIN=banana "$build/robot_agent/robot_agent" --scenario "$paper" --id 0 2>"$work/err.log" >/dev/null || rc=$?
     [ "$rc" -eq 2 ] || fail "bad CAS_DOMAIN: exit $rc ($(cat "$work/err.log"))"
+    rc=0; "$src/scripts/run_local.sh" "$paper" --domain $d --out "$work/o" --build-dir "$build" --discovery multicast \
+      2>"$work/err.log" >/dev/null || rc=$?
+    [ "$rc" -eq 2 ] || fail "run_local.sh --discovery multicast: exit $rc"
+    grep -q "discovery must be 'server' or 'simple'" "$work/err.log" || fail "run_local.sh: $(cat "$work/err.log")"
+    [ ! -e "$work/o" ] || fail "run_local.sh wrote results for a bad flag"
     ;;
   *) fail "unknown case" ;;
 esac

@@ -29,8 +29,10 @@ case "$case_name" in
     d=140
     sim --scenario "$paper" --seed 31 --out "$work/sim_a"
     sim --scenario "$paper" --seed 32 --out "$work/sim_b"
-    run a $d "$work/a" --seed 31
-    run b $d "$work/b" --seed 32
+    # Unicast discovery: with a Discovery Server each (run_local.sh's
+    # default) the two runs would never meet; here they share the domain.
+    run a $d "$work/a" --seed 31 --discovery simple
+    run b $d "$work/b" --seed 32 --discovery simple
     wait_pid a; [ "$rc" -eq 0 ] || { cat "$work/a.err" >&2; fail "run a exited with $rc"; }
     wait_pid b; [ "$rc" -eq 0 ] || { cat "$work/b.err" >&2; fail "run b exited with $rc"; }
     same "$work/sim_a" "$work/a"
@@ -43,10 +45,10 @@ case "$case_name" in
     d=141
     # Run a is long enough to be alive while run b starts.
     sim --scenario "$paper" --seed 33 --set steps=3000 --out "$work/sim"
-    run a $d "$work/a" --seed 33 --set steps=3000
+    run a $d "$work/a" --seed 33 --set steps=3000 --discovery simple
     # Every process of run b must be newer than its twin in run a.
     for _ in $(seq 200); do [ -f "$work/a/metrics.csv" ] && break; sleep 0.05; done
-    run b $d "$work/b" --seed 33 --set steps=3000
+    run b $d "$work/b" --seed 33 --set steps=3000 --discovery simple
     wait_pid b
     [ "$rc" -ne 0 ] || fail "the second run exited 0"
     for n in channel_emulator base_station robot_0 robot_1 robot_2; do

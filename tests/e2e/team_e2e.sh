@@ -3,8 +3,9 @@
 # shipped three robots, one case per call:
 #   tests/e2e/team_e2e.sh BUILD_DIR CASE
 # Cases: team1, team4_corners, team8_shared, large, order8_robots_first,
-# order8_base_first, order8_emulator_last, team32, load, kill16 (team64: kept for
-# the day the loader allows 64 robots; not registered with ctest).
+# order8_base_first, order8_emulator_last, team32, team64, load, kill16.
+# run_local.sh gives each run its own Discovery Server (the default); the
+# order8 cases start the nodes by hand with the profile's unicast discovery.
 # Each runs on its own DDS domain with the loopback-only profiles, compares
 # with cas_sim byte for byte where the run is deterministic, and checks that
 # the logs hold no Fast DDS warning and nothing is left behind.
