@@ -21,6 +21,8 @@
 # it removes the shared-memory files of the run's own processes (never
 # another's). Logs of each process go to DIR/logs/.
 set -uo pipefail
+[ "${BASH_VERSINFO[0]}" -gt 5 ] || { [ "${BASH_VERSINFO[0]}" -eq 5 ] && [ "${BASH_VERSINFO[1]}" -ge 1 ]; } ||
+  { echo "run_local.sh: needs bash 5.1 or newer (wait -n -p); this is $BASH_VERSION" >&2; exit 2; }
 
 usage() { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; }
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -73,13 +75,7 @@ steps=$(field steps)
 [ -n "$out" ] || out="$here/$(field out)"
 [ -n "$domain" ] || domain=$(( (RANDOM % 100) + 100 ))
 common+=(--domain "$domain" $verbose "${node_flags[@]}")
-ds_port=""
-if [ "$discovery" = server ]; then
-  # A port the kernel has free on 127.0.0.1 now (the server takes it at once).
-  ds_port=$(python3 -c 'import socket; s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])') ||
-    { echo "run_local.sh: could not find a free UDP port on 127.0.0.1 for the discovery server" >&2; exit 1; }
-  common+=(--discovery-server "127.0.0.1:$ds_port")
-fi
+
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$here/dds/profiles/loopback.xml}"
 
 mkdir -p "$out/logs" || exit 2
@@ -88,13 +84,18 @@ pids=() names=() status=()
 # The /dev/shm files the run's live processes map or hold open, added to
 # $shm_list: after an abnormal exit these, and only these, may be removed.
 snapshot_shm() {
-  local p
+  local p maps=() fds=()
   for p in "${pids[@]}"; do
     [ -r "/proc/$p/maps" ] || continue
-    awk '$6 ~ /^\/dev\/shm\/(sem\.)?fastrtps_/ { print $6 }' "/proc/$p/maps" 2>/dev/null
-    for fd in /proc/"$p"/fd/*; do readlink "$fd" 2>/dev/null; done | grep '^/dev/shm/\(sem\.\)\{0,1\}fastrtps_'
-  done | sort -u >>"$shm_list"
-  sort -u -o "$shm_list" "$shm_list"
+    maps+=("/proc/$p/maps")
+    fds+=(/proc/"$p"/fd/*)
+  done
+  [ ${#maps[@]} -gt 0 ] || return 0
+  # Two processes per snapshot, whatever the team size (the loopback profile
+  # uses no shared memory; a user's profile may).
+  { awk '$6 ~ /^\/dev\/shm\/(sem\.)?fastrtps_/ { print $6 }' "${maps[@]}" 2>/dev/null
+    readlink "${fds[@]}" 2>/dev/null | grep '^/dev/shm/\(sem\.\)\{0,1\}fastrtps_'
+  } | sort -u - "$shm_list" -o "$shm_list"
 }
 abnormal=0
 cleanup() {
@@ -130,11 +131,35 @@ stop_discovery_server() {
 trap cleanup EXIT
 trap 'echo "run_local.sh: interrupted" >&2; exit 130' INT TERM
 
-if [ "$discovery" = server ]; then
-  "$ds_exe" -i 0 -l 127.0.0.1 -p "$ds_port" -x "$here/dds/profiles/discovery_server_loopback.xml" \
-    >"$out/logs/discovery_server.log" 2>&1 &
-  ds_pid=$!
-fi
+# The run's Discovery Server, on a port of the domain's own block that no
+# participant takes (offsets 200-249 of 7400 + 250 x domain: participant
+# ids up to 94), varied by this script's pid so that runs on one domain get
+# a server each; a port in use makes the server exit at once, and the next
+# is tried. The nodes start once it runs.
+start_discovery_server() {
+  local k port
+  for k in $(seq 0 9); do
+    port=$((7400 + 250 * domain + 200 + ($$ + k) % 50))
+    [ "$port" -le 65535 ] || port=$((49152 + (domain * 50 + ($$ + k) % 50) % 16000))
+    "$ds_exe" -i 0 -l 127.0.0.1 -p "$port" -x "$here/dds/profiles/discovery_server_loopback.xml" \
+      >"$out/logs/discovery_server.log" 2>&1 &
+    ds_pid=$!
+    for _ in $(seq 100); do
+      grep -q "Server is running" "$out/logs/discovery_server.log" 2>/dev/null && break
+      kill -0 "$ds_pid" 2>/dev/null || break
+      sleep 0.02
+    done
+    if grep -q "Server is running" "$out/logs/discovery_server.log" 2>/dev/null; then
+      common+=(--discovery-server "127.0.0.1:$port")
+      return 0
+    fi
+    stop_discovery_server
+  done
+  echo "run_local.sh: could not start a discovery server on 127.0.0.1 (ports of domain $domain in use?):" >&2
+  tail -n 5 "$out/logs/discovery_server.log" >&2
+  exit 1
+}
+[ "$discovery" = server ] && start_discovery_server
 
 start() {  # start NAME CMD...
   local name=$1; shift
@@ -149,34 +174,19 @@ for ((i = 0; i < robots; i++)); do
   start "robot_$i" "$build/robot_agent/robot_agent" "${common[@]}" --id "$i"
 done
 
-# Reaps the processes that ended (their real exit status), draws a progress
-# line on a terminal, and records the run's shared-memory files.
-reap() {
-  local idx rc st
-  for idx in "${!pids[@]}"; do
-    [ -z "${status[$idx]}" ] || continue
-    # Still running (an exited child stays a zombie, state Z, until waited for).
-    st=$(sed 's/.*) //' "/proc/${pids[$idx]}/stat" 2>/dev/null | cut -d' ' -f1)
-    [ -n "$st" ] && [ "$st" != Z ] && continue
-    wait "${pids[$idx]}"
-    rc=$?
-    status[$idx]=$rc
-    [ "$rc" -gt 128 ] && abnormal=1
-  done
-}
-running() {
-  local idx n=0
-  for idx in "${!pids[@]}"; do [ -z "${status[$idx]}" ] && n=$((n + 1)); done
-  echo "$n"
-}
+# The main loop sleeps in `wait -n` until a process ends or the ticker (a
+# `sleep` child) does: no polling of /proc, whatever the team size. Each
+# tick draws the progress line on a terminal, records the run's
+# shared-memory files (every 5th tick) and runs the backstop.
+declare -A index_of
+for idx in "${!pids[@]}"; do index_of[${pids[$idx]}]=$idx; done
+left=${#pids[@]}
+tick_pid=""
 ticks=0
 base_done_at=""
-while [ "$(running)" -gt 0 ]; do
-  sleep 0.05
+on_tick() {
   ticks=$((ticks + 1))
-  # The shared-memory files exist from each participant's start on.
-  if [ $((ticks % 10)) -eq 1 ]; then snapshot_shm; fi
-  reap
+  if [ $((ticks % 5)) -eq 1 ]; then snapshot_shm; fi
   if [ -t 2 ] && [ -f "$out/metrics.csv" ] && [ -z "${status[1]}" ]; then
     last=$(tail -n 1 "$out/metrics.csv")
     IFS=, read -r k bound err conn _ <<<"$last"
@@ -195,9 +205,32 @@ while [ "$(running)" -gt 0 ]; do
     done
     base_done_at=$((SECONDS + 1000000))
   fi
+}
+snapshot_shm
+while [ "$left" -gt 0 ]; do
+  [ -n "$tick_pid" ] || { sleep 0.2 & tick_pid=$!; }
+  finished=""
+  wait -n -p finished
+  rc=$?
+  [ -n "$finished" ] || continue  # a signal: the trap has run
+  if [ "$finished" = "$tick_pid" ]; then
+    tick_pid=""
+    on_tick
+    continue
+  fi
+  if [ "$finished" = "$ds_pid" ]; then  # the discovery server died: the nodes time out
+    echo "run_local.sh: the discovery server exited ($rc); see $out/logs/discovery_server.log" >&2
+    ds_pid=""
+    continue
+  fi
+  idx=${index_of[$finished]:-}
+  [ -n "$idx" ] || continue
+  status[$idx]=$rc
+  [ "$rc" -gt 128 ] && abnormal=1
+  left=$((left - 1))
 done
+[ -n "$tick_pid" ] && { kill "$tick_pid" 2>/dev/null; wait "$tick_pid" 2>/dev/null; }
 [ -t 2 ] && printf '\r\033[K' >&2
-reap
 
 failed=0
 for idx in "${!pids[@]}"; do

@@ -1,10 +1,21 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
   Fast DDS 2.9 profiles for running every node on one machine with all DDS
-  traffic on the loopback: shared memory for data, UDPv4 bound to 127.0.0.1 for
-  discovery (and as the fallback data path), unicast discovery to 127.0.0.1.
-  Nothing leaves through an external interface (dds/check_loopback.sh proves
-  it for the ping-pong and the self test).
+  traffic on the loopback: UDPv4 bound to 127.0.0.1 for discovery and data,
+  unicast discovery to 127.0.0.1 (or a Discovery Server on 127.0.0.1, which
+  scripts/run_local.sh starts). Nothing leaves through an external interface
+  (dds/check_loopback.sh proves it for the ping-pong, the self test and a
+  paper run).
+
+  No shared-memory transport, on purpose. With it, a process that stops
+  reading (SIGSTOP, a crash, a long pause) fills its port; the writers' sends
+  to it fail and Fast DDS 2.9 hands them to its asynchronous flow-controller
+  thread, and when that reader then goes away, the writer and the flow
+  controller take their locks in opposite orders and the writing process
+  deadlocks (eProsima/Fast-DDS#5432, fixed after 2.9). Measured here: the
+  pause test stalled in 2 runs of 4 with shared memory, in 0 of 15 without.
+  UDP on loopback costs the same per step for this system's messages, never
+  blocks a sender, and leaves nothing in /dev/shm after a kill -9.
 
   Loaded by cas_dds::Participant (explicitly, by path); plain Fast DDS
   programs read it when FASTRTPS_DEFAULT_PROFILES_FILE names it.
@@ -17,16 +28,6 @@
   <profiles>
     <transport_descriptors>
       <transport_descriptor>
-        <transport_id>cas_shm</transport_id>
-        <type>SHM</type>
-        <!-- Each participant's receive segment. The default (512 KB) is
-             overrun by a step's burst of maps on a large team or grid:
-             Fast DDS then drops the buffers ("segment_size may be
-             insufficient") and reliability resends them late. Pages are
-             only allocated when touched. -->
-        <segment_size>8388608</segment_size>
-      </transport_descriptor>
-      <transport_descriptor>
         <transport_id>cas_udp_loopback</transport_id>
         <type>UDPv4</type>
         <!-- Bind and send only on 127.0.0.1: no socket on eth0 at all. -->
@@ -38,6 +39,11 @@
              two participants both above it never meet. The default (4) is
              too small for 1 base station + 1 channel emulator + N robots. -->
         <maxInitialPeersRange>32</maxInitialPeersRange>
+        <!-- A step's burst of maps (fragments of samples above 64 KB on a
+             large grid) must fit the receiver's socket buffer; the kernel
+             caps these at net.core.rmem_max / wmem_max. -->
+        <sendBufferSize>1048576</sendBufferSize>
+        <receiveBufferSize>4194304</receiveBufferSize>
       </transport_descriptor>
     </transport_descriptors>
 
@@ -46,7 +52,6 @@
         <name>cas_node</name>
         <useBuiltinTransports>false</useBuiltinTransports>
         <userTransports>
-          <transport_id>cas_shm</transport_id>
           <transport_id>cas_udp_loopback</transport_id>
         </userTransports>
         <builtin>
