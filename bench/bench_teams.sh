@@ -5,6 +5,7 @@
 #
 #   bench/bench_teams.sh [BUILD_DIR] [SIZES...]     default sizes: 3 8 16 32 64
 #   CAS_BENCH_REPS=N (default 3): repetitions per size; medians are reported
+#   CAS_BENCH_DISCOVERY=server|simple (default server): run_local.sh --discovery
 #
 # Per size: cas_sim's whole process (wall), the distributed run end to end
 # (scripts/run_local.sh: first process start to last exit, every process on
@@ -19,6 +20,7 @@ shift || true
 sizes=("$@")
 [ ${#sizes[@]} -gt 0 ] || sizes=(3 8 16 32 64)
 reps=${CAS_BENCH_REPS:-3}
+discovery=${CAS_BENCH_DISCOVERY:-server}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 export FASTRTPS_DEFAULT_PROFILES_FILE="$here/dds/profiles/loopback.xml"
@@ -53,7 +55,7 @@ PY
     out="$tmp/dds$n-$r"
     t0=$(now)
     /usr/bin/time -f "%U %S" -o "$tmp/cpu" "$here/scripts/run_local.sh" "$sc" --out "$out" --domain $((60 + r)) \
-      --build-dir "$build" >/dev/null 2>"$tmp/err" || { cat "$tmp/err" >&2; echo "bench: the $n-robot run failed" >&2; exit 1; }
+      --build-dir "$build" --discovery "$discovery" >/dev/null 2>"$tmp/err" || { cat "$tmp/err" >&2; echo "bench: the $n-robot run failed" >&2; exit 1; }
     t1=$(now)
     cmp -s "$out/trajectories.csv" "$tmp/sim$n/trajectories.csv" && cmp -s "$out/metrics.csv" "$tmp/sim$n/metrics.csv" ||
       { echo "bench: the distributed $n-robot run differs from cas_sim" >&2; exit 1; }
