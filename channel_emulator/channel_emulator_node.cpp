@@ -11,6 +11,7 @@
 
 #include <memory>
 #include <mutex>
+#include <optional>
 
 #include "cas_dds/convert.hpp"
 #include "cas_dds/endpoint.hpp"
@@ -29,10 +30,10 @@ using State = cas_dds::Presence::State;
 int run(const cas_dds::NodeOptions& opt) {
   const cas::Scenario s = opt.load();
   const std::size_t n = s.robots.size();
-  spdlog::info("generating the channel field ({} x {} cells)", cas::Grid(s.workspace).nx(), cas::Grid(s.workspace).ny());
-  const cas::ChannelEmulator em(s);
-  if (em.field().shadowing_stats().clipped_fraction > 0)
-    spdlog::warn("circulant embedding clipped {:.3g} of the eigenvalue mass", em.field().shadowing_stats().clipped_fraction);
+  // The channel field is generated once the participant is enabled, so that
+  // discovery runs meanwhile; no map can arrive before the survey is out
+  // (robots wait for it), and `handle` refuses one that would.
+  std::optional<cas::ChannelEmulator> emulator_state;
 
   const int domain = opt.resolved_domain();
   cas_dds::Participant p = opt.participant("channel_emulator", s);
@@ -66,7 +67,8 @@ int run(const cas_dds::NodeOptions& opt) {
       if (w.robot() != topic_robot)
         throw cas::InvalidMessage("a map of robot " + std::to_string(w.robot()) + " on the topic of robot " +
                                   std::to_string(topic_robot));
-      const auto out = em.transmit(cas_dds::from_wire(w));
+      if (!emulator_state) throw cas::InvalidMessage("a map before the channel survey was published");
+      const auto out = emulator_state->transmit(cas_dds::from_wire(w));
       if (out.delivered) {
         delivered_writer.write(cas_dds::to_wire(*out.delivered));
         ++forwarded;
@@ -99,7 +101,16 @@ int run(const cas_dds::NodeOptions& opt) {
   });
   p.enable();
   presence.start();
-  if (!survey_writer.write(cas_dds::to_wire(em.survey()))) throw std::runtime_error("could not publish the channel survey");
+  spdlog::info("generating the channel field ({} x {} cells)", cas::Grid(s.workspace).nx(), cas::Grid(s.workspace).ny());
+  {
+    std::lock_guard<std::mutex> lock(handling);  // in place: the field refers to the grid
+    emulator_state.emplace(s);
+  }
+  if (emulator_state->field().shadowing_stats().clipped_fraction > 0)
+    spdlog::warn("circulant embedding clipped {:.3g} of the eigenvalue mass",
+                 emulator_state->field().shadowing_stats().clipped_fraction);
+  if (!survey_writer.write(cas_dds::to_wire(emulator_state->survey())))
+    throw std::runtime_error("could not publish the channel survey");
 
   spdlog::info("on domain {}: waiting for {} robots and the base station", domain, n);
   // The robots (by id) and the base station whose endpoints are not matched yet.
