@@ -10,6 +10,8 @@
 #                                  only unused files not named in SNAPSHOT (the
 #                                  output of `ls /dev/shm` taken when a test
 #                                  began): what the test's processes left
+#   ... --list                     (after any form) print the files it would
+#                                  remove, one per line, and remove nothing
 # The tests use the scoped forms: other tests, runs or users may be creating
 # segments in /dev/shm at the same moment.
 #
@@ -26,7 +28,11 @@
 # could lose it: run it only when the processes of interest have ended.
 # Prints what it removed.
 set -u
-only="" since=""
+only="" since="" list=0
+for a in "$@"; do [ "$a" = --list ] && list=1; done
+args=()
+for a in "$@"; do [ "$a" = --list ] || args+=("$a"); done
+set -- "${args[@]+"${args[@]}"}"
 case "${1:-}" in
   --only) only=${2:?"--only needs a file"}; [ -r "$only" ] || { echo "shm_clean: cannot read $only" >&2; exit 2; } ;;
   --new-since) since=${2:?"--new-since needs a file"}; [ -r "$since" ] || { echo "shm_clean: cannot read $since" >&2; exit 2; } ;;
@@ -57,7 +63,7 @@ for f in "${files[@]}"; do
   if [ -n "$only" ] && ! grep -qxF "$g" <<<"$wanted"; then continue; fi
   if [ -n "$since" ] && grep -qxF "${f#/dev/shm/}" "$since"; then continue; fi
   if ! grep -qxF "$g" <<<"$busy_groups"; then
-    rm -f -- "$f" && removed=$((removed + 1))
+    if [ "$list" -eq 1 ]; then echo "$f"; else rm -f -- "$f" && removed=$((removed + 1)); fi
   fi
 done
 [ "$removed" -gt 0 ] && echo "shm_clean: removed $removed unused Fast DDS file(s) from /dev/shm" >&2

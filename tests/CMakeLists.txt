@@ -37,6 +37,9 @@ if(CAS_BUILD_DDS)
   add_executable(test_node test_node.cpp)
   target_link_libraries(test_node PRIVATE cas_dds GTest::gtest_main)
   gtest_discover_tests(test_node DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+  # dds/shm_clean.sh, which the e2e cases' leftover check relies on.
+  add_test(NAME dds_shm_clean COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/shm_clean_test.sh)
+  set_tests_properties(dds_shm_clean PROPERTIES LABELS dds TIMEOUT 60)
   foreach(case paper shared horizon corner order_base_first order_robots_first order_emulator_last kill_robot interrupt two_runs
           malformed duplicate_id discovery_timeout bad_input)
     add_test(NAME dds_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/dds_e2e.sh ${PROJECT_BINARY_DIR} ${case})

@@ -83,7 +83,6 @@ case "$case_name" in
     ;;
   interrupt)  # Ctrl-C on run_local.sh: every process stops, no shared memory is left
     d=174
-    ls /dev/shm >"$work/shm_before" 2>/dev/null || true
     rc=0
     timeout -s INT 4 "$src/scripts/run_local.sh" "$paper" --domain $d --set steps=100000 --out "$work/dds" \
       --build-dir "$build" >/dev/null 2>"$work/run.log" || rc=$?
@@ -95,9 +94,7 @@ case "$case_name" in
     port=$(sed -nE 's/.*UDPv4:\[127\.0\.0\.1\]:([0-9]+).*/\1/p' "$work/dds/logs/discovery_server.log")
     [ -n "$port" ] || fail "no discovery server was started: $(cat "$work/dds/logs/discovery_server.log")"
     if pgrep -f -- "fast-discovery-server .*-p $port " >/dev/null; then fail "the discovery server was left running"; fi
-    ls /dev/shm >"$work/shm_after" 2>/dev/null || true
-    left=$(comm -13 <(sort "$work/shm_before") <(sort "$work/shm_after") | grep -c fastrtps || true)
-    [ "$left" -eq 0 ] || fail "$left shared-memory files left in /dev/shm"
+    no_leftovers $d
     ;;
   two_runs)  # two runs at once on two domains do not interfere
     sim --scenario "$paper" --seed 21 --out "$work/sim_a"

@@ -65,16 +65,18 @@ clean_logs() {
                 -e 'INCOMPATIBLE QOS (topic: [a-z0-9_]*): Different Partitions' || true)
   [ -z "$bad" ] || fail "warnings or errors in the logs: $(head -n 5 <<<"$bad")"
 }
-# no_leftovers: no process of the case's domain(s) and no new shared memory.
+# no_leftovers: no process of the case's domain(s) and no shared memory left:
+# no Fast DDS file in /dev/shm that is new since the case began and that no
+# live process uses (those of tests running elsewhere at the same time are
+# in use, so they do not count).
 no_leftovers() {
   local d
   for d in "$@"; do
     if pgrep -f -- "--domain $d( |$)" >/dev/null; then fail "processes left on domain $d: $(pgrep -fa -- "--domain $d( |$)")"; fi
   done
-  ls /dev/shm >"$work/.shm_after" 2>/dev/null || true
   local left
-  left=$(comm -13 <(sort "$work/.shm_before") <(sort "$work/.shm_after") | grep -c fastrtps || true)
-  [ "$left" -eq 0 ] || fail "$left shared-memory files left in /dev/shm"
+  left=$("$src/dds/shm_clean.sh" --new-since "$work/.shm_before" --list)
+  [ -z "$left" ] || fail "$(wc -l <<<"$left") shared-memory files left in /dev/shm: $(head -n 3 <<<"$left" | tr '\n' ' ')"
 }
 # team FILE N: the paper scenario with N robots on a ring of
 # radius 12 m around the base station (outside the ~8 m connected radius).
