@@ -143,7 +143,8 @@ int run(const cas_dds::NodeOptions& opt) {
     }
   }
   std::lock_guard<std::mutex> lock(handling);
-  spdlog::info("run finished: {} maps forwarded, {} dropped by the channel, {} malformed", forwarded, dropped, rejected);
+  spdlog::info("run finished: {} maps forwarded, {} dropped by the channel, {} malformed, {} undecodable samples",
+               forwarded, dropped, rejected, cas_dds::undecodable_samples());
   delivered_writer.wait_for_acknowledgments(std::chrono::seconds(2));
   report_writer.wait_for_acknowledgments(std::chrono::seconds(2));
   for (auto& w : own_writers) w->wait_for_acknowledgments(std::chrono::seconds(2));

@@ -53,12 +53,17 @@ add_library(cas_dds STATIC
   src/endpoint.cpp
   src/convert.cpp
   src/presence.cpp
+  src/security.cpp
   src/node.cpp)
 target_include_directories(cas_dds PUBLIC
   "${CMAKE_CURRENT_SOURCE_DIR}/include"
   # cas/messages.hpp (header only) for the plain <-> wire conversions.
   "${CMAKE_CURRENT_SOURCE_DIR}/../common/include")
-target_link_libraries(cas_dds PUBLIC cas_idl Threads::Threads cas_common CLI11::CLI11 spdlog::spdlog)
+# OpenSSL (libssl-dev, which libfastrtps-dev depends on) checks the
+# DDS-Security files before Fast DDS sees them (src/security.cpp).
+find_package(OpenSSL REQUIRED)
+target_link_libraries(cas_dds PUBLIC cas_idl Threads::Threads cas_common CLI11::CLI11 spdlog::spdlog
+                      PRIVATE OpenSSL::Crypto)
 # Fallback profile file when neither a path nor FASTRTPS_DEFAULT_PROFILES_FILE
 # is given: the loopback profiles in the source tree (absolute path).
 target_compile_definitions(cas_dds PRIVATE
@@ -89,3 +94,7 @@ endif()
 
 add_executable(dds_inject tests/inject.cpp)
 target_link_libraries(dds_inject PRIVATE cas_dds)
+
+# Tries what DDS-Security must refuse (tests/e2e/security_e2e.sh).
+add_executable(dds_sec_probe tests/sec_probe.cpp)
+target_link_libraries(dds_sec_probe PRIVATE cas_dds)

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Writes a docker-compose file for a scenario, one robot service per robot:
 #
-#   docker/compose_for.sh SCENARIO [--robots N] [--context DIR] > compose.yml
+#   docker/compose_for.sh SCENARIO [--robots N] [--context DIR] [--secure PKI] > compose.yml
 #   docker-compose -f compose.yml up
 #
 # SCENARIO: a file of the repository's scenarios/ (the image has them under
@@ -13,17 +13,22 @@
 # written in the file (default: the repository's absolute path).
 # docker/docker-compose.yml is this script's output for scenarios/paper.yaml
 # with --context .. (docker/check.sh checks that they agree).
+# PKI: a scripts/make_pki.sh folder for the team: the nodes run with
+# DDS-Security, each container mounting (read-only, at /opt/cas/pki) the CA
+# certificate, the governance and its own identity's folder only. The keys
+# must be readable by the containers' user (CAS_USER, default 10001:10001).
 # Exit status: 0 ok, 2 bad arguments or scenario.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 die() { echo "compose_for.sh: $*" >&2; exit 2; }
 
-scenario="" robots="" context=$repo
+scenario="" robots="" context=$repo pki=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --robots) robots=${2:-}; shift 2 || die "--robots needs a count" ;;
     --context) context=${2:-}; shift 2 || die "--context needs a folder" ;;
-    -h|--help) sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --secure) pki=${2:-}; shift 2 || die "--secure needs the PKI folder (scripts/make_pki.sh)" ;;
+    -h|--help) sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     -*) die "unknown option '$1'" ;;
     *) [ -z "$scenario" ] || die "one scenario only ('$scenario', '$1')"; scenario=$1; shift ;;
   esac
@@ -34,22 +39,21 @@ host_path=$(cd "$(dirname "$scenario")" && pwd)/$(basename "$scenario")
 name=$(basename "$scenario")
 case "$name" in *[!A-Za-z0-9._-]*) die "scenario file name '$name': letters, digits, '.', '_', '-' only" ;; esac
 
-count_robots() {
-  python3 - "$1" <<'PY'
-import sys, yaml
-doc = yaml.safe_load(open(sys.argv[1])) or {}
-if not isinstance(doc, dict):
-    sys.exit("not a YAML mapping")
-r = doc.get("robots", [None] * 3)  # the default team: 3 robots
-if not isinstance(r, list) or not r:
-    sys.exit("'robots' is not a non-empty list")
-print(len(r))
-PY
-}
 if [ -z "$robots" ]; then
-  robots=$(count_robots "$host_path" 2>&1) || die "scenario '$scenario': ${robots##*$'\n'} (or give --robots N)"
+  robots=$("$repo/scripts/robot_count.py" "$host_path" 2>&1) || die "scenario '$scenario': ${robots##*$'\n'} (or give --robots N)"
 fi
 [[ "$robots" =~ ^[1-9][0-9]{0,3}$ ]] || die "--robots: a count from 1 to 9999, not '$robots'"
+
+if [ -n "$pki" ]; then
+  [ -d "$pki" ] || die "--secure '$pki': no such folder (make it with scripts/make_pki.sh)"
+  pki=$(cd "$pki" && pwd)
+  for f in ca.pem governance.p7s; do [ -f "$pki/$f" ] || die "--secure '$pki': no $f (not a make_pki.sh folder?)"; done
+  for id in base_station channel_emulator $(seq -f 'robot_%g' 0 $((robots - 1))); do
+    for f in cert.pem key.pem permissions.p7s; do
+      [ -f "$pki/$id/$f" ] || die "--secure '$pki': no $id/$f (made for a smaller team? scripts/make_pki.sh DIR --robots $robots)"
+    done
+  done
+fi
 
 mount=""
 if [ "$host_path" = "$repo/scenarios/$name" ]; then
@@ -58,6 +62,19 @@ else
   image_path=/opt/cas/scenarios/custom/$name
   mount="\"$host_path:$image_path:ro\""
 fi
+
+# mounts ID: the mounts of node ID besides the results (the scenario, its PKI files).
+mounts() {
+  [ -z "$mount" ] || printf '      - %s\n' "$mount"
+  [ -n "$pki" ] || return 0
+  printf '      - "%s:/opt/cas/pki/%s:ro"\n' "$pki/ca.pem" ca.pem "$pki/governance.p7s" governance.p7s "$pki/$1" "$1"
+}
+# secure ID: the volume list of a service that has none of its own, when secure.
+secure() {
+  [ -n "$pki" ] || return 0
+  printf '    volumes:\n'
+  mounts "$1"
+}
 
 cat <<EOF
 # The distributed system as containers on one bridge network: the base
@@ -93,6 +110,9 @@ x-env: &env
   # Empty: multicast discovery (the profile's). HOST:PORT: Discovery Server
   # client (the nodes read this variable; see --discovery-server).
   CAS_DISCOVERY_SERVER: "\${CAS_DISCOVERY_SERVER:-}"
+EOF
+[ -z "$pki" ] || printf '  # DDS-Security (compose_for.sh --secure): the files mounted below.\n  CAS_SECURITY: /opt/cas/pki\n'
+cat <<EOF
 
 # What every node shares. Each command runs through \`sh -c "exec ..."\`, so the
 # program is PID 1 (it handles SIGTERM, and the image's health check reads
@@ -124,12 +144,15 @@ services:
     volumes:
       - "\${CAS_RESULTS:-results}:/results"
 EOF
-[ -z "$mount" ] || printf '      - %s\n' "$mount"
+mounts base_station
 cat <<EOF
 
   channel_emulator:
     <<: *node
     command: ["sh", "-c", "exec channel_emulator --scenario \\"\$\$CAS_SCENARIO\\" \$\$CAS_ARGS"]
+EOF
+secure channel_emulator
+cat <<EOF
 
   # One service per robot of the scenario, --id = its index in the
   # scenario's robots list.
@@ -140,6 +163,7 @@ for ((i = 0; i < robots; i++)); do
     <<: *node
     command: ["sh", "-c", "exec robot_agent --scenario \\"\$\$CAS_SCENARIO\\" --id $i \$\$CAS_ARGS"]
 EOF
+  secure "robot_$i"
 done
 cat <<EOF
 

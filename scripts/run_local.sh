@@ -5,7 +5,11 @@
 #
 #   scripts/run_local.sh SCENARIO [--out DIR] [--seed N] [--domain N]
 #                        [--build-dir DIR] [--set KEY=VALUE]... [--verbose]
-#                        [-- NODE_FLAGS...]   (passed to every node)
+#                        [--secure | --security PKI] [-- NODE_FLAGS...]
+#
+# NODE_FLAGS are passed to every node. --secure: DDS-Security with a fresh
+# PKI for the team (scripts/make_pki.sh in a temporary folder, removed at the
+# end); --security PKI: with an existing make_pki.sh folder.
 #
 # Ends when its processes end: reports each process's real exit status, exits
 # non-zero if any failed, stops the rest when the base station is done, and
@@ -14,12 +18,12 @@
 # another's). Logs of each process go to DIR/logs/.
 set -uo pipefail
 
-usage() { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; }
 here=$(cd "$(dirname "$0")/.." && pwd)
 [ $# -ge 1 ] || { usage >&2; exit 2; }
 case "$1" in -h|--help) usage; exit 0 ;; esac
 scenario=$1; shift
-out="" seed="" domain="${CAS_DOMAIN:-}" build="${CAS_BUILD_DIR:-$here/build}" verbose=""
+out="" seed="" domain="${CAS_DOMAIN:-}" build="${CAS_BUILD_DIR:-$here/build}" verbose="" secure="" pki=""
 sets=() node_flags=()
 need() { [ $# -ge 2 ] || { echo "run_local.sh: $1 needs a value" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
@@ -30,6 +34,8 @@ while [ $# -gt 0 ]; do
     --build-dir) need "$@"; build=$2; shift 2 ;;
     --set) need "$@"; sets+=(--set "$2"); shift 2 ;;
     --verbose) verbose=--verbose; shift ;;
+    --secure) secure=1; shift ;;
+    --security) need "$@"; pki=$2; shift 2 ;;
     --) shift; node_flags=("$@"); break ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run_local.sh: unknown argument '$1'" >&2; usage >&2; exit 2 ;;
@@ -49,6 +55,14 @@ robots=$(field robots)
 steps=$(field steps)
 [ -n "$out" ] || out="$here/$(field out)"
 [ -n "$domain" ] || domain=$(( (RANDOM % 100) + 100 ))
+[ -z "$secure" ] || [ -z "$pki" ] || { echo "run_local.sh: --secure makes its own PKI; give it or --security PKI, not both" >&2; exit 2; }
+if [ -n "$secure" ]; then
+  pki=$(mktemp -d "${TMPDIR:-/tmp}/cas_pki_XXXXXX")
+  trap 'rm -rf "$pki"' EXIT
+  "$here/scripts/make_pki.sh" "$pki/pki" --robots "$robots" >/dev/null || exit 1
+  pki=$pki/pki
+fi
+[ -z "$pki" ] || common+=(--security "$pki")
 common+=(--domain "$domain" $verbose "${node_flags[@]}")
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$here/dds/profiles/loopback.xml}"
 
@@ -84,6 +98,7 @@ cleanup() {
     "$here/dds/shm_clean.sh" --only "$shm_list" >/dev/null 2>&1 || true
   fi
   rm -f "$shm_list"
+  [ -z "$secure" ] || rm -rf "$(dirname "$pki")"
   exit "$rc"
 }
 trap cleanup EXIT

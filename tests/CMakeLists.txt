@@ -34,7 +34,7 @@ cas_test(test_validate)
 # End-to-end tests of the distributed system (one DDS domain per case).
 if(CAS_BUILD_DDS)
   foreach(case paper shared horizon corner order_base_first order_robots_first order_emulator_last kill_robot interrupt two_runs
-          malformed duplicate_id discovery_timeout bad_input)
+          malformed undecodable duplicate_id discovery_timeout bad_input)
     add_test(NAME dds_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/dds_e2e.sh ${PROJECT_BINARY_DIR} ${case})
     set_tests_properties(dds_e2e_${case} PROPERTIES LABELS "dds;e2e" TIMEOUT 180 RUN_SERIAL TRUE)
   endforeach()
@@ -60,6 +60,17 @@ if(CAS_BUILD_DDS)
   foreach(case two_runs_one_domain same_run_twice pause lossy10 lossy30)
     add_test(NAME fault_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/fault_e2e.sh ${PROJECT_BINARY_DIR} ${case})
     set_tests_properties(fault_e2e_${case} PROPERTIES LABELS "dds;e2e;fault" TIMEOUT 300 RUN_SERIAL TRUE)
+  endforeach()
+endif()
+
+# DDS-Security (tests/e2e/security_e2e.sh, domains 20-23): run_local.sh
+# --secure equals cas_sim; a participant without a certificate reads and
+# changes nothing; robot 1's identity cannot write another's map, a step
+# command or another's Hello; bad or mismatched files exit 2 naming them.
+if(CAS_BUILD_DDS)
+  foreach(case secure_paper rogue insider bad_files)
+    add_test(NAME security_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/security_e2e.sh ${PROJECT_BINARY_DIR} ${case})
+    set_tests_properties(security_e2e_${case} PROPERTIES LABELS "dds;e2e;security" TIMEOUT 120 RUN_SERIAL TRUE)
   endforeach()
 endif()
 

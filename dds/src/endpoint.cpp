@@ -16,6 +16,7 @@
 
 #include <atomic>
 
+#include "cas_dds/node.hpp"  // RateLimitedLog
 #include "participant_core.hpp"
 
 namespace cas_dds::detail {
@@ -96,6 +97,17 @@ const char* rejected_reason(dds::SampleRejectedStatusKind k) {
 
 namespace cas_dds {
 std::uint64_t middleware_losses() { return detail::g_losses.load(); }
+
+namespace {
+std::atomic<std::uint64_t> g_undecodable{0};
+}  // namespace
+std::uint64_t undecodable_samples() { return g_undecodable.load(); }
+void detail::count_undecodable(const std::string& type_name) {
+  // Logged at a bounded rate: a flood of junk cannot grow the log.
+  static RateLimitedLog log;
+  g_undecodable.fetch_add(1);
+  log.warn("dropped a sample of type " + type_name + " that does not decode (malformed CDR payload)");
+}
 }  // namespace cas_dds
 
 namespace cas_dds::detail {

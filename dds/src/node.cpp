@@ -68,6 +68,10 @@ void NodeOptions::add_to(CLI::App& app) {
   app.add_option("--peer-grace", peer_grace_s,
                  "seconds a peer whose liveliness lapsed may take to come back before it counts as lost")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--security", security,
+                 "DDS-Security: authenticate, encrypt and obey the permissions with this node's files in DIR "
+                 "(made by scripts/make_pki.sh; default: $CAS_SECURITY, else none)")
+      ->envname("CAS_SECURITY");
   app.add_flag("--verbose", verbose, "log every step");
   app.add_flag("--quiet", quiet, "log warnings and errors only");
 }
@@ -103,8 +107,10 @@ Participant NodeOptions::participant(const std::string& name, const cas::Scenari
   // The base station, the channel emulator and the robots.
   po.expected_participants = static_cast<int>(s.robots.size()) + 2;
   po.start_disabled = true;  // the node enables it once its endpoints exist
+  if (!security.empty()) po.security = SecurityFiles::in_folder(security, name, "--security");
   Participant p(resolved_domain(), po);
   spdlog::info("run {} (partition {}) on domain {}", cas::run_id(s), po.partition, p.domain());
+  if (po.security) spdlog::info("DDS-Security: identity {}, files in {}", name, security);
   if (!po.discovery_servers.empty()) {
     std::string list;
     for (const auto& s : po.discovery_servers) list += (list.empty() ? "" : ", ") + s.to_string();

@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <memory>
 #include <mutex>
+#include <regex>
 #include <set>
 #include <stdexcept>
 #include <utility>
@@ -170,6 +171,17 @@ void route_fastdds_log_to_stderr() {
   });
 }
 
+// Under DDS-Security, while two participants exchange keys, a submessage
+// may arrive before the key of its sender: the crypto plugin drops it and
+// warns "No key material yet" (about a thousand times per node while a team
+// of three discovers), and reliability sends it again once the keys are
+// there. Those warnings say nothing is lost, and would bury the ones that do,
+// so that one message is filtered out; every other warning stays.
+void drop_key_exchange_noise() {
+  static std::once_flag once;
+  std::call_once(once, [] { dds::Log::SetErrorStringFilter(std::regex("^(?!No key material yet)")); });
+}
+
 // Turns the profile's QoS into a Discovery Server CLIENT of `servers`. Done
 // in code rather than in a profile so that one profile file (transports,
 // QoS) serves both modes and the server list can come from the command line.
@@ -276,6 +288,10 @@ ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::str
   if (!name.empty()) qos.name(name);
   if (!servers.empty()) make_discovery_client(qos, servers);
   cover_participants(qos, options.expected_participants);
+  if (options.security) {
+    add_security_properties(qos.properties(), *options.security);
+    drop_key_exchange_noise();
+  }
   if (const int pct = apply_test_drop(qos); pct > 0)
     spdlog::warn("test transport: dropping {} % of UDP datagrams ($CAS_DDS_TEST_DROP_PERCENT)", pct);
 
@@ -297,7 +313,9 @@ ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::str
   if (participant == nullptr) {
     throw std::runtime_error("cas_dds: cannot create a DomainParticipant on domain " +
                              std::to_string(domain) + " with profile '" + profile + "' from '" +
-                             profiles_file + "' (see the Fast DDS log above)");
+                             profiles_file + "'" +
+                             (options.security ? " with the DDS-Security files of " + options.security->identity : "") +
+                             " (see the Fast DDS log above)");
   }
   dds::PublisherQos pub_qos = dds::PUBLISHER_QOS_DEFAULT;
   dds::SubscriberQos sub_qos = dds::SUBSCRIBER_QOS_DEFAULT;

@@ -4,7 +4,7 @@
 # Every case runs on its own DDS domain, with the loopback-only profiles, and
 # leaves no process behind. Cases: paper, corner, order_base_first,
 # order_robots_first, order_emulator_last, kill_robot, interrupt, two_runs, malformed,
-# duplicate_id, discovery_timeout, bad_input.
+# undecodable, duplicate_id, discovery_timeout, bad_input.
 . "$(dirname "$0")/lib.sh"
 
 paper=$src/scenarios/paper.yaml
@@ -122,6 +122,28 @@ case "$case_name" in
     # Logged at a bounded rate: a burst of 10, then one line a second.
     l=$(grep -c "dropped a malformed decision map" "$work/emulator.log" || true)
     [ "$l" -le 11 ] || fail "channel emulator logged $l lines for $m malformed maps"
+    ;;
+  undecodable)  # payloads that do not decode (bad CDR) are dropped and counted by every node; the run is unchanged
+    d=24
+    sim --scenario "$paper" --seed 6 --out "$work/sim"
+    # The injector first: it writes once every node's readers matched it.
+    start inject "$build/dds/dds_inject" --domain $d --scenario "$paper" --seed 6 --count 4 --undecodable
+    emu "$paper" $d --seed 6; base "$paper" $d "$work/dds" --seed 6
+    for i in 0 1 2; do robot "$paper" $d $i --seed 6; done
+    all_ok inject base emulator robot_0 robot_1 robot_2
+    same "$work/sim" "$work/dds"
+    # 4 link reports and 4 Hellos reach the base station, 4 step commands
+    # and 4 Hellos the emulator and each robot: each dropped once (a sample
+    # that stayed in a reader's history would be counted again and again).
+    n=$(json "$work/dds/summary.json" "['undecodable_samples']")
+    [ "$n" -eq 8 ] || fail "base station counted $n undecodable samples, expected 8"
+    m=$(sed -nE 's/.*run finished: .* ([0-9]+) undecodable samples.*/\1/p' "$work/emulator.log")
+    [ "${m:-0}" -eq 8 ] || fail "channel emulator counted ${m:-0} undecodable samples, expected 8"
+    for i in 0 1 2; do
+      r=$(sed -nE 's/.*run finished after step [0-9]+ \(([0-9]+) undecodable.*/\1/p' "$work/robot_$i.log")
+      [ "${r:-0}" -eq 8 ] || fail "robot $i counted ${r:-0} undecodable samples, expected 8"
+    done
+    [ "$(json "$work/dds/summary.json" "['rejected_messages']")" = 0 ] || fail "undecodable samples counted as malformed"
     ;;
   duplicate_id)  # a second robot with the same id refuses to run
     d=170

@@ -64,16 +64,27 @@ clean_logs() {
                 -e 'INCOMPATIBLE QOS (topic: [a-z0-9_]*): Different Partitions' || true)
   [ -z "$bad" ] || fail "warnings or errors in the logs: $(head -n 5 <<<"$bad")"
 }
-# no_leftovers: no process of the case's domain(s) and no new shared memory.
+# no_leftovers DOMAIN...: no process of the case's domain(s) and no shared
+# memory the case left. Other tests (and other checkouts) run at the same
+# time, so of the files new since the case began only these count: the port
+# files of the case's domains (fastrtps_port<P>, P = 7400 + 250 domain + a
+# participant offset below 250), and segments that no live process maps.
 no_leftovers() {
-  local d
+  local d f port
   for d in "$@"; do
     if pgrep -f -- "--domain $d( |$)" >/dev/null; then fail "processes left on domain $d: $(pgrep -fa -- "--domain $d( |$)")"; fi
   done
   ls /dev/shm >"$work/.shm_after" 2>/dev/null || true
-  local left
-  left=$(comm -13 <(sort "$work/.shm_before") <(sort "$work/.shm_after") | grep -c fastrtps || true)
-  [ "$left" -eq 0 ] || fail "$left shared-memory files left in /dev/shm"
+  local left=()
+  while read -r f; do
+    case "$f" in
+      *fastrtps_port*)
+        port=$(sed -E 's/.*fastrtps_port([0-9]+).*/\1/' <<<"$f")
+        for d in "$@"; do [ $(((port - 7400) / 250)) -ne "$d" ] || left+=("$f"); done ;;
+      *fastrtps_*) grep -qsF "/dev/shm/$f" /proc/[0-9]*/maps || left+=("$f") ;;
+    esac
+  done < <(comm -13 <(sort "$work/.shm_before") <(sort "$work/.shm_after"))
+  [ "${#left[@]}" -eq 0 ] || fail "${#left[@]} shared-memory files left in /dev/shm: ${left[*]:0:4}"
 }
 # team FILE N: the paper scenario with N robots on a ring of
 # radius 12 m around the base station (outside the ~8 m connected radius).

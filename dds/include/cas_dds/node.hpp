@@ -50,6 +50,10 @@ struct NodeOptions {
   // --peer-grace: how long a peer whose liveliness lapsed may take to come
   // back before it counts as lost (see presence.hpp for the whole rule).
   double peer_grace_s = 2.0;
+  // --security DIR (default $CAS_SECURITY; empty: none): DDS-Security with
+  // the files of this node's identity in DIR (scripts/make_pki.sh; see
+  // security.hpp). The participant name is the identity.
+  std::string security;
   bool verbose = false, quiet = false;
 
   void add_to(CLI::App& app);
@@ -62,7 +66,8 @@ struct NodeOptions {
   // or variable on a bad list (see cas_dds::parse_discovery_servers).
   std::vector<DiscoveryServer> resolved_discovery_servers() const;
   // This node's participant, named `name`, with the chosen profiles and,
-  // if any, Discovery Servers (logged at info level), in the DDS partition
+  // if any, Discovery Servers (logged at info level) and the DDS-Security
+  // identity `name` (--security; bad files throw std::invalid_argument), in the DDS partition
   // of the run of `s` (run_partition), sized for its team. It starts
   // disabled: the node creates its endpoints, then calls enable() and
   // Presence::start().

@@ -18,12 +18,14 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
 #include "cas_dds/domain.hpp"
+#include "cas_dds/security.hpp"
 
 namespace eprosima::fastdds::dds {
 class DomainParticipant;
@@ -104,6 +106,10 @@ class Participant {
     // of dozens does not renegotiate each new endpoint with every peer while
     // their discovery traffic floods in. Writes fail until enable().
     bool start_disabled = false;
+    // DDS-Security (security.hpp): authenticate as this identity, encrypt,
+    // and let Fast DDS enforce its permissions. Unset: no security (the
+    // default), and no secure participant will talk to this one.
+    std::optional<SecurityFiles> security;
   };
 
   explicit Participant(int domain);

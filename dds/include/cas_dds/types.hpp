@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <exception>
 #include <string>
 
 #include <fastdds/dds/topic/TypeSupport.hpp>
@@ -32,10 +33,37 @@ CAS_DDS_WIRE_TYPE(StepStatus)
 CAS_DDS_WIRE_TYPE(Hello)
 #undef CAS_DDS_WIRE_TYPE
 
+// Payloads that arrived but did not decode (see DropUndecodable) since the
+// start of the process. Each is dropped; the first few are logged.
+std::uint64_t undecodable_samples();
+namespace detail {
+void count_undecodable(const std::string& type_name);
+}  // namespace detail
+
+// The generated type support, made safe against hostile bytes. fastddsgen's
+// deserialize catches only Fast CDR's NotEnoughMemoryException; a boolean
+// byte other than 0 or 1 or an unknown encapsulation throws
+// BadParamException out of it, and from there out of take() (or, for a
+// keyed sample without a key hash, out of Fast DDS's receive thread). Here
+// every exception of the decoder means "does not decode": Fast DDS then
+// drops the sample (a reader's take() skips it) and it is counted.
+template <class PubSub>
+class DropUndecodable : public PubSub {
+ public:
+  bool deserialize(eprosima::fastrtps::rtps::SerializedPayload_t* payload, void* data) override {
+    try {
+      if (PubSub::deserialize(payload, data)) return true;
+    } catch (const std::exception&) {  // fastcdr's exceptions, and bad_alloc / length_error
+    }
+    detail::count_undecodable(this->getName());
+    return false;
+  }
+};
+
 template <class T>
 eprosima::fastdds::dds::TypeSupport make_type_support() {
   // TypeSupport takes ownership of the TopicDataType (it wraps a shared_ptr).
-  return eprosima::fastdds::dds::TypeSupport(new typename TypeSupportTraits<T>::PubSubType());
+  return eprosima::fastdds::dds::TypeSupport(new DropUndecodable<typename TypeSupportTraits<T>::PubSubType>());
 }
 
 // A topic and the writer/reader profile (same name on both sides) it uses.
