@@ -175,8 +175,9 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   std::sort(step_seconds.begin(), step_seconds.end());
   extra["step_seconds_median"] = step_seconds.empty() ? 0.0 : step_seconds[step_seconds.size() / 2];
   extra["domain"] = domain;
-  // Samples whose payload did not decode (dropped before any role logic saw them).
-  extra["undecodable_samples"] = cas_dds::undecodable_samples();
+  // Payloads that did not decode (dropped before any role logic saw them;
+  // see cas_dds::decode_failures for how they are counted).
+  extra["decode_failures"] = cas_dds::decode_failures();
   extra["run_id"] = cas::run_id(s);
   if (cas::Grid(s.workspace).size() <= 400000) writer.write_maps(s, bs);  // for the figures
   writer.write_summary(s, bs, elapsed_s(), extra.dump());

@@ -16,8 +16,7 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 export FASTRTPS_DEFAULT_PROFILES_FILE="$here/dds/profiles/loopback.xml"
 
-median() { sort -g | awk '{a[NR]=$1} END {print (NR % 2) ? a[(NR+1)/2] : (a[NR/2] + a[NR/2+1]) / 2}'; }
-jget() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])" "$1" "$2"; }
+. "$here/bench/lib.sh"  # median, jget, now
 
 rtt_us=$("$here/dds/bench_pingpong.sh" --build-dir "$build" --samples 2000 --size 2048 --domain 190 2>/dev/null |
   python3 -c "import json,sys; print(json.load(sys.stdin)['rtt_median_us'])")

@@ -23,9 +23,7 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 export FASTRTPS_DEFAULT_PROFILES_FILE="$here/dds/profiles/loopback.xml"
 
-median() { sort -g | awk '{a[NR]=$1} END {print (NR % 2) ? a[(NR+1)/2] : (a[NR/2] + a[NR/2+1]) / 2}'; }
-jget() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])" "$1" "$2"; }
-now() { date +%s.%N; }
+. "$here/bench/lib.sh"  # median, jget, now
 
 echo "| robots | cas_sim (s) | distributed end to end (s) | discovery (s) | step, distributed (ms) | step, cas_sim (ms) | CPU, all processes (s) | target |"
 echo "|---|---|---|---|---|---|---|---|"

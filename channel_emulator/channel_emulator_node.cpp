@@ -143,8 +143,8 @@ int run(const cas_dds::NodeOptions& opt) {
     }
   }
   std::lock_guard<std::mutex> lock(handling);
-  spdlog::info("run finished: {} maps forwarded, {} dropped by the channel, {} malformed, {} undecodable samples",
-               forwarded, dropped, rejected, cas_dds::undecodable_samples());
+  spdlog::info("run finished: {} maps forwarded, {} dropped by the channel, {} malformed, {} decode failures",
+               forwarded, dropped, rejected, cas_dds::decode_failures());
   delivered_writer.wait_for_acknowledgments(std::chrono::seconds(2));
   report_writer.wait_for_acknowledgments(std::chrono::seconds(2));
   for (auto& w : own_writers) w->wait_for_acknowledgments(std::chrono::seconds(2));

@@ -69,6 +69,22 @@ if command -v python3 >/dev/null 2>&1 && python3 -c 'import yaml' 2>/dev/null; t
   else
     bad "docker-compose.yml is not what docker/compose_for.sh scenarios/paper.yaml --context .. writes (regenerate it)"
   fi
+  # The DDS-Security variant (compose_for.sh --secure) with a throwaway PKI:
+  # valid for docker-compose, and each node mounting only its own identity.
+  if [ "$skipped_compose" -eq 0 ] && command -v openssl >/dev/null 2>&1; then
+    pki_tmp=$(mktemp -d)
+    if "$repo/scripts/make_pki.sh" "$pki_tmp/pki" "$repo/scenarios/paper.yaml" >/dev/null &&
+       "$here/compose_for.sh" "$repo/scenarios/paper.yaml" --secure "$pki_tmp/pki" >"$pki_tmp/secure.yml" &&
+       docker-compose -f "$pki_tmp/secure.yml" config -q &&
+       [ "$(grep -c ':/opt/cas/pki/robot_1:ro' "$pki_tmp/secure.yml")" -eq 1 ] &&
+       [ "$(grep -c ':/opt/cas/pki/ca.pem:ro' "$pki_tmp/secure.yml")" -eq 5 ] &&
+       ! grep -q 'ca.key' "$pki_tmp/secure.yml"; then
+      ok "docker/compose_for.sh --secure: valid, one identity per node, no CA key mounted"
+    else
+      bad "docker/compose_for.sh --secure wrote a file docker-compose rejects, or mounts the wrong PKI files"
+    fi
+    rm -rf "$pki_tmp"
+  fi
 fi
 
 # --- 2. Dockerfile COPY sources ---------------------------------------------------

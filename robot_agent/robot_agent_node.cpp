@@ -227,8 +227,8 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   for (;;) {
     pump();
     if (outcome == cas_dds::kExitOk) {
-      spdlog::info("robot {}: run finished after step {} ({} undecodable samples dropped)", id, last_step,
-                   cas_dds::undecodable_samples());
+      spdlog::info("robot {}: run finished after step {} ({} decode failures)", id, last_step,
+                   cas_dds::decode_failures());
       break;
     }
     if (outcome >= 0) {

@@ -99,13 +99,13 @@ namespace cas_dds {
 std::uint64_t middleware_losses() { return detail::g_losses.load(); }
 
 namespace {
-std::atomic<std::uint64_t> g_undecodable{0};
+std::atomic<std::uint64_t> g_decode_failures{0};
 }  // namespace
-std::uint64_t undecodable_samples() { return g_undecodable.load(); }
-void detail::count_undecodable(const std::string& type_name) {
+std::uint64_t decode_failures() { return g_decode_failures.load(); }
+void detail::count_decode_failure(const std::string& type_name) {
   // Logged at a bounded rate: a flood of junk cannot grow the log.
   static RateLimitedLog log;
-  g_undecodable.fetch_add(1);
+  g_decode_failures.fetch_add(1);
   log.warn("dropped a sample of type " + type_name + " that does not decode (malformed CDR payload)");
 }
 }  // namespace cas_dds

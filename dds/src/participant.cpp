@@ -16,6 +16,8 @@
 #include <utility>
 
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantFactoryQos.hpp>
 #include <fastdds/dds/log/Log.hpp>
@@ -289,6 +291,7 @@ ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::str
   if (!servers.empty()) make_discovery_client(qos, servers);
   cover_participants(qos, options.expected_participants);
   if (options.security) {
+    security_identity = options.security->identity;
     add_security_properties(qos.properties(), *options.security);
     drop_key_exchange_noise();
   }
@@ -383,6 +386,25 @@ void Participant::enable() const {
   if (core_->participant->enable() != ReturnCode_t::RETCODE_OK) {
     throw std::runtime_error("cas_dds: cannot enable the participant on domain " + std::to_string(core_->domain));
   }
+  // Fast DDS enables the endpoints made while the participant was disabled
+  // without reporting which failed; one that did would only show up later
+  // as a write that fails or a peer that never matches. Under DDS-Security
+  // that is an endpoint the permissions do not grant (e.g. a PKI made for a
+  // smaller team): bad input, named here.
+  std::string refused;
+  std::vector<dds::DataWriter*> writers;
+  core_->publisher->get_datawriters(writers);
+  for (const auto* w : writers)
+    if (!w->is_enabled()) refused += (refused.empty() ? "write " : ", write ") + w->get_topic()->get_name();
+  std::vector<dds::DataReader*> readers;
+  core_->subscriber->get_datareaders(readers);
+  for (const auto* r : readers)
+    if (!r->is_enabled()) refused += (refused.empty() ? "read " : ", read ") + r->get_topicdescription()->get_name();
+  if (refused.empty()) return;
+  if (!core_->security_identity.empty())
+    throw std::invalid_argument("DDS-Security: the permissions of " + core_->security_identity + " do not allow: " +
+                                refused + " (a PKI made for another scenario or team size? see the Fast DDS log above)");
+  throw std::runtime_error("cas_dds: Fast DDS could not enable: " + refused + " (see the Fast DDS log above)");
 }
 const std::string& Participant::profiles_file() const { return core_->profiles_file; }
 dds::DomainParticipant& Participant::native() const { return *core_->participant; }

@@ -34,6 +34,7 @@ class ParticipantCore {
 
   const int domain;
   const std::string profiles_file;
+  std::string security_identity;  // empty: no DDS-Security
   eprosima::fastdds::dds::DomainParticipant* participant = nullptr;
   eprosima::fastdds::dds::Publisher* publisher = nullptr;
   eprosima::fastdds::dds::Subscriber* subscriber = nullptr;

@@ -13,7 +13,7 @@
 // BadParamException): step commands (to the robots and the channel
 // emulator), link reports (to the base station) and Hellos of the base
 // station (to everyone). Each node must drop and count them (cas_dds::
-// undecodable_samples) and carry on.
+// decode_failures) and carry on.
 #include <chrono>
 #include <memory>
 #include <iostream>

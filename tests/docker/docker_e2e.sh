@@ -18,6 +18,9 @@
 #              `docker kill`; the run finishes and summary.json records both
 #              losses
 #   team8      docker/compose_for.sh on an 8-robot scenario, against cas_sim
+#   secure     docker/compose_for.sh --secure with a fresh scripts/make_pki.sh
+#              folder: every node runs with DDS-Security, against cas_sim
+#              (not registered in ctest yet: not run on an engine so far)
 #   cleanup    removes every container, network and volume of this build
 #              dir's runs, then docker/engine.sh stop (the private engine
 #              stops when no other run holds it)
@@ -76,7 +79,7 @@ case "$case" in
     fi
     "$repo/docker/engine.sh" stop --lease "$lease"
     exit 0 ;;
-  paper|discovery|kill|team8) ;;
+  paper|discovery|kill|team8|secure) ;;
   *) log "unknown case"; exit 2 ;;
 esac
 
@@ -243,6 +246,20 @@ assert s["steps"] == int(sys.argv[3])
 print(f"docker_e2e[kill]: lost_robots {s['lost_robots']}, lost_at_step {[at[r] for r in lost]} of {s['steps']}", file=sys.stderr)
 EOF
     [ "$(wc -l <"$tmp/docker/metrics.csv")" -eq $((steps + 1)) ] || fail "metrics.csv does not have $steps steps"
+    ;;
+  secure)
+    "$repo/scripts/make_pki.sh" "$tmp/pki" "$repo/scenarios/paper.yaml" >/dev/null || fail "make_pki.sh failed"
+    # The containers run as uid 10001; the keys are their owner's only.
+    if [ "$(id -u)" -eq 0 ]; then chown -R 10001:10001 "$tmp/pki"; else chmod -R a+rX "$tmp/pki"; fi
+    compose_file="$tmp/compose.yml"
+    "$repo/docker/compose_for.sh" "$repo/scenarios/paper.yaml" --secure "$tmp/pki" >"$compose_file"
+    run_compose
+    nodes_exit_ok
+    for s in base_station channel_emulator robot_0 robot_1 robot_2; do
+      dc logs --no-color "$s" 2>&1 | grep -q "DDS-Security: identity $s" || fail "$s did not run with DDS-Security"
+    done
+    results_out
+    same_as_cas_sim "$repo/scenarios/paper.yaml"
     ;;
   team8)
     scenario="$here/eight_robots.yaml"

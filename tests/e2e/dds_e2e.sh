@@ -132,16 +132,17 @@ case "$case_name" in
     for i in 0 1 2; do robot "$paper" $d $i --seed 6; done
     all_ok inject base emulator robot_0 robot_1 robot_2
     same "$work/sim" "$work/dds"
-    # 4 link reports and 4 Hellos reach the base station, 4 step commands
-    # and 4 Hellos the emulator and each robot: each dropped once (a sample
-    # that stayed in a reader's history would be counted again and again).
-    n=$(json "$work/dds/summary.json" "['undecodable_samples']")
-    [ "$n" -eq 8 ] || fail "base station counted $n undecodable samples, expected 8"
-    m=$(sed -nE 's/.*run finished: .* ([0-9]+) undecodable samples.*/\1/p' "$work/emulator.log")
-    [ "${m:-0}" -eq 8 ] || fail "channel emulator counted ${m:-0} undecodable samples, expected 8"
+    # Each node counts each bad sample it took, and a sample that stayed in a
+    # reader's history would be counted again and again. Step commands: 4 at
+    # the emulator and each robot; link reports (keyed, so decoded twice,
+    # see cas_dds::decode_failures): 2 x 4 at the base station; the base
+    # station's Hello: 1 to 4 at every node (keep last 1: a reader that takes
+    # late finds only the last one).
+    within() { [ "${1:-0}" -ge "$2" ] && [ "${1:-0}" -le "$3" ] || fail "$4 counted ${1:-0} decode failures, expected $2 to $3"; }
+    within "$(json "$work/dds/summary.json" "['decode_failures']")" 9 12 "base station"
+    within "$(sed -nE 's/.*run finished: .* ([0-9]+) decode failures.*/\1/p' "$work/emulator.log")" 5 8 "channel emulator"
     for i in 0 1 2; do
-      r=$(sed -nE 's/.*run finished after step [0-9]+ \(([0-9]+) undecodable.*/\1/p' "$work/robot_$i.log")
-      [ "${r:-0}" -eq 8 ] || fail "robot $i counted ${r:-0} undecodable samples, expected 8"
+      within "$(sed -nE 's/.*run finished after step [0-9]+ \(([0-9]+) decode failures.*/\1/p' "$work/robot_$i.log")" 5 8 "robot $i"
     done
     [ "$(json "$work/dds/summary.json" "['rejected_messages']")" = 0 ] || fail "undecodable samples counted as malformed"
     ;;

@@ -38,7 +38,7 @@ secure_logs_ok() {
 }
 # The base station's counters of refused input: malformed, late, undecodable.
 counters() {
-  python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print(s['rejected_messages'], s['late_messages'], s['undecodable_samples'])" \
+  python3 -c "import json,sys; s=json.load(open(sys.argv[1])); print(s['rejected_messages'], s['late_messages'], s['decode_failures'])" \
     "$work/dds/summary.json"
 }
 # exit_2_naming WHAT TEXT CMD...: CMD exits 2 and its message contains TEXT.
@@ -156,6 +156,14 @@ case "$case_name" in
     cp "$work/robot_1.saved/"* "$pki/robot_1/"
     cp "$work/other/robot_1/permissions.p7s" "$pki/robot_1/"
     exit_2_naming "another CA's permissions" "its signature does not verify against $pki/ca.pem" "${exe[@]}" --security "$pki"
+    # A PKI made for a smaller team: robot 2 has no identity in it, and the
+    # emulator's permissions lack robot 2's topics (found when its endpoints
+    # are enabled: Fast DDS refuses them).
+    exit_2_naming "a PKI for 2 robots, robot 2" "$work/other/robot_2/cert.pem: missing" \
+      "$build/robot_agent/robot_agent" --scenario "$paper" --domain $d --id 2 --security "$work/other"
+    exit_2_naming "a PKI for 2 robots, the emulator" \
+      "the permissions of channel_emulator do not allow: write cas_link_report_r2, read cas_decision_map_r2" \
+      "$build/channel_emulator/channel_emulator" --scenario "$paper" --domain $d --security "$work/other" --discovery-timeout 2
     # $CAS_SECURITY is the flag's default.
     mv "$pki/ca.pem" "$pki/ca.pem.away"
     exit_2_naming "CAS_SECURITY without ca.pem" "$pki/ca.pem: missing" env CAS_SECURITY="$pki" "${exe[@]}"

@@ -33,11 +33,14 @@ CAS_DDS_WIRE_TYPE(StepStatus)
 CAS_DDS_WIRE_TYPE(Hello)
 #undef CAS_DDS_WIRE_TYPE
 
-// Payloads that arrived but did not decode (see DropUndecodable) since the
-// start of the process. Each is dropped; the first few are logged.
-std::uint64_t undecodable_samples();
+// How often a payload that arrived failed to decode (see DropUndecodable)
+// since the start of the process; the first few are logged. Each such
+// sample is dropped. Fast DDS 2.9 decodes a sample of a keyed type (one
+// with an @key field) twice, once on arrival to find its instance and once
+// when it is taken, so each undecodable keyed sample counts twice.
+std::uint64_t decode_failures();
 namespace detail {
-void count_undecodable(const std::string& type_name);
+void count_decode_failure(const std::string& type_name);
 }  // namespace detail
 
 // The generated type support, made safe against hostile bytes. fastddsgen's
@@ -55,7 +58,7 @@ class DropUndecodable : public PubSub {
       if (PubSub::deserialize(payload, data)) return true;
     } catch (const std::exception&) {  // fastcdr's exceptions, and bad_alloc / length_error
     }
-    detail::count_undecodable(this->getName());
+    detail::count_decode_failure(this->getName());
     return false;
   }
 };
