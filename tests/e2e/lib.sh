@@ -68,7 +68,8 @@ clean_logs() {
 # memory the case left. Other tests (and other checkouts) run at the same
 # time, so of the files new since the case began only these count: the port
 # files of the case's domains (fastrtps_port<P>, P = 7400 + 250 domain + a
-# participant offset below 250), and segments that no live process maps.
+# participant offset below 250), and participants' segments
+# (fastrtps_<16 hex digits>, with its _el) that no live process maps.
 no_leftovers() {
   local d f port
   for d in "$@"; do
@@ -77,12 +78,12 @@ no_leftovers() {
   ls /dev/shm >"$work/.shm_after" 2>/dev/null || true
   local left=()
   while read -r f; do
-    case "$f" in
-      *fastrtps_port*)
-        port=$(sed -E 's/.*fastrtps_port([0-9]+).*/\1/' <<<"$f")
-        for d in "$@"; do [ $(((port - 7400) / 250)) -ne "$d" ] || left+=("$f"); done ;;
-      *fastrtps_*) grep -qsF "/dev/shm/$f" /proc/[0-9]*/maps || left+=("$f") ;;
-    esac
+    if [[ "$f" =~ fastrtps_port([0-9]+) ]]; then
+      port=${BASH_REMATCH[1]}
+      for d in "$@"; do [ $(((port - 7400) / 250)) -ne "$d" ] || left+=("$f"); done
+    elif [[ "$f" =~ ^(fastrtps_[0-9a-f]{16})(_el)?$ ]]; then
+      grep -qsF "/dev/shm/${BASH_REMATCH[1]}" /proc/[0-9]*/maps || left+=("$f")
+    fi
   done < <(comm -13 <(sort "$work/.shm_before") <(sort "$work/.shm_after"))
   [ "${#left[@]}" -eq 0 ] || fail "${#left[@]} shared-memory files left in /dev/shm: ${left[*]:0:4}"
 }
