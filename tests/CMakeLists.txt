@@ -63,12 +63,13 @@ if(CAS_BUILD_DDS)
   endforeach()
 endif()
 
-# DDS-Security (tests/e2e/security_e2e.sh, domains 20-23): run_local.sh
+# DDS-Security (tests/e2e/security_e2e.sh, domains 20-23 and 25): run_local.sh
 # --secure equals cas_sim; a participant without a certificate reads and
 # changes nothing; robot 1's identity cannot write another's map, a step
-# command or another's Hello; bad or mismatched files exit 2 naming them.
+# command or another's Hello, neither by its permissions nor with forged
+# ones; bad or mismatched files exit 2 naming them.
 if(CAS_BUILD_DDS)
-  foreach(case secure_paper rogue insider bad_files)
+  foreach(case secure_paper rogue insider forged bad_files)
     add_test(NAME security_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/security_e2e.sh ${PROJECT_BINARY_DIR} ${case})
     set_tests_properties(security_e2e_${case} PROPERTIES LABELS "dds;e2e;security" TIMEOUT 120 RUN_SERIAL TRUE)
   endforeach()

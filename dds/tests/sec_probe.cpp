@@ -8,6 +8,13 @@
 //     must be created and matched by a reader of the running system (so the
 //     refusals are the permissions at work, not a participant that cannot
 //     talk at all). Writes nothing. Exit 0 iff all of that holds.
+//     With --permissions FILE --governance FILE --permissions-ca CA, ID's own
+//     permissions and governance are replaced (say, by a grant of
+//     everything and a copy of the governance, both signed by another CA
+//     that this participant trusts for them): the local checks then pass,
+//     and the peers must refuse it. Each --unmatched-write TOPIC is created, written
+//     every 100 ms for --seconds S and must never match a reader (the
+//     probe first prints "participant GUIDPREFIX").
 //
 //   dds_sec_probe --domain N --scenario FILE [--seed N] [--set K=V]... --rogue [--seconds S]
 //     A participant without security in the run's partition: reads every
@@ -32,6 +39,7 @@
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/rtps/common/Guid.h>
 
 #include "cas/config.hpp"
 #include "cas/messages.hpp"
@@ -76,8 +84,35 @@ std::optional<std::string> refusal(const std::function<void()>& create) {
   }
 }
 
+// Writes a default sample on each topic every 100 ms for `seconds`; the
+// topics whose writer ever matched a reader.
+std::vector<std::string> matched_any(const Participant& p, const std::vector<std::string>& topics, double seconds) {
+  std::vector<std::function<std::size_t()>> tick;  // write once, return matched()
+  std::vector<std::shared_ptr<void>> owners;
+  for (const auto& t : topics)
+    with_type_of(t, [&](auto sample) {
+      using T = decltype(sample);
+      auto w = std::make_shared<cas_dds::Writer<T>>(p, t, profile_of(t));
+      owners.push_back(w);
+      tick.push_back([w] {
+        w->write(T{});
+        return w->matched();
+      });
+    });
+  std::vector<bool> ever(topics.size(), false);
+  const auto end = std::chrono::steady_clock::now() + cas_dds::seconds_ms(seconds);
+  while (!cas_dds::interrupted() && std::chrono::steady_clock::now() < end) {
+    for (std::size_t i = 0; i < tick.size(); ++i) ever[i] = ever[i] || tick[i]() > 0;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::vector<std::string> out;
+  for (std::size_t i = 0; i < topics.size(); ++i)
+    if (ever[i]) out.push_back(topics[i]);
+  return out;
+}
+
 int insider(const Participant& p, const std::vector<std::string>& writes, const std::vector<std::string>& reads,
-            const std::string& allowed) {
+            const std::string& allowed, const std::vector<std::string>& unmatched, double seconds) {
   int failures = 0;
   auto expect_refused = [&](const std::string& what, const std::string& topic, const std::function<void()>& create) {
     if (auto why = refusal(create)) {
@@ -102,6 +137,15 @@ int insider(const Participant& p, const std::vector<std::string>& writes, const 
     });
     std::cout << (matched ? "matched " : "NOT MATCHED ") << "write " << allowed << "\n";
     if (!matched) ++failures;
+  }
+  if (!unmatched.empty()) {
+    // The peers name this participant by its GUID prefix when they refuse it.
+    std::cout << "participant " << p.native().guid().guidPrefix << std::endl;
+    const auto bad = matched_any(p, unmatched, seconds);
+    for (const auto& t : unmatched)
+      std::cout << (std::find(bad.begin(), bad.end(), t) == bad.end() ? "unmatched " : "MATCHED ") << "write " << t
+                << "\n";
+    failures += static_cast<int>(bad.size());
   }
   std::cout.flush();
   return failures == 0 ? 0 : 1;
@@ -203,9 +247,9 @@ int rogue(const Participant& p, const cas::Scenario& s, double seconds) {
 int main(int argc, char** argv) {
   CLI::App app{"dds_sec_probe: tries what DDS-Security must refuse (tests only)"};
   int domain = 0;
-  std::string scenario_path, security, identity, allowed;
+  std::string scenario_path, security, identity, allowed, permissions, permissions_ca, governance;
   std::optional<std::uint64_t> seed;
-  std::vector<std::string> writes, reads, sets;
+  std::vector<std::string> writes, reads, sets, unmatched;
   bool is_rogue = false;
   double seconds = 30;
   app.add_option("--domain", domain)->required();
@@ -217,8 +261,12 @@ int main(int argc, char** argv) {
   app.add_option("--write", writes, "insider: a topic it must not be allowed to write");
   app.add_option("--read", reads, "insider: a topic it must not be allowed to read");
   app.add_option("--allowed-write", allowed, "insider: a topic it may write (must match a reader)");
+  app.add_option("--permissions", permissions, "insider: these permissions instead of ID's (not checked here)");
+  app.add_option("--permissions-ca", permissions_ca, "insider: the CA that signed --permissions and --governance");
+  app.add_option("--governance", governance, "insider: this governance instead of the folder's (not checked here)");
+  app.add_option("--unmatched-write", unmatched, "insider: a topic whose writer must never match");
   app.add_flag("--rogue", is_rogue, "no security: read everything, forge commands");
-  app.add_option("--seconds", seconds, "rogue: at most this long");
+  app.add_option("--seconds", seconds, "rogue: at most this long; insider: how long --unmatched-write writes");
   CLI11_PARSE(app, argc, argv);
   cas_dds::install_signal_handlers();
   try {
@@ -231,9 +279,12 @@ int main(int argc, char** argv) {
     if (!is_rogue) {
       if (security.empty() || identity.empty()) throw std::invalid_argument("give --security and --identity, or --rogue");
       po.security = cas_dds::SecurityFiles::in_folder(security, identity, "--security");
+      if (!permissions.empty()) po.security->permissions = permissions;
+      if (!permissions_ca.empty()) po.security->permissions_ca = permissions_ca;
+      if (!governance.empty()) po.security->governance = governance;
     }
     const Participant p(cas_dds::resolve_domain(domain), po);
-    return is_rogue ? rogue(p, s, seconds) : insider(p, writes, reads, allowed);
+    return is_rogue ? rogue(p, s, seconds) : insider(p, writes, reads, allowed, unmatched, seconds);
   } catch (const std::invalid_argument& e) {
     std::cerr << "dds_sec_probe: " << e.what() << "\n";
     return 2;

@@ -3,7 +3,7 @@
 # run_local.sh --secure) on localhost, one case per call:
 #   tests/e2e/security_e2e.sh BUILD_DIR CASE
 # Cases, each on its own domain in 20-39: secure_paper, rogue, insider,
-# bad_files. Loopback profiles only, as every e2e case.
+# forged, bad_files. Loopback profiles only, as every e2e case.
 . "$(dirname "$0")/lib.sh"
 
 paper=$src/scenarios/paper.yaml
@@ -120,6 +120,52 @@ case "$case_name" in
     same "$work/sim" "$work/dds"
     [ "$(counters)" = "0 0 0" ] || fail "the base station refused input: $(counters)"
     secure_logs_ok "$work"/base.log "$work"/emulator.log "$work"/robot_*.log
+    no_leftovers $d
+    ;;
+  forged)  # robot 1's identity with permissions of another CA that grant everything: the peers refuse it
+    d=25
+    make_pki
+    sim --scenario "$paper" "${run[@]}" --out "$work/sim"
+    "$src/scripts/make_pki.sh" "$work/evil" --robots 1 >/dev/null
+    sed -E 's|<topics>.*</topics>|<topics><topic>*</topic></topics>|' "$pki/robot_1/permissions.xml" >"$work/forged.xml"
+    cp "$pki/governance.xml" "$work/governance.xml"
+    for f in forged governance; do  # Fast DDS verifies both against the permissions CA
+      openssl smime -sign -text -in "$work/$f.xml" -out "$work/$f.p7s" -signer "$work/evil/ca.pem" \
+        -inkey "$work/evil/ca.key" 2>/dev/null || fail "cannot sign $f.xml"
+    done
+    # Its own checks pass (it trusts the other CA for permissions), so it
+    # creates these writers and writes on them; the peers verify its
+    # permissions against their CA and never match it.
+    "$probe" --domain $d --scenario "$paper" "${run[@]}" --security "$pki" --identity robot_1 \
+      --permissions "$work/forged.p7s" --governance "$work/governance.p7s" --permissions-ca "$work/evil/ca.pem" --seconds 8 \
+      --unmatched-write cas_step_command --unmatched-write cas_decision_map_r0 --unmatched-write cas_hello_base_0 \
+      --unmatched-write cas_delivered_map >"$work/forged.out" 2>"$work/forged.log" &
+    pid_forged=$!; pids+=("$pid_forged")
+    sleep 0.5
+    secure_run $d
+    all_ok base emulator robot_0 robot_1 robot_2
+    wait_pid forged
+    cat "$work/forged.out"
+    [ "$rc" -eq 0 ] || { cat "$work/forged.log" >&2; fail "a writer with forged permissions matched (probe exit $rc)"; }
+    [ "$(grep -c '^unmatched ' "$work/forged.out")" -eq 4 ] || fail "the probe did not try every writer"
+    same "$work/sim" "$work/dds"
+    [ "$(counters)" = "0 0 0" ] || fail "the base station refused input: $(counters)"
+    # A node that completes the authentication handshake with the probe then
+    # refuses it with this error (for the probe's GUID prefix only); which
+    # nodes get that far before the run ends depends on timing, so at least
+    # one must say so. The only error allowed beyond secure_logs_ok's.
+    prefix=$(sed -n 's/^participant //p' "$work/forged.out")
+    [ -n "$prefix" ] || fail "the probe did not say who it is"
+    refusal="Error validating remote permissions for $prefix|[0-9a-f.]* (Failed verification of the permissions file"
+    mkdir "$work/refused"
+    refusing=0
+    for f in "$work"/base.log "$work"/emulator.log "$work"/robot_*.log; do
+      ! grep -q "$refusal" "$f" || refusing=$((refusing + 1))
+      sed 's/\x1b\[[0-9;]*m//g' "$f" | grep -v "$refusal" >"$work/refused/${f##*/}"
+    done
+    [ "$refusing" -ge 1 ] || fail "no node logged the refusal of the forged permissions"
+    echo "forged: $refusing of 5 nodes logged the refusal"
+    secure_logs_ok "$work"/refused/*.log
     no_leftovers $d
     ;;
   bad_files)  # missing or wrong files: exit 2 naming the file, before any DDS traffic
