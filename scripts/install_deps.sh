@@ -8,6 +8,7 @@ pkgs=(
   libgtest-dev libgmock-dev libbenchmark-dev
   clang-14 libclang-rt-14-dev
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools default-jre-headless
+  libssl-dev openssl
   python3 python3-matplotlib python3-numpy
   iproute2 procps util-linux docker-compose
 )

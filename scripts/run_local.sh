@@ -56,11 +56,12 @@ steps=$(field steps)
 [ -n "$out" ] || out="$here/$(field out)"
 [ -n "$domain" ] || domain=$(( (RANDOM % 100) + 100 ))
 [ -z "$secure" ] || [ -z "$pki" ] || { echo "run_local.sh: --secure makes its own PKI; give it or --security PKI, not both" >&2; exit 2; }
+pki_tmp=""  # --secure: the temporary folder of the PKI, removed on exit
 if [ -n "$secure" ]; then
-  pki=$(mktemp -d "${TMPDIR:-/tmp}/cas_pki_XXXXXX")
-  trap 'rm -rf "$pki"' EXIT
-  "$here/scripts/make_pki.sh" "$pki/pki" --robots "$robots" >/dev/null || exit 1
-  pki=$pki/pki
+  pki_tmp=$(mktemp -d "${TMPDIR:-/tmp}/cas_pki_XXXXXX")
+  trap 'rm -rf "$pki_tmp"' EXIT
+  pki=$pki_tmp/pki
+  "$here/scripts/make_pki.sh" "$pki" --robots "$robots" >/dev/null || exit 1
 fi
 [ -z "$pki" ] || common+=(--security "$pki")
 common+=(--domain "$domain" $verbose "${node_flags[@]}")
@@ -98,7 +99,7 @@ cleanup() {
     "$here/dds/shm_clean.sh" --only "$shm_list" >/dev/null 2>&1 || true
   fi
   rm -f "$shm_list"
-  [ -z "$secure" ] || rm -rf "$(dirname "$pki")"
+  [ -z "$pki_tmp" ] || rm -rf "$pki_tmp"
   exit "$rc"
 }
 trap cleanup EXIT
