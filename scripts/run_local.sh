@@ -5,8 +5,12 @@
 #
 #   scripts/run_local.sh SCENARIO [--out DIR] [--seed N] [--domain N]
 #                        [--build-dir DIR] [--set KEY=VALUE]... [--verbose]
-#                        [--discovery server|simple]
-#                        [-- NODE_FLAGS...]   (passed to every node)
+#                        [--discovery server|simple] [--secure | --security PKI]
+#                        [-- NODE_FLAGS...]
+#
+# NODE_FLAGS are passed to every node. --secure: DDS-Security with a fresh
+# PKI for the team (scripts/make_pki.sh in a temporary folder, removed at the
+# end); --security PKI: with an existing make_pki.sh folder.
 #
 # Discovery (README, "Discovery"): by default the run has a Fast DDS
 # Discovery Server of its own on 127.0.0.1 (a free port; log in
@@ -24,12 +28,12 @@ set -uo pipefail
 [ "${BASH_VERSINFO[0]}" -gt 5 ] || { [ "${BASH_VERSINFO[0]}" -eq 5 ] && [ "${BASH_VERSINFO[1]}" -ge 1 ]; } ||
   { echo "run_local.sh: needs bash 5.1 or newer (wait -n -p); this is $BASH_VERSION" >&2; exit 2; }
 
-usage() { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,26p' "$0" | sed 's/^# \{0,1\}//'; }
 here=$(cd "$(dirname "$0")/.." && pwd)
 [ $# -ge 1 ] || { usage >&2; exit 2; }
 case "$1" in -h|--help) usage; exit 0 ;; esac
 scenario=$1; shift
-out="" seed="" domain="${CAS_DOMAIN:-}" build="${CAS_BUILD_DIR:-$here/build}" verbose="" discovery=server
+out="" seed="" domain="${CAS_DOMAIN:-}" build="${CAS_BUILD_DIR:-$here/build}" verbose="" discovery=server secure="" pki=""
 sets=() node_flags=()
 need() { [ $# -ge 2 ] || { echo "run_local.sh: $1 needs a value" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
@@ -41,6 +45,8 @@ while [ $# -gt 0 ]; do
     --set) need "$@"; sets+=(--set "$2"); shift 2 ;;
     --verbose) verbose=--verbose; shift ;;
     --discovery) need "$@"; discovery=$2; shift 2 ;;
+    --secure) secure=1; shift ;;
+    --security) need "$@"; pki=$2; shift 2 ;;
     --) shift; node_flags=("$@"); break ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run_local.sh: unknown argument '$1'" >&2; usage >&2; exit 2 ;;
@@ -74,6 +80,15 @@ robots=$(field robots)
 steps=$(field steps)
 [ -n "$out" ] || out="$here/$(field out)"
 [ -n "$domain" ] || domain=$(( (RANDOM % 100) + 100 ))
+[ -z "$secure" ] || [ -z "$pki" ] || { echo "run_local.sh: --secure makes its own PKI; give it or --security PKI, not both" >&2; exit 2; }
+pki_tmp=""  # --secure: the temporary folder of the PKI, removed on exit
+if [ -n "$secure" ]; then
+  pki_tmp=$(mktemp -d "${TMPDIR:-/tmp}/cas_pki_XXXXXX")
+  trap 'rm -rf "$pki_tmp"' EXIT
+  pki=$pki_tmp/pki
+  "$here/scripts/make_pki.sh" "$pki" --robots "$robots" >/dev/null || exit 1
+fi
+[ -z "$pki" ] || common+=(--security "$pki")
 common+=(--domain "$domain" $verbose "${node_flags[@]}")
 
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$here/dds/profiles/loopback.xml}"
@@ -116,6 +131,7 @@ cleanup() {
     "$here/dds/shm_clean.sh" --only "$shm_list" >/dev/null 2>&1 || true
   fi
   rm -f "$shm_list"
+  [ -z "$pki_tmp" ] || rm -rf "$pki_tmp"
   exit "$rc"
 }
 ds_pid=""

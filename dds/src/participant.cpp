@@ -10,11 +10,14 @@
 #include <cstdlib>
 #include <memory>
 #include <mutex>
+#include <regex>
 #include <set>
 #include <stdexcept>
 #include <utility>
 
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
 #include <fastdds/dds/domain/qos/DomainParticipantFactoryQos.hpp>
 #include <fastdds/dds/log/Log.hpp>
@@ -170,6 +173,17 @@ void route_fastdds_log_to_stderr() {
   });
 }
 
+// Under DDS-Security, while two participants exchange keys, a submessage
+// may arrive before the key of its sender: the crypto plugin drops it and
+// warns "No key material yet" (about a thousand times per node while a team
+// of three discovers), and reliability sends it again once the keys are
+// there. Those warnings say nothing is lost, and would bury the ones that do,
+// so that one message is filtered out; every other warning stays.
+void drop_key_exchange_noise() {
+  static std::once_flag once;
+  std::call_once(once, [] { dds::Log::SetErrorStringFilter(std::regex("^(?!No key material yet)")); });
+}
+
 // Turns the profile's QoS into a Discovery Server CLIENT of `servers`. Done
 // in code rather than in a profile so that one profile file (transports,
 // QoS) serves both modes and the server list can come from the command line.
@@ -280,6 +294,11 @@ ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::str
   if (!name.empty()) qos.name(name);
   if (!servers.empty()) make_discovery_client(qos, servers);
   cover_participants(qos, options.expected_participants);
+  if (options.security) {
+    security_identity = options.security->identity;
+    add_security_properties(qos.properties(), *options.security);
+    drop_key_exchange_noise();
+  }
   if (const int pct = apply_test_drop(qos); pct > 0)
     spdlog::warn("test transport: dropping {} % of UDP datagrams ($CAS_DDS_TEST_DROP_PERCENT)", pct);
 
@@ -301,7 +320,9 @@ ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::str
   if (participant == nullptr) {
     throw std::runtime_error("cas_dds: cannot create a DomainParticipant on domain " +
                              std::to_string(domain) + " with profile '" + profile + "' from '" +
-                             profiles_file + "' (see the Fast DDS log above)");
+                             profiles_file + "'" +
+                             (options.security ? " with the DDS-Security files of " + options.security->identity : "") +
+                             " (see the Fast DDS log above)");
   }
   dds::PublisherQos pub_qos = dds::PUBLISHER_QOS_DEFAULT;
   dds::SubscriberQos sub_qos = dds::SUBSCRIBER_QOS_DEFAULT;
@@ -369,6 +390,25 @@ void Participant::enable() const {
   if (core_->participant->enable() != ReturnCode_t::RETCODE_OK) {
     throw std::runtime_error("cas_dds: cannot enable the participant on domain " + std::to_string(core_->domain));
   }
+  // Fast DDS enables the endpoints made while the participant was disabled
+  // without reporting which failed; one that did would only show up later
+  // as a write that fails or a peer that never matches. Under DDS-Security
+  // that is an endpoint the permissions do not grant (e.g. a PKI made for a
+  // smaller team): bad input, named here.
+  std::string refused;
+  std::vector<dds::DataWriter*> writers;
+  core_->publisher->get_datawriters(writers);
+  for (const auto* w : writers)
+    if (!w->is_enabled()) refused += (refused.empty() ? "write " : ", write ") + w->get_topic()->get_name();
+  std::vector<dds::DataReader*> readers;
+  core_->subscriber->get_datareaders(readers);
+  for (const auto* r : readers)
+    if (!r->is_enabled()) refused += (refused.empty() ? "read " : ", read ") + r->get_topicdescription()->get_name();
+  if (refused.empty()) return;
+  if (!core_->security_identity.empty())
+    throw std::invalid_argument("DDS-Security: the permissions of " + core_->security_identity + " do not allow: " +
+                                refused + " (a PKI made for another scenario or team size? see the Fast DDS log above)");
+  throw std::runtime_error("cas_dds: Fast DDS could not enable: " + refused + " (see the Fast DDS log above)");
 }
 const std::string& Participant::profiles_file() const { return core_->profiles_file; }
 dds::DomainParticipant& Participant::native() const { return *core_->participant; }

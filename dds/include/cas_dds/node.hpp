@@ -52,6 +52,10 @@ struct NodeOptions {
   double peer_grace_s = 2.0;
   // --stall-timeout: the watchdog's limit (start_stall_watchdog); 0 = off.
   double stall_timeout_s = 120.0;
+  // --security DIR (default $CAS_SECURITY; empty: none): DDS-Security with
+  // the files of this node's identity in DIR (scripts/make_pki.sh; see
+  // security.hpp). The participant name is the identity.
+  std::string security;
   bool verbose = false, quiet = false;
 
   void add_to(CLI::App& app);
@@ -64,7 +68,8 @@ struct NodeOptions {
   // or variable on a bad list (see cas_dds::parse_discovery_servers).
   std::vector<DiscoveryServer> resolved_discovery_servers() const;
   // This node's participant, named `name`, with the chosen profiles and,
-  // if any, Discovery Servers (logged at info level), in the DDS partition
+  // if any, Discovery Servers (logged at info level) and the DDS-Security
+  // identity `name` (--security; bad files throw std::invalid_argument), in the DDS partition
   // of the run of `s` (run_partition), sized for its team. It starts
   // disabled: the node creates its endpoints, then calls enable() and
   // Presence::start().
