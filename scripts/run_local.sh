@@ -17,7 +17,8 @@
 # DIR/logs/discovery_server.log), which keeps discovery linear in the team
 # size; `--discovery simple` uses the profile's unicast discovery instead.
 # A --discovery-server in NODE_FLAGS, or $CAS_DISCOVERY_SERVER, names a
-# server the user runs, and none is started.
+# server the user runs, and none is started. A secure run (--secure,
+# --security) uses unicast discovery: the run's server is not secure.
 #
 # Ends when its processes end: reports each process's real exit status, exits
 # non-zero if any failed, stops the rest when the base station is done, and
@@ -34,6 +35,7 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 case "$1" in -h|--help) usage; exit 0 ;; esac
 scenario=$1; shift
 out="" seed="" domain="${CAS_DOMAIN:-}" build="${CAS_BUILD_DIR:-$here/build}" verbose="" discovery=server secure="" pki=""
+discovery_given=0
 sets=() node_flags=()
 need() { [ $# -ge 2 ] || { echo "run_local.sh: $1 needs a value" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
@@ -44,7 +46,7 @@ while [ $# -gt 0 ]; do
     --build-dir) need "$@"; build=$2; shift 2 ;;
     --set) need "$@"; sets+=(--set "$2"); shift 2 ;;
     --verbose) verbose=--verbose; shift ;;
-    --discovery) need "$@"; discovery=$2; shift 2 ;;
+    --discovery) need "$@"; discovery=$2; discovery_given=1; shift 2 ;;
     --secure) secure=1; shift ;;
     --security) need "$@"; pki=$2; shift 2 ;;
     --) shift; node_flags=("$@"); break ;;
@@ -57,6 +59,15 @@ case "$discovery" in
   server | simple) ;;
   *) echo "run_local.sh: --discovery must be 'server' or 'simple' (got '$discovery')" >&2; exit 2 ;;
 esac
+# The run's Discovery Server is not a secure participant, and secure nodes
+# refuse it: a secure run uses unicast discovery (up to 32 robots).
+if [ -n "$secure" ] || [ -n "$pki" ]; then
+  if [ "$discovery_given" -eq 1 ] && [ "$discovery" = server ]; then
+    echo "run_local.sh: --discovery server does not work with DDS-Security yet (the server is not a secure participant); use --discovery simple" >&2
+    exit 2
+  fi
+  discovery=simple
+fi
 # A server of the user's own: the nodes are its clients already.
 for f in "${node_flags[@]+"${node_flags[@]}"}"; do
   case "$f" in --discovery-server | --discovery-server=*) discovery=given ;; esac

@@ -157,7 +157,10 @@ int main(int argc, char** argv) {
                                                cas_dds::topics::kDecisionMap.profile);
     cas_dds::Writer<cas_idl::DeliveredMap> delivered(p, cas_dds::topics::kDeliveredMap);
     cas_dds::Writer<cas_idl::LinkReport> reports(p, cas_dds::topics::kLinkReport);
-    if (!maps.wait_for_matched(1, std::chrono::seconds(20)) || !delivered.wait_for_matched(1, std::chrono::seconds(20))) {
+    // Every writer waits for its reader: a volatile topic gives a reader that
+    // matches later nothing, and the test counts each sample.
+    if (!maps.wait_for_matched(1, std::chrono::seconds(20)) || !delivered.wait_for_matched(1, std::chrono::seconds(20)) ||
+        !reports.wait_for_matched(1, std::chrono::seconds(20))) {
       std::cerr << "dds_inject: no channel emulator / base station to inject into\n";
       return 1;
     }
