@@ -5,6 +5,7 @@
 #include <string>
 
 #include "cas/channel.hpp"
+#include "cas/checkpoint.hpp"
 #include "cas/error_probability.hpp"
 #include "cas/fusion.hpp"
 #include "cas/world.hpp"
@@ -52,7 +53,7 @@ BaseStation::BaseStation(const Scenario& s)
 void BaseStation::on_outcome(const LinkReport& r) {
   validate(r, bounds_);
   if (r.step < open_step_) {  // for a step closed without it: late, not malformed
-    ++late_;
+    ++(seen_at(r.robot, r.step) ? duplicates_ : late_);
     return;
   }
   if (r.step != open_step_)
@@ -64,7 +65,7 @@ void BaseStation::on_outcome(const LinkReport& r) {
 void BaseStation::on_delivered(const DeliveredMap& m) {
   validate(m, bounds_);
   if (m.step < open_step_) {
-    ++late_;
+    ++(seen_at(m.robot, m.step) ? duplicates_ : late_);
     return;
   }
   if (m.step != open_step_)
@@ -250,6 +251,130 @@ std::vector<double> BaseStation::error_probability_map() const {
   std::vector<double> out(grid_.size());
   for (Cell c = 0; c < grid_.size(); ++c) out[c] = static_cast<double>(perr_q_[c]) / kFixedScale;
   return out;
+}
+
+bool BaseStation::seen_at(std::uint32_t robot, std::uint32_t step) const {
+  // Until a robot is lost every closed step had its outcome.
+  const auto& lost = records_[robot].lost_at_step;
+  return !lost || step < *lost;
+}
+
+namespace {
+void put_optional(ByteWriter& w, const std::optional<std::uint32_t>& v) {
+  w.put<std::uint8_t>(v ? 1 : 0);
+  w.put<std::uint32_t>(v.value_or(0));
+}
+std::optional<std::uint32_t> get_optional(ByteReader& r) {
+  const auto has = r.get<std::uint8_t>();
+  const auto v = r.get<std::uint32_t>();
+  if (has > 1) r.fail("a malformed optional value");
+  return has ? std::optional<std::uint32_t>(v) : std::nullopt;
+}
+}  // namespace
+
+std::string BaseStation::save_state() const {
+  ByteWriter w;
+  w.put<std::uint64_t>(grid_.size());
+  w.put<std::uint64_t>(robots_.size());
+  for (const Robot& r : robots_) {
+    w.put_vector(r.slot);
+    w.put_vector(r.cell);
+    w.put_vector(r.S);
+    w.put_vector(r.log_l);
+    w.put_vector(r.visited);
+  }
+  for (const RobotRecord& rec : records_) {
+    w.put(rec.outcomes);
+    w.put(rec.connected);
+    put_optional(w, rec.first_connected_step);
+    w.put(rec.connected_after_first);
+    w.put(rec.steps_after_first);
+    put_optional(w, rec.lost_at_step);
+    w.put(rec.kept_step);
+  }
+  w.put_vector(decision_);
+  w.put(open_step_);
+  w.put_vector(bound_q_);
+  w.put(bound_sum_q_);
+  w.put_vector(perr_q_);
+  w.put(perr_sum_q_);
+  w.put_vector(snr_dependent_);
+  w.put_vector(robot_snr_);
+  w.put(mismatches_);
+  w.put(rejected_);
+  w.put(late_);
+  w.put(duplicates_);
+  w.put(sum_bound_);
+  w.put(sum_empirical_);
+  w.put(steps_closed_);
+  return w.take();
+}
+
+void BaseStation::restore_state(std::string_view payload, const std::string& where) {
+  ByteReader rd(payload, where);
+  if (rd.get<std::uint64_t>() != grid_.size() || rd.get<std::uint64_t>() != robots_.size())
+    rd.fail("its grid or team differs from this scenario's");
+  auto sized = [&](std::size_t got, std::size_t want, const char* what) {
+    if (got != want) rd.fail(std::string("the ") + what + " has the wrong size");
+  };
+  for (Robot& r : robots_) {
+    r.slot = rd.get_vector<std::int32_t>();
+    r.cell = rd.get_vector<Cell>();
+    r.S = rd.get_vector<double>();
+    r.log_l = rd.get_vector<double>();
+    r.visited = rd.get_vector<Cell>();
+    sized(r.slot.size(), grid_.size(), "slot table");
+    sized(r.S.size(), r.cell.size(), "information sums");
+    sized(r.log_l.size(), r.cell.size(), "likelihood ratios");
+    for (std::size_t s = 0; s < r.cell.size(); ++s)
+      if (r.cell[s] >= grid_.size() || r.slot[r.cell[s]] != static_cast<std::int32_t>(s))
+        rd.fail("its slot table does not match its cells");
+    // Recomputed exactly as fuse() computes them.
+    r.logs.resize(r.S.size());
+    r.log_b.resize(r.S.size());
+    for (std::size_t s = 0; s < r.S.size(); ++s) {
+      r.logs[s] = detection_logs(r.S[s], t_);
+      r.log_b[s] = log_bhattacharyya(r.logs[s]);
+    }
+  }
+  for (RobotRecord& rec : records_) {
+    rec.outcomes = rd.get<std::uint32_t>();
+    rec.connected = rd.get<std::uint32_t>();
+    rec.first_connected_step = get_optional(rd);
+    rec.connected_after_first = rd.get<std::uint32_t>();
+    rec.steps_after_first = rd.get<std::uint32_t>();
+    rec.lost_at_step = get_optional(rd);
+    rec.kept_step = rd.get<std::uint32_t>();
+  }
+  decision_ = rd.get_vector<std::uint8_t>();
+  open_step_ = rd.get<std::uint32_t>();
+  bound_q_ = rd.get_vector<std::int64_t>();
+  bound_sum_q_ = rd.get<std::int64_t>();
+  perr_q_ = rd.get_vector<std::int64_t>();
+  perr_sum_q_ = rd.get<std::int64_t>();
+  snr_dependent_ = rd.get_vector<std::uint8_t>();
+  robot_snr_ = rd.get_vector<double>();
+  mismatches_ = rd.get<std::int64_t>();
+  rejected_ = rd.get<std::uint64_t>();
+  late_ = rd.get<std::uint64_t>();
+  duplicates_ = rd.get<std::uint64_t>();
+  sum_bound_ = rd.get<double>();
+  sum_empirical_ = rd.get<double>();
+  steps_closed_ = rd.get<std::uint32_t>();
+  sized(decision_.size(), grid_.size(), "fused map");
+  sized(bound_q_.size(), grid_.size(), "bound map");
+  sized(perr_q_.size(), grid_.size(), "error probability map");
+  sized(snr_dependent_.size(), grid_.size(), "SNR marks");
+  sized(robot_snr_.size(), robots_.size(), "link SNRs");
+  if (!rd.done()) rd.fail("bytes after the base station's state");
+  for (auto& o : outcome_) o.reset();
+  for (auto& d : delivered_) d.reset();
+  rows_.clear();
+  // Stamps only need to differ from the next step's.
+  std::fill(changed_stamp_.begin(), changed_stamp_.end(), 0);
+  std::fill(touched_stamp_.begin(), touched_stamp_.end(), 0);
+  std::fill(scratch_stamp_.begin(), scratch_stamp_.end(), 0);
+  stamp_ = 0;
 }
 
 void BaseStation::mark_lost(std::uint32_t robot) {

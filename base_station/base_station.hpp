@@ -12,6 +12,8 @@
 
 #include <cstdint>
 #include <optional>
+#include <string>
+#include <string_view>
 #include <vector>
 
 #include "cas/config.hpp"
@@ -71,6 +73,19 @@ class BaseStation {
   // robot declared lost, or paused, whose last step was still in flight):
   // ignored, and counted apart from the malformed ones.
   std::uint64_t late_messages() const { return late_; }
+  // Copies of a step's message that had already been used (a restarted
+  // node, or one that a re-announced step made send again): ignored and
+  // counted apart, neither rejected nor late.
+  std::uint64_t duplicate_messages() const { return duplicates_; }
+
+  // Checkpoints (the node's --checkpoint-dir): the whole state between two
+  // steps (after close_step), and back. A fresh BaseStation of the same
+  // scenario given it continues bit for bit. Derived values (pi_d, pi_f and
+  // the bound factor of each cell) are recomputed from S by the functions
+  // that computed them, so they are the same doubles. restore_state throws
+  // cas::CheckpointError naming `where` if the payload does not fit.
+  std::string save_state() const;
+  void restore_state(std::string_view payload, const std::string& where);
   double mean_error_bound() const { return steps_closed_ ? sum_bound_ / steps_closed_ : 0.0; }
   double mean_empirical_error() const { return steps_closed_ ? sum_empirical_ / steps_closed_ : 0.0; }
   // The exact error probability of the fused decision per cell (error_probability.hpp).
@@ -125,6 +140,10 @@ class BaseStation {
   std::vector<TrajectoryRow> rows_;
   std::uint64_t rejected_ = 0;
   std::uint64_t late_ = 0;
+  std::uint64_t duplicates_ = 0;
+  // A message of closed step `step` from `robot`: a copy of one used then
+  // (true), or late (the step closed without it).
+  bool seen_at(std::uint32_t robot, std::uint32_t step) const;
   double sum_bound_ = 0, sum_empirical_ = 0;
   std::uint32_t steps_closed_ = 0;
   MessageBounds bounds_;

@@ -12,6 +12,8 @@
 #include <algorithm>
 #include <chrono>
 #include <nlohmann/json.hpp>
+#include <map>
+#include <memory>
 #include <set>
 #include <variant>
 
@@ -23,7 +25,9 @@
 #include "cas_dds/presence.hpp"
 #include "cas_dds/types.hpp"
 #include "channel_emulator.hpp"  // InvalidMessage
+#include "cas/checkpoint.hpp"
 #include "cas/run_id.hpp"
+#include "cas_dds/checkpointer.hpp"
 #include "results_writer.hpp"
 
 namespace {
@@ -31,11 +35,100 @@ namespace {
 using cas_dds::PeerId;
 using State = cas_dds::Presence::State;
 
+// What the base station's checkpoint holds besides BaseStation's own state:
+// the lockstep's bookkeeping and where the result files stand.
+struct NodeState {
+  std::vector<std::uint32_t> reported, lost_ids;  // for the next step command
+  cas::ResultsWriter::Position files;
+  std::map<std::string, std::vector<std::uint32_t>> restarts;  // node -> open step at each restart
+};
+
+std::string encode(const NodeState& n, const cas::BaseStation& bs) {
+  cas::ByteWriter w;
+  w.put_vector(n.reported);
+  w.put_vector(n.lost_ids);
+  w.put(n.files.metrics_bytes);
+  w.put(n.files.trajectories_bytes);
+  const cas::StepStatus& st = n.files.last;
+  w.put(st.step);
+  w.put(st.error_bound);
+  w.put(st.empirical_error);
+  w.put(st.robots_connected);
+  w.put_vector(st.lost_robots);
+  w.put(st.error_probability);
+  w.put<std::uint64_t>(n.restarts.size());
+  for (const auto& [node, steps] : n.restarts) {
+    w.put_vector(std::vector<char>(node.begin(), node.end()));
+    w.put_vector(steps);
+  }
+  w.put_vector(std::vector<char>());  // room for later fields
+  std::string out = w.take();
+  out += bs.save_state();
+  return out;
+}
+
+NodeState decode(const std::string& payload, const std::string& where, cas::BaseStation& bs) {
+  cas::ByteReader r(payload, where);
+  NodeState n;
+  n.reported = r.get_vector<std::uint32_t>();
+  n.lost_ids = r.get_vector<std::uint32_t>();
+  n.files.metrics_bytes = r.get<std::uint64_t>();
+  n.files.trajectories_bytes = r.get<std::uint64_t>();
+  cas::StepStatus& st = n.files.last;
+  st.step = r.get<std::uint32_t>();
+  st.error_bound = r.get<double>();
+  st.empirical_error = r.get<double>();
+  st.robots_connected = r.get<std::uint32_t>();
+  st.lost_robots = r.get_vector<std::uint32_t>();
+  st.error_probability = r.get<double>();
+  const auto count = r.get<std::uint64_t>();
+  if (count > 64) r.fail("a restart record of " + std::to_string(count) + " nodes");
+  for (std::uint64_t i = 0; i < count; ++i) {
+    const auto name = r.get_vector<char>();
+    n.restarts[std::string(name.begin(), name.end())] = r.get_vector<std::uint32_t>();
+  }
+  r.get_vector<char>();  // room for later fields
+  bs.restore_state(r.rest(), where);
+  return n;
+}
+
+// The `restarts` record of summary.json: which nodes restarted, and the
+// open step when each restart was noticed.
+nlohmann::json restarts_json(const std::map<std::string, std::vector<std::uint32_t>>& restarts,
+                             std::uint64_t duplicates) {
+  nlohmann::json nodes = nlohmann::json::array();
+  std::size_t count = 0;
+  for (const auto& [node, steps] : restarts) {
+    nodes.push_back({{"node", node}, {"count", steps.size()}, {"steps", steps}});
+    count += steps.size();
+  }
+  return {{"count", count}, {"nodes", nodes}, {"duplicate_messages", duplicates}};
+}
+
+std::string node_name(const PeerId& p) {
+  if (p.role == "robot") return "robot_" + std::to_string(p.id);
+  return p.role == "emulator" ? "channel_emulator" : "base_station";
+}
+
 int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step_timeout_s) {
   const auto t0 = std::chrono::steady_clock::now();
   const cas::Scenario s = opt.load();
   const std::size_t n = s.robots.size();
   cas::BaseStation bs(s);
+  // Checkpoints (--checkpoint-dir): the fusion state and the lockstep's
+  // bookkeeping after each step; a resumed base station re-opens the step
+  // after its checkpoint and continues the result files where it stood.
+  cas_dds::Checkpointer checkpoints(opt, "base_station", cas::run_id(s));
+  NodeState node;
+  const std::optional<cas::Checkpoint> restored = checkpoints.load();
+  if (restored) {
+    node = decode(restored->payload, checkpoints.path().string(), bs);
+    if (bs.open_step() != restored->step + 1)
+      throw cas::CheckpointError("checkpoint " + checkpoints.path().string() + " refused: it names step " +
+                                 std::to_string(restored->step) + " but holds the state after step " +
+                                 std::to_string(bs.open_step() - 1));
+    node.restarts["base_station"].push_back(bs.open_step());
+  }
   const int domain = opt.resolved_domain();
   cas_dds::Participant p = opt.participant("base_station", s);
   const PeerId emulator{"emulator", 0};
@@ -55,19 +148,29 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
 
   p.enable();
   presence.start();
-  spdlog::info("on domain {}: waiting for {} robots and the channel emulator", domain, n);
+  // Robots lost before a restart of this node are not waited for again.
+  const std::set<std::uint32_t> lost_before(node.lost_ids.begin(), node.lost_ids.end());
+  const std::size_t expected = watched.size() - lost_before.size();
+  spdlog::info("on domain {}: waiting for {} robots and the channel emulator", domain, n - lost_before.size());
   auto endpoints_missing = [&] {
     std::string out;
-    if (command_writer.matched() < n + 1)
-      out += fmt::format("step commands reach {} of {} nodes; ", command_writer.matched(), n + 1);
+    if (command_writer.matched() < expected)
+      out += fmt::format("step commands reach {} of {} nodes; ", command_writer.matched(), expected);
     if (outcome_reader.matched() < 1) out += "no link reports from the channel emulator; ";
     if (delivered_reader.matched() < 1) out += "no delivered maps from the channel emulator; ";
     return out;
   };
-  const bool ready = cas_dds::wait_until(
+  auto all_ready = [&] {
+    for (const auto& w : watched)
+      if (!(w.role == "robot" && lost_before.count(w.id)) && !presence.ready(w)) return false;
+    return true;
+  };
+  // A base station resumed after the last step only has summary.json left to write.
+  const bool finished = bs.open_step() > static_cast<std::uint32_t>(s.steps);
+  const bool ready = finished || cas_dds::wait_until(
       [&] {
         presence.throw_if_duplicate();
-        return presence.in_state(State::ready).size() == watched.size() && endpoints_missing().empty();
+        return all_ready() && endpoints_missing().empty();
       },
       cas_dds::seconds_ms(opt.discovery_timeout_s));
   if (!ready) {
@@ -82,14 +185,23 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   const double discovery_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   spdlog::info("all {} robots and the channel emulator ready after {:.2f} s; running {} steps", n, discovery_s, s.steps);
 
-  cas::ResultsWriter writer(out_dir, /*flush_each_step=*/true);
-  std::vector<std::uint32_t> live(n), lost_ids;
-  for (std::uint32_t i = 0; i < n; ++i) live[i] = i;
-  std::vector<std::uint32_t> reported;  // outcomes recorded in the previous step
+  std::unique_ptr<cas::ResultsWriter> writer_ptr =
+      restored ? std::make_unique<cas::ResultsWriter>(out_dir, /*flush_each_step=*/true, node.files)
+               : std::make_unique<cas::ResultsWriter>(out_dir, /*flush_each_step=*/true);
+  cas::ResultsWriter& writer = *writer_ptr;
+  std::vector<std::uint32_t> live, lost_ids = node.lost_ids;
+  for (std::uint32_t i = 0; i < n; ++i)
+    if (!lost_before.count(i)) live.push_back(i);
+  std::vector<std::uint32_t> reported = node.reported;  // outcomes recorded in the previous step
   const auto step_timeout = cas_dds::seconds_ms(step_timeout_s);
   const auto run_start = std::chrono::steady_clock::now();
   std::vector<double> step_seconds;  // command written -> step closed
   cas_dds::RateLimitedLog junk;
+  // Restarts of the peers: each incarnation seen, and the restarted peers
+  // whose step command must go out again once they are ready.
+  std::map<PeerId, std::uint32_t> incarnations;
+  for (const auto& w : watched) incarnations[w] = presence.incarnations(w);
+  std::set<PeerId> to_reannounce;
 
   auto drop_lost = [&](const std::string& why, const std::vector<std::uint32_t>& ids) {
     for (auto id : ids) {
@@ -102,7 +214,15 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     }
   };
   auto elapsed_s = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  auto extra_json = [&](nlohmann::json extra) {
+    extra["restarts"] = restarts_json(node.restarts, bs.duplicate_messages());
+    if (checkpoints.enabled())
+      extra["checkpoints"] = {{"seconds_median", checkpoints.median_save_seconds()},
+                              {"seconds_max", checkpoints.max_save_seconds()}};
+    return extra.dump();
+  };
 
+  auto last_announce = std::chrono::steady_clock::now();
   auto announce = [&](std::uint32_t step, bool final) {
     cas::StepCommand cmd;
     cmd.step = step;
@@ -112,11 +232,13 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     std::sort(cmd.lost_robots.begin(), cmd.lost_robots.end());
     if (!command_writer.write(cas_dds::to_wire(cmd)))
       throw std::runtime_error(fmt::format("could not publish the command of step {}", step));
+    last_announce = std::chrono::steady_clock::now();
   };
-  announce(1, false);
+  const int first = static_cast<int>(bs.open_step());
+  if (first <= s.steps) announce(static_cast<std::uint32_t>(first), false);
   auto step_start = std::chrono::steady_clock::now();
-  for (int k = 1; k <= s.steps; ++k) {
-    const auto deadline = step_start + step_timeout;
+  for (int k = first; k <= s.steps; ++k) {
+    auto deadline = step_start + step_timeout;
     while (!bs.ready_to_close(live)) {
       if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
       presence.throw_if_duplicate();
@@ -131,22 +253,54 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
         }
       if (bs.ready_to_close(live)) break;
       const State em = presence.state(emulator);
-      if (em == State::lost || presence.incarnations(emulator) > 1) {
+      if (em == State::lost || (presence.incarnations(emulator) > 1 && !opt.resumable())) {
         const std::string why = em == State::lost
                                     ? fmt::format("no liveliness for more than {} s", opt.peer_grace_s)
-                                    : std::string("it restarted, and a restarted emulator cannot rejoin a run");
+                                    : std::string("it restarted, and a restarted emulator cannot rejoin a run "
+                                                  "without --checkpoint-dir");
         spdlog::error("the channel emulator was lost at step {} ({})", k, why);
-        writer.write_summary(s, bs, elapsed_s(), R"({"aborted": "channel emulator lost"})");
+        writer.write_summary(s, bs, elapsed_s(), extra_json(nlohmann::json{{"aborted", "channel emulator lost"}}));
         return cas_dds::kExitFailure;
       }
       std::vector<std::uint32_t> gone, restarted;
       for (auto id : live) {
         const PeerId r{"robot", id};
         if (presence.state(r) == State::lost) gone.push_back(id);
-        else if (presence.incarnations(r) > 1) restarted.push_back(id);
+        else if (presence.incarnations(r) > 1 && !opt.resumable()) restarted.push_back(id);
       }
       drop_lost(fmt::format("no liveliness for more than {} s", opt.peer_grace_s), gone);
-      drop_lost("it restarted, and a restarted robot cannot rejoin a run", restarted);
+      drop_lost("it restarted, and a restarted robot cannot rejoin a run without --checkpoint-dir", restarted);
+      if (opt.resumable()) {
+        // A restarted peer rejoins: once it is ready it gets the open step
+        // again (a volatile command does not reach a reader that was not
+        // there), and so does everyone, every second the step waits, in
+        // case a map or an outcome died with a peer.
+        bool waiting_for_peer = false;
+        for (const auto& w : watched) {
+          if (w.role == "robot" && std::find(live.begin(), live.end(), w.id) == live.end()) continue;
+          const auto inc = presence.incarnations(w);
+          if (inc > incarnations[w]) {
+            incarnations[w] = inc;
+            node.restarts[node_name(w)].push_back(static_cast<std::uint32_t>(k));
+            to_reannounce.insert(w);
+            spdlog::info("{} restarted at step {}: waiting for it to rejoin", w.to_string(), k);
+          }
+          if (!presence.ready(w)) waiting_for_peer = true;
+        }
+        bool again = std::chrono::steady_clock::now() - last_announce > std::chrono::seconds(1);
+        for (auto it = to_reannounce.begin(); it != to_reannounce.end();)
+          if (presence.ready(*it)) {
+            spdlog::info("{} rejoined at step {}", it->to_string(), k);
+            again = true;
+            it = to_reannounce.erase(it);
+          } else {
+            ++it;
+          }
+        if (again) announce(static_cast<std::uint32_t>(k), false);
+        // A peer on its way back is bounded by the grace time, not by the
+        // step deadline.
+        if (waiting_for_peer) deadline = std::max(deadline, std::chrono::steady_clock::now() + step_timeout);
+      }
       if (std::chrono::steady_clock::now() > deadline) {
         std::vector<std::uint32_t> late;
         for (auto id : live)
@@ -163,6 +317,12 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     if (k < s.steps) announce(static_cast<std::uint32_t>(k + 1), false);
     const cas::StepStatus st = bs.close_step();
     writer.write_step(st, bs.last_rows());
+    if (checkpoints.enabled()) {
+      node.reported = reported;
+      node.lost_ids = lost_ids;
+      node.files = writer.position();
+      checkpoints.save(static_cast<std::uint32_t>(k), encode(node, bs));
+    }
     status_writer.write(cas_dds::to_wire(st));
     spdlog::debug("step {}: bound {:.4f}, error {:.4f}, {} connected", k, st.error_bound, st.empirical_error,
                   st.robots_connected);
@@ -177,10 +337,13 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   extra["domain"] = domain;
   extra["run_id"] = cas::run_id(s);
   if (cas::Grid(s.workspace).size() <= 400000) writer.write_maps(s, bs);  // for the figures
-  writer.write_summary(s, bs, elapsed_s(), extra.dump());
+  writer.write_summary(s, bs, elapsed_s(), extra_json(extra));
+  checkpoints.remove();  // the results are complete: nothing to resume
+  if (bs.duplicate_messages() > 0)
+    spdlog::info("{} copies of messages already used were ignored (re-announced steps)", bs.duplicate_messages());
   // The final command must reach every live node before this participant
   // goes (a node that misses it would wait for its step timeout).
-  if (!command_writer.wait_for_acknowledgments(std::chrono::seconds(2)) && lost_ids.empty())
+  if (!command_writer.wait_for_acknowledgments(std::chrono::seconds(2)) && lost_ids.empty() && !finished)
     spdlog::warn("not every node acknowledged the final command within 2 s");
   spdlog::info("{} steps in {:.3f} s ({:.0f} steps/s); results in {}", s.steps, run_s, s.steps / std::max(run_s, 1e-9),
                out_dir);

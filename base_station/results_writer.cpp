@@ -14,15 +14,48 @@ ResultsWriter::ResultsWriter(const std::filesystem::path& dir, bool flush_each_s
   metrics_.open(dir_ / "metrics.csv", std::ios::binary | std::ios::trunc);
   traj_.open(dir_ / "trajectories.csv", std::ios::binary | std::ios::trunc);
   if (!metrics_ || !traj_) throw std::runtime_error("cannot write the results in " + dir_.string());
-  metrics_ << "step,error_bound,empirical_error,robots_connected,error_probability\n";
-  traj_ << "step,robot,x_m,y_m,connected,power_db\n";
+  put(metrics_, metrics_bytes_, "step,error_bound,empirical_error,robots_connected,error_probability\n");
+  put(traj_, traj_bytes_, "step,robot,x_m,y_m,connected,power_db\n");
+}
+
+ResultsWriter::ResultsWriter(const std::filesystem::path& dir, bool flush_each_step, const Position& at)
+    : dir_(dir), flush_(flush_each_step), last_(at.last) {
+  auto reopen = [&](std::ofstream& f, const char* name, std::uint64_t bytes) {
+    const auto path = dir_ / name;
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(path, ec);
+    if (ec || size < bytes)
+      throw std::runtime_error(fmt::format("cannot resume {}: it {} (the checkpoint needs {} bytes)", path.string(),
+                                           ec ? "is missing" : fmt::format("has only {} bytes", size), bytes));
+    std::filesystem::resize_file(path, bytes, ec);
+    if (ec) throw std::runtime_error("cannot cut back " + path.string() + ": " + ec.message());
+    f.open(path, std::ios::binary | std::ios::app);
+    if (!f) throw std::runtime_error("cannot append to " + path.string());
+  };
+  reopen(metrics_, "metrics.csv", at.metrics_bytes);
+  reopen(traj_, "trajectories.csv", at.trajectories_bytes);
+  metrics_bytes_ = at.metrics_bytes;
+  traj_bytes_ = at.trajectories_bytes;
+}
+
+void ResultsWriter::put(std::ofstream& f, std::uint64_t& bytes, const std::string& text) {
+  f << text;
+  bytes += text.size();
+}
+
+ResultsWriter::Position ResultsWriter::position() {
+  metrics_.flush();
+  traj_.flush();
+  return {metrics_bytes_, traj_bytes_, last_};
 }
 
 void ResultsWriter::write_step(const StepStatus& st, const std::vector<TrajectoryRow>& rows) {
-  metrics_ << fmt::format("{},{},{},{},{}\n", st.step, st.error_bound, st.empirical_error, st.robots_connected,
-                          st.error_probability);
+  put(metrics_, metrics_bytes_,
+      fmt::format("{},{},{},{},{}\n", st.step, st.error_bound, st.empirical_error, st.robots_connected,
+                  st.error_probability));
   for (const auto& r : rows)
-    traj_ << fmt::format("{},{},{},{},{},{}\n", r.step, r.robot, r.x_m, r.y_m, r.connected ? 1 : 0, r.power_db);
+    put(traj_, traj_bytes_,
+        fmt::format("{},{},{},{},{},{}\n", r.step, r.robot, r.x_m, r.y_m, r.connected ? 1 : 0, r.power_db));
   if (flush_) {
     metrics_.flush();
     traj_.flush();

@@ -19,6 +19,18 @@ class ResultsWriter {
  public:
   // Creates `dir` (and parents). Throws std::runtime_error if it cannot.
   ResultsWriter(const std::filesystem::path& dir, bool flush_each_step);
+  // Where the CSV files stand after a step: what a checkpoint records, so
+  // that a restarted base station continues them exactly there.
+  struct Position {
+    std::uint64_t metrics_bytes = 0, trajectories_bytes = 0;
+    StepStatus last;  // the last step written (for summary.json)
+  };
+  // Continues the files of a run at `at`: each is cut back to its length
+  // then (a restarted base station may have written rows after its last
+  // checkpoint) and appended to. Throws std::runtime_error if a file is
+  // missing or shorter than that.
+  ResultsWriter(const std::filesystem::path& dir, bool flush_each_step, const Position& at);
+  Position position();
   void write_step(const StepStatus& st, const std::vector<TrajectoryRow>& rows);
   // Writes summary.json; `extra` is merged into the object (JSON text).
   void write_summary(const Scenario& s, const BaseStation& bs, double wall_seconds, const std::string& extra_json = "{}");
@@ -29,7 +41,9 @@ class ResultsWriter {
  private:
   std::filesystem::path dir_;
   bool flush_;
+  static void put(std::ofstream& f, std::uint64_t& bytes, const std::string& text);
   std::ofstream metrics_, traj_;
+  std::uint64_t metrics_bytes_ = 0, traj_bytes_ = 0;
   StepStatus last_{};
 };
 

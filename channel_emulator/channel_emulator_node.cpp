@@ -12,6 +12,8 @@
 #include <memory>
 #include <mutex>
 
+#include "cas/run_id.hpp"
+#include "cas_dds/checkpointer.hpp"
 #include "cas_dds/convert.hpp"
 #include "cas_dds/endpoint.hpp"
 #include "cas_dds/node.hpp"
@@ -29,6 +31,11 @@ using State = cas_dds::Presence::State;
 int run(const cas_dds::NodeOptions& opt) {
   const cas::Scenario s = opt.load();
   const std::size_t n = s.robots.size();
+  // Stateless by construction: every outcome is a pure function of the map
+  // and of draws keyed by (seed, purpose, robot, step), so a restarted
+  // emulator needs no checkpoint; --resume only checks the flags.
+  const cas_dds::Checkpointer checkpoints(opt, "channel_emulator", cas::run_id(s));
+  if (checkpoints.resuming()) spdlog::info("resuming: the emulator is stateless, nothing to restore");
   spdlog::info("generating the channel field ({} x {} cells)", cas::Grid(s.workspace).nx(), cas::Grid(s.workspace).ny());
   const cas::ChannelEmulator em(s);
   if (em.field().shadowing_stats().clipped_fraction > 0)
@@ -137,7 +144,7 @@ int run(const cas_dds::NodeOptions& opt) {
       spdlog::error("the base station was lost (no liveliness for more than {} s)", opt.peer_grace_s);
       return cas_dds::kExitFailure;
     }
-    if (presence.incarnations(base) > 1) {
+    if (presence.incarnations(base) > 1 && !opt.resumable()) {
       spdlog::error("the base station restarted; a restarted base station cannot resume this run");
       return cas_dds::kExitFailure;
     }

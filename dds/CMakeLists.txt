@@ -53,7 +53,8 @@ add_library(cas_dds STATIC
   src/endpoint.cpp
   src/convert.cpp
   src/presence.cpp
-  src/node.cpp)
+  src/node.cpp
+  src/checkpointer.cpp)
 target_include_directories(cas_dds PUBLIC
   "${CMAKE_CURRENT_SOURCE_DIR}/include"
   # cas/messages.hpp (header only) for the plain <-> wire conversions.

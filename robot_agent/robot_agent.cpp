@@ -5,6 +5,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "cas/checkpoint.hpp"
 #include "cas/rng.hpp"
 #include "cas/world.hpp"
 
@@ -103,6 +104,7 @@ void RobotAgent::apply_reports(std::uint32_t step) {
       }
       predictor_.add_sample(r.cell, r.power_db);
       planner_->observe({r.robot, r.step, r.cell, r.power_db});
+      applied_.push_back(r);
     }
     it = reports_.erase(it);
   }
@@ -252,6 +254,66 @@ void RobotAgent::plan(std::uint32_t step) {
   const std::size_t k = planner_->choose(in);
   if (k >= candidates_.size()) throw std::logic_error("planner chose a candidate out of range");
   position_ = candidates_[k];
+}
+
+std::vector<LinkReport> RobotAgent::journal() const {
+  std::vector<LinkReport> out = applied_;
+  for (const auto& [key, r] : reports_)
+    if (key.first <= last_step_) out.push_back(r);
+  return out;
+}
+
+std::vector<DecisionMap> RobotAgent::replay(std::uint32_t steps, const std::vector<LinkReport>& journal) {
+  if (last_step_ != 0 || !has_survey_)
+    throw std::logic_error("robot " + std::to_string(id_) + ": replay needs a fresh agent with its survey");
+  for (const auto& r : journal)
+    if (r.step <= steps && !on_link_report(r))
+      throw std::invalid_argument("robot " + std::to_string(id_) + ": a journal report is invalid: " + last_rejection_);
+  std::vector<DecisionMap> last;
+  for (std::uint32_t k = 1; k <= steps; ++k) {
+    if (k > 1 && !reports_.count({k - 1, id_}))
+      throw std::invalid_argument("robot " + std::to_string(id_) + ": the journal has no link report of step " +
+                                  std::to_string(k - 1));
+    last.push_back(act(k));
+    if (last.size() > 2) last.erase(last.begin());
+  }
+  return last;
+}
+
+namespace {
+// One report: robot, step, cell (u32), power (the double's bits), kept (u8).
+constexpr std::size_t kReportBytes = 4 + 4 + 4 + 8 + 1;
+}  // namespace
+
+std::string encode_journal(const std::vector<LinkReport>& journal) {
+  ByteWriter w;
+  w.put<std::uint64_t>(journal.size());
+  for (const auto& r : journal) {
+    w.put(r.robot);
+    w.put(r.step);
+    w.put(r.cell);
+    w.put(r.power_db);
+    w.put<std::uint8_t>(r.kept ? 1 : 0);
+  }
+  return w.take();
+}
+
+std::vector<LinkReport> decode_journal(std::string_view payload, const std::string& where) {
+  ByteReader rd(payload, where);
+  const auto n = rd.get<std::uint64_t>();
+  if (n > payload.size() / kReportBytes) rd.fail("the journal claims more reports than it holds");
+  std::vector<LinkReport> out(static_cast<std::size_t>(n));
+  for (auto& r : out) {
+    r.robot = rd.get<std::uint32_t>();
+    r.step = rd.get<std::uint32_t>();
+    r.cell = rd.get<std::uint32_t>();
+    r.power_db = rd.get<double>();
+    const auto kept = rd.get<std::uint8_t>();
+    if (kept > 1) rd.fail("a report whose kept flag is " + std::to_string(kept));
+    r.kept = kept == 1;
+  }
+  if (!rd.done()) rd.fail("bytes after the journal");
+  return out;
 }
 
 ObjectiveDump RobotAgent::objective_window(double radius_m) {

@@ -9,6 +9,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "cas/config.hpp"
@@ -66,6 +67,21 @@ class RobotAgent {
   // and the reports of that step).
   ObjectiveDump objective_window(double radius_m);
 
+  // Checkpoints (the nodes' --checkpoint-dir). A robot's state is a pure
+  // function of the scenario, the survey and the link reports it was given,
+  // so a checkpoint holds only those reports and the last step: replay()
+  // rebuilds the whole state (map, position, predictor, estimator, planner)
+  // bit for bit by acting every step again (about a step's time per step).
+  std::uint32_t last_step() const { return last_step_; }
+  // The reports applied so far, in the order applied, then those held for
+  // steps up to last_step() (own, and the others' when shared).
+  std::vector<LinkReport> journal() const;
+  // On a fresh agent that has its survey: acts steps 1..`steps`, given the
+  // reports of `journal`; returns the maps of the last two steps (oldest
+  // first; one if `steps` is 1, none if 0). Throws std::invalid_argument if
+  // the journal lacks a report the steps need.
+  std::vector<DecisionMap> replay(std::uint32_t steps, const std::vector<LinkReport>& journal);
+
   // State, for tests and tools.
   const std::vector<double>& information_sums() const { return S_; }
   const std::vector<double>& log_likelihood_ratios() const { return llr_; }
@@ -113,6 +129,7 @@ class RobotAgent {
   std::uint32_t applied_through_ = 0;  // reports applied up to this step
   std::vector<Cell> pending_poses_;  // poses since the last kept message
   std::map<std::pair<std::uint32_t, std::uint32_t>, LinkReport> reports_;  // (step, robot)
+  std::vector<LinkReport> applied_;  // every report applied, in order (the journal)
 
   // Scratch.
   std::vector<Cell> candidates_;
@@ -123,5 +140,10 @@ class RobotAgent {
   std::vector<Point2> query_buf_;
   std::vector<Prediction> pred_buf_;
 };
+
+// A journal as a checkpoint payload, and back (throws cas::CheckpointError
+// naming `where` if the payload is malformed).
+std::string encode_journal(const std::vector<LinkReport>& journal);
+std::vector<LinkReport> decode_journal(std::string_view payload, const std::string& where);
 
 }  // namespace cas

@@ -16,6 +16,9 @@
 #include <optional>
 #include <variant>
 
+#include "cas/checkpoint.hpp"
+#include "cas/run_id.hpp"
+#include "cas_dds/checkpointer.hpp"
 #include "cas_dds/convert.hpp"
 #include "cas_dds/endpoint.hpp"
 #include "cas_dds/node.hpp"
@@ -34,6 +37,12 @@ using Clock = std::chrono::steady_clock;
 int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s) {
   const cas::Scenario s = opt.load();
   cas::RobotAgent agent(s, id);
+  // Checkpoints: the reports this robot was given (a journal), written after
+  // each step before its map goes out; a resumed robot replays them.
+  cas_dds::Checkpointer checkpoints(opt, "robot_" + std::to_string(id), cas::run_id(s));
+  const std::optional<cas::Checkpoint> restored = checkpoints.load();
+  const std::vector<cas::LinkReport> journal =
+      restored ? cas::decode_journal(restored->payload, checkpoints.path().string()) : std::vector<cas::LinkReport>{};
   const int domain = opt.resolved_domain();
   cas_dds::Participant p = opt.participant("robot_" + std::to_string(id), s);
   const PeerId base{"base", 0}, emulator{"emulator", 0};
@@ -78,6 +87,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   spdlog::info("robot {} on domain {}: waiting for the channel survey and the base station", id, domain);
   const auto discovery = cas_dds::seconds_ms(opt.discovery_timeout_s);
   std::deque<cas::StepCommand> pending;
+  std::vector<cas::StepCommand> arrived;  // valid commands not yet looked at
   cas_dds::RateLimitedLog junk;
   const cas::MessageBounds bounds = cas::MessageBounds::of(s);
   auto dispatch = [&](std::vector<Event> events) {
@@ -85,7 +95,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
       if (auto* c = std::get_if<cas::StepCommand>(&ev)) {
         try {
           cas::validate(*c, bounds);
-          pending.push_back(std::move(*c));
+          arrived.push_back(std::move(*c));
         } catch (const cas::InvalidMessage& e) {
           junk.warn(std::string("dropped a malformed step command: ") + e.what());
         }
@@ -129,10 +139,21 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
                   map_writer.matched() && report_reader.matched() ? "" : "channel_emulator (maps, reports)");
     return cas_dds::kExitFailure;
   }
+  std::uint32_t last_step = 0;
+  // The maps of the last two steps, for a step re-announced because a peer
+  // restarted (a map sent to an emulator that died, or fused by a base
+  // station that died before its checkpoint, must go out again).
+  std::deque<cas::DecisionMap> recent;
+  if (restored) {
+    const auto t_replay = Clock::now();
+    for (auto& m : agent.replay(restored->step, journal)) recent.push_back(std::move(m));
+    last_step = restored->step;
+    spdlog::info("robot {}: replayed {} steps from the checkpoint in {:.3f} s", id, last_step,
+                 std::chrono::duration<double>(Clock::now() - t_replay).count());
+  }
   presence.ensure_unique(std::chrono::milliseconds(250));
   presence.set_ready();
 
-  std::uint32_t last_step = 0;
   const auto step_timeout = cas_dds::seconds_ms(step_timeout_s);
   // Since when the next step waits for its link reports (a zero epoch = not waiting).
   Clock::time_point blocked_since{};
@@ -145,6 +166,18 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   // heard what the base station decided (see below).
   std::chrono::milliseconds gap_seen{0};
   Clock::time_point settle_until{};
+  // The highest step announced to this process so far: a command at or
+  // below it is a re-announcement. The first command after a resume counts
+  // as one too (what this robot sent before it died may be lost).
+  std::uint32_t highest_announced = restored && restored->step > 0 ? ~0u : 0;
+  auto republish = [&](std::uint32_t step) {
+    for (const auto& m : recent)
+      if (m.step + 1 >= step && m.step <= step) {
+        if (!map_writer.write(cas_dds::to_wire(m)))
+          throw std::runtime_error(fmt::format("could not publish the map of step {} again", m.step));
+        spdlog::info("robot {}: step {} re-announced: map of step {} published again", id, step, m.step);
+      }
+  };
   std::string failure;  // why outcome is a failure (logged once)
   auto fail = [&](std::string why) {
     failure = std::move(why);
@@ -156,6 +189,17 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
     if (outcome >= 0) return;
     try {
       dispatch(inbox.drain(std::chrono::milliseconds(0)));
+      for (auto& cmd : arrived) {
+        // A re-announced step (a peer restarted, or the base station waited
+        // long): send its maps again; the base station ignores copies.
+        if (opt.resumable() && !cmd.final && (highest_announced == ~0u || cmd.step <= highest_announced) &&
+            cmd.step <= last_step + 1)
+          republish(cmd.step);
+        if (!cmd.final)
+          highest_announced = highest_announced == ~0u ? cmd.step : std::max(highest_announced, cmd.step);
+        pending.push_back(std::move(cmd));
+      }
+      arrived.clear();
       if (!pending.empty()) last_progress = Clock::now();
       // Declared lost by the base station (any command may say so): stop
       // before publishing anything stale.
@@ -192,7 +236,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
         // A robot that has done nothing yet and hears of a later step joined
         // a run in progress: the run already has this robot (another process
         // of the same run id and identity whose Hello has not reached us).
-        if (last_step == 0 && cmd.step > 1)
+        if (last_step == 0 && cmd.step > 1 && !opt.resume)
           throw cas_dds::DuplicateIdentity(fmt::format(
               "duplicate identity: this run is already at step {}, so another process runs as robot {} in it", cmd.step,
               id));
@@ -207,6 +251,11 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
           return;
         }
         const cas::DecisionMap m = agent.act(cmd.step);
+        // Saved before the map goes out: a robot restarted from it has
+        // done this step, and sends the map again when asked.
+        checkpoints.save(cmd.step, cas::encode_journal(agent.journal()));
+        recent.push_back(m);
+        if (recent.size() > 2) recent.pop_front();
         if (!map_writer.write(cas_dds::to_wire(m)))
           return fail(fmt::format("could not publish the map of step {}", cmd.step));
         spdlog::debug("step {}: at cell {}, map of {} runs", cmd.step, agent.position(), m.cells.size());
@@ -227,6 +276,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   for (;;) {
     pump();
     if (outcome == cas_dds::kExitOk) {
+      checkpoints.remove();
       spdlog::info("robot {}: run finished after step {}", id, last_step);
       break;
     }
@@ -248,7 +298,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
       if (b == State::lost)
         why = fmt::format("the base station was lost after step {} (no liveliness for more than {} s)", last_step,
                           opt.peer_grace_s);
-      else if (presence.incarnations(base) > 1)
+      else if (presence.incarnations(base) > 1 && !opt.resumable())
         why = fmt::format("the base station restarted after step {}; a restarted base station cannot resume", last_step);
       else if (silent_s > allowed_s)
         why = fmt::format("timed out after {} s waiting for step {} from the base station ({})", allowed_s,

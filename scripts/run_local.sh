@@ -5,8 +5,12 @@
 #
 #   scripts/run_local.sh SCENARIO [--out DIR] [--seed N] [--domain N]
 #                        [--build-dir DIR] [--set KEY=VALUE]... [--verbose]
+#                        [--restart-on-crash [--max-restarts N]]
 #                        [-- NODE_FLAGS...]   (passed to every node)
 #
+# --restart-on-crash: every node checkpoints to DIR/checkpoints, and a node
+# killed by a signal is started again with its command line plus --resume
+# (at most N times per node, default 3; each restart is logged).
 # Ends when its processes end: reports each process's real exit status, exits
 # non-zero if any failed, stops the rest when the base station is done, and
 # passes SIGINT/SIGTERM on. Leaves no process behind; after an abnormal exit
@@ -14,13 +18,13 @@
 # another's). Logs of each process go to DIR/logs/.
 set -uo pipefail
 
-usage() { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
 here=$(cd "$(dirname "$0")/.." && pwd)
 [ $# -ge 1 ] || { usage >&2; exit 2; }
 case "$1" in -h|--help) usage; exit 0 ;; esac
 scenario=$1; shift
 out="" seed="" domain="${CAS_DOMAIN:-}" build="${CAS_BUILD_DIR:-$here/build}" verbose=""
-sets=() node_flags=()
+sets=() node_flags=() restart_on_crash=0 max_restarts=3
 need() { [ $# -ge 2 ] || { echo "run_local.sh: $1 needs a value" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -30,6 +34,9 @@ while [ $# -gt 0 ]; do
     --build-dir) need "$@"; build=$2; shift 2 ;;
     --set) need "$@"; sets+=(--set "$2"); shift 2 ;;
     --verbose) verbose=--verbose; shift ;;
+    --restart-on-crash) restart_on_crash=1; shift ;;
+    --max-restarts) need "$@"; max_restarts=$2; shift 2
+      [[ "$max_restarts" =~ ^[0-9]+$ ]] || { echo "run_local.sh: --max-restarts takes a number" >&2; exit 2; } ;;
     --) shift; node_flags=("$@"); break ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run_local.sh: unknown argument '$1'" >&2; usage >&2; exit 2 ;;
@@ -50,11 +57,12 @@ steps=$(field steps)
 [ -n "$out" ] || out="$here/$(field out)"
 [ -n "$domain" ] || domain=$(( (RANDOM % 100) + 100 ))
 common+=(--domain "$domain" $verbose "${node_flags[@]}")
+[ "$restart_on_crash" -eq 1 ] && common+=(--checkpoint-dir "$out/checkpoints")
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$here/dds/profiles/loopback.xml}"
 
 mkdir -p "$out/logs" || exit 2
 shm_list=$(mktemp "${TMPDIR:-/tmp}/cas_run_shm_XXXXXX")
-pids=() names=() status=()
+pids=() names=() status=() cmds=() restarts=()
 # The /dev/shm files the run's live processes map or hold open, added to
 # $shm_list: after an abnormal exit these, and only these, may be removed.
 snapshot_shm() {
@@ -95,6 +103,19 @@ start() {  # start NAME CMD...
   pids+=($!)
   names+=("$name")
   status+=("")
+  cmds+=("$(printf '%q ' "$@")")
+  restarts+=(0)
+}
+# restart IDX: the node again, with its command line plus --resume; its log goes on.
+restart() {
+  local idx=$1
+  restarts[$idx]=$((restarts[$idx] + 1))
+  echo "run_local.sh: ${names[$idx]} killed by signal $((status[$idx] - 128)); restarting it with --resume" \
+       "(restart ${restarts[$idx]} of at most $max_restarts)" >&2
+  echo "run_local.sh: restarted with --resume (restart ${restarts[$idx]})" >>"$out/logs/${names[$idx]}.log"
+  eval "${cmds[$idx]} --resume" 2>>"$out/logs/${names[$idx]}.log" &
+  pids[$idx]=$!
+  status[$idx]=""
 }
 start channel_emulator "$build/channel_emulator/channel_emulator" "${common[@]}"
 start base_station "$build/base_station/base_station" "${common[@]}" --out "$out"
@@ -115,6 +136,10 @@ reap() {
     rc=$?
     status[$idx]=$rc
     [ "$rc" -gt 128 ] && abnormal=1
+    if [ "$rc" -gt 128 ] && [ "$rc" -ne 130 ] && [ "$rc" -ne 143 ] && [ "$restart_on_crash" -eq 1 ] &&
+       [ "${restarts[$idx]}" -lt "$max_restarts" ] && [ -z "$base_done_at" ]; then
+      restart "$idx"
+    fi
   done
 }
 running() {
@@ -163,4 +188,6 @@ for idx in "${!pids[@]}"; do
   fi
 done
 if [ "$failed" -ne 0 ]; then exit 1; fi
+# Each node removed its checkpoint when the run ended normally.
+[ "$restart_on_crash" -eq 1 ] && rmdir "$out/checkpoints" 2>/dev/null
 echo "run_local.sh: $robots robots on DDS domain $domain; results in $out"

@@ -30,6 +30,7 @@ cas_test(test_cli)
 cas_test(test_montecarlo)
 cas_test(test_bad_input)
 cas_test(test_validate)
+cas_test(test_checkpoint)
 
 # End-to-end tests of the distributed system (one DDS domain per case).
 if(CAS_BUILD_DDS)

@@ -68,6 +68,9 @@ void NodeOptions::add_to(CLI::App& app) {
   app.add_option("--peer-grace", peer_grace_s,
                  "seconds a peer whose liveliness lapsed may take to come back before it counts as lost")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--checkpoint-dir", checkpoint_dir,
+                 "write this node's checkpoint to DIR/<node>.ckpt after every step, and let restarted peers rejoin");
+  app.add_flag("--resume", resume, "continue the run from this node's checkpoint in --checkpoint-dir");
   app.add_flag("--verbose", verbose, "log every step");
   app.add_flag("--quiet", quiet, "log warnings and errors only");
 }

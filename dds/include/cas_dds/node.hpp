@@ -50,6 +50,14 @@ struct NodeOptions {
   // --peer-grace: how long a peer whose liveliness lapsed may take to come
   // back before it counts as lost (see presence.hpp for the whole rule).
   double peer_grace_s = 2.0;
+  // --checkpoint-dir DIR: write this node's checkpoint there after every
+  // step (checkpointer.hpp), and let peers that restart rejoin the run
+  // instead of counting as lost. Empty: no checkpoints, a restart is a loss.
+  std::string checkpoint_dir;
+  // --resume: continue the run from this node's checkpoint in
+  // --checkpoint-dir (from step 1 if there is none yet).
+  bool resume = false;
+  bool resumable() const { return !checkpoint_dir.empty(); }
   bool verbose = false, quiet = false;
 
   void add_to(CLI::App& app);
