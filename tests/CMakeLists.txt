@@ -64,6 +64,15 @@ if(CAS_BUILD_DDS)
   endforeach()
 endif()
 
+# Restarts with nothing lost (tests/e2e/resume_e2e.sh): each role killed -9
+# and resumed, two kills in one run, a kill halfway through a checkpoint.
+if(CAS_BUILD_DDS)
+  foreach(case robot emulator base twice torn)
+    add_test(NAME resume_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/resume_e2e.sh ${PROJECT_BINARY_DIR} ${case})
+    set_tests_properties(resume_e2e_${case} PROPERTIES LABELS "dds;e2e;fault;resume" TIMEOUT 300 RUN_SERIAL TRUE)
+  endforeach()
+endif()
+
 # The figure tools (skipped, exit 77, where matplotlib is missing).
 add_test(NAME plot_tools COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_plots.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(plot_tools PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 LABELS tools)

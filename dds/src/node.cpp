@@ -106,6 +106,7 @@ Participant NodeOptions::participant(const std::string& name, const cas::Scenari
   // The base station, the channel emulator and the robots.
   po.expected_participants = static_cast<int>(s.robots.size()) + 2;
   po.start_disabled = true;  // the node enables it once its endpoints exist
+  po.fresh_participant_id = resume;  // see Participant::Options
   Participant p(resolved_domain(), po);
   spdlog::info("run {} (partition {}) on domain {}", cas::run_id(s), po.partition, p.domain());
   if (!po.discovery_servers.empty()) {

@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <cstdlib>
 #include <memory>
+#include <filesystem>
 #include <mutex>
 #include <set>
 #include <stdexcept>
@@ -254,6 +255,18 @@ int apply_test_drop(dds::DomainParticipantQos& qos) {
   return static_cast<int>(pct);
 }
 
+// The lowest participant id of `domain` whose shared-memory port file does
+// not exist (the RTPS user unicast port 7400 + 250 domain + 11 + 2 id, which
+// the SHM transport names its port after). -1 if none below 120.
+int unused_participant_id(int domain) {
+  for (int id = 0; id < 120; ++id) {
+    const int port = 7400 + 250 * domain + 11 + 2 * id;
+    std::error_code ec;
+    if (!std::filesystem::exists("/dev/shm/fastrtps_port" + std::to_string(port), ec)) return id;
+  }
+  return -1;
+}
+
 }  // namespace
 
 ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::string& profile,
@@ -276,6 +289,13 @@ ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::str
   if (!name.empty()) qos.name(name);
   if (!servers.empty()) make_discovery_client(qos, servers);
   cover_participants(qos, options.expected_participants);
+  if (options.fresh_participant_id) {
+    const int id = unused_participant_id(domain_id);
+    if (id >= 0) {
+      qos.wire_protocol().participant_id = id;
+      spdlog::info("participant id {} (never used on domain {} since the last shared-memory cleanup)", id, domain_id);
+    }
+  }
   if (const int pct = apply_test_drop(qos); pct > 0)
     spdlog::warn("test transport: dropping {} % of UDP datagrams ($CAS_DDS_TEST_DROP_PERCENT)", pct);
 

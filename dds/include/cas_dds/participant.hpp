@@ -104,6 +104,13 @@ class Participant {
     // of dozens does not renegotiate each new endpoint with every peer while
     // their discovery traffic floods in. Writes fail until enable().
     bool start_disabled = false;
+    // Take a participant id that no process of this domain has used since
+    // its shared-memory files were cleaned (no /dev/shm/fastrtps_port<P>
+    // for its port P), instead of the lowest free one. A node restarted
+    // after a kill -9 needs it: the lowest free id is the dead process's,
+    // whose shared-memory port the live peers still hold open, so they
+    // would keep sending into the dead port and never reach the new one.
+    bool fresh_participant_id = false;
   };
 
   explicit Participant(int domain);

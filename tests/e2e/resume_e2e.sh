@@ -1,0 +1,126 @@
+#!/usr/bin/env bash
+# End-to-end tests of restarts with nothing lost (README, "Faults"): the paper
+# run under scripts/run_local.sh --restart-on-crash, a node killed -9 and
+# started again with --resume; the results must be byte-identical to
+# cas_sim's. One case per call:
+#   tests/e2e/resume_e2e.sh BUILD_DIR CASE
+# Cases:
+#   robot      robot 1 killed at a step drawn from a fixed seed
+#   emulator   the channel emulator killed likewise
+#   base       the base station killed likewise
+#   twice      two kills in one run: robot 1, then the base station
+#   torn       robot 1 and later the base station die halfway through writing
+#              a checkpoint (CAS_TEST_CRASH_IN_CHECKPOINT): the torn
+#              temporary files are never used, and are removed
+# Each checks metrics.csv and trajectories.csv against cas_sim, summary.json
+# against cas_sim's (all but the wall-clock fields and the restarts record),
+# the restarts record, clean logs, and that nothing is left: no process, no
+# shared-memory file, no checkpoint or temporary file.
+. "$(dirname "$0")/lib.sh"
+
+paper=$src/scenarios/paper.yaml
+seed=7
+out=$work/dds
+sim --scenario "$paper" --seed $seed --out "$work/sim"
+
+start_run() {  # start_run DOMAIN [ENV=VALUE...]: the run in the background
+  local d=$1; shift
+  env "$@" "$src/scripts/run_local.sh" "$paper" --seed $seed --domain "$d" --out "$out" --build-dir "$build" \
+    --restart-on-crash -- --peer-grace 10 >"$work/run.out" 2>"$work/run.err" &
+  pids+=($!)
+  run_pid=$!
+}
+rows() { [ -f "$out/metrics.csv" ] && wc -l <"$out/metrics.csv" || echo 0; }
+# kill_at PATTERN STEP: kill -9 the node whose command line matches PATTERN
+# once step STEP is in metrics.csv; prints how long until it was restarted
+# (the launcher noticed) and until the run moved on (a new step closed).
+kill_at() {
+  local pattern=$1 step=$2 pid new t0 before
+  for _ in $(seq 3000); do [ "$(rows)" -gt "$step" ] && break; sleep 0.01; done
+  pid=$(pgrep -f -- "$pattern") || fail "no process matches $pattern"
+  before=$(rows)
+  kill -9 "$pid"
+  t0=$(date +%s.%N)
+  for _ in $(seq 3000); do
+    new=$(pgrep -f -- "$pattern" || true)
+    [ -n "$new" ] && [ "$new" != "$pid" ] && break
+    sleep 0.01
+  done
+  local t1; t1=$(date +%s.%N)
+  for _ in $(seq 6000); do [ "$(rows)" -gt $((before + 1)) ] && break; sleep 0.01; done
+  local t2; t2=$(date +%s.%N)
+  python3 -c "print('e2e $case_name: killed at step %d: restarted after %.2f s, the run moved on after %.2f s' % ($before - 1, $t1 - $t0, $t2 - $t0))" >&2
+}
+# A step in [20, 120] drawn from a fixed seed per case.
+pick() { python3 -c "import random; print(random.Random('$1').randint(20, 120))"; }
+finish() {  # finish DOMAIN NODE...: the run ends well, results identical, nothing left
+  local d=$1; shift
+  wait "$run_pid" || { cat "$work/run.err" >&2; tail -n 5 "$out"/logs/*.log >&2; fail "run_local.sh failed"; }
+  same "$work/sim" "$out"
+  python3 - "$work/sim/summary.json" "$out/summary.json" "$@" <<'PY' || fail "summary.json differs from cas_sim's or the restarts record is wrong"
+import json, sys
+sim, dds, nodes = json.load(open(sys.argv[1])), json.load(open(sys.argv[2])), sys.argv[3:]
+wall = {"wall_seconds", "discovery_seconds", "steps_per_second", "step_seconds_median", "domain", "run_id",
+        "restarts", "checkpoints"}
+a = {k: v for k, v in sim.items() if k not in wall}
+b = {k: v for k, v in dds.items() if k not in wall}
+if a != b:
+    print("differs:", {k: (a.get(k), b.get(k)) for k in set(a) | set(b) if a.get(k) != b.get(k)}, file=sys.stderr)
+    sys.exit(1)
+r = dds["restarts"]
+got = sorted(n["node"] for n in r["nodes"] for _ in range(n["count"]))
+print("restarts:", json.dumps(r), file=sys.stderr)
+if got != sorted(nodes) or r["count"] != len(nodes):
+    print("expected restarts of", nodes, "got", got, file=sys.stderr)
+    sys.exit(1)
+PY
+  [ "$(json "$out/summary.json" "['rejected_messages']")" = 0 ] || fail "rejected messages"
+  [ "$(json "$out/summary.json" "['late_messages']")" = 0 ] || fail "late messages"
+  clean_logs "$out"/logs/*.log
+  [ ! -e "$out/checkpoints" ] || fail "checkpoints left: $(ls -la "$out/checkpoints")"
+  [ -z "$(find "$work" -name '*.tmp.*')" ] || fail "temporary files left: $(find "$work" -name '*.tmp.*')"
+  no_leftovers "$d"
+}
+
+case "$case_name" in
+  robot)
+    d=40
+    start_run $d
+    kill_at "robot_agent .*--domain $d .*--id 1( |$)" "$(pick robot)"
+    finish $d robot_1
+    ;;
+  emulator)
+    d=41
+    start_run $d
+    kill_at "channel_emulator .*--domain $d( |$)" "$(pick emulator)"
+    finish $d channel_emulator
+    ;;
+  base)
+    d=42
+    start_run $d
+    kill_at "base_station .*--domain $d( |$)" "$(pick base)"
+    finish $d base_station
+    ;;
+  twice)
+    d=43
+    start_run $d
+    s1=$(pick twice)
+    kill_at "robot_agent .*--domain $d .*--id 1( |$)" "$s1"
+    kill_at "base_station .*--domain $d( |$)" $((s1 + 15))
+    finish $d robot_1 base_station
+    ;;
+  torn)
+    d=44
+    s1=$(pick torn)
+    start_run $d CAS_TEST_CRASH_IN_CHECKPOINT="robot_1:$s1,base_station:$((s1 + 20))"
+    finish $d robot_1 base_station
+    grep -q "removed .*robot_1.ckpt.tmp.*cut short (never used)" "$out/logs/robot_1.log" ||
+      fail "robot 1 did not find its torn temporary file"
+    grep -q "removed .*base_station.ckpt.tmp.*cut short (never used)" "$out/logs/base_station.log" ||
+      fail "the base station did not find its torn temporary file"
+    grep -q "resuming from checkpoint .*robot_1.ckpt (after step $((s1 - 1)))" "$out/logs/robot_1.log" ||
+      fail "robot 1 did not resume from the checkpoint before the torn one"
+    ;;
+  *) fail "unknown case" ;;
+esac
+echo "e2e $case_name: ok"
