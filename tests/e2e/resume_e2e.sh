@@ -76,7 +76,17 @@ if got != sorted(nodes) or r["count"] != len(nodes):
 PY
   [ "$(json "$out/summary.json" "['rejected_messages']")" = 0 ] || fail "rejected messages"
   [ "$(json "$out/summary.json" "['late_messages']")" = 0 ] || fail "late messages"
-  clean_logs "$out"/logs/*.log
+  # The peers of a killed process find its shared-memory port dead and
+  # remove it: three Fast DDS warnings that name that port, expected after a
+  # kill -9 and no loss of the live processes' data (that would show as a
+  # node error, and in the byte-for-byte comparison above). Anything else fails.
+  local f
+  mkdir -p "$work/filtered"
+  for f in "$out"/logs/*.log; do
+    grep -v -E 'SHM Port [0-9]+ failure: the port is marked as not ok!|Existing Port [0-9]+ \([0-9a-f]+\) NOT Healthy|Port [0-9]+ \([0-9a-f]+\) Removed' \
+      "$f" >"$work/filtered/$(basename "$f")" || true
+  done
+  clean_logs "$work"/filtered/*.log
   [ ! -e "$out/checkpoints" ] || fail "checkpoints left: $(ls -la "$out/checkpoints")"
   [ -z "$(find "$work" -name '*.tmp.*')" ] || fail "temporary files left: $(find "$work" -name '*.tmp.*')"
   no_leftovers "$d"
