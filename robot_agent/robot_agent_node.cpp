@@ -278,6 +278,9 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
     if (outcome == cas_dds::kExitOk) {
       checkpoints.remove();
       spdlog::info("robot {}: run finished after step {}", id, last_step);
+      if (checkpoints.enabled())
+        spdlog::info("robot {}: a checkpoint took {:.2f} ms (median), {:.2f} ms at most", id,
+                     1e3 * checkpoints.median_save_seconds(), 1e3 * checkpoints.max_save_seconds());
       break;
     }
     if (outcome >= 0) {

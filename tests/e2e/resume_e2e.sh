@@ -9,6 +9,8 @@
 #   emulator   the channel emulator killed likewise
 #   base       the base station killed likewise
 #   twice      two kills in one run: robot 1, then the base station
+#   shared     robot 1 killed in a run with assessment.share_measurements
+#              (the restarted robot also needs the others' reports again)
 #   torn       robot 1 and later the base station die halfway through writing
 #              a checkpoint (CAS_TEST_CRASH_IN_CHECKPOINT): the torn
 #              temporary files are never used, and are removed
@@ -21,11 +23,13 @@
 paper=$src/scenarios/paper.yaml
 seed=7
 out=$work/dds
-sim --scenario "$paper" --seed $seed --out "$work/sim"
+sets=()
+[ "$case_name" = shared ] && sets=(--set assessment.share_measurements=true)
+sim --scenario "$paper" --seed $seed "${sets[@]}" --out "$work/sim"
 
 start_run() {  # start_run DOMAIN [ENV=VALUE...]: the run in the background
   local d=$1; shift
-  env "$@" "$src/scripts/run_local.sh" "$paper" --seed $seed --domain "$d" --out "$out" --build-dir "$build" \
+  env "$@" "$src/scripts/run_local.sh" "$paper" --seed $seed "${sets[@]}" --domain "$d" --out "$out" --build-dir "$build" \
     --restart-on-crash -- --peer-grace 10 >"$work/run.out" 2>"$work/run.err" &
   pids+=($!)
   run_pid=$!
@@ -93,10 +97,10 @@ PY
 }
 
 case "$case_name" in
-  robot)
-    d=40
+  robot|shared)
+    d=40; [ "$case_name" = shared ] && d=45
     start_run $d
-    kill_at "robot_agent .*--domain $d .*--id 1( |$)" "$(pick robot)"
+    kill_at "robot_agent .*--domain $d .*--id 1( |$)" "$(pick "$case_name")"
     finish $d robot_1
     ;;
   emulator)
