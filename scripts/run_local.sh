@@ -10,7 +10,9 @@
 #
 # --restart-on-crash: every node checkpoints to DIR/checkpoints, and a node
 # killed by a signal is started again with its command line plus --resume
-# (at most N times per node, default 3; each restart is logged).
+# (at most N times per node, default 3; each restart is logged). Peers
+# then wait --peer-grace 10 for a restarted node unless NODE_FLAGS set it.
+#
 # Ends when its processes end: reports each process's real exit status, exits
 # non-zero if any failed, stops the rest when the base station is done, and
 # passes SIGINT/SIGTERM on. Leaves no process behind; after an abnormal exit
@@ -18,7 +20,7 @@
 # another's). Logs of each process go to DIR/logs/.
 set -uo pipefail
 
-usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//'; }
 here=$(cd "$(dirname "$0")/.." && pwd)
 [ $# -ge 1 ] || { usage >&2; exit 2; }
 case "$1" in -h|--help) usage; exit 0 ;; esac
@@ -57,7 +59,12 @@ steps=$(field steps)
 [ -n "$out" ] || out="$here/$(field out)"
 [ -n "$domain" ] || domain=$(( (RANDOM % 100) + 100 ))
 common+=(--domain "$domain" $verbose "${node_flags[@]}")
-[ "$restart_on_crash" -eq 1 ] && common+=(--checkpoint-dir "$out/checkpoints")
+if [ "$restart_on_crash" -eq 1 ]; then
+  common+=(--checkpoint-dir "$out/checkpoints")
+  # A restart takes a process start and discovery (about 1 s here, more
+  # under load): peers wait 10 s for it unless told otherwise.
+  [[ " ${node_flags[*]} " == *" --peer-grace "* ]] || common+=(--peer-grace 10)
+fi
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$here/dds/profiles/loopback.xml}"
 
 mkdir -p "$out/logs" || exit 2

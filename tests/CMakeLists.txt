@@ -65,9 +65,10 @@ if(CAS_BUILD_DDS)
 endif()
 
 # Restarts with nothing lost (tests/e2e/resume_e2e.sh): each role killed -9
-# and resumed, two kills in one run, a kill halfway through a checkpoint.
+# and resumed, two kills in one run, a kill halfway through a checkpoint,
+# shared measurements, checkpoints that must be refused.
 if(CAS_BUILD_DDS)
-  foreach(case robot emulator base twice torn shared)
+  foreach(case robot emulator base twice torn shared refused)
     add_test(NAME resume_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/resume_e2e.sh ${PROJECT_BINARY_DIR} ${case})
     set_tests_properties(resume_e2e_${case} PROPERTIES LABELS "dds;e2e;fault;resume" TIMEOUT 300 RUN_SERIAL TRUE)
   endforeach()

@@ -59,7 +59,12 @@ Checkpointer::Checkpointer(const NodeOptions& opt, std::string node, std::string
     throw std::invalid_argument("--checkpoint-dir " + opt.checkpoint_dir + ": cannot make the folder" +
                                 (ec ? ": " + ec.message() : std::string()));
   path_ = std::filesystem::path(opt.checkpoint_dir) / (node_ + ".ckpt");
-  if (!resume_) crash_step_ = crash_step_for(node_);
+  if (resume_) return;
+  crash_step_ = crash_step_for(node_);
+  // A fresh start: what an earlier, unfinished run left is not this run's
+  // state (its result files are rewritten), so it must not be resumed from.
+  std::filesystem::remove(path_, ec);
+  cas::remove_checkpoint_temporaries(path_);
 }
 
 std::optional<cas::Checkpoint> Checkpointer::load() {

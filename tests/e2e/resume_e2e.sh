@@ -14,7 +14,10 @@
 #   torn       robot 1 and later the base station die halfway through writing
 #              a checkpoint (CAS_TEST_CRASH_IN_CHECKPOINT): the torn
 #              temporary files are never used, and are removed
-# Each checks metrics.csv and trajectories.csv against cas_sim, summary.json
+#   refused    checkpoints that must not be used: another run's, another
+#              node's, a torn one, and --resume without --checkpoint-dir:
+#              each refused with exit 2 and a message naming the file and why
+# Each run checks metrics.csv and trajectories.csv against cas_sim, summary.json
 # against cas_sim's (all but the wall-clock fields and the restarts record),
 # the restarts record, clean logs, and that nothing is left: no process, no
 # shared-memory file, no checkpoint or temporary file.
@@ -134,6 +137,32 @@ case "$case_name" in
       fail "the base station did not find its torn temporary file"
     grep -q "resuming from checkpoint .*robot_1.ckpt (after step $((s1 - 1)))" "$out/logs/robot_1.log" ||
       fail "robot 1 did not resume from the checkpoint before the torn one"
+    ;;
+  refused)
+    d=46
+    ck=$work/ck
+    # A short run whose robot 0 dies halfway through its checkpoint of step 5
+    # leaves that robot's checkpoint of step 4 (and a torn temporary file).
+    CAS_TEST_CRASH_IN_CHECKPOINT=robot_0:5 "$src/scripts/run_local.sh" "$paper" --seed $seed --set steps=10 \
+      --domain $d --out "$out" --build-dir "$build" -- --checkpoint-dir "$ck" >"$work/run.out" 2>&1 || true
+    [ -f "$ck/robot_0.ckpt" ] || fail "no checkpoint left by the crashed robot: $(ls -la "$ck")"
+    refuse() {  # refuse WHY ARGS...: robot_agent ARGS exits 2 saying WHY
+      local why=$1 rc=0; shift
+      "$build/robot_agent/robot_agent" --scenario "$paper" --domain $d --set steps=10 "$@" 2>"$work/refused.log" || rc=$?
+      [ "$rc" -eq 2 ] || fail "exit $rc, expected 2, for $*: $(tail -n 2 "$work/refused.log")"
+      grep -q -- "$why" "$work/refused.log" || fail "no clear message ($why) for $*: $(tail -n 2 "$work/refused.log")"
+    }
+    refuse "checkpoint $ck/robot_0.ckpt refused: it is of run .*, not of this run" \
+      --seed 8 --id 0 --checkpoint-dir "$ck" --resume
+    cp "$ck/robot_0.ckpt" "$ck/robot_2.ckpt"
+    refuse "checkpoint $ck/robot_2.ckpt refused: it is the checkpoint of robot_0, not of robot_2" \
+      --seed $seed --id 2 --checkpoint-dir "$ck" --resume
+    head -c 40 "$ck/robot_0.ckpt" >"$ck/torn" && mv "$ck/torn" "$ck/robot_0.ckpt"
+    refuse "checkpoint $ck/robot_0.ckpt refused: .*(torn or truncated)" --seed $seed --id 0 --checkpoint-dir "$ck" --resume
+    refuse "--resume needs --checkpoint-dir" --seed $seed --id 0 --resume
+    # The refused robots wrote nothing and removed nothing but the torn temporary file.
+    [ -z "$(find "$ck" -name '*.tmp.*')" ] || fail "temporary file left: $(ls "$ck")"
+    no_leftovers $d
     ;;
   *) fail "unknown case" ;;
 esac

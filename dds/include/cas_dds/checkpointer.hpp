@@ -1,7 +1,8 @@
 // A node's checkpoints, the same way in all three nodes: with
 // --checkpoint-dir DIR the node writes DIR/<node>.ckpt after every step
 // (cas/checkpoint.hpp: atomic, named, checksummed), and with --resume it
-// starts from that file. A run that ends normally removes its checkpoint.
+// starts from that file. A node started without --resume removes what an
+// earlier run left there; a run that ends normally removes its checkpoint.
 //
 // Test only: CAS_TEST_CRASH_IN_CHECKPOINT=NODE:STEP[,NODE:STEP...] makes the
 // node named NODE (robot_1, base_station) exit with status 137 halfway
