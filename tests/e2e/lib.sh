@@ -64,15 +64,33 @@ clean_logs() {
                 -e 'INCOMPATIBLE QOS (topic: [a-z0-9_]*): Different Partitions' || true)
   [ -z "$bad" ] || fail "warnings or errors in the logs: $(head -n 5 <<<"$bad")"
 }
-# no_leftovers: no process of the case's domain(s) and no new shared memory.
+# The /dev/shm files that live processes map or hold open (names, sorted).
+in_use_shm() {
+  local fd
+  { cat /proc/[0-9]*/maps 2>/dev/null | awk '$6 ~ /^\/dev\/shm\// { print $6 }' || true
+    for fd in /proc/[0-9]*/fd/*; do readlink "$fd" || true; done 2>/dev/null | grep '^/dev/shm/' || true
+  } | sed 's|^/dev/shm/||' | sort -u
+}
+# no_leftovers: no process of the case's domain(s) and no new shared memory
+# that no live process uses.
 no_leftovers() {
   local d
   for d in "$@"; do
     if pgrep -f -- "--domain $d( |$)" >/dev/null; then fail "processes left on domain $d: $(pgrep -fa -- "--domain $d( |$)")"; fi
   done
+  # A file some live process maps or holds open is not this case's (its
+  # processes are gone by now), nor is one that went away meanwhile: another
+  # test or run on this machine made it. /proc is read before and after the
+  # listing, as processes come and go while it is read.
+  in_use_shm >"$work/.shm_in_use"
   ls /dev/shm >"$work/.shm_after" 2>/dev/null || true
-  local left
-  left=$(comm -13 <(sort "$work/.shm_before") <(sort "$work/.shm_after") | grep -c fastrtps || true)
+  in_use_shm >>"$work/.shm_in_use"
+  sort -u -o "$work/.shm_in_use" "$work/.shm_in_use"
+  local left=0 f
+  for f in $(comm -13 <(sort "$work/.shm_before") <(sort "$work/.shm_after") | comm -23 - "$work/.shm_in_use" |
+             grep fastrtps || true); do
+    if [ -e "/dev/shm/$f" ]; then left=$((left + 1)); fi
+  done
   [ "$left" -eq 0 ] || fail "$left shared-memory files left in /dev/shm"
 }
 # team FILE N: the paper scenario with N robots on a ring of
