@@ -277,8 +277,7 @@ std::string BaseStation::save_state() const {
   w.put<std::uint64_t>(grid_.size());
   w.put<std::uint64_t>(robots_.size());
   for (const Robot& r : robots_) {
-    w.put_vector(r.slot);
-    w.put_vector(r.cell);
+    w.put_vector(r.cell);  // the slot table is its inverse
     w.put_vector(r.S);
     w.put_vector(r.log_l);
     w.put_vector(r.visited);
@@ -318,17 +317,17 @@ void BaseStation::restore_state(std::string_view payload, const std::string& whe
     if (got != want) rd.fail(std::string("the ") + what + " has the wrong size");
   };
   for (Robot& r : robots_) {
-    r.slot = rd.get_vector<std::int32_t>();
     r.cell = rd.get_vector<Cell>();
     r.S = rd.get_vector<double>();
     r.log_l = rd.get_vector<double>();
     r.visited = rd.get_vector<Cell>();
-    sized(r.slot.size(), grid_.size(), "slot table");
     sized(r.S.size(), r.cell.size(), "information sums");
     sized(r.log_l.size(), r.cell.size(), "likelihood ratios");
-    for (std::size_t s = 0; s < r.cell.size(); ++s)
-      if (r.cell[s] >= grid_.size() || r.slot[r.cell[s]] != static_cast<std::int32_t>(s))
-        rd.fail("its slot table does not match its cells");
+    r.slot.assign(grid_.size(), -1);
+    for (std::size_t s = 0; s < r.cell.size(); ++s) {
+      if (r.cell[s] >= grid_.size() || r.slot[r.cell[s]] >= 0) rd.fail("a robot's cells are out of the grid or repeated");
+      r.slot[r.cell[s]] = static_cast<std::int32_t>(s);
+    }
     // Recomputed exactly as fuse() computes them.
     r.logs.resize(r.S.size());
     r.log_b.resize(r.S.size());

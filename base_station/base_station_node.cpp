@@ -6,6 +6,9 @@
 // delivered map of each kept one), closes the step and appends it to
 // metrics.csv / trajectories.csv. A robot that dies is noticed (liveliness, or
 // the step deadline), marked lost, and its last kept map stays in the fusion.
+// With --checkpoint-dir it checkpoints after every step, waits for restarted
+// peers instead, and announces the open step again when they are back; with
+// --resume it continues from its checkpoint (README, "Faults").
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
@@ -202,6 +205,10 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   std::map<PeerId, std::uint32_t> incarnations;
   for (const auto& w : watched) incarnations[w] = presence.incarnations(w);
   std::set<PeerId> to_reannounce;
+  // Since when steps are announced again every second: the seconds after a
+  // restart (of a peer, or of this node), when a command may have missed a
+  // reader that was not matched yet, or a map may have died with a peer.
+  auto last_rejoin = restored ? std::chrono::steady_clock::now() : std::chrono::steady_clock::time_point{};
 
   auto drop_lost = [&](const std::string& why, const std::vector<std::uint32_t>& ids) {
     for (auto id : ids) {
@@ -273,8 +280,9 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
       if (opt.resumable()) {
         // A restarted peer rejoins: once it is ready it gets the open step
         // again (a volatile command does not reach a reader that was not
-        // there), and so does everyone, every second the step waits, in
-        // case a map or an outcome died with a peer.
+        // there), and so does everyone, every second the step waits while a
+        // peer is away and for 10 s after a restart, in case a map or an
+        // outcome died with a peer.
         bool waiting_for_peer = false;
         for (const auto& w : watched) {
           if (w.role == "robot" && std::find(live.begin(), live.end(), w.id) == live.end()) continue;
@@ -287,11 +295,14 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
           }
           if (!presence.ready(w)) waiting_for_peer = true;
         }
-        bool again = std::chrono::steady_clock::now() - last_announce > std::chrono::seconds(1);
+        const auto now = std::chrono::steady_clock::now();
+        bool again = now - last_announce > std::chrono::seconds(1) &&
+                     (waiting_for_peer || now - last_rejoin < std::chrono::seconds(10));
         for (auto it = to_reannounce.begin(); it != to_reannounce.end();)
           if (presence.ready(*it)) {
             spdlog::info("{} rejoined at step {}", it->to_string(), k);
             again = true;
+            last_rejoin = now;
             it = to_reannounce.erase(it);
           } else {
             ++it;
@@ -299,7 +310,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
         if (again) announce(static_cast<std::uint32_t>(k), false);
         // A peer on its way back is bounded by the grace time, not by the
         // step deadline.
-        if (waiting_for_peer) deadline = std::max(deadline, std::chrono::steady_clock::now() + step_timeout);
+        if (waiting_for_peer) deadline = std::max(deadline, now + step_timeout);
       }
       if (std::chrono::steady_clock::now() > deadline) {
         std::vector<std::uint32_t> late;

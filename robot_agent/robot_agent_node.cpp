@@ -5,6 +5,9 @@
 // the base station; announce readiness; on each StepCommand k apply the link
 // reports of step k - 1 (its own, and those listed in the command when
 // measurements are shared), plan, move, sense and publish the decision map.
+// With --checkpoint-dir it saves its journal after every step and sends a
+// re-announced step's maps again; with --resume it replays its checkpoint
+// first (README, "Faults").
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
