@@ -257,8 +257,10 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
         // Saved before the map goes out: a robot restarted from it has
         // done this step, and sends the map again when asked.
         checkpoints.save(cmd.step, cas::encode_journal(agent.journal()));
-        recent.push_back(m);
-        if (recent.size() > 2) recent.pop_front();
+        if (opt.resumable()) {
+          recent.push_back(m);
+          if (recent.size() > 2) recent.pop_front();
+        }
         if (!map_writer.write(cas_dds::to_wire(m)))
           return fail(fmt::format("could not publish the map of step {}", cmd.step));
         spdlog::debug("step {}: at cell {}, map of {} runs", cmd.step, agent.position(), m.cells.size());
