@@ -13,6 +13,8 @@
 #include <mutex>
 #include <optional>
 
+#include "cas/run_id.hpp"
+#include "cas_dds/checkpointer.hpp"
 #include "cas_dds/convert.hpp"
 #include "cas_dds/endpoint.hpp"
 #include "cas_dds/node.hpp"
@@ -30,6 +32,11 @@ using State = cas_dds::Presence::State;
 int run(const cas_dds::NodeOptions& opt) {
   const cas::Scenario s = opt.load();
   const std::size_t n = s.robots.size();
+  // Stateless by construction: every outcome is a pure function of the map
+  // and of draws keyed by (seed, purpose, robot, step), so a restarted
+  // emulator needs no checkpoint; --resume only checks the flags.
+  const cas_dds::Checkpointer checkpoints(opt, "channel_emulator", cas::run_id(s));
+  if (checkpoints.resuming()) spdlog::info("resuming: the emulator is stateless, nothing to restore");
   // The channel field is generated once the participant is enabled, so that
   // discovery runs meanwhile; no map can arrive before the survey is out
   // (robots wait for it), and `handle` refuses one that would.
@@ -148,7 +155,7 @@ int run(const cas_dds::NodeOptions& opt) {
       spdlog::error("the base station was lost (no liveliness for more than {} s)", opt.peer_grace_s);
       return cas_dds::kExitFailure;
     }
-    if (presence.incarnations(base) > 1) {
+    if (presence.incarnations(base) > 1 && !opt.resumable()) {
       spdlog::error("the base station restarted; a restarted base station cannot resume this run");
       return cas_dds::kExitFailure;
     }

@@ -6,6 +6,7 @@
 #   scripts/run_local.sh SCENARIO [--out DIR] [--seed N] [--domain N]
 #                        [--build-dir DIR] [--set KEY=VALUE]... [--verbose]
 #                        [--discovery server|simple] [--secure | --security PKI]
+#                        [--restart-on-crash [--max-restarts N]]
 #                        [-- NODE_FLAGS...]
 #
 # NODE_FLAGS are passed to every node. --secure: DDS-Security with a fresh
@@ -20,6 +21,11 @@
 # server the user runs, and none is started. A secure run (--secure,
 # --security) uses unicast discovery: the run's server is not secure.
 #
+# --restart-on-crash: every node checkpoints to DIR/checkpoints, and a node
+# killed by a signal is started again with its command line plus --resume
+# (at most N times per node, default 3; each restart is logged). Peers
+# then wait --peer-grace 10 for a restarted node unless NODE_FLAGS set it.
+#
 # Ends when its processes end: reports each process's real exit status, exits
 # non-zero if any failed, stops the rest when the base station is done, and
 # passes SIGINT/SIGTERM on. Leaves no process behind; after an abnormal exit
@@ -29,14 +35,14 @@ set -uo pipefail
 [ "${BASH_VERSINFO[0]}" -gt 5 ] || { [ "${BASH_VERSINFO[0]}" -eq 5 ] && [ "${BASH_VERSINFO[1]}" -ge 1 ]; } ||
   { echo "run_local.sh: needs bash 5.1 or newer (wait -n -p); this is $BASH_VERSION" >&2; exit 2; }
 
-usage() { sed -n '2,26p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,33p' "$0" | sed 's/^# \{0,1\}//'; }
 here=$(cd "$(dirname "$0")/.." && pwd)
 [ $# -ge 1 ] || { usage >&2; exit 2; }
 case "$1" in -h|--help) usage; exit 0 ;; esac
 scenario=$1; shift
 out="" seed="" domain="${CAS_DOMAIN:-}" build="${CAS_BUILD_DIR:-$here/build}" verbose="" discovery=server secure="" pki=""
 discovery_given=0
-sets=() node_flags=()
+sets=() node_flags=() restart_on_crash=0 max_restarts=3
 need() { [ $# -ge 2 ] || { echo "run_local.sh: $1 needs a value" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -49,6 +55,9 @@ while [ $# -gt 0 ]; do
     --discovery) need "$@"; discovery=$2; discovery_given=1; shift 2 ;;
     --secure) secure=1; shift ;;
     --security) need "$@"; pki=$2; shift 2 ;;
+    --restart-on-crash) restart_on_crash=1; shift ;;
+    --max-restarts) need "$@"; max_restarts=$2; shift 2
+      [[ "$max_restarts" =~ ^[0-9]+$ ]] || { echo "run_local.sh: --max-restarts takes a number" >&2; exit 2; } ;;
     --) shift; node_flags=("$@"); break ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run_local.sh: unknown argument '$1'" >&2; usage >&2; exit 2 ;;
@@ -101,12 +110,17 @@ if [ -n "$secure" ]; then
 fi
 [ -z "$pki" ] || common+=(--security "$pki")
 common+=(--domain "$domain" $verbose "${node_flags[@]}")
-
+if [ "$restart_on_crash" -eq 1 ]; then
+  common+=(--checkpoint-dir "$out/checkpoints")
+  # A restart takes a process start and discovery (about 1 s here, more
+  # under load): peers wait 10 s for it unless told otherwise.
+  [[ " ${node_flags[*]} " == *" --peer-grace "* ]] || common+=(--peer-grace 10)
+fi
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$here/dds/profiles/loopback.xml}"
 
 mkdir -p "$out/logs" || exit 2
 shm_list=$(mktemp "${TMPDIR:-/tmp}/cas_run_shm_XXXXXX")
-pids=() names=() status=()
+pids=() names=() status=() cmds=() restarts=()
 # The /dev/shm files the run's live processes map or hold open, added to
 # $shm_list: after an abnormal exit these, and only these, may be removed.
 snapshot_shm() {
@@ -194,6 +208,19 @@ start() {  # start NAME CMD...
   pids+=($!)
   names+=("$name")
   status+=("")
+  cmds+=("$(printf '%q ' "$@")")
+  restarts+=(0)
+}
+# restart IDX: the node again, with its command line plus --resume; its log goes on.
+restart() {
+  local idx=$1
+  restarts[$idx]=$((restarts[$idx] + 1))
+  echo "run_local.sh: ${names[$idx]} killed by signal $((status[$idx] - 128)); restarting it with --resume" \
+       "(restart ${restarts[$idx]} of at most $max_restarts)" >&2
+  echo "run_local.sh: restarted with --resume (restart ${restarts[$idx]})" >>"$out/logs/${names[$idx]}.log"
+  eval "${cmds[$idx]} --resume" 2>>"$out/logs/${names[$idx]}.log" &
+  pids[$idx]=$!
+  status[$idx]=""
 }
 start channel_emulator "$build/channel_emulator/channel_emulator" "${common[@]}"
 start base_station "$build/base_station/base_station" "${common[@]}" --out "$out"
@@ -252,8 +279,17 @@ while [ "$left" -gt 0 ]; do
   fi
   idx=${index_of[$finished]:-}
   [ -n "$idx" ] || continue
+  unset "index_of[$finished]"
   status[$idx]=$rc
   [ "$rc" -gt 128 ] && abnormal=1
+  # --restart-on-crash: a node killed by a signal (not by SIGINT / SIGTERM)
+  # runs again with --resume, while the base station has not finished.
+  if [ "$rc" -gt 128 ] && [ "$rc" -ne 130 ] && [ "$rc" -ne 143 ] && [ "$restart_on_crash" -eq 1 ] &&
+     [ "${restarts[$idx]}" -lt "$max_restarts" ] && [ -z "$base_done_at" ]; then
+    restart "$idx"
+    index_of[${pids[$idx]}]=$idx
+    continue
+  fi
   left=$((left - 1))
 done
 [ -n "$tick_pid" ] && { kill "$tick_pid" 2>/dev/null; wait "$tick_pid" 2>/dev/null; }
@@ -270,4 +306,6 @@ for idx in "${!pids[@]}"; do
   fi
 done
 if [ "$failed" -ne 0 ]; then exit 1; fi
+# Each node removed its checkpoint when the run ended normally.
+[ "$restart_on_crash" -eq 1 ] && rmdir "$out/checkpoints" 2>/dev/null
 echo "run_local.sh: $robots robots on DDS domain $domain; results in $out"

@@ -30,6 +30,7 @@ cas_test(test_cli)
 cas_test(test_montecarlo)
 cas_test(test_bad_input)
 cas_test(test_validate)
+cas_test(test_checkpoint)
 
 # End-to-end tests of the distributed system (one DDS domain per case).
 if(CAS_BUILD_DDS)
@@ -78,6 +79,16 @@ if(CAS_BUILD_DDS)
   foreach(case secure_paper rogue insider forged bad_files)
     add_test(NAME security_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/security_e2e.sh ${PROJECT_BINARY_DIR} ${case})
     set_tests_properties(security_e2e_${case} PROPERTIES LABELS "dds;e2e;security" TIMEOUT 120 RUN_SERIAL TRUE)
+  endforeach()
+endif()
+
+# Restarts with nothing lost (tests/e2e/resume_e2e.sh): each role killed -9
+# and resumed, two kills in one run, a kill halfway through a checkpoint,
+# shared measurements, checkpoints that must be refused.
+if(CAS_BUILD_DDS)
+  foreach(case robot emulator base twice torn shared refused)
+    add_test(NAME resume_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/resume_e2e.sh ${PROJECT_BINARY_DIR} ${case})
+    set_tests_properties(resume_e2e_${case} PROPERTIES LABELS "dds;e2e;fault;resume" TIMEOUT 300 RUN_SERIAL TRUE)
   endforeach()
 endif()
 

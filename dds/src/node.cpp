@@ -119,6 +119,9 @@ void NodeOptions::add_to(CLI::App& app) {
                  "DDS-Security: authenticate, encrypt and obey the permissions with this node's files in DIR "
                  "(made by scripts/make_pki.sh; default: $CAS_SECURITY, else none)")
       ->envname("CAS_SECURITY");
+  app.add_option("--checkpoint-dir", checkpoint_dir,
+                 "write this node's checkpoint to DIR/<node>.ckpt after every step, and let restarted peers rejoin");
+  app.add_flag("--resume", resume, "continue the run from this node's checkpoint in --checkpoint-dir");
   app.add_flag("--verbose", verbose, "log every step");
   app.add_flag("--quiet", quiet, "log warnings and errors only");
 }
@@ -155,6 +158,7 @@ Participant NodeOptions::participant(const std::string& name, const cas::Scenari
   po.expected_participants = static_cast<int>(s.robots.size()) + 2;
   po.start_disabled = true;  // the node enables it once its endpoints exist
   if (!security.empty()) po.security = SecurityFiles::in_folder(security, name, "--security");
+  po.fresh_participant_id = resume;  // see Participant::Options
   Participant p(resolved_domain(), po);
   spdlog::info("run {} (partition {}) on domain {}", cas::run_id(s), po.partition, p.domain());
   if (po.security) spdlog::info("DDS-Security: identity {}, files in {}", name, security);

@@ -56,6 +56,14 @@ struct NodeOptions {
   // the files of this node's identity in DIR (scripts/make_pki.sh; see
   // security.hpp). The participant name is the identity.
   std::string security;
+  // --checkpoint-dir DIR: write this node's checkpoint there after every
+  // step (checkpointer.hpp), and let peers that restart rejoin the run
+  // instead of counting as lost. Empty: no checkpoints, a restart is a loss.
+  std::string checkpoint_dir;
+  // --resume: continue the run from this node's checkpoint in
+  // --checkpoint-dir (from step 1 if there is none yet).
+  bool resume = false;
+  bool resumable() const { return !checkpoint_dir.empty(); }
   bool verbose = false, quiet = false;
 
   void add_to(CLI::App& app);

@@ -110,6 +110,13 @@ class Participant {
     // and let Fast DDS enforce its permissions. Unset: no security (the
     // default), and no secure participant will talk to this one.
     std::optional<SecurityFiles> security;
+    // Take a participant id that no process of this domain has used since
+    // its shared-memory files were cleaned (no /dev/shm/fastrtps_port<P>
+    // for its port P), instead of the lowest free one. A node restarted
+    // after a kill -9 needs it: the lowest free id is the dead process's,
+    // whose shared-memory port the live peers still hold open, so they
+    // would keep sending into the dead port and never reach the new one.
+    bool fresh_participant_id = false;
   };
 
   explicit Participant(int domain);
