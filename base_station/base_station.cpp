@@ -136,6 +136,8 @@ void BaseStation::fuse(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>
         r.log_b.push_back(0.0);
         r.log_l.push_back(0.0);
         r.logs.push_back({});
+        r.bounds.push_back({});
+        r.bounds_valid.push_back(0);
       }
       r.S[r.slot[c]] += d.weight;
       if (scratch_stamp_[c] != stamp_) {
@@ -147,6 +149,7 @@ void BaseStation::fuse(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>
     scratch_stamp_[c] = 0;
     const auto s = static_cast<std::size_t>(r.slot[c]);
     r.logs[s] = detection_logs(r.S[s], t_);
+    r.bounds_valid[s] = 0;
     r.log_b[s] = log_bhattacharyya(r.logs[s]);
   }
   for (Cell c : changed) mark(changed_stamp_, changed_list_, c);
@@ -233,13 +236,16 @@ StepStatus BaseStation::close_step() {
 }
 
 void BaseStation::update_error_probability(Cell c) {
-  thread_local std::vector<FusedTerm> terms;
+  thread_local std::vector<PreparedTerm> terms;
   terms.clear();
   for (std::size_t i = 0; i < robots_.size(); ++i) {
-    const Robot& r = robots_[i];
-    if (r.slot[c] >= 0) terms.push_back({r.logs[static_cast<std::size_t>(r.slot[c])], robot_snr_[i]});
+    Robot& r = robots_[i];
+    if (r.slot[c] < 0) continue;
+    const auto s = static_cast<std::size_t>(r.slot[c]);
+    if (!r.bounds_valid[s]) r.bounds[s] = term_bounds(r.logs[s], snr_min_), r.bounds_valid[s] = 1;
+    terms.push_back({{r.logs[s], robot_snr_[i]}, r.bounds[s]});
   }
-  const CellErrorProbability e = fused_error_probability(terms, prior_, t_, snr_min_);
+  const CellErrorProbability e = prepared_error_probability(terms, prior_, t_);
   snr_dependent_[c] = !e.snr_free;
   const auto q = static_cast<std::int64_t>(std::llround(e.p * kFixedScale));
   perr_sum_q_ += q - perr_q_[c];

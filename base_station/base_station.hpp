@@ -16,6 +16,7 @@
 
 #include "cas/config.hpp"
 #include "cas/detection.hpp"
+#include "cas/error_probability.hpp"
 #include "cas/grid.hpp"
 #include "cas/messages.hpp"
 #include "cas/validate.hpp"
@@ -90,6 +91,10 @@ class BaseStation {
     std::vector<Cell> cell;          // slot -> cell
     std::vector<double> S, log_b, log_l;
     std::vector<DetectionLogs> logs;
+    // term_bounds(logs) for the error probability, computed when first
+    // needed after the logs changed (bounds_valid).
+    std::vector<TermBounds> bounds;
+    std::vector<std::uint8_t> bounds_valid;
     std::vector<Cell> visited;  // sorted
   };
   bool consistent(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>& expected);

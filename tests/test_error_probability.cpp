@@ -137,6 +137,41 @@ TEST(FusedErrorProbability, CrowdedCellsGetTheBoundOfEq11) {
   }
 }
 
+TEST(FusedErrorProbability, TermBoundsAreTheBitProbabilitiesAndTheRangeOfEq9) {
+  // term_bounds against their definitions: P(u = 1 | target) = pi_d, P(u = 1
+  // | none) = pi_f; with bit 1, eq. 9 over a >= a_min runs from g(a_min) to
+  // its limit log(pi_d / pi_f); with bit 0, over a <= -a_min, from log((1 -
+  // pi_d) / (1 - pi_f)) to g(-a_min); a_min = 2 snr - 9 * 2 sqrt(snr) at
+  // snr_min = 158.5 (22 dB). The prepared form gives the same error, bit for bit.
+  const double t = 0.0, snr_min = 158.5, a_min = 2 * snr_min - 18 * std::sqrt(snr_min);
+  for (double S : {0.3, 2.0, 9.0, 40.0}) {
+    const DetectionLogs d = detection_logs(S, t);
+    const TermBounds b = term_bounds(d, snr_min);
+    const double pd = q_function((t - 0.5 * S) / std::sqrt(S)), pf = q_function((t + 0.5 * S) / std::sqrt(S));
+    EXPECT_NEAR(b.w1[1], pd, 1e-13) << S;
+    EXPECT_NEAR(b.w1[0], 1 - pd, 1e-13) << S;
+    EXPECT_NEAR(b.w0[1], pf, 1e-13) << S;
+    EXPECT_NEAR(b.w0[0], 1 - pf, 1e-13) << S;
+    EXPECT_NEAR(b.hi[1], std::log(pd / pf), 1e-9) << S;
+    EXPECT_NEAR(b.lo[0], std::log((1 - pd) / (1 - pf)), 1e-9) << S;
+    EXPECT_NEAR(b.lo[1], log_lr_received(d, a_min), 1e-12) << S;
+    EXPECT_NEAR(b.hi[0], log_lr_received(d, -a_min), 1e-12) << S;
+    EXPECT_LE(b.lo[1], b.hi[1]);
+    EXPECT_LE(b.lo[0], b.hi[0]);
+  }
+  Rng rng(11, Purpose::sensing);
+  for (int k = 0; k < 200; ++k) {
+    const int n = 1 + static_cast<int>(rng.below(4));
+    std::vector<FusedTerm> terms;
+    std::vector<PreparedTerm> prepared;
+    for (int i = 0; i < n; ++i) {
+      terms.push_back({detection_logs(0.2 + 30 * rng.uniform(), t), snr_min * (1 + 3 * rng.uniform())});
+      prepared.push_back({terms.back(), term_bounds(terms.back().logs, snr_min)});
+    }
+    EXPECT_EQ(fused_error_probability(terms, 0.5, t, snr_min).p, prepared_error_probability(prepared, 0.5, t).p);
+  }
+}
+
 TEST(FusedErrorProbability, NoRobotIsThePriorsDecision) {
   EXPECT_DOUBLE_EQ(fused_error_probability({}, 0.5, 0.0, 158.5).p, 0.5);   // ties go to "absent": error pi0
   EXPECT_DOUBLE_EQ(fused_error_probability({}, 0.3, decision_threshold(0.3), 158.5).p, 0.3);

@@ -124,6 +124,32 @@ TEST(VecchiaReml, MapFitIsTheOptimumOfAGridSearch) {
   }
 }
 
+TEST(VecchiaReml, EvaluationsDoNotDependOnWhatWasEvaluatedBefore) {
+  // evaluate() keeps the exponentials of the last two ranges: any sequence of
+  // calls must give, bit for bit, what a fresh object gives at each point
+  // (same range with another nugget, a third range, samples added between).
+  const Field f(4);
+  auto fresh = [&](std::size_t n, double lb, double ln) {
+    VecchiaReml w(10, 0.5, 30, 30);
+    std::size_t k = 0;
+    for (Cell c : survey_cells(f.grid, 0.02, 4))
+      if (k++ < n) w.add(f.grid.centre(c), f.truth.power_db(c), f.pl.log_term(f.grid.centre(c)));
+    return w.evaluate(lb, ln);
+  };
+  VecchiaReml v(10, 0.5, 30, 30);
+  const auto cells = survey_cells(f.grid, 0.02, 4);
+  std::size_t n = 0;
+  for (; n < 40; ++n) v.add(f.grid.centre(cells[n]), f.truth.power_db(cells[n]), f.pl.log_term(f.grid.centre(cells[n])));
+  const double pts[][2] = {{1.4, -1.4}, {1.4, -1.2}, {1.6, -1.4}, {1.4, 0.3}, {0.9, -1.4}, {1.6, -2.0}, {1.4, -1.4}};
+  for (const auto& p : pts) {
+    const auto a = v.evaluate(p[0], p[1]), b = fresh(n, p[0], p[1]);
+    EXPECT_EQ(a.objective, b.objective) << p[0] << " " << p[1];
+    EXPECT_EQ(a.s2, b.s2);
+  }
+  for (; n < 50; ++n) v.add(f.grid.centre(cells[n]), f.truth.power_db(cells[n]), f.pl.log_term(f.grid.centre(cells[n])));
+  EXPECT_EQ(v.evaluate(1.4, -1.4).objective, fresh(n, 1.4, -1.4).objective);
+}
+
 TEST(VecchiaReml, RejectsBadArguments) {
   EXPECT_THROW(VecchiaReml(0, 0.5, 30, 30), std::invalid_argument);
   EXPECT_THROW(VecchiaReml(33, 0.5, 30, 30), std::invalid_argument);

@@ -77,8 +77,35 @@ double fused_present_probability(const std::vector<FusedTerm>& terms, const std:
   return p_above(g.data(), static_cast<int>(g.size()), t);
 }
 
+namespace {
+// Over all snr >= snr_min, a with bit 1 stays above a_min = min over snr of
+// 2 snr - kappa 2 sqrt(snr) (and symmetrically below -a_min with bit 0).
+double a_min_of(double snr_min) {
+  return snr_min >= kKappa * kKappa / 4 ? 2 * snr_min - 2 * kKappa * std::sqrt(snr_min) : -kKappa * kKappa / 2;
+}
+}  // namespace
+
+TermBounds term_bounds(const DetectionLogs& d, double snr_min) {
+  const double a_min = a_min_of(snr_min);
+  TermBounds p;
+  p.w1[1] = std::exp(d.log_pd), p.w1[0] = std::exp(d.log_1m_pd);
+  p.w0[1] = std::exp(d.log_pf), p.w0[0] = std::exp(d.log_1m_pf);
+  p.lo[1] = term(d, a_min), p.hi[1] = d.log_pd - d.log_pf;
+  p.lo[0] = d.log_1m_pd - d.log_1m_pf, p.hi[0] = term(d, -a_min);
+  return p;
+}
+
 CellErrorProbability fused_error_probability(const std::vector<FusedTerm>& terms, double prior, double t,
                                              double snr_min) {
+  thread_local std::vector<PreparedTerm> prepared;
+  prepared.clear();
+  // Beyond kMaxExactTerms the bounds are not used.
+  const bool exact = static_cast<int>(terms.size()) <= kMaxExactTerms;
+  for (const FusedTerm& f : terms) prepared.push_back({f, exact ? term_bounds(f.logs, snr_min) : TermBounds{}});
+  return prepared_error_probability(prepared, prior, t);
+}
+
+CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>& terms, double prior, double t) {
   const int n = static_cast<int>(terms.size());
   CellErrorProbability out;
   if (n == 0) {
@@ -91,62 +118,40 @@ CellErrorProbability fused_error_probability(const std::vector<FusedTerm>& terms
   // the links (README, "The exact error probability").
   if (n > kMaxExactTerms) {
     double log_b = 0.5 * (std::log(prior) + std::log1p(-prior));
-    for (const FusedTerm& f : terms) {
-      const DetectionLogs& d = f.logs;
+    for (const PreparedTerm& f : terms) {
+      const DetectionLogs& d = f.term.logs;
       log_b += log_add_exp(0.5 * (d.log_pd + d.log_pf), 0.5 * (d.log_1m_pd + d.log_1m_pf));
     }
     out.p = std::clamp(std::exp(log_b), 0.0, 1.0);
     out.exact = false;
     return out;
   }
-  // Over all snr >= snr_min, a with bit 1 stays above a_min = min over snr of
-  // 2 snr - kappa 2 sqrt(snr) (and symmetrically below -a_min with bit 0).
-  const double a_min =
-      snr_min >= kKappa * kKappa / 4 ? 2 * snr_min - 2 * kKappa * std::sqrt(snr_min) : -kKappa * kKappa / 2;
   if (n == 1) {
     // One robot (most cells): the fused decision is the robot's bit whenever
     // g(a_min) > t >= g(-a_min), and the error is that of eq. 8.
-    const DetectionLogs& d = terms[0].logs;
-    const double lo1 = term(d, a_min), hi0 = term(d, -a_min);
-    const double l0 = d.log_1m_pd - d.log_1m_pf, h1 = d.log_pd - d.log_pf;
-    if (lo1 > t && hi0 <= t) {  // the usual case: 2 exponentials
-      out.p = std::clamp(prior * std::exp(d.log_1m_pd) + (1 - prior) * std::exp(d.log_pf), 0.0, 1.0);
+    const TermBounds& p = terms[0].bounds;
+    if (p.lo[1] > t && p.hi[0] <= t) {  // the usual case
+      out.p = std::clamp(prior * p.w1[0] + (1 - prior) * p.w0[1], 0.0, 1.0);
       return out;
     }
-    const double w1[2] = {std::exp(d.log_1m_pd), std::exp(d.log_pd)}, w0[2] = {std::exp(d.log_1m_pf), std::exp(d.log_pf)};
     double present[2];
     for (int b = 0; b < 2; ++b) {
-      const double lo = b ? lo1 : l0, hi = b ? h1 : hi0;
-      if (lo > t) {
+      if (p.lo[b] > t) {
         present[b] = 1;
-      } else if (hi <= t) {
+      } else if (p.hi[b] <= t) {
         present[b] = 0;
-      } else if (w1[b] < kDropPattern && w0[b] < kDropPattern) {
+      } else if (p.w1[b] < kDropPattern && p.w0[b] < kDropPattern) {
         present[b] = 0;
       } else {
         out.snr_free = false;
-        const Gauss g = gauss_of(terms[0], b);
+        const Gauss g = gauss_of(terms[0].term, b);
         present[b] = p_above(&g, 1, t);
       }
     }
     double err = 0;
-    for (int b = 0; b < 2; ++b) err += prior * w1[b] * (1 - present[b]) + (1 - prior) * w0[b] * present[b];
+    for (int b = 0; b < 2; ++b) err += prior * p.w1[b] * (1 - present[b]) + (1 - prior) * p.w0[b] * present[b];
     out.p = std::clamp(err, 0.0, 1.0);
     return out;
-  }
-  struct Pre {
-    double w1[2], w0[2];     // P(u = b | target), P(u = b | none)
-    double lo[2], hi[2];     // g over a's range with bit b, any snr >= snr_min
-  };
-  thread_local std::vector<Pre> pre;
-  pre.resize(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) {
-    const DetectionLogs& d = terms[static_cast<std::size_t>(i)].logs;
-    Pre& p = pre[static_cast<std::size_t>(i)];
-    p.w1[1] = std::exp(d.log_pd), p.w1[0] = std::exp(d.log_1m_pd);
-    p.w0[1] = std::exp(d.log_pf), p.w0[0] = std::exp(d.log_1m_pf);
-    p.lo[1] = term(d, a_min), p.hi[1] = d.log_pd - d.log_pf;
-    p.lo[0] = d.log_1m_pd - d.log_1m_pf, p.hi[0] = term(d, -a_min);
   }
   // Depth-first over the bit patterns.
   thread_local std::vector<int> bits;
@@ -166,12 +171,15 @@ CellErrorProbability fused_error_probability(const std::vector<FusedTerm>& terms
         present = 0;
       } else {
         out.snr_free = false;
-        present = fused_present_probability(terms, bits, t);
+        thread_local std::vector<Gauss> g;
+        g.clear();
+        for (int i = 0; i < n; ++i) g.push_back(gauss_of(terms[static_cast<std::size_t>(i)].term, bits[static_cast<std::size_t>(i)]));
+        present = p_above(g.data(), n, t);
       }
       err += prior * f.w1 * (1 - present) + (1 - prior) * f.w0 * present;
       return;
     }
-    const Pre& p = pre[static_cast<std::size_t>(f.i)];
+    const TermBounds& p = terms[static_cast<std::size_t>(f.i)].bounds;
     for (int b = 0; b < 2; ++b) {
       bits[static_cast<std::size_t>(f.i)] = b;
       self(self, Frame{f.i + 1, f.w1 * p.w1[b], f.w0 * p.w0[b], f.lo + p.lo[b], f.hi + p.hi[b]});

@@ -110,12 +110,24 @@ VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const 
   double L[(kMaxNeighbours + 1) * (kMaxNeighbours + 1)];
   double z[3][kMaxNeighbours + 1], diag[kMaxNeighbours + 1], inv_diag[kMaxNeighbours + 1];
   double prod_d = 1.0;
-  // Every correlation of every block at once (a vectorised exp).
-  corr_.resize(block_dist_.size());
-  {
-    const Eigen::Map<const Eigen::ArrayXd> d(block_dist_.data(), static_cast<Eigen::Index>(block_dist_.size()));
-    Eigen::Map<Eigen::ArrayXd>(corr_.data(), static_cast<Eigen::Index>(corr_.size())) = c1 * (-inv_beta * d).exp();
+  // Every correlation of every block at once (a vectorised exp), c1 e^(-d /
+  // beta). The exponentials of the last two betas are kept: the optimiser's
+  // differences in the nugget fraction leave beta as it was, and then only
+  // the factor c1 changes (the same products, bit for bit).
+  const auto nd = static_cast<Eigen::Index>(block_dist_.size());
+  ExpCache* hit = nullptr;
+  for (ExpCache& e : exp_cache_)
+    if (e.log_beta == log_beta && e.values.size() == block_dist_.size()) hit = &e;
+  if (!hit) {
+    hit = &exp_cache_[exp_cache_[0].last_use <= exp_cache_[1].last_use ? 0 : 1];
+    hit->values.resize(block_dist_.size());
+    const Eigen::Map<const Eigen::ArrayXd> d(block_dist_.data(), nd);
+    Eigen::Map<Eigen::ArrayXd>(hit->values.data(), nd) = (-inv_beta * d).exp();
+    hit->log_beta = log_beta;
   }
+  hit->last_use = ++exp_clock_;
+  corr_.resize(block_dist_.size());
+  Eigen::Map<Eigen::ArrayXd>(corr_.data(), nd) = c1 * Eigen::Map<const Eigen::ArrayXd>(hit->values.data(), nd);
   for (std::size_t i = 0; i < N; ++i) {
     const std::uint32_t* idx = &block_ids_[id_start_[i]];
     const double* cr = &corr_[dist_start_[i]];

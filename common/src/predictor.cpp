@@ -417,43 +417,79 @@ void ChannelPredictor::predict_global(const std::vector<Point2>& queries, std::v
 
 void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Point2>& queries,
                                      std::vector<Prediction>& out) {
-  std::vector<std::uint32_t> ids;
-  nearest(anchor, static_cast<std::size_t>(cfg_.neighbourhood), ids);
-  const Eigen::Index K = static_cast<Eigen::Index>(ids.size());
+  // Kriging on the K nearest samples with one lower Cholesky factor L of U_K
+  // and one forward substitution per query: with v = L^-1 phi, w = L^-1 (Y -
+  // Gamma theta^) and Gw = L^-1 Gamma, the mean term phi^T U^-1 (Y - Gamma
+  // theta^) is v^T w, phi^T U^-1 phi is |v|^2 and Gamma^T U^-1 phi is Gw^T v.
+  // Plain loops on the predictor's own buffers: at K = 24 and 49 queries the
+  // blocked solves of a general library spend most of their time in set-up.
+  nearest(anchor, static_cast<std::size_t>(cfg_.neighbourhood), local_ids_);
+  const std::size_t K = local_ids_.size();
   const double xi2 = p_.xi_db * p_.xi_db, omega2 = p_.omega_db * p_.omega_db;
   ensure_table();
-  Eigen::MatrixXd U(K, K);
-  for (Eigen::Index j = 0; j < K; ++j)
-    for (Eigen::Index i = 0; i < K; ++i) U(i, j) = cov(site_[ids[i]], site_[ids[j]]);
-  U.diagonal().array() += omega2;
-  Eigen::LLT<Eigen::MatrixXd> llt(U);
-  if (llt.info() != Eigen::Success) throw std::runtime_error("ChannelPredictor: local covariance not positive definite");
-  Eigen::MatrixXd G(K, 2);
-  Eigen::VectorXd res(K);
-  for (Eigen::Index i = 0; i < K; ++i) {
-    G(i, 0) = 1.0, G(i, 1) = g_[ids[i]];
-    res(i) = y_[ids[i]] - theta0_ - theta1_ * g_[ids[i]];
+  local_L_.assign(K * K, 0.0);
+  local_inv_diag_.resize(K);
+  local_w_.resize(3 * K);  // rows of [L^-1 1, L^-1 g, L^-1 res], interleaved
+  double* L = local_L_.data();
+  for (std::size_t r = 0; r < K; ++r) {
+    const Site& sr = site_[local_ids_[r]];
+    double* Lr = L + r * K;
+    for (std::size_t c = 0; c < r; ++c) {
+      const double* Lc = L + c * K;
+      double v = cov(sr, site_[local_ids_[c]]);
+      for (std::size_t t = 0; t < c; ++t) v -= Lr[t] * Lc[t];
+      Lr[c] = v * local_inv_diag_[c];
+    }
+    double v = xi2 + omega2;
+    for (std::size_t t = 0; t < r; ++t) v -= Lr[t] * Lr[t];
+    if (!(v > 0)) throw std::runtime_error("ChannelPredictor: local covariance not positive definite");
+    local_inv_diag_[r] = 1.0 / std::sqrt(v);
+    const std::uint32_t id = local_ids_[r];
+    double w0 = 1.0, w1 = g_[id], w2 = y_[id] - theta0_ - theta1_ * g_[id];
+    for (std::size_t t = 0; t < r; ++t) {
+      const double l = Lr[t];
+      w0 -= l * local_w_[3 * t], w1 -= l * local_w_[3 * t + 1], w2 -= l * local_w_[3 * t + 2];
+    }
+    local_w_[3 * r] = w0 * local_inv_diag_[r];
+    local_w_[3 * r + 1] = w1 * local_inv_diag_[r];
+    local_w_[3 * r + 2] = w2 * local_inv_diag_[r];
   }
-  const auto Lk = llt.matrixL();
-  Lk.solveInPlace(G);  // L^-1 Gamma_K
-  Eigen::VectorXd alpha = llt.solve(res);
-  const Eigen::Index Q = static_cast<Eigen::Index>(queries.size());
-  Eigen::MatrixXd Phi(K, Q);
-  for (Eigen::Index c = 0; c < Q; ++c) {
-    const Site q = site_of(queries[static_cast<std::size_t>(c)]);
-    for (Eigen::Index i = 0; i < K; ++i) Phi(i, c) = cov(site_[ids[i]], q);
-  }
-  const Eigen::VectorXd means = Phi.transpose() * alpha;
-  Lk.solveInPlace(Phi);  // V = L^-1 Phi
-  const Eigen::MatrixXd GtV = G.transpose() * Phi;
   const double sill = xi2 + omega2;
+  // Queries in blocks of kLanes, interleaved (v[r * kLanes + j]): each row
+  // of L is read once per block, and the lanes are independent sums (each
+  // still in the order t = 0, 1, ...), which the compiler vectorises.
+  constexpr std::size_t kLanes = 4;
+  local_v_.resize(K * kLanes);
   out.resize(queries.size());
-  for (Eigen::Index c = 0; c < Q; ++c) {
-    const double g = path_loss_.log_term(queries[c]);
-    const double r0 = 1.0 - GtV(0, c), r1 = g - GtV(1, c);
-    const double var =
-        sill - Phi.col(c).squaredNorm() + r0 * (d00_ * r0 + d01_ * r1) + r1 * (d01_ * r0 + d11_ * r1);
-    out[c] = {theta0_ + theta1_ * g + means(c), std::sqrt(std::max(var_scale_ * var, 1e-12))};
+  for (std::size_t c0 = 0; c0 < queries.size(); c0 += kLanes) {
+    const std::size_t lanes = std::min(kLanes, queries.size() - c0);
+    Site q[kLanes];
+    for (std::size_t j = 0; j < kLanes; ++j) q[j] = site_of(queries[c0 + std::min(j, lanes - 1)]);
+    double vv[kLanes] = {}, gv0[kLanes] = {}, gv1[kLanes] = {}, mean[kLanes] = {};
+    double* V = local_v_.data();
+    for (std::size_t r = 0; r < K; ++r) {
+      const double* Lr = L + r * K;
+      const Site& sr = site_[local_ids_[r]];
+      double v[kLanes];
+      for (std::size_t j = 0; j < kLanes; ++j) v[j] = cov(sr, q[j]);
+      for (std::size_t t = 0; t < r; ++t) {
+        const double l = Lr[t];
+        for (std::size_t j = 0; j < kLanes; ++j) v[j] -= l * V[t * kLanes + j];
+      }
+      const double inv = local_inv_diag_[r], w0 = local_w_[3 * r], w1 = local_w_[3 * r + 1], w2 = local_w_[3 * r + 2];
+      for (std::size_t j = 0; j < kLanes; ++j) {
+        const double x = v[j] * inv;
+        V[r * kLanes + j] = x;
+        vv[j] += x * x, gv0[j] += w0 * x, gv1[j] += w1 * x, mean[j] += w2 * x;
+      }
+    }
+    for (std::size_t j = 0; j < lanes; ++j) {
+      const std::size_t c = c0 + j;
+      const double g = path_loss_.log_term(queries[c]);
+      const double r0 = 1.0 - gv0[j], r1 = g - gv1[j];
+      const double var = sill - vv[j] + r0 * (d00_ * r0 + d01_ * r1) + r1 * (d01_ * r0 + d11_ * r1);
+      out[c] = {theta0_ + theta1_ * g + mean[j], std::sqrt(std::max(var_scale_ * var, 1e-12))};
+    }
   }
 }
 

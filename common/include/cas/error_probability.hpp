@@ -49,6 +49,24 @@ inline constexpr int kMaxExactTerms = 8;
 CellErrorProbability fused_error_probability(const std::vector<FusedTerm>& terms, double prior, double t,
                                              double snr_min);
 
+// What the sum over bit patterns needs of one robot's map at a cell apart
+// from its link: P(u = b | target), P(u = b | none), and the range of eq. 9
+// over a with bit b at any snr >= snr_min. A function of the map's pi_d, pi_f
+// alone, so a caller that keeps it (the base station, per robot and cell)
+// computes it once per change of the map's information there.
+struct TermBounds {
+  double w1[2], w0[2];
+  double lo[2], hi[2];
+};
+TermBounds term_bounds(const DetectionLogs& logs, double snr_min);
+struct PreparedTerm {
+  FusedTerm term;
+  TermBounds bounds;  // term_bounds(term.logs, snr_min)
+};
+// fused_error_probability with every term's bounds given (the same result,
+// bit for bit).
+CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>& terms, double prior, double t);
+
 // P(sum_i g_i(a_i) > t) for fixed bits u_i (a_i ~ N(+-2 snr_i, 4 snr_i)):
 // exposed for the tests.
 double fused_present_probability(const std::vector<FusedTerm>& terms, const std::vector<int>& bits, double t);

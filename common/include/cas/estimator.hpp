@@ -31,6 +31,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <vector>
 
@@ -88,6 +89,14 @@ class VecchiaReml {
   std::vector<double> block_dist_;
   std::vector<std::uint32_t> id_start_, dist_start_;
   mutable std::vector<double> corr_;  // scratch: the correlations of block_dist_
+  // e^(-d / beta) of block_dist_ at the last two log betas evaluated.
+  struct ExpCache {
+    double log_beta = std::numeric_limits<double>::quiet_NaN();
+    std::uint64_t last_use = 0;
+    std::vector<double> values;
+  };
+  mutable ExpCache exp_cache_[2];
+  mutable std::uint64_t exp_clock_ = 0;
   double xmin_ = 1e300, xmax_ = -1e300, ymin_ = 1e300, ymax_ = -1e300;
   // Square buckets of sample ids for the neighbour search.
   double bucket_m_ = 1;

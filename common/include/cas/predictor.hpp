@@ -137,6 +137,9 @@ class ChannelPredictor {
   std::vector<double> alpha_;
   bool alpha_valid_ = false;
   std::uint64_t generation_ = 0;
+  // Scratch of predict_local (kept: a robot predicts every step).
+  std::vector<std::uint32_t> local_ids_;
+  std::vector<double> local_L_, local_inv_diag_, local_w_, local_v_;
   double theta0_ = 0, theta1_ = 0, d00_ = 0, d01_ = 0, d11_ = 0;
 };
 
