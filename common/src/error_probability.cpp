@@ -89,7 +89,9 @@ TermBounds term_bounds(const DetectionLogs& d, double snr_min) {
   const double a_min = a_min_of(snr_min);
   TermBounds p;
   p.w1[1] = std::exp(d.log_pd), p.w1[0] = std::exp(d.log_1m_pd);
-  p.w0[1] = std::exp(d.log_pf), p.w0[0] = std::exp(d.log_1m_pf);
+  // With pi0 = 1/2, pi_f = 1 - pi_d bit for bit (detection_logs): no new exponentials.
+  p.w0[1] = d.log_pf == d.log_1m_pd ? p.w1[0] : std::exp(d.log_pf);
+  p.w0[0] = d.log_1m_pf == d.log_pd ? p.w1[1] : std::exp(d.log_1m_pf);
   p.lo[1] = term(d, a_min), p.hi[1] = d.log_pd - d.log_pf;
   p.lo[0] = d.log_1m_pd - d.log_1m_pf, p.hi[0] = term(d, -a_min);
   return p;

@@ -6,6 +6,10 @@
 #include <cmath>
 #include <stdexcept>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace cas {
 namespace {
 
@@ -457,8 +461,9 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
   const double sill = xi2 + omega2;
   // Queries in blocks of kLanes, interleaved (v[r * kLanes + j]): each row
   // of L is read once per block, and the lanes are independent sums (each
-  // still in the order t = 0, 1, ...), which the compiler vectorises.
-  constexpr std::size_t kLanes = 4;
+  // still in the order t = 0, 1, ...), two at a time with SSE2 where there is
+  // one (the same IEEE products and differences as the scalar loop).
+  constexpr std::size_t kLanes = 8;
   local_v_.resize(K * kLanes);
   out.resize(queries.size());
   for (std::size_t c0 = 0; c0 < queries.size(); c0 += kLanes) {
@@ -472,10 +477,24 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
       const Site& sr = site_[local_ids_[r]];
       double v[kLanes];
       for (std::size_t j = 0; j < kLanes; ++j) v[j] = cov(sr, q[j]);
+#if defined(__SSE2__)
+      static_assert(kLanes == 8, "four SSE2 pairs");
+      __m128d v01 = _mm_loadu_pd(v), v23 = _mm_loadu_pd(v + 2), v45 = _mm_loadu_pd(v + 4), v67 = _mm_loadu_pd(v + 6);
+      for (std::size_t t = 0; t < r; ++t) {
+        const __m128d l = _mm_set1_pd(Lr[t]);
+        const double* Vt = V + t * kLanes;
+        v01 = _mm_sub_pd(v01, _mm_mul_pd(l, _mm_loadu_pd(Vt)));
+        v23 = _mm_sub_pd(v23, _mm_mul_pd(l, _mm_loadu_pd(Vt + 2)));
+        v45 = _mm_sub_pd(v45, _mm_mul_pd(l, _mm_loadu_pd(Vt + 4)));
+        v67 = _mm_sub_pd(v67, _mm_mul_pd(l, _mm_loadu_pd(Vt + 6)));
+      }
+      _mm_storeu_pd(v, v01), _mm_storeu_pd(v + 2, v23), _mm_storeu_pd(v + 4, v45), _mm_storeu_pd(v + 6, v67);
+#else
       for (std::size_t t = 0; t < r; ++t) {
         const double l = Lr[t];
         for (std::size_t j = 0; j < kLanes; ++j) v[j] -= l * V[t * kLanes + j];
       }
+#endif
       const double inv = local_inv_diag_[r], w0 = local_w_[3 * r], w1 = local_w_[3 * r + 1], w2 = local_w_[3 * r + 2];
       for (std::size_t j = 0; j < kLanes; ++j) {
         const double x = v[j] * inv;
