@@ -8,6 +8,8 @@
 #include <memory>
 #include <mutex>
 #include <stdexcept>
+#include <utility>
+#include <vector>
 
 #include <fmt/format.h>
 
@@ -32,19 +34,74 @@ std::unique_ptr<T[], FftwFree> fftw_alloc(std::size_t n) {
   return std::unique_ptr<T[], FftwFree>(p);
 }
 
-// Plans and runs one transform; planning is serialised (FFTW's planner is
-// not thread-safe), execution is not.
-template <class MakePlan>
-void run_plan(MakePlan make) {
-  fftw_plan plan;
-  {
-    std::lock_guard<std::mutex> lock(fftw_planner_mutex());
-    plan = make();
+// FFTW_ESTIMATE plans, kept for the process by shape: planning a 2-D
+// transform costs ~15x executing it at the paper's size, and every
+// simulation (a Monte Carlo study, a benchmark's iterations) draws a field of
+// the same shape. A kept plan runs on new arrays through FFTW's new-array
+// execute functions, which are safe to call concurrently on one plan; the
+// arrays must be aligned as the planning ones were (fftw_malloc'd arrays
+// are), otherwise the transform gets a plan of its own. The same plan runs
+// as the planner would choose again (FFTW_ESTIMATE is deterministic per
+// shape and alignment), so the numbers are unchanged.
+enum class PlanKind { kDct2d, kC2r2d };
+struct PlanKey {
+  PlanKind kind;
+  int n0, n1, alignment;
+  bool operator==(const PlanKey& o) const {
+    return kind == o.kind && n0 == o.n0 && n1 == o.n1 && alignment == o.alignment;
   }
+};
+struct PlanCache {
+  static constexpr std::size_t kMaxPlans = 16;
+  std::vector<std::pair<PlanKey, fftw_plan>> plans;  // guarded by fftw_planner_mutex()
+  ~PlanCache() {
+    for (auto& p : plans) fftw_destroy_plan(p.second);
+  }
+};
+PlanCache& plan_cache() {
+  static PlanCache c;
+  return c;
+}
+
+// The kept plan for `key` (made by `make` on first use), or, with the cache
+// full, a plan of the caller's own (`own`: release() destroys it).
+template <class MakePlan>
+fftw_plan kept_plan(const PlanKey& key, MakePlan make, bool& own) {
+  std::lock_guard<std::mutex> lock(fftw_planner_mutex());
+  auto& cache = plan_cache().plans;
+  for (auto& p : cache)
+    if (p.first == key) return own = false, p.second;
+  fftw_plan plan = make();
   if (!plan) throw std::runtime_error("FFTW could not plan a transform");
-  fftw_execute(plan);
+  own = cache.size() >= PlanCache::kMaxPlans;
+  if (!own) cache.emplace_back(key, plan);
+  return plan;
+}
+void release(fftw_plan plan, bool own) {
+  if (!own) return;
   std::lock_guard<std::mutex> lock(fftw_planner_mutex());
   fftw_destroy_plan(plan);
+}
+
+// The 2-D DCT-I (REDFT00 in both dimensions) of n0 x n1 doubles, in place.
+void run_dct2d(int n0, int n1, double* buf) {
+  bool own = false;
+  const fftw_plan plan = kept_plan({PlanKind::kDct2d, n0, n1, fftw_alignment_of(buf)}, [&] {
+    return fftw_plan_r2r_2d(n0, n1, buf, buf, FFTW_REDFT00, FFTW_REDFT00, FFTW_ESTIMATE);
+  }, own);
+  fftw_execute_r2r(plan, buf, buf);
+  release(plan, own);
+}
+
+// The 2-D complex-to-real transform of an n0 x n1 real array (in: its
+// n0 x (n1/2 + 1) half spectrum, destroyed).
+void run_c2r2d(int n0, int n1, fftw_complex* in, double* out) {
+  bool own = false;
+  const int alignment = fftw_alignment_of(reinterpret_cast<double*>(in)) * 64 + fftw_alignment_of(out);
+  const fftw_plan plan = kept_plan({PlanKind::kC2r2d, n0, n1, alignment},
+                                   [&] { return fftw_plan_dft_c2r_2d(n0, n1, in, out, FFTW_ESTIMATE); }, own);
+  fftw_execute_dft_c2r(plan, in, out);
+  release(plan, own);
 }
 
 // Smallest even n' >= n of the form 2^a 3^b 5^c (fast FFT sizes; even so
@@ -80,7 +137,7 @@ std::vector<double> generate_shadowing(const Grid& grid, double xi_db, double be
     for (int j = 0; j < qy; ++j)
       for (int i = 0; i < qx; ++i)
         buf[static_cast<std::size_t>(j) * qx + i] = var * std::exp(-h * std::sqrt(double(i) * i + double(j) * j) / beta_m);
-    run_plan([&] { return fftw_plan_r2r_2d(qy, qx, buf.get(), buf.get(), FFTW_REDFT00, FFTW_REDFT00, FFTW_ESTIMATE); });
+    run_dct2d(qy, qx, buf.get());
     quad.assign(buf.get(), buf.get() + static_cast<std::size_t>(qx) * qy);
     // Each quadrant eigenvalue stands for 1, 2 or 4 of the torus.
     double neg = 0.0, total = 0.0;
@@ -131,7 +188,7 @@ std::vector<double> generate_shadowing(const Grid& grid, double xi_db, double be
   }
   quad = {};
   auto x = fftw_alloc<double>(M);
-  run_plan([&] { return fftw_plan_dft_c2r_2d(my, mx, Z.get(), x.get(), FFTW_ESTIMATE); });
+  run_c2r2d(my, mx, Z.get(), x.get());
   const double scale = 1.0 / std::sqrt(static_cast<double>(M));
   for (int j = 0; j < ny; ++j)
     for (int i = 0; i < nx; ++i)
