@@ -54,7 +54,6 @@ add_library(cas_dds STATIC
   src/convert.cpp
   src/presence.cpp
   src/security.cpp
-  src/node.cpp)
   src/node.cpp
   src/checkpointer.cpp)
 target_include_directories(cas_dds PUBLIC

@@ -4,6 +4,7 @@
 #include <netdb.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
+#include <unistd.h>
 
 #include <cctype>
 #include <cerrno>
@@ -273,14 +274,34 @@ int apply_test_drop(dds::DomainParticipantQos& qos) {
   return static_cast<int>(pct);
 }
 
-// The lowest participant id of `domain` whose shared-memory port file does
-// not exist (the RTPS user unicast port 7400 + 250 domain + 11 + 2 id, which
-// the SHM transport names its port after). -1 if none below 120.
+// True if nothing on this machine has the UDP port bound (a probe: bind
+// 127.0.0.1:port, then close; binding fails when another socket has the
+// port on 127.0.0.1 or on every address).
+bool udp_port_free(int port) {
+  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
+  if (fd < 0) return false;
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_port = htons(static_cast<std::uint16_t>(port));
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  const bool ok = ::bind(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0;
+  ::close(fd);
+  return ok;
+}
+
+// The lowest participant id of `domain` that no live process holds (its
+// metatraffic and user unicast UDP ports, 7400 + 250 domain + 10 / 11 + 2 id,
+// are free) and whose shared-memory port file does not exist (the SHM
+// transport names its port after the user unicast port; a dead process's
+// port file is held open by the live peers, which would keep writing into
+// it). -1 if none below 120. A dead process's freed UDP ports are fine to
+// reuse: datagrams for its GUID are not addressed to the new participant.
 int unused_participant_id(int domain) {
   for (int id = 0; id < 120; ++id) {
     const int port = 7400 + 250 * domain + 11 + 2 * id;
     std::error_code ec;
-    if (!std::filesystem::exists("/dev/shm/fastrtps_port" + std::to_string(port), ec)) return id;
+    if (std::filesystem::exists("/dev/shm/fastrtps_port" + std::to_string(port), ec)) continue;
+    if (udp_port_free(port - 1) && udp_port_free(port)) return id;
   }
   return -1;
 }
@@ -316,7 +337,7 @@ ParticipantCore::ParticipantCore(int domain_id, std::string file, const std::str
     const int id = unused_participant_id(domain_id);
     if (id >= 0) {
       qos.wire_protocol().participant_id = id;
-      spdlog::info("participant id {} (never used on domain {} since the last shared-memory cleanup)", id, domain_id);
+      spdlog::info("participant id {} (free on domain {}, and no shared-memory port of a dead process)", id, domain_id);
     }
   }
   if (const int pct = apply_test_drop(qos); pct > 0)

@@ -68,7 +68,10 @@ finish() {  # finish DOMAIN NODE...: the run ends well, results identical, nothi
 import json, sys
 sim, dds, nodes = json.load(open(sys.argv[1])), json.load(open(sys.argv[2])), sys.argv[3:]
 wall = {"wall_seconds", "discovery_seconds", "steps_per_second", "step_seconds_median", "domain", "run_id",
-        "restarts", "checkpoints"}
+        "restarts", "checkpoints", "decode_failures"}
+if dds.get("decode_failures", 0) != 0:
+    print("decode failures:", dds["decode_failures"], file=sys.stderr)
+    sys.exit(1)
 a = {k: v for k, v in sim.items() if k not in wall}
 b = {k: v for k, v in dds.items() if k not in wall}
 if a != b:
