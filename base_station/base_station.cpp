@@ -341,6 +341,9 @@ void BaseStation::restore_state(std::string_view payload, const std::string& whe
       r.logs[s] = detection_logs(r.S[s], t_);
       r.log_b[s] = log_bhattacharyya(r.logs[s]);
     }
+    // The error probability's per-cell term bounds: recomputed when needed.
+    r.bounds.assign(r.S.size(), TermBounds{});
+    r.bounds_valid.assign(r.S.size(), 0);
   }
   for (RobotRecord& rec : records_) {
     rec.outcomes = rd.get<std::uint32_t>();
