@@ -183,7 +183,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
                   endpoints_missing());
     return cas_dds::kExitFailure;
   }
-  presence.ensure_unique(std::chrono::milliseconds(250));
+  presence.ensure_unique(cas_dds::kDuplicateWindow);
   presence.set_ready();
   const double discovery_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   spdlog::info("all {} robots and the channel emulator ready after {:.2f} s; running {} steps", n, discovery_s, s.steps);

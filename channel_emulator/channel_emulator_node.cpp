@@ -144,7 +144,7 @@ int run(const cas_dds::NodeOptions& opt) {
     spdlog::error("timed out after {} s waiting for: {}", opt.discovery_timeout_s, missing());
     return cas_dds::kExitFailure;
   }
-  presence.ensure_unique(std::chrono::milliseconds(250));
+  presence.ensure_unique(cas_dds::kDuplicateWindow);
   presence.set_ready();
 
   for (;;) {

@@ -154,7 +154,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
     spdlog::info("robot {}: replayed {} steps from the checkpoint in {:.3f} s", id, last_step,
                  std::chrono::duration<double>(Clock::now() - t_replay).count());
   }
-  presence.ensure_unique(std::chrono::milliseconds(250));
+  presence.ensure_unique(cas_dds::kDuplicateWindow);
   presence.set_ready();
 
   const auto step_timeout = cas_dds::seconds_ms(step_timeout_s);

@@ -160,11 +160,12 @@ cleanup() {
   exit "$rc"
 }
 ds_pid=""
-# The server stops on SIGINT (it ignores SIGTERM); it holds no shared memory.
+# SIGTERM ends the server at once (it only handles SIGINT, with a 0.1 s
+# shutdown); it holds no shared memory and nothing of the run.
 stop_discovery_server() {
   [ -n "$ds_pid" ] || return 0
-  kill -INT "$ds_pid" 2>/dev/null
-  for _ in $(seq 20); do kill -0 "$ds_pid" 2>/dev/null || break; sleep 0.05; done
+  kill -TERM "$ds_pid" 2>/dev/null
+  for _ in $(seq 50); do kill -0 "$ds_pid" 2>/dev/null || break; sleep 0.01; done
   kill -KILL "$ds_pid" 2>/dev/null
   wait "$ds_pid" 2>/dev/null
   ds_pid=""

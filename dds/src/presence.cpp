@@ -368,8 +368,8 @@ std::string Presence::duplicate() const {
 void Presence::ensure_unique(std::chrono::milliseconds settle) const {
   std::unique_lock<std::mutex> lock(state_->mutex);
   // A duplicate's Hello comes through the same discovery as the peers did:
-  // on a loaded machine, where finding the peers took long, wait as long
-  // again (up to 5 s) for it.
+  // listen at least `settle` since this presence started, and, where finding
+  // the peers took longer (a loaded machine), until then (up to 5 s).
   const auto found_peers = Clock::now() - state_->created;
   const auto wait = std::max<Clock::duration>(settle, std::min<Clock::duration>(found_peers, std::chrono::seconds(5)));
   if (state_->cv.wait_until(lock, state_->created + wait, [&] { return !state_->duplicate.empty(); })) {

@@ -28,6 +28,13 @@ inline constexpr int kExitBadInput = 2;    // bad scenario, flags or id
 inline constexpr int kExitDuplicate = 3;   // another process already has this identity
 inline constexpr int kExitInterrupted = 130;
 
+// How long after its presence started a node listens for a duplicate of its
+// identity before it announces itself ready (Presence::ensure_unique; longer
+// when finding its own peers took longer). On loopback a peer's Hello
+// arrives within tens of milliseconds; a duplicate found later is still
+// refused (exit 3) as soon as it is seen.
+inline constexpr std::chrono::milliseconds kDuplicateWindow{100};
+
 // Flags every node takes.
 struct NodeOptions {
   std::string scenario_path;
