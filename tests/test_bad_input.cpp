@@ -185,14 +185,17 @@ TEST_F(BadInput, ResourceCeilingNamesTheKeyAndTheLimit) {
 }
 
 TEST_F(BadInput, RobotsAboveTheDocumentedMaximum) {
+  // The documented maximum (README: 64, what the distributed system is
+  // tested at) and one more.
+  ASSERT_EQ(kMaxRobots, 64u);
   std::string many = "robots:\n";
-  for (int i = 0; i < 33; ++i) many += "  - start_m: [1, 1]\n";
-  sim("--scenario " + file("many.yaml", many), {"many.yaml:2", "'robots'", "at most 32"});
+  for (std::size_t i = 0; i <= kMaxRobots; ++i) many += "  - start_m: [1, 1]\n";
+  sim("--scenario " + file("many.yaml", many), {"many.yaml:2", "'robots'", "at most 64"});
   std::string ok = "steps: 2\nrobots:\n";
-  for (int i = 0; i < 32; ++i) ok += "  - start_m: [1, 1]\n";
+  for (std::size_t i = 0; i < kMaxRobots; ++i) ok += "  - start_m: [1, 1]\n";
   const auto r = run_command(kSim + " --quiet --steps 1 --scenario " + file("ok.yaml", ok) + " --describe");
   EXPECT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("\"robots\": 32"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("\"robots\": 64"), std::string::npos) << r.output;
 }
 
 TEST_F(BadInput, AllowLargeRaisesTheCeiling) {
