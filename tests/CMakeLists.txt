@@ -155,7 +155,7 @@ endif()
 add_test(NAME docker_setup COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docker/docker_e2e.sh ${PROJECT_BINARY_DIR} setup)
 set_tests_properties(docker_setup PROPERTIES FIXTURES_SETUP docker LABELS docker TIMEOUT 2700 COST 10000
                      SKIP_RETURN_CODE 77)
-foreach(case paper discovery kill team8)
+foreach(case paper discovery kill team8 secure)
   add_test(NAME docker_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docker/docker_e2e.sh ${PROJECT_BINARY_DIR} ${case})
   set_tests_properties(docker_e2e_${case} PROPERTIES FIXTURES_REQUIRED docker LABELS docker TIMEOUT 400 RUN_SERIAL TRUE
                        SKIP_RETURN_CODE 77)

@@ -20,7 +20,6 @@
 #   team8      docker/compose_for.sh on an 8-robot scenario, against cas_sim
 #   secure     docker/compose_for.sh --secure with a fresh scripts/make_pki.sh
 #              folder: every node runs with DDS-Security, against cas_sim
-#              (not registered in ctest yet: not run on an engine so far)
 #   cleanup    removes every container, network and volume of this build
 #              dir's runs, then docker/engine.sh stop (the private engine
 #              stops when no other run holds it)

@@ -93,12 +93,15 @@ case "$case_name" in
     no_leftovers $d
     ;;
   lossy10|lossy30)
+    # Unicast discovery: Fast DDS 2.9's Discovery Server loses track of its
+    # clients when 30 % of its datagrams are dropped (its database logs
+    # "has no associated participant" and removes live peers).
     pct=${case_name#lossy}
     d=$((143 + pct / 10))
     sim --scenario "$paper" --seed 8 --set steps=60 --out "$work/sim"
     t0=$SECONDS
     CAS_DDS_TEST_DROP_PERCENT=$pct \
-      "$src/scripts/run_local.sh" "$paper" --seed 8 --set steps=60 --domain $d --out "$work/dds" --build-dir "$build" \
+      "$src/scripts/run_local.sh" "$paper" --seed 8 --set steps=60 --domain $d --out "$work/dds" --build-dir "$build" --discovery simple \
       >"$work/run.log" 2>&1 || { cat "$work/run.log" >&2; tail -n 3 "$work"/dds/logs/*.log >&2; fail "run_local.sh failed"; }
     echo "e2e $case_name: 60 steps with $pct % of datagrams dropped in $((SECONDS - t0)) s" >&2
     grep -q "dropping $pct % of UDP datagrams" "$work/dds/logs/base_station.log" || fail "the test transport was not used"
