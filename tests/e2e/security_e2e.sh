@@ -19,10 +19,11 @@ secure_run() {  # secure_run DOMAIN: the nodes of a secure run, in the backgroun
 # A secure run logs no warning or error, and each node says it is secure.
 # One exception, and only after the node's last line (its run is over and
 # every acknowledgement was awaited): Fast DDS 2.9 deletes a secure writer's
-# crypto handle before its periodic heartbeat stops, so a heartbeat due at
-# that moment is not sent ("Cannot find local writer ..." from SECURITY and
-# "Cannot encrypt HEARTBEAT submessage" from RTPS_WRITER). Nothing is left to
-# repair by then. ("No key material yet", the handshake's own noise, is
+# (or reader's) crypto handle before its periodic heartbeat (acknack) stops,
+# so one due at that moment is not sent ("Cannot find local writer ..." /
+# "Cannot find local reader ..." from SECURITY and "Cannot encrypt HEARTBEAT
+# submessage" / "Cannot encrypt ACKNACK submessage" from RTPS_WRITER /
+# RTPS_READER). Nothing is left to repair by then. ("No key material yet", the handshake's own noise, is
 # filtered out by cas_dds; see participant.cpp.)
 secure_logs_ok() {
   local f
@@ -31,7 +32,7 @@ secure_logs_ok() {
     grep -q "DDS-Security: identity" "$f" || fail "$f: the node did not run secure"
     sed 's/\x1b\[[0-9;]*m//g' "$f" |
       awk '/\] info: (run finished|robot [0-9]+: run finished|[0-9]+ steps in )/ { over = 1 }
-           !(over && /(Cannot find local writer|Cannot encrypt HEARTBEAT submessage)/)' >"$work/filtered/${f##*/}"
+           !(over && /(Cannot find local (writer|reader)|Cannot encrypt (HEARTBEAT|ACKNACK) submessage)/)' >"$work/filtered/${f##*/}"
   done
   clean_logs "$work"/filtered/*
   rm -rf "$work/filtered"
@@ -124,6 +125,9 @@ case "$case_name" in
     ;;
   forged)  # robot 1's identity with permissions of another CA that grant everything: the peers refuse it
     d=25
+    # Long enough (about 2 s) for the nodes to finish the handshake with the
+    # probe and refuse it; 60 steps could end first.
+    run=(--seed 4 --set steps=600)
     make_pki
     sim --scenario "$paper" "${run[@]}" --out "$work/sim"
     "$src/scripts/make_pki.sh" "$work/evil" --robots 1 >/dev/null
