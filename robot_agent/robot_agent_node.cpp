@@ -257,7 +257,8 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
         cas_dds::note_progress();  // a step computed on a callback thread is progress too
         // Saved before the map goes out: a robot restarted from it has
         // done this step, and sends the map again when asked.
-        checkpoints.save(cmd.step, cas::encode_journal(agent.journal()));
+        // Encoded only when checkpointing is on: the journal grows with the run.
+        if (checkpoints.enabled()) checkpoints.save(cmd.step, cas::encode_journal(agent.journal()));
         if (opt.resumable()) {
           recent.push_back(m);
           if (recent.size() > 2) recent.pop_front();
