@@ -52,6 +52,21 @@ BaseStation::BaseStation(const Scenario& s)
 
 void BaseStation::on_outcome(const LinkReport& r) {
   validate(r, bounds_);
+  accept_outcome(r);
+}
+
+void BaseStation::on_delivered(const DeliveredMap& m) {
+  validate(m, bounds_);
+  accept_delivered(m);
+}
+
+void BaseStation::on_transmission(const Transmission& t) {
+  validate(t, bounds_);
+  accept_outcome(t.report);
+  if (t.delivered) accept_delivered(*t.delivered);
+}
+
+void BaseStation::accept_outcome(const LinkReport& r) {
   if (r.step < open_step_) {  // for a step closed without it: late, not malformed
     ++(seen_at(r.robot, r.step) ? duplicates_ : late_);
     return;
@@ -62,8 +77,7 @@ void BaseStation::on_outcome(const LinkReport& r) {
   outcome_[r.robot] = r;
 }
 
-void BaseStation::on_delivered(const DeliveredMap& m) {
-  validate(m, bounds_);
+void BaseStation::accept_delivered(const DeliveredMap& m) {
   if (m.step < open_step_) {
     ++(seen_at(m.robot, m.step) ? duplicates_ : late_);
     return;

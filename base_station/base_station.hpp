@@ -53,6 +53,10 @@ class BaseStation {
   // (cell, amplitude) is dropped (and counted) when the step closes. Late
   // maps are counted and ignored, as outcomes are.
   void on_delivered(const DeliveredMap& m);
+  // Both in one: the outcome, then the map iff kept (cas::validate of a
+  // Transmission first: a map without a kept outcome, or of another robot
+  // or step, throws InvalidMessage and neither part is used).
+  void on_transmission(const Transmission& t);
 
   std::uint32_t open_step() const { return open_step_; }
   // All robots in `live` have an outcome for the open step, and every kept
@@ -101,6 +105,8 @@ class BaseStation {
   double information_sum(std::uint32_t robot, Cell c) const;
 
  private:
+  void accept_outcome(const LinkReport& r);  // on_outcome after validation
+  void accept_delivered(const DeliveredMap& m);
   struct Robot {
     std::vector<std::int32_t> slot;  // cell -> slot, -1 if never sensed by a kept map
     std::vector<Cell> cell;          // slot -> cell

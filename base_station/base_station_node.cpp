@@ -18,7 +18,6 @@
 #include <map>
 #include <memory>
 #include <set>
-#include <variant>
 
 #include "base_station.hpp"
 #include "cas_dds/convert.hpp"
@@ -26,6 +25,7 @@
 #include "cas_dds/node.hpp"
 #include "cas_dds/node_main.hpp"
 #include "cas_dds/presence.hpp"
+#include "cas_dds/trace.hpp"
 #include "cas_dds/types.hpp"
 #include "channel_emulator.hpp"  // InvalidMessage
 #include "cas/checkpoint.hpp"
@@ -139,15 +139,17 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   for (std::uint32_t i = 0; i < n; ++i) watched.push_back({"robot", i});
   cas_dds::Presence presence(p, {"base", 0}, watched, opt.presence_options(s));
 
-  // One inbox for outcomes and maps, so that any arrival wakes the loop at once.
-  using Event = std::variant<cas_idl::LinkReport, cas_idl::DeliveredMap>;
-  cas_dds::Inbox<Event> inbox;
+  // Each transmission (outcome, and map if kept) is one sample: any arrival
+  // wakes the loop at once.
+  cas_dds::Inbox<cas_idl::Transmission> inbox;
   cas_dds::Writer<cas_idl::StepCommand> command_writer(p, cas_dds::topics::kStepCommand);
+  cas_dds::Writer<cas_idl::StepCommand> end_writer(p, cas_dds::topics::kRunEnd);
   cas_dds::Writer<cas_idl::StepStatus> status_writer(p, cas_dds::topics::kStepStatus);
-  cas_dds::Reader<cas_idl::LinkReport> outcome_reader(p, cas_dds::topics::kLinkReport,
-                                                      [&](const cas_idl::LinkReport& w) { inbox.push(w); });
-  cas_dds::Reader<cas_idl::DeliveredMap> delivered_reader(p, cas_dds::topics::kDeliveredMap,
-                                                          [&](const cas_idl::DeliveredMap& w) { inbox.push(w); });
+  cas_dds::Reader<cas_idl::Transmission> transmission_reader(
+      p, cas_dds::topics::kTransmission, [&](const cas_idl::Transmission& w) {
+        cas_dds::trace::mark("out_rx", w.report().step(), w.report().robot());
+        inbox.push(w);
+      });
 
   p.enable();
   presence.start();
@@ -157,10 +159,11 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   spdlog::info("on domain {}: waiting for {} robots and the channel emulator", domain, n - lost_before.size());
   auto endpoints_missing = [&] {
     std::string out;
-    if (command_writer.matched() < expected)
-      out += fmt::format("step commands reach {} of {} nodes; ", command_writer.matched(), expected);
-    if (outcome_reader.matched() < 1) out += "no link reports from the channel emulator; ";
-    if (delivered_reader.matched() < 1) out += "no delivered maps from the channel emulator; ";
+    // The robots read the step commands; the emulator only the run's end.
+    if (command_writer.matched() < expected - 1)
+      out += fmt::format("step commands reach {} of {} robots; ", command_writer.matched(), expected - 1);
+    if (end_writer.matched() < 1) out += "the end of the run does not reach the channel emulator; ";
+    if (transmission_reader.matched() < 1) out += "no transmissions from the channel emulator; ";
     return out;
   };
   auto all_ready = [&] {
@@ -237,9 +240,11 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     cmd.final = final;
     cmd.lost_robots = lost_ids;
     std::sort(cmd.lost_robots.begin(), cmd.lost_robots.end());
-    if (!command_writer.write(cas_dds::to_wire(cmd)))
+    const auto wire = cas_dds::to_wire(cmd);
+    if (!command_writer.write(wire) || (final && !end_writer.write(wire)))
       throw std::runtime_error(fmt::format("could not publish the command of step {}", step));
     last_announce = std::chrono::steady_clock::now();
+    cas_dds::trace::mark("cmd_tx", step, 0);
   };
   const int first = static_cast<int>(bs.open_step());
   if (first <= s.steps) announce(static_cast<std::uint32_t>(first), false);
@@ -251,10 +256,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
       if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
       presence.throw_if_duplicate();
       for (auto& ev : inbox.drain(std::chrono::milliseconds(50))) try {
-          if (auto* o = std::get_if<cas_idl::LinkReport>(&ev))
-            bs.on_outcome(cas_dds::from_wire(*o));
-          else
-            bs.on_delivered(cas_dds::from_wire(std::move(std::get<cas_idl::DeliveredMap>(ev))));
+          bs.on_transmission(cas_dds::from_wire(std::move(ev)));
         } catch (const cas::InvalidMessage& e) {
           bs.count_rejected();
           junk.warn(std::string("dropped a malformed message: ") + e.what());
@@ -322,13 +324,16 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     }
     // Every outcome is in: announce the next step first, so the robots work
     // while this one is fused and written.
+    cas_dds::trace::mark("ready", static_cast<std::uint32_t>(k), 0);
     reported = bs.reported();
     const auto now = std::chrono::steady_clock::now();
     step_seconds.push_back(std::chrono::duration<double>(now - step_start).count());
     step_start = now;
     if (k < s.steps) announce(static_cast<std::uint32_t>(k + 1), false);
     const cas::StepStatus st = bs.close_step();
+    cas_dds::trace::mark("closed", static_cast<std::uint32_t>(k), 0);
     writer.write_step(st, bs.last_rows());
+    cas_dds::trace::mark("written", static_cast<std::uint32_t>(k), 0);
     if (checkpoints.enabled()) {
       node.reported = reported;
       node.lost_ids = lost_ids;
@@ -358,7 +363,8 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     spdlog::info("{} copies of messages already used were ignored (re-announced steps)", bs.duplicate_messages());
   // The final command must reach every live node before this participant
   // goes (a node that misses it would wait for its step timeout).
-  if (!command_writer.wait_for_acknowledgments(std::chrono::seconds(2)) && lost_ids.empty() && !finished)
+  const bool acknowledged = command_writer.wait_for_acknowledgments(std::chrono::seconds(2));
+  if (!(end_writer.wait_for_acknowledgments(std::chrono::seconds(2)) && acknowledged) && lost_ids.empty() && !finished)
     spdlog::warn("not every node acknowledged the final command within 2 s");
   spdlog::info("{} steps in {:.3f} s ({:.0f} steps/s); results in {}", s.steps, run_s, s.steps / std::max(run_s, 1e-9),
                out_dir);

@@ -24,10 +24,8 @@ class ChannelEmulator {
   // The a-priori survey: the true P_dB at round(prior_fraction * cells) cells.
   ChannelSurvey survey() const;
 
-  struct Outcome {
-    LinkReport report;
-    std::optional<DeliveredMap> delivered;  // present iff kept
-  };
+  // The report, and the delivered map iff kept.
+  using Outcome = Transmission;
   // Transmits a decision map from the robot's current cell (its last pose).
   // Throws InvalidMessage for a malformed map (cas::validate: unknown robot,
   // step outside the run, cells outside the grid, sizes that do not match).

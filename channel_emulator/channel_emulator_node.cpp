@@ -3,9 +3,10 @@
 //   channel_emulator --scenario FILE [--domain N] [--seed N] [--set K=V]...
 // Publishes the a-priori survey (latched, so late robots get it), then for
 // every decision map: drops it if the SNR at the robot's cell is below
-// threshold, else corrupts every bit (eq. 2) and forwards it to the base
-// station; reports every outcome to the robots and the base station. Malformed
-// maps are dropped and counted.
+// threshold, else corrupts every bit (eq. 2); sends the base station the
+// outcome with the map after the channel, if kept, in one sample, and reports
+// the outcome to the robot. Malformed maps are dropped and counted. Ends on
+// the base station's final command (cas_run_end).
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
@@ -20,6 +21,7 @@
 #include "cas_dds/node.hpp"
 #include "cas_dds/node_main.hpp"
 #include "cas_dds/presence.hpp"
+#include "cas_dds/trace.hpp"
 #include "cas_dds/types.hpp"
 #include "cas/validate.hpp"
 #include "channel_emulator.hpp"
@@ -49,13 +51,15 @@ int run(const cas_dds::NodeOptions& opt) {
 
   cas_dds::Inbox<bool> finals;
   cas_dds::Writer<cas_idl::ChannelSurvey> survey_writer(p, cas_dds::topics::kChannelSurvey);
-  cas_dds::Writer<cas_idl::DeliveredMap> delivered_writer(p, cas_dds::topics::kDeliveredMap);
-  // Reports go to the base station (and to every robot when they share
-  // measurements) on the common topic, and to each robot on its own topic.
+  cas_dds::Writer<cas_idl::Transmission> transmission_writer(p, cas_dds::topics::kTransmission);
+  // Reports go to every robot on the common topic when they share
+  // measurements, else to each robot on its own topic.
   const bool shared = s.assessment.share_measurements;
-  cas_dds::Writer<cas_idl::LinkReport> report_writer(p, cas_dds::topics::kLinkReport);
+  std::optional<cas_dds::Writer<cas_idl::LinkReport>> report_writer;
   std::vector<std::unique_ptr<cas_dds::Writer<cas_idl::LinkReport>>> own_writers;
-  if (!shared)
+  if (shared)
+    report_writer.emplace(p, cas_dds::topics::kLinkReport);
+  else
     for (std::uint32_t i = 0; i < n; ++i)
       own_writers.push_back(std::make_unique<cas_dds::Writer<cas_idl::LinkReport>>(
           p, cas_dds::topics::own_link_report_topic(i), cas_dds::topics::kLinkReport.profile));
@@ -69,22 +73,25 @@ int run(const cas_dds::NodeOptions& opt) {
   // Robot i's maps arrive on robot i's own topic: a map there that claims
   // another robot is refused, whatever else it holds.
   auto handle = [&](std::uint32_t topic_robot, const cas_idl::DecisionMap& w) {
+    cas_dds::trace::mark("map_rx", w.step(), topic_robot);
     std::lock_guard<std::mutex> lock(handling);
     try {
       if (w.robot() != topic_robot)
         throw cas::InvalidMessage("a map of robot " + std::to_string(w.robot()) + " on the topic of robot " +
                                   std::to_string(topic_robot));
       if (!emulator_state) throw cas::InvalidMessage("a map before the channel survey was published");
-      const auto out = emulator_state->transmit(cas_dds::from_wire(w));
-      if (out.delivered) {
-        delivered_writer.write(cas_dds::to_wire(*out.delivered));
-        ++forwarded;
-      } else {
-        ++dropped;
-      }
+      auto out = emulator_state->transmit(cas_dds::from_wire(w));
+      ++(out.delivered ? forwarded : dropped);
+      // The base station first: it closes the step once every outcome is
+      // in, while a robot needs its report only with the next command.
       const auto wire_report = cas_dds::to_wire(out.report);
-      if (!shared) own_writers[out.report.robot]->write(wire_report);
-      report_writer.write(wire_report);
+      transmission_writer.write(cas_dds::to_wire(std::move(out)));
+      cas_dds::trace::mark("tx_tx", w.step(), topic_robot);
+      if (shared)
+        report_writer->write(wire_report);
+      else
+        own_writers[wire_report.robot()]->write(wire_report);
+      cas_dds::trace::mark("own_tx", w.step(), topic_robot);
     } catch (const cas::InvalidMessage& e) {
       ++rejected;
       junk.warn(fmt::format("dropped a malformed decision map (robot {}, step {}): {}", w.robot(), w.step(), e.what()));
@@ -97,7 +104,7 @@ int run(const cas_dds::NodeOptions& opt) {
         [&handle, i](const cas_idl::DecisionMap& w) { handle(i, w); }));
   // Only a well-formed final command (step = steps + 1) ends the emulator.
   const cas::MessageBounds bounds = cas::MessageBounds::of(s);
-  cas_dds::Reader<cas_idl::StepCommand> command_reader(p, cas_dds::topics::kStepCommand, [&](const cas_idl::StepCommand& w) {
+  cas_dds::Reader<cas_idl::StepCommand> end_reader(p, cas_dds::topics::kRunEnd, [&](const cas_idl::StepCommand& w) {
     if (!w.final()) return;
     try {
       cas::validate(cas_dds::from_wire(w), bounds);
@@ -127,9 +134,9 @@ int run(const cas_dds::NodeOptions& opt) {
       const bool ok = map_readers[i]->matched() >= 1 && (shared || own_writers[i]->matched() >= 1);
       if (!ok) out += (out.empty() ? "robot " : ", robot ") + std::to_string(i);
     }
-    if (shared && report_writer.matched() < n + 1)
-      out += (out.empty() ? "" : ", ") + fmt::format("link reports reach {} of {} nodes", report_writer.matched(), n + 1);
-    if (delivered_writer.matched() < 1 || command_reader.matched() < 1 || (!shared && report_writer.matched() < 1))
+    if (shared && report_writer->matched() < n)
+      out += (out.empty() ? "" : ", ") + fmt::format("link reports reach {} of {} robots", report_writer->matched(), n);
+    if (transmission_writer.matched() < 1 || end_reader.matched() < 1)
       out += (out.empty() ? "" : ", ") + std::string("base_station");
     return out;
   };
@@ -163,8 +170,8 @@ int run(const cas_dds::NodeOptions& opt) {
   std::lock_guard<std::mutex> lock(handling);
   spdlog::info("run finished: {} maps forwarded, {} dropped by the channel, {} malformed, {} decode failures",
                forwarded, dropped, rejected, cas_dds::decode_failures());
-  delivered_writer.wait_for_acknowledgments(std::chrono::seconds(2));
-  report_writer.wait_for_acknowledgments(std::chrono::seconds(2));
+  transmission_writer.wait_for_acknowledgments(std::chrono::seconds(2));
+  if (report_writer) report_writer->wait_for_acknowledgments(std::chrono::seconds(2));
   for (auto& w : own_writers) w->wait_for_acknowledgments(std::chrono::seconds(2));
   if (cas_dds::middleware_losses() > 0) {
     spdlog::error("Fast DDS refused or lost {} sample(s) during the run", cas_dds::middleware_losses());

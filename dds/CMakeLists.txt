@@ -55,7 +55,8 @@ add_library(cas_dds STATIC
   src/presence.cpp
   src/security.cpp
   src/node.cpp
-  src/checkpointer.cpp)
+  src/checkpointer.cpp
+  src/trace.cpp)
 target_include_directories(cas_dds PUBLIC
   "${CMAKE_CURRENT_SOURCE_DIR}/include"
   # cas/messages.hpp (header only) for the plain <-> wire conversions.

@@ -99,8 +99,7 @@ void write_seeds(const std::string& dir) {
   robot.on_survey(survey);
   const auto map = robot.act(1);
   const auto out = em.transmit(map);
-  base.on_outcome(out.report);
-  base.on_delivered(*out.delivered);
+  base.on_transmission(out);
   const auto status = base.close_step();
   write_seed<cas_idl::StepCommandPubSubType>(dir, 0, cas_dds::to_wire(cas::StepCommand{2, {0, 1, 2}, false}),
                                              "step_command");
@@ -113,6 +112,7 @@ void write_seeds(const std::string& dir) {
                            {survey.power_db.begin(), survey.power_db.begin() + 8}};
   write_seed<cas_idl::ChannelSurveyPubSubType>(dir, 4, cas_dds::to_wire(small), "channel_survey");
   write_seed<cas_idl::StepStatusPubSubType>(dir, 5, cas_dds::to_wire(status), "step_status");
+  write_seed<cas_idl::TransmissionPubSubType>(dir, 6, cas_dds::to_wire(cas::Transmission(out)), "transmission");
 }
 
 }  // namespace
@@ -131,7 +131,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   Roles& r = roles();
   const std::uint8_t* p = data + 1;
   const std::size_t n = size - 1;
-  switch (data[0] % 6) {
+  switch (data[0] % 7) {
     case 0: {
       cas_idl::StepCommand w;
       if (decode<cas_idl::StepCommandPubSubType>(p, n, w)) valid(cas_dds::from_wire(w));
@@ -177,9 +177,18 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       if (ok && !m.cells.empty()) robot.act(1);  // the predictor on the survey's samples
       break;
     }
-    default: {
+    case 5: {
       cas_idl::StepStatus w;
       if (decode<cas_idl::StepStatusPubSubType>(p, n, w)) valid(cas_dds::from_wire(w));
+      break;
+    }
+    default: {
+      cas_idl::Transmission w;
+      if (!decode<cas_idl::TransmissionPubSubType>(p, n, w)) break;
+      const cas::Transmission m = cas_dds::from_wire(std::move(w));
+      if (!valid(m)) break;
+      cas::fuzz::require(valid(m.report) && (!m.delivered || valid(*m.delivered)), "a valid transmission's parts are valid");
+      base_takes(m.report.step, [&] { r.base.on_transmission(m); });
       break;
     }
   }

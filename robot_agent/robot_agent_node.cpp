@@ -27,6 +27,7 @@
 #include "cas_dds/node.hpp"
 #include "cas_dds/node_main.hpp"
 #include "cas_dds/presence.hpp"
+#include "cas_dds/trace.hpp"
 #include "cas_dds/types.hpp"
 #include "cas/validate.hpp"
 #include "robot_agent.hpp"
@@ -70,6 +71,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
       p, cas_dds::topics::kChannelSurvey, [&](const cas_idl::ChannelSurvey& w) { inbox.push(cas_dds::from_wire(w)); });
   cas_dds::Reader<cas_idl::StepCommand> command_reader(
       p, cas_dds::topics::kStepCommand, [&](const cas_idl::StepCommand& w) {
+        cas_dds::trace::mark("cmd_rx", w.step(), id);
         inbox.push(cas_dds::from_wire(w));
         pump_from_callback();
       });
@@ -79,6 +81,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   cas_dds::Reader<cas_idl::LinkReport> report_reader(
       p, report_topic, cas_dds::topics::kLinkReport.profile,
       [&](const cas_idl::LinkReport& w) {
+        cas_dds::trace::mark("rep_rx", w.step(), id);
         inbox.push(cas_dds::from_wire(w));
         pump_from_callback();
       });
@@ -253,7 +256,9 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
                                     cmd.step - 1));
           return;
         }
+        cas_dds::trace::mark("act0", cmd.step, id);
         const cas::DecisionMap m = agent.act(cmd.step);
+        cas_dds::trace::mark("acted", cmd.step, id);
         cas_dds::note_progress();  // a step computed on a callback thread is progress too
         // Saved before the map goes out: a robot restarted from it has
         // done this step, and sends the map again when asked.
@@ -265,6 +270,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
         }
         if (!map_writer.write(cas_dds::to_wire(m)))
           return fail(fmt::format("could not publish the map of step {}", cmd.step));
+        cas_dds::trace::mark("map_tx", cmd.step, id);
         spdlog::debug("step {}: at cell {}, map of {} runs", cmd.step, agent.position(), m.cells.size());
         last_step = cmd.step;
         pending.pop_front();

@@ -162,23 +162,23 @@ identity() {  # identity ID: DIR/ID/key.pem and cert.pem (CN=ID), signed by the 
 }
 
 # The topics (dds/include/cas_dds/types.hpp) by role:
-#   base station  publishes step commands and status, its own Hello; reads
-#                 link reports, delivered maps and everyone's Hello
-#   emulator      publishes the survey, delivered maps, link reports (common
+#   base station  publishes step commands, the run's end and status, its own
+#                 Hello; reads transmissions and everyone's Hello
+#   emulator      publishes the survey, transmissions, link reports (common
 #                 and per robot), its own Hello; reads every robot's map, the
-#                 step commands, its own and the base station's Hello
+#                 run's end, its own and the base station's Hello
 #   robot i       publishes its own map and Hello; reads the survey, step
 #                 commands and status, the common link reports and its own,
 #                 its own, the base station's and the emulator's Hello
 # A node reads its own Hello topic to notice a duplicate of itself.
 identity base_station
-permissions base_station "cas_step_command cas_step_status cas_hello_base_0" \
-  "cas_link_report cas_delivered_map cas_step_status cas_hello_*"
+permissions base_station "cas_step_command cas_run_end cas_step_status cas_hello_base_0" \
+  "cas_transmission cas_step_status cas_hello_*"
 identity channel_emulator
 own_reports="" maps=""
 for ((i = 0; i < robots; i++)); do own_reports+=" cas_link_report_r$i"; maps+=" cas_decision_map_r$i"; done
-permissions channel_emulator "cas_channel_survey cas_delivered_map cas_link_report$own_reports cas_hello_emulator_0" \
-  "$maps cas_step_command cas_hello_emulator_0 cas_hello_base_0"
+permissions channel_emulator "cas_channel_survey cas_transmission cas_link_report$own_reports cas_hello_emulator_0" \
+  "$maps cas_run_end cas_hello_emulator_0 cas_hello_base_0"
 for ((i = 0; i < robots; i++)); do
   identity "robot_$i"
   permissions "robot_$i" "cas_decision_map_r$i cas_hello_robot_$i" \

@@ -19,8 +19,7 @@ StepStatus Simulation::step() {
   for (auto& r : robots_) {
     const DecisionMap m = r->act(k);
     auto out = emulator_.transmit(m);
-    base_.on_outcome(out.report);
-    if (out.delivered) base_.on_delivered(*out.delivered);
+    base_.on_transmission(out);
     reports_.push_back(out.report);
   }
   done_ = k;

@@ -159,6 +159,28 @@ TEST(Validate, LinkReportRejections) {
   EXPECT_NO_THROW(validate(m, f.b));
 }
 
+TEST(Validate, TransmissionRejections) {
+  const Fixture f;
+  ASSERT_TRUE(f.out.report.kept && f.out.delivered);
+  EXPECT_EQ(validate(f.out, f.b), f.out.delivered->soft.size());
+  Transmission dropped{f.out.report, std::nullopt};
+  dropped.report.kept = false;
+  EXPECT_EQ(validate(dropped, f.b), 0u);
+  auto m = f.out;
+  m.delivered.reset();
+  expect_invalid(m, f.b, "kept transmission without its map");
+  m = dropped, m.delivered = f.out.delivered;
+  expect_invalid(m, f.b, "not kept");
+  m = f.out, m.delivered->robot = 1;
+  expect_invalid(m, f.b, "the map of robot 1, step 1 with the report of robot 0, step 1");
+  m = f.out, m.delivered->step = 2;
+  expect_invalid(m, f.b, "step 2 with the report");
+  m = f.out, m.report.robot = 9, m.delivered->robot = 9;
+  expect_invalid(m, f.b, "robot 9");  // each part is validated too
+  m = f.out, m.delivered->soft.pop_back();
+  expect_invalid(m, f.b, "soft values for");
+}
+
 TEST(Validate, ChannelSurveyRejections) {
   const Fixture f;
   const ChannelSurvey good = f.em.survey();
@@ -255,6 +277,31 @@ TEST(BaseStationAcceptance, ForgedAmplitudeIsDroppedAndChangesNothing) {
   EXPECT_NE(honest.fused_decisions(), untouched.fused_decisions());
   EXPECT_EQ(attacked.fused_decisions(), untouched.fused_decisions());
   EXPECT_EQ(attacked.error_bound_map(), untouched.error_bound_map());
+}
+
+// One Transmission is exactly its outcome and its map, and a malformed one
+// changes nothing (neither part is used).
+TEST(BaseStationAcceptance, TransmissionIsItsOutcomeAndItsMap) {
+  const Fixture f;
+  BaseStation parts(f.s), whole(f.s), bad(f.s);
+  parts.on_outcome(f.out.report);
+  parts.on_delivered(*f.out.delivered);
+  whole.on_transmission(f.out);
+  auto m = f.out;
+  m.delivered->step = 2;
+  EXPECT_THROW(bad.on_transmission(m), InvalidMessage);
+  m = f.out, m.delivered.reset();
+  EXPECT_THROW(bad.on_transmission(m), InvalidMessage);
+  EXPECT_TRUE(bad.reported().empty());
+  EXPECT_EQ(whole.reported(), parts.reported());
+  EXPECT_TRUE(whole.ready_to_close({0}));
+  parts.close_step(), whole.close_step(), bad.close_step();
+  EXPECT_EQ(whole.fused_decisions(), parts.fused_decisions());
+  EXPECT_EQ(whole.error_bound_map(), parts.error_bound_map());
+  EXPECT_EQ(bad.fused_decisions(), BaseStation(f.s).fused_decisions());
+  // A copy of a closed step's transmission is late: counted, not fused again.
+  whole.on_transmission(f.out);
+  EXPECT_EQ(whole.rejected_messages(), 0u);
 }
 
 TEST(BaseStationAcceptance, MalformedOutcomesThrowInvalidMessage) {

@@ -131,6 +131,19 @@ void validate(const LinkReport& m, const MessageBounds& b) {
   check_power(msg, m.power_db);
 }
 
+std::size_t validate(const Transmission& m, const MessageBounds& b) {
+  constexpr const char* msg = "transmission";
+  validate(m.report, b);
+  if (m.report.kept != m.delivered.has_value())
+    reject(msg, m.report.kept ? "a kept transmission without its map" : "a map with a transmission that was not kept");
+  if (!m.delivered) return 0;
+  const DeliveredMap& d = *m.delivered;
+  if (d.robot != m.report.robot || d.step != m.report.step)
+    reject(msg, "the map of robot " + to_string(d.robot) + ", step " + to_string(d.step) + " with the report of robot " +
+                    to_string(m.report.robot) + ", step " + to_string(m.report.step));
+  return validate(d, b);  // that it fits the robot's history is the base station's to check
+}
+
 void validate(const ChannelSurvey& m, const MessageBounds& b) {
   constexpr const char* msg = "channel survey";
   if (m.cells.size() != m.power_db.size())

@@ -120,6 +120,13 @@ cas_idl::LinkReport to_wire(const cas::LinkReport& m) {
   return w;
 }
 
+cas_idl::Transmission to_wire(cas::Transmission&& m) {
+  cas_idl::Transmission w;
+  w.report(to_wire(m.report));
+  if (m.delivered) w.delivered().push_back(delivered_to_wire(std::move(*m.delivered)));
+  return w;
+}
+
 cas_idl::ChannelSurvey to_wire(const cas::ChannelSurvey& m) {
   cas_idl::ChannelSurvey w;
   w.cells(m.cells);
@@ -160,6 +167,15 @@ cas::LinkReport from_wire(const cas_idl::LinkReport& w) {
   m.cell = w.cell();
   m.power_db = w.power_db();
   m.kept = w.kept();
+  return m;
+}
+
+cas::Transmission from_wire(cas_idl::Transmission&& w) {
+  cas::Transmission m;
+  m.report = from_wire(w.report());
+  // More than one map is malformed; the first stands for them all, and
+  // cas::validate refuses it when the report says not kept.
+  if (!w.delivered().empty()) m.delivered = delivered_from_wire(std::move(w.delivered().front()));
   return m;
 }
 

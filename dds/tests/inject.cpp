@@ -5,14 +5,16 @@
 // peer of the same run would.
 // Publishes, K times each: decision maps from an unknown robot, with cells
 // outside the grid and with bits that do not match the cells (to the channel
-// emulator); delivered maps for a step that is not open, and with soft values
-// that do not match the cells (to the base station); link reports from an
-// unknown robot (to the base station and the robots).
+// emulator); transmissions (to the base station) with a map for a step
+// outside the run, with soft values that do not match the cells, from an
+// unknown robot, kept without a map, and with a map but not kept: 3 + 5 per
+// round.
 // With --undecodable, instead, K samples each whose CDR payload does not
 // decode (a boolean byte that is neither 0 nor 1, which Fast CDR refuses with
-// BadParamException): step commands (to the robots and the channel
-// emulator), link reports (to the base station) and Hellos of the base
-// station (to everyone). Each node must drop and count them (cas_dds::
+// BadParamException): step commands (to the robots), the run's end (to the
+// channel emulator), transmissions (to the base station), link reports (to
+// the robots, when they share measurements) and Hellos of the base station
+// (to everyone). Each node must drop and count them (cas_dds::
 // decode_failures) and carry on.
 #include <chrono>
 #include <memory>
@@ -95,20 +97,27 @@ int inject_undecodable(const cas_dds::Participant& p, const cas::Scenario& s, in
   cas_idl::LinkReport report;
   report.robot(0);
   report.step(1);
+  cas_idl::Transmission transmission;
+  transmission.report(report);
   cas_idl::Hello hello;
   hello.role("base");
   hello.run_id(cas::run_id(s));
   hello.protocol(cas::kProtocolVersion);
   hello.instance_nonce(7);
   std::vector<Undecodable> all;
-  // Step commands: the robots and the emulator; link reports: the base
-  // station (robots read them only when sharing); the base station's Hello:
-  // everyone, the base station itself included (it watches for duplicates).
+  // Step commands: the robots; the run's end: the emulator; transmissions:
+  // the base station; link reports on the common topic: the robots, only
+  // when they share; the base station's Hello: everyone, the base station
+  // itself included (it watches for duplicates).
   all.push_back(undecodable(p, cas_dds::topics::kStepCommand.name, cas_dds::topics::kStepCommand.profile, cmd,
-                            [](cas_idl::StepCommand& c, bool f) { c.final(f); }, n + 1));
-  all.push_back(undecodable(p, cas_dds::topics::kLinkReport.name, cas_dds::topics::kLinkReport.profile, report,
-                            [](cas_idl::LinkReport& r, bool f) { r.kept(f); },
-                            s.assessment.share_measurements ? n + 1 : 1));
+                            [](cas_idl::StepCommand& c, bool f) { c.final(f); }, n));
+  all.push_back(undecodable(p, cas_dds::topics::kRunEnd.name, cas_dds::topics::kRunEnd.profile, cmd,
+                            [](cas_idl::StepCommand& c, bool f) { c.final(f); }, 1));
+  all.push_back(undecodable(p, cas_dds::topics::kTransmission.name, cas_dds::topics::kTransmission.profile,
+                            transmission, [](cas_idl::Transmission& t, bool f) { t.report().kept(f); }, 1));
+  if (s.assessment.share_measurements)
+    all.push_back(undecodable(p, cas_dds::topics::kLinkReport.name, cas_dds::topics::kLinkReport.profile, report,
+                              [](cas_idl::LinkReport& r, bool f) { r.kept(f); }, n));
   all.push_back(undecodable(p, cas_dds::topics::hello_topic("base", 0), cas_dds::topics::kHello.profile, hello,
                             [](cas_idl::Hello& h, bool f) { h.ready(f); }, n + 2));
   for (const auto& u : all)
@@ -120,7 +129,7 @@ int inject_undecodable(const cas_dds::Participant& p, const cas::Scenario& s, in
   for (int i = 0; i < count; ++i)
     for (auto& u : all) cas_dds::detail::write(*u.writer, u.sample.get());
   for (auto& u : all) cas_dds::detail::wait_for_acknowledgments(*u.writer, std::chrono::seconds(5));
-  std::cout << "dds_inject: " << 3 * count << " undecodable samples published\n";
+  std::cout << "dds_inject: " << all.size() * count << " undecodable samples published\n";
   return 0;
 }
 
@@ -155,12 +164,11 @@ int main(int argc, char** argv) {
     // coming from the wrong writer, malformed ones as malformed.
     cas_dds::Writer<cas_idl::DecisionMap> maps(p, cas_dds::topics::decision_map_topic(0),
                                                cas_dds::topics::kDecisionMap.profile);
-    cas_dds::Writer<cas_idl::DeliveredMap> delivered(p, cas_dds::topics::kDeliveredMap);
-    cas_dds::Writer<cas_idl::LinkReport> reports(p, cas_dds::topics::kLinkReport);
+    cas_dds::Writer<cas_idl::Transmission> transmissions(p, cas_dds::topics::kTransmission);
     // Every writer waits for its reader: a volatile topic gives a reader that
     // matches later nothing, and the test counts each sample.
-    if (!maps.wait_for_matched(1, std::chrono::seconds(20)) || !delivered.wait_for_matched(1, std::chrono::seconds(20)) ||
-        !reports.wait_for_matched(1, std::chrono::seconds(20))) {
+    if (!maps.wait_for_matched(1, std::chrono::seconds(20)) ||
+        !transmissions.wait_for_matched(1, std::chrono::seconds(20))) {
       std::cerr << "dds_inject: no channel emulator / base station to inject into\n";
       return 1;
     }
@@ -183,23 +191,27 @@ int main(int argc, char** argv) {
 
       cas::DeliveredMap d;
       d.robot = 1;
-      d.step = steps + 50;  // never the open step
+      d.step = steps + 50;  // outside the run
       d.amplitude = 1e-3;
       d.poses = {0};
       d.cells = {{0, 4}};
       d.soft = {1, 1, 1, 1};
-      delivered.write(cas_dds::to_wire(d));
-      d.step = 0;
+      auto send = [&](cas::LinkReport r, std::optional<cas::DeliveredMap> map) {
+        transmissions.write(cas_dds::to_wire(cas::Transmission{r, std::move(map)}));
+        ++sent;
+      };
+      send({1, steps + 50, 0, -50.0, true}, d);
+      d.step = 1;
       d.soft = {1, 1};  // 2 soft values for 4 cells
-      delivered.write(cas_dds::to_wire(d));
-      cas::LinkReport r{robots + 3, 1, 0, -50.0, true};  // unknown robot
-      reports.write(cas_dds::to_wire(r));
-      sent += 3;
+      send({1, 1, 0, -50.0, true}, d);
+      send({robots + 3, 1, 0, -50.0, false}, std::nullopt);  // unknown robot
+      send({1, 1, 0, -50.0, true}, std::nullopt);            // kept, but no map
+      d.soft = {1, 1, 1, 1};
+      send({1, 1, 0, -50.0, false}, d);                      // a map, but not kept
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
     maps.wait_for_acknowledgments(std::chrono::seconds(5));
-    delivered.wait_for_acknowledgments(std::chrono::seconds(5));
-    reports.wait_for_acknowledgments(std::chrono::seconds(5));
+    transmissions.wait_for_acknowledgments(std::chrono::seconds(5));
     std::cout << "dds_inject: " << sent << " malformed samples published\n";
   } catch (const std::exception& e) {
     std::cerr << "dds_inject: " << e.what() << "\n";

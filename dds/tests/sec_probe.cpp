@@ -59,9 +59,9 @@ template <class F>
 auto with_type_of(const std::string& topic, F&& f) {
   auto starts = [&](const char* prefix) { return topic.rfind(prefix, 0) == 0; };
   if (starts("cas_decision_map")) return f(cas_idl::DecisionMap{});
-  if (starts("cas_step_command")) return f(cas_idl::StepCommand{});
+  if (starts("cas_step_command") || starts("cas_run_end")) return f(cas_idl::StepCommand{});
+  if (starts("cas_transmission")) return f(cas_idl::Transmission{});
   if (starts("cas_step_status")) return f(cas_idl::StepStatus{});
-  if (starts("cas_delivered_map")) return f(cas_idl::DeliveredMap{});
   if (starts("cas_link_report")) return f(cas_idl::LinkReport{});
   if (starts("cas_channel_survey")) return f(cas_idl::ChannelSurvey{});
   if (starts("cas_hello")) return f(cas_idl::Hello{});
@@ -170,7 +170,8 @@ int rogue(const Participant& p, const cas::Scenario& s, double seconds) {
   p.native().set_listener(&participants, dds::StatusMask::none());
   const auto robots = static_cast<std::uint32_t>(s.robots.size());
   std::vector<std::string> names = {cas_dds::topics::kStepCommand.name, cas_dds::topics::kStepStatus.name,
-                                    cas_dds::topics::kDeliveredMap.name, cas_dds::topics::kLinkReport.name,
+                                    cas_dds::topics::kTransmission.name, cas_dds::topics::kRunEnd.name,
+                                    cas_dds::topics::kLinkReport.name,
                                     cas_dds::topics::kChannelSurvey.name, cas_dds::topics::hello_topic("base", 0),
                                     cas_dds::topics::hello_topic("emulator", 0)};
   for (std::uint32_t i = 0; i < robots; ++i) {

@@ -117,7 +117,7 @@ case "$case_name" in
     all_ok base emulator robot_0 robot_1 robot_2
     same "$work/sim" "$work/dds"
     n=$(json "$work/dds/summary.json" "['rejected_messages']")
-    [ "$n" -ge 12 ] || fail "base station counted $n rejected messages, expected >= 12"
+    [ "$n" -ge 20 ] || fail "base station counted $n rejected messages, expected >= 20"
     m=$(sed -nE 's/.*run finished: .* ([0-9]+) malformed.*/\1/p' "$work/emulator.log")
     [ "${m:-0}" -ge 12 ] || fail "channel emulator dropped ${m:-0} malformed maps, expected 12"
     # Logged at a bounded rate: a burst of 10, then one line a second.
@@ -135,12 +135,13 @@ case "$case_name" in
     same "$work/sim" "$work/dds"
     # Each node counts each bad sample it took, and a sample that stayed in a
     # reader's history would be counted again and again. Step commands: 4 at
-    # the emulator and each robot; link reports (keyed, so decoded twice,
-    # see cas_dds::decode_failures): 2 x 4 at the base station; the base
-    # station's Hello: 1 to 4 at every node (keep last 1: a reader that takes
-    # late finds only the last one).
+    # each robot; the run's end: 4 at the emulator; transmissions (keyless,
+    # decoded once; a keyed type is decoded twice, see cas_dds::
+    # decode_failures): 4 at the base station; the base station's Hello: 1 to
+    # 4 at every node (keep last 1: a reader that takes late finds only the
+    # last one).
     within() { [ "${1:-0}" -ge "$2" ] && [ "${1:-0}" -le "$3" ] || fail "$4 counted ${1:-0} decode failures, expected $2 to $3"; }
-    within "$(json "$work/dds/summary.json" "['decode_failures']")" 9 12 "base station"
+    within "$(json "$work/dds/summary.json" "['decode_failures']")" 5 8 "base station"
     within "$(sed -nE 's/.*run finished: .* ([0-9]+) decode failures.*/\1/p' "$work/emulator.log")" 5 8 "channel emulator"
     for i in 0 1 2; do
       within "$(sed -nE 's/.*run finished after step [0-9]+ \(([0-9]+) decode failures.*/\1/p' "$work/robot_$i.log")" 5 8 "robot $i"

@@ -99,7 +99,7 @@ case "$case_name" in
     # let in); everything else here is refused.
     "$probe" --domain $d --scenario "$paper" "${run[@]}" --security "$pki" --identity robot_1 \
       --write cas_decision_map_r0 --write cas_step_command --write cas_step_status --write cas_hello_robot_0 \
-      --write cas_hello_base_0 --write cas_delivered_map --write cas_link_report --write cas_channel_survey \
+      --write cas_hello_base_0 --write cas_transmission --write cas_link_report --write cas_channel_survey \
       --read cas_link_report_r0 --read cas_decision_map_r0 --allowed-write cas_decision_map_r1 \
       >"$work/insider.out" 2>"$work/insider.log" &
     pid_insider=$!; pids+=("$pid_insider")
@@ -143,7 +143,7 @@ case "$case_name" in
     "$probe" --domain $d --scenario "$paper" "${run[@]}" --security "$pki" --identity robot_1 \
       --permissions "$work/forged.p7s" --governance "$work/governance.p7s" --permissions-ca "$work/evil/ca.pem" --seconds 8 \
       --unmatched-write cas_step_command --unmatched-write cas_decision_map_r0 --unmatched-write cas_hello_base_0 \
-      --unmatched-write cas_delivered_map >"$work/forged.out" 2>"$work/forged.log" &
+      --unmatched-write cas_transmission >"$work/forged.out" 2>"$work/forged.log" &
     pid_forged=$!; pids+=("$pid_forged")
     sleep 0.5
     secure_run $d

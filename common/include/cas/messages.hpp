@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 namespace cas {
@@ -65,6 +66,13 @@ struct LinkReport {
   std::uint32_t cell = 0;  // where the robot transmitted from
   double power_db = 0.0;   // measured channel power P_dB at that cell
   bool kept = false;       // SNR above threshold: the base station keeps the map
+};
+
+// Channel emulator -> base station: the outcome of one transmission and, iff
+// it was kept, the map after the channel.
+struct Transmission {
+  LinkReport report;
+  std::optional<DeliveredMap> delivered;
 };
 
 // Channel emulator -> robots: the a-priori channel survey (Sec. V: 1 % of cells).

@@ -17,8 +17,10 @@ namespace cas {
 // Bumped whenever a wire type or the lockstep protocol changes meaning, so
 // that nodes of different versions refuse to form a team instead of
 // misreading each other. 2: per-identity Hello with ready/run_id, per-robot
-// decision map topics, StepCommand::lost_robots.
-inline constexpr std::uint32_t kProtocolVersion = 2;
+// decision map topics, StepCommand::lost_robots. 3: one Transmission per
+// outcome to the base station (cas_transmission), the final command to the
+// emulator on cas_run_end.
+inline constexpr std::uint32_t kProtocolVersion = 3;
 
 // 16 lowercase hex digits: FNV-1a (64 bit) of the canonical YAML of `s`
 // (cas::to_yaml, so key order and number formatting are fixed) followed by

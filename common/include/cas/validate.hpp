@@ -46,6 +46,9 @@ void validate(const StepCommand& m, const MessageBounds& b);
 std::size_t validate(const DecisionMap& m, const MessageBounds& b);
 std::size_t validate(const DeliveredMap& m, const MessageBounds& b);
 void validate(const LinkReport& m, const MessageBounds& b);
+// The report, and a delivered map present iff the report says kept, of the
+// same robot and step; returns the map's cells (0 without a map).
+std::size_t validate(const Transmission& m, const MessageBounds& b);
 void validate(const ChannelSurvey& m, const MessageBounds& b);
 void validate(const StepStatus& m, const MessageBounds& b);
 

@@ -28,6 +28,7 @@ CAS_DDS_WIRE_TYPE(StepCommand)
 CAS_DDS_WIRE_TYPE(DecisionMap)
 CAS_DDS_WIRE_TYPE(DeliveredMap)
 CAS_DDS_WIRE_TYPE(LinkReport)
+CAS_DDS_WIRE_TYPE(Transmission)
 CAS_DDS_WIRE_TYPE(ChannelSurvey)
 CAS_DDS_WIRE_TYPE(StepStatus)
 CAS_DDS_WIRE_TYPE(Hello)
@@ -84,10 +85,16 @@ inline constexpr TopicSpec kStepCommand{"cas_step_command", profiles::kStep};
 // can grant each robot only its own topic). Name prefix and profile here.
 inline constexpr TopicSpec kDecisionMap{"cas_decision_map", profiles::kStep};
 inline std::string decision_map_topic(std::uint32_t robot) { return std::string(kDecisionMap.name) + "_r" + std::to_string(robot); }
-// Channel emulator -> base station, keyed by robot.
-inline constexpr TopicSpec kDeliveredMap{"cas_delivered_map", profiles::kStep};
-// Channel emulator -> robots and base station, keyed by robot.
+// Channel emulator -> base station: each transmission's outcome with its
+// delivered map, if kept (protocol 3; protocol 2 sent a LinkReport and a
+// DeliveredMap, on cas_link_report and cas_delivered_map).
+inline constexpr TopicSpec kTransmission{"cas_transmission", profiles::kStep};
+// Channel emulator -> every robot, keyed by robot, when they share
+// measurements (else each robot reads its own topic, below).
 inline constexpr TopicSpec kLinkReport{"cas_link_report", profiles::kStep};
+// Base station -> channel emulator: the final command alone, once (the
+// emulator needs no other; protocol 2 had it read every step's command).
+inline constexpr TopicSpec kRunEnd{"cas_run_end", profiles::kStep};
 // Channel emulator -> robot i alone: its own reports, when the robots do not
 // share measurements (each report then reaches one robot, not all of them).
 inline std::string own_link_report_topic(std::uint32_t robot) { return "cas_link_report_r" + std::to_string(robot); }
