@@ -14,9 +14,12 @@
 
 #include <algorithm>
 #include <chrono>
+#include <condition_variable>
+#include <exception>
 #include <nlohmann/json.hpp>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <set>
 
 #include "base_station.hpp"
@@ -139,22 +142,96 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   for (std::uint32_t i = 0; i < n; ++i) watched.push_back({"robot", i});
   cas_dds::Presence presence(p, {"base", 0}, watched, opt.presence_options(s));
 
-  // Each transmission (outcome, and map if kept) is one sample: any arrival
-  // wakes the loop at once.
-  cas_dds::Inbox<cas_idl::Transmission> inbox;
   cas_dds::Writer<cas_idl::StepCommand> command_writer(p, cas_dds::topics::kStepCommand);
   cas_dds::Writer<cas_idl::StepCommand> end_writer(p, cas_dds::topics::kRunEnd);
   cas_dds::Writer<cas_idl::StepStatus> status_writer(p, cas_dds::topics::kStepStatus);
+
+  // The lockstep's state, shared by the reader's callback and this thread
+  // under `mutex`. Each transmission (an outcome, and its map if kept) is
+  // applied in the callback, on the Fast DDS thread that received it, and the
+  // one that completes the step announces the next at once: no hand-over to
+  // this thread on the critical path. This thread then fuses the step
+  // (close_step), writes the results and watches for losses and timeouts;
+  // transmissions of the next step that arrive before it has closed this
+  // one wait in `early`.
+  std::mutex mutex;
+  std::condition_variable step_done;
+  bool started = false;   // the first step announced
+  bool complete = false;  // the open step's outcomes are all in; not closed yet
+  std::vector<cas::Transmission> early;
+  std::exception_ptr callback_error;  // an announcement that failed in the callback
+  const std::set<std::uint32_t> lost_before(node.lost_ids.begin(), node.lost_ids.end());
+  std::vector<std::uint32_t> live, lost_ids = node.lost_ids;
+  for (std::uint32_t i = 0; i < n; ++i)
+    if (!lost_before.count(i)) live.push_back(i);
+  std::vector<std::uint32_t> reported = node.reported;  // outcomes recorded in the previous step
+  std::vector<double> step_seconds;  // command written -> every outcome in
+  auto step_start = std::chrono::steady_clock::now();
+  cas_dds::RateLimitedLog junk;
+  auto last_announce = std::chrono::steady_clock::now();
+  auto announce = [&](std::uint32_t step, bool final) {
+    cas::StepCommand cmd;
+    cmd.step = step;
+    cmd.reported_robots = reported;
+    cmd.final = final;
+    cmd.lost_robots = lost_ids;
+    std::sort(cmd.lost_robots.begin(), cmd.lost_robots.end());
+    const auto wire = cas_dds::to_wire(cmd);
+    if (!command_writer.write(wire) || (final && !end_writer.write(wire)))
+      throw std::runtime_error(fmt::format("could not publish the command of step {}", step));
+    last_announce = std::chrono::steady_clock::now();
+    cas_dds::trace::mark("cmd_tx", step, 0);
+  };
+  // Under `mutex`: if every live robot's outcome (and kept map) of the open
+  // step is in, record the step's time and announce the next one, so the
+  // robots work while this one is fused and written.
+  auto complete_if_ready = [&] {
+    if (complete || !started || !bs.ready_to_close(live)) return;
+    complete = true;
+    const std::uint32_t k = bs.open_step();
+    cas_dds::trace::mark("ready", k, 0);
+    reported = bs.reported();
+    const auto now = std::chrono::steady_clock::now();
+    step_seconds.push_back(std::chrono::duration<double>(now - step_start).count());
+    step_start = now;
+    if (k < static_cast<std::uint32_t>(s.steps)) announce(k + 1, false);
+  };
+  auto apply = [&](const cas::Transmission& t) {
+    try {
+      bs.on_transmission(t);
+    } catch (const cas::InvalidMessage& e) {
+      bs.count_rejected();
+      junk.warn(std::string("dropped a malformed message: ") + e.what());
+    }
+  };
   cas_dds::Reader<cas_idl::Transmission> transmission_reader(
       p, cas_dds::topics::kTransmission, [&](const cas_idl::Transmission& w) {
         cas_dds::trace::mark("out_rx", w.report().step(), w.report().robot());
-        inbox.push(w);
+        cas::Transmission t = cas_dds::from_wire(cas_idl::Transmission(w));  // converted outside the lock
+        {
+          std::lock_guard<std::mutex> lock(mutex);
+          if (!started || complete) {
+            // A step's worth is n; far more is a flood (a hostile peer), not the protocol.
+            if (early.size() < 16 * n + 256)
+              early.push_back(std::move(t));
+            else
+              bs.count_rejected(), junk.warn("dropped a transmission: too many ahead of the open step");
+            return;
+          }
+          apply(t);
+          try {
+            complete_if_ready();
+          } catch (...) {
+            callback_error = std::current_exception();
+          }
+          if (!complete && !callback_error) return;
+        }
+        step_done.notify_one();
       });
 
   p.enable();
   presence.start();
   // Robots lost before a restart of this node are not waited for again.
-  const std::set<std::uint32_t> lost_before(node.lost_ids.begin(), node.lost_ids.end());
   const std::size_t expected = watched.size() - lost_before.size();
   spdlog::info("on domain {}: waiting for {} robots and the channel emulator", domain, n - lost_before.size());
   auto endpoints_missing = [&] {
@@ -195,14 +272,8 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
       restored ? std::make_unique<cas::ResultsWriter>(out_dir, /*flush_each_step=*/true, node.files)
                : std::make_unique<cas::ResultsWriter>(out_dir, /*flush_each_step=*/true);
   cas::ResultsWriter& writer = *writer_ptr;
-  std::vector<std::uint32_t> live, lost_ids = node.lost_ids;
-  for (std::uint32_t i = 0; i < n; ++i)
-    if (!lost_before.count(i)) live.push_back(i);
-  std::vector<std::uint32_t> reported = node.reported;  // outcomes recorded in the previous step
   const auto step_timeout = cas_dds::seconds_ms(step_timeout_s);
   const auto run_start = std::chrono::steady_clock::now();
-  std::vector<double> step_seconds;  // command written -> step closed
-  cas_dds::RateLimitedLog junk;
   // Restarts of the peers: each incarnation seen, and the restarted peers
   // whose step command must go out again once they are ready.
   std::map<PeerId, std::uint32_t> incarnations;
@@ -232,36 +303,31 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     return extra.dump();
   };
 
-  auto last_announce = std::chrono::steady_clock::now();
-  auto announce = [&](std::uint32_t step, bool final) {
-    cas::StepCommand cmd;
-    cmd.step = step;
-    cmd.reported_robots = reported;
-    cmd.final = final;
-    cmd.lost_robots = lost_ids;
-    std::sort(cmd.lost_robots.begin(), cmd.lost_robots.end());
-    const auto wire = cas_dds::to_wire(cmd);
-    if (!command_writer.write(wire) || (final && !end_writer.write(wire)))
-      throw std::runtime_error(fmt::format("could not publish the command of step {}", step));
-    last_announce = std::chrono::steady_clock::now();
-    cas_dds::trace::mark("cmd_tx", step, 0);
-  };
   const int first = static_cast<int>(bs.open_step());
-  if (first <= s.steps) announce(static_cast<std::uint32_t>(first), false);
-  auto step_start = std::chrono::steady_clock::now();
+  std::unique_lock<std::mutex> lock(mutex);
+  // Applies what arrived while the step could not take it; may complete it.
+  auto apply_early = [&] {
+    std::vector<cas::Transmission> queued;
+    queued.swap(early);
+    for (const auto& t : queued) apply(t);
+    complete_if_ready();
+  };
+  if (first <= s.steps) {
+    started = true;
+    announce(static_cast<std::uint32_t>(first), false);
+    step_start = std::chrono::steady_clock::now();
+    apply_early();
+  }
   for (int k = first; k <= s.steps; ++k) {
     cas_dds::note_progress();  // steps that close at once never poll interrupted()
     auto deadline = step_start + step_timeout;
-    while (!bs.ready_to_close(live)) {
+    while (!complete) {
+      if (callback_error) std::rethrow_exception(callback_error);
       if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
       presence.throw_if_duplicate();
-      for (auto& ev : inbox.drain(std::chrono::milliseconds(50))) try {
-          bs.on_transmission(cas_dds::from_wire(std::move(ev)));
-        } catch (const cas::InvalidMessage& e) {
-          bs.count_rejected();
-          junk.warn(std::string("dropped a malformed message: ") + e.what());
-        }
-      if (bs.ready_to_close(live)) break;
+      step_done.wait_for(lock, std::chrono::milliseconds(50), [&] { return complete || callback_error; });
+      if (callback_error) std::rethrow_exception(callback_error);
+      if (complete) break;
       const State em = presence.state(emulator);
       if (em == State::lost || (presence.incarnations(emulator) > 1 && !opt.resumable())) {
         const std::string why = em == State::lost
@@ -280,6 +346,8 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
       }
       drop_lost(fmt::format("no liveliness for more than {} s", opt.peer_grace_s), gone);
       drop_lost("it restarted, and a restarted robot cannot rejoin a run without --checkpoint-dir", restarted);
+      complete_if_ready();  // the robots still waited for may all be gone
+      if (complete) break;
       if (opt.resumable()) {
         // A restarted peer rejoins: once it is ready it gets the open step
         // again (a volatile command does not reach a reader that was not
@@ -320,29 +388,32 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
         for (auto id : live)
           if (!bs.ready_to_close({id})) late.push_back(id);
         drop_lost(fmt::format("no outcome within the step deadline of {} s", step_timeout_s), late);
+        complete_if_ready();
       }
     }
-    // Every outcome is in: announce the next step first, so the robots work
-    // while this one is fused and written.
-    cas_dds::trace::mark("ready", static_cast<std::uint32_t>(k), 0);
-    reported = bs.reported();
-    const auto now = std::chrono::steady_clock::now();
-    step_seconds.push_back(std::chrono::duration<double>(now - step_start).count());
-    step_start = now;
-    if (k < s.steps) announce(static_cast<std::uint32_t>(k + 1), false);
+    // Every outcome is in and step k + 1 is announced (complete_if_ready):
+    // fuse step k and write it, while the robots work.
     const cas::StepStatus st = bs.close_step();
     cas_dds::trace::mark("closed", static_cast<std::uint32_t>(k), 0);
     writer.write_step(st, bs.last_rows());
     cas_dds::trace::mark("written", static_cast<std::uint32_t>(k), 0);
     if (checkpoints.enabled()) {
+      // Before step k + 1 can complete: the peers are never more than one
+      // step ahead of the last checkpoint (robots keep their last two maps).
       node.reported = reported;
       node.lost_ids = lost_ids;
       node.files = writer.position();
       checkpoints.save(static_cast<std::uint32_t>(k), encode(node, bs));
     }
+    if (k < s.steps) {
+      complete = false;
+      apply_early();
+    }  // after the last step nothing more is applied
+    lock.unlock();
     status_writer.write(cas_dds::to_wire(st));
     spdlog::debug("step {}: bound {:.4f}, error {:.4f}, {} connected", k, st.error_bound, st.empirical_error,
                   st.robots_connected);
+    lock.lock();
   }
   const double run_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count();
   announce(static_cast<std::uint32_t>(s.steps + 1), true);
