@@ -433,7 +433,10 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   if (bs.duplicate_messages() > 0)
     spdlog::info("{} copies of messages already used were ignored (re-announced steps)", bs.duplicate_messages());
   // The final command must reach every live node before this participant
-  // goes (a node that misses it would wait for its step timeout).
+  // goes (a node that misses it would wait for its step timeout). Without
+  // the lock: the acknowledgements arrive on the receive thread that calls
+  // the transmission reader's callback.
+  lock.unlock();
   const bool acknowledged = command_writer.wait_for_acknowledgments(std::chrono::seconds(2));
   if (!(end_writer.wait_for_acknowledgments(std::chrono::seconds(2)) && acknowledged) && lost_ids.empty() && !finished)
     spdlog::warn("not every node acknowledged the final command within 2 s");
