@@ -6,6 +6,7 @@ add_library(cas_common STATIC
   src/estimator.cpp
   src/error_probability.cpp
   src/planner.cpp
+  src/sensing_gain.cpp
   src/horizon_planner.cpp
   src/world.cpp
   src/csv.cpp

@@ -30,6 +30,7 @@ RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id)
       moves_(grid_.disk(s.motion.d_max_m, /*inclusive=*/true)),
       predictor_(grid_, PathLoss{s.base_station.position_m, s.channel.min_distance_m}, s.assessment, known_params(s)),
       planner_(make_planner(s.planner.strategy, s, grid_, id)),
+      gain_(sensing_, grid_, table_),
       llr_(grid_.size(), 0.0),
       S_(grid_.size(), 0.0),
       I_(grid_.size(), 0.0),
@@ -39,12 +40,6 @@ RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id)
                                 std::to_string(s.robots.size()) + " robots (ids 0.." +
                                 std::to_string(s.robots.size() - 1) + ")");
   position_ = start_cells(s, grid_)[id];
-  for (const auto& d : sensing_.disk()) {
-    disk_linear_.push_back(static_cast<std::ptrdiff_t>(d.dy) * grid_.nx() + d.dx);
-    disk_weight_.push_back(d.weight);
-    disk_weight_sum_ += d.weight;
-    disk_radius_cells_ = std::max({disk_radius_cells_, std::abs(d.dx), std::abs(d.dy)});
-  }
 }
 
 bool RobotAgent::reject(const InvalidMessage& e) {
@@ -163,41 +158,16 @@ void RobotAgent::sense(std::uint32_t step) {
   }
 }
 
-double RobotAgent::sensing_gain(Cell c0) const {
-  const auto& disk = sensing_.disk();
-  const int r = disk_radius_cells_;
-  const int x = grid_.ix(c0), y = grid_.iy(c0);
-  if (x >= r && y >= r && x + r < grid_.nx() && y + r < grid_.ny()) {
-    // Interior: the whole disk is in the grid; linear offsets, no checks.
-    // Four partial sums in a fixed order: the additions pipeline instead of
-    // waiting on one another, and the result is still reproducible.
-    const double* S = S_.data() + c0;
-    const double* I = I_.data() + c0;
-    const std::size_t n = disk.size();
-    double acc[4] = {0, 0, 0, 0};
-    std::size_t k = 0;
-    for (; k + 4 <= n; k += 4)
-      for (std::size_t l = 0; l < 4; ++l) {
-        const std::ptrdiff_t o = disk_linear_[k + l];
-        acc[l] += info_(S[o] + disk_weight_[k + l]) - I[o];
-      }
-    for (; k < n; ++k) acc[0] += info_(S[disk_linear_[k]] + disk_weight_[k]) - I[disk_linear_[k]];
-    return (acc[0] + acc[1]) + (acc[2] + acc[3]);
-  }
-  double gain = 0.0;
-  sensing_.for_each(grid_, c0, [&](Cell c, const DiskCell& d) { gain += info_(S_[c] + d.weight) - I_[c]; });
-  return gain;
-}
-
-double RobotAgent::sensing_bracket(Cell c) const {
+double RobotAgent::sensing_bracket(Cell c, bool candidate) {
   // backlog + gain(c): the bracket of eq. 14, with the integral over W as a
   // sum over cells times the cell area. Only the disk around c changes.
-  return (info_total_ - info_at_kept_) + grid_.cell_area_m2() * sensing_gain(c);
+  const double gain = candidate ? gain_.prepared(c, S_, I_) : gain_.cached(c, S_, I_);
+  return (info_total_ - info_at_kept_) + grid_.cell_area_m2() * gain;
 }
 
-const std::vector<double>& RobotAgent::sensing_objective(const std::vector<Cell>& cells) {
+const std::vector<double>& RobotAgent::sensing_objective(const std::vector<Cell>& cells, bool candidates) {
   sensing_buf_.resize(cells.size());
-  for (std::size_t i = 0; i < cells.size(); ++i) sensing_buf_[i] = sensing_bracket(cells[i]);
+  for (std::size_t i = 0; i < cells.size(); ++i) sensing_buf_[i] = sensing_bracket(cells[i], candidates);
   return sensing_buf_;
 }
 
@@ -232,13 +202,15 @@ void RobotAgent::plan(std::uint32_t step) {
   in.robot = id_;
   in.step = step;
   in.seed = scenario_.seed;
-  in.sensing = [this]() -> const std::vector<double>& { return sensing_objective(candidates_); };
+  // Every term the candidates' gains need, brought up to date once.
+  gain_.prepare(position_, moves_, S_, I_);
+  in.sensing = [this]() -> const std::vector<double>& { return sensing_objective(candidates_, true); };
   in.log_connect = [this]() -> const std::vector<double>& { return log_connect(candidates_); };
-  in.sensing_one = [this](std::size_t i) { return sensing_bracket(candidates_[i]); };
+  in.sensing_one = [this](std::size_t i) { return sensing_bracket(candidates_[i], true); };
   // gain <= w * max dI/dS per disk cell (mean value theorem), plus a margin
   // for rounding; the backlog is exact.
   in.sensing_upper_bound = (info_total_ - info_at_kept_) * (1 + 1e-12) +
-                           grid_.cell_area_m2() * info_.max_slope() * disk_weight_sum_ * (1 + 1e-9) + 1e-12;
+                           grid_.cell_area_m2() * info_.max_slope() * gain_.weight_sum() * (1 + 1e-9) + 1e-12;
   in.information = &S_;
   in.undelivered_poses = &pending_poses_;
   in.steps_total = static_cast<std::uint32_t>(scenario_.steps);
@@ -325,7 +297,7 @@ ObjectiveDump RobotAgent::objective_window(double radius_m) {
   const int px = grid_.ix(position_), py = grid_.iy(position_);
   for (const auto& o : grid_.disk(radius_m, true))
     if (grid_.contains(px + o.dx, py + o.dy)) d.cells.push_back(grid_.index(px + o.dx, py + o.dy));
-  d.sensing = sensing_objective(d.cells);
+  d.sensing = sensing_objective(d.cells, false);
   const auto& lc = log_connect(d.cells);
   for (double v : lc) d.comm.push_back(std::exp(v));
   return d;

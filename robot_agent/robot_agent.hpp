@@ -18,6 +18,7 @@
 #include "cas/messages.hpp"
 #include "cas/planner.hpp"
 #include "cas/predictor.hpp"
+#include "cas/sensing_gain.hpp"
 #include "cas/validate.hpp"
 
 namespace cas {
@@ -93,9 +94,10 @@ class RobotAgent {
   void apply_reports(std::uint32_t step);
   void plan(std::uint32_t step);
   void sense(std::uint32_t step);
-  double sensing_gain(Cell c) const;     // sum over the disk of I(S + w) - I(S)
-  double sensing_bracket(Cell c) const;  // backlog + area * gain
-  const std::vector<double>& sensing_objective(const std::vector<Cell>& cells);
+  // backlog + area * gain (sensing_gain.hpp); `candidate`: c is one of this
+  // plan's candidates (the gain's terms were prepared for them).
+  double sensing_bracket(Cell c, bool candidate);
+  const std::vector<double>& sensing_objective(const std::vector<Cell>& cells, bool candidates);
   const std::vector<double>& log_connect(const std::vector<Cell>& cells);
 
   Scenario scenario_;
@@ -108,12 +110,9 @@ class RobotAgent {
   double power_threshold_db_;
   std::vector<std::uint8_t> targets_;
   std::vector<Offset> moves_;
-  std::vector<std::ptrdiff_t> disk_linear_;  // disk offsets as linear index steps
-  std::vector<double> disk_weight_;         // and their A^2 / sigma^2
-  double disk_weight_sum_ = 0.0;
-  int disk_radius_cells_ = 0;
   ChannelPredictor predictor_;
   std::unique_ptr<Planner> planner_;
+  SensingGain gain_;  // the local gain of eq. 14, its terms kept per cell
 
   Cell position_;
   bool has_survey_ = false;

@@ -15,6 +15,7 @@ endfunction()
 
 # Equations and models
 cas_test(test_detection)
+cas_test(test_sensing_gain)
 cas_test(test_fusion)
 cas_test(test_error_probability)
 cas_test(test_channel_field)
