@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <string>
 
 #include "cas/channel.hpp"
@@ -14,6 +15,7 @@
 namespace cas {
 namespace {
 constexpr double kFixedScale = 1099511627776.0;  // 2^40
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 }
 
 BaseStation::BaseStation(const Scenario& s)
@@ -22,6 +24,7 @@ BaseStation::BaseStation(const Scenario& s)
       sensing_(s.sensing, grid_),
       t_(decision_threshold(s.prior)),
       prior_(s.prior),
+      log_bound_prior_(log_error_bound(s.prior, 0.0)),
       noise_var_(LinkModel(s.channel).noise_variance()),
       truth_(make_targets(s, grid_)),
       decision_(grid_.size(), 0.0 > t_ ? 1 : 0),
@@ -158,12 +161,17 @@ void BaseStation::fuse(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>
   // Eq. 9 for every cell of the map, a = 2 h z / sigma_th^2.
   const double scale = 2.0 * m.amplitude / noise_var_;
   robot_snr_[i] = m.amplitude * m.amplitude / noise_var_;
+  // A cell is touched (its fused decision recomputed) where its term changed,
+  // and where its error probability depends on the links' SNR. Elsewhere the
+  // fused sum is the same sum of the same doubles as before: where both
+  // log-sum-exps of eq. 9 saturate, its value does not depend on a.
   std::size_t j = 0;
   for (const auto& run : m.cells)
     for (Cell c = run.start; c < run.start + run.length; ++c, ++j) {
       const auto s = static_cast<std::size_t>(r.slot[c]);
-      r.log_l[s] = log_lr_received(r.logs[s], scale * static_cast<double>(m.soft[j]));
-      mark(touched_stamp_, touched_list_, c);
+      const double v = log_lr_received(r.logs[s], scale * static_cast<double>(m.soft[j]));
+      if (!same_bits(v, r.log_l[s]) || snr_dependent_[c]) mark(touched_stamp_, touched_list_, c);
+      r.log_l[s] = v;
     }
   records_[i].kept_step = m.step;
 }
@@ -215,7 +223,8 @@ StepStatus BaseStation::close_step() {
     double sum_log_b = 0.0;
     for (const auto& r : robots_)
       if (r.slot[c] >= 0) sum_log_b += r.log_b[static_cast<std::size_t>(r.slot[c])];
-    const auto q = static_cast<std::int64_t>(std::llround(std::exp(log_error_bound(prior_, sum_log_b)) * kFixedScale));
+    // log_error_bound(prior_, sum_log_b), its prior's part computed once.
+    const auto q = static_cast<std::int64_t>(std::llround(std::exp(log_bound_prior_ + sum_log_b) * kFixedScale));
     bound_sum_q_ += q - bound_q_[c];
     bound_q_[c] = q;
   }

@@ -119,7 +119,9 @@ class BaseStation {
   Scenario scenario_;
   Grid grid_;
   SensingModel sensing_;
-  double t_, prior_, noise_var_;
+  double t_, prior_;
+  double log_bound_prior_;  // log(pi0^1/2 (1 - pi0)^1/2), eq. 11's factor before the maps'
+  double noise_var_;
   std::vector<std::uint8_t> truth_, decision_;
   std::vector<Robot> robots_;
   std::vector<RobotRecord> records_;

@@ -25,10 +25,25 @@ double q_function(double x);
 // a continued fraction for x > 25, where erfc underflows; relative accuracy
 // ~1e-15 everywhere (tested).
 double log_q(double x);
-// log(e^x + e^y) without overflow; exact when one term is -inf.
+namespace detail {
+// log1p(1) = log 2 as the library computes it at run time (so that the
+// shortcut below returns the very double the general formula would).
+inline double log1p_of_one() {
+  static const double v = [] {
+    volatile double one = 1.0;
+    return std::log1p(one);
+  }();
+  return v;
+}
+}  // namespace detail
+
+// log(e^x + e^y) without overflow; exact when one term is -inf. Equal finite
+// terms (eq. 11's two at pi0 = 1/2) skip the exp and log1p of e^0 = 1: the
+// same result, bit for bit.
 inline double log_add_exp(double x, double y) {
   if (x < y) std::swap(x, y);
   if (y == -std::numeric_limits<double>::infinity()) return x;
+  if (x == y && x < std::numeric_limits<double>::infinity()) return x + detail::log1p_of_one();
   return x + std::log1p(std::exp(y - x));
 }
 
