@@ -7,6 +7,10 @@
 #include <stdexcept>
 #include <string>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace cas {
 namespace {
 constexpr int kMaxNeighbours = 32;
@@ -103,6 +107,52 @@ double VecchiaReml::log_prior(double log_beta, double logit_nu) const {
   return -0.5 * zb * zb + 2 * log_nu + 2 * log_1m_nu;
 }
 
+#if defined(__SSE2__)
+void VecchiaReml::block_pair(std::size_t i, int n, double (&w)[2][4]) const {
+  // Lane 0 is sample i, lane 1 sample i + 1; both blocks have n members.
+  __m128d L[(kMaxNeighbours + 1) * (kMaxNeighbours + 1)];
+  __m128d z0[kMaxNeighbours + 1], z1[kMaxNeighbours + 1], z2[kMaxNeighbours + 1];
+  __m128d diag[kMaxNeighbours + 1], inv_diag[kMaxNeighbours + 1];
+  const std::uint32_t* idx_a = &block_ids_[id_start_[i]];
+  const std::uint32_t* idx_b = &block_ids_[id_start_[i + 1]];
+  const double* cr_a = &corr_[dist_start_[i]];
+  const double* cr_b = &corr_[dist_start_[i + 1]];
+  const __m128d one = _mm_set1_pd(1.0), floor = _mm_set1_pd(1e-12);
+  for (int r = 0; r < n; ++r) {
+    __m128d* Lr = &L[r * n];
+    for (int c = 0; c < r; ++c) {
+      const __m128d* Lc = &L[c * n];
+      __m128d v = _mm_set_pd(*cr_b++, *cr_a++);
+      for (int t = 0; t < c; ++t) v = _mm_sub_pd(v, _mm_mul_pd(Lr[t], Lc[t]));
+      Lr[c] = _mm_mul_pd(v, inv_diag[c]);
+    }
+    __m128d v = one;
+    for (int t = 0; t < r; ++t) v = _mm_sub_pd(v, _mm_mul_pd(Lr[t], Lr[t]));
+    v = _mm_max_pd(v, floor);  // v > 1e-12 ? v : 1e-12 (NaN too), as the scalar clamp
+    diag[r] = v;
+    inv_diag[r] = _mm_div_pd(one, _mm_sqrt_pd(v));
+  }
+  for (int r = 0; r < n; ++r) {
+    const std::uint32_t a = idx_a[r], b = idx_b[r];
+    const __m128d* Lr = &L[r * n];
+    __m128d v0 = one, v1 = _mm_set_pd(g_[b], g_[a]), v2 = _mm_set_pd(y_[b], y_[a]);
+    for (int t = 0; t < r; ++t) {
+      const __m128d l = Lr[t];
+      v0 = _mm_sub_pd(v0, _mm_mul_pd(l, z0[t]));
+      v1 = _mm_sub_pd(v1, _mm_mul_pd(l, z1[t]));
+      v2 = _mm_sub_pd(v2, _mm_mul_pd(l, z2[t]));
+    }
+    z0[r] = _mm_mul_pd(v0, inv_diag[r]), z1[r] = _mm_mul_pd(v1, inv_diag[r]), z2[r] = _mm_mul_pd(v2, inv_diag[r]);
+  }
+  const int k = n - 1;
+  double t[2];
+  _mm_storeu_pd(t, z0[k]), w[0][0] = t[0], w[1][0] = t[1];
+  _mm_storeu_pd(t, z1[k]), w[0][1] = t[0], w[1][1] = t[1];
+  _mm_storeu_pd(t, z2[k]), w[0][2] = t[0], w[1][2] = t[1];
+  _mm_storeu_pd(t, diag[k]), w[0][3] = t[0], w[1][3] = t[1];
+}
+#endif
+
 VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const {
   const std::size_t N = y_.size();
   const double inv_beta = std::exp(-log_beta), nu = sigmoid(logit_nu), c1 = 1.0 - nu;
@@ -128,10 +178,34 @@ VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const 
   hit->last_use = ++exp_clock_;
   corr_.resize(block_dist_.size());
   Eigen::Map<Eigen::ArrayXd>(corr_.data(), nd) = c1 * Eigen::Map<const Eigen::ArrayXd>(hit->values.data(), nd);
-  for (std::size_t i = 0; i < N; ++i) {
+  // Sample i's whitened values w_i(1), w_i(g), w_i(y) and conditional
+  // variance d_i, from the Cholesky factor of its block; accumulated in the
+  // order of i.
+  auto block_size = [&](std::size_t i) {
+    return static_cast<int>((i + 1 < N ? id_start_[i + 1] : block_ids_.size()) - id_start_[i]);
+  };
+  auto accumulate = [&](std::size_t i, double w0, double w1, double w2, double d) {
+    a00 += w0 * w0, a01 += w0 * w1, a11 += w1 * w1, b0 += w0 * w2, b1 += w1 * w2, q += w2 * w2;
+    prod_d *= d;  // d_i in [1e-12, 1]: one log per 16 samples
+    if ((i & 15) == 15) sum_log_d += std::log(prod_d), prod_d = 1.0;
+  };
+  for (std::size_t i = 0; i < N;) {
+    const int n = block_size(i), k = n - 1;
+#if defined(__SSE2__)
+    if (i + 1 < N && block_size(i + 1) == n) {
+      // Two samples with blocks of one size at once, one per SSE2 lane: the
+      // same IEEE operations in the same order as the scalar loop below
+      // (max(v, 1e-12) is its clamp, NaN included), so the same doubles.
+      double w[2][4];
+      block_pair(i, n, w);
+      accumulate(i, w[0][0], w[0][1], w[0][2], w[0][3]);
+      accumulate(i + 1, w[1][0], w[1][1], w[1][2], w[1][3]);
+      i += 2;
+      continue;
+    }
+#endif
     const std::uint32_t* idx = &block_ids_[id_start_[i]];
     const double* cr = &corr_[dist_start_[i]];
-    const int n = static_cast<int>((i + 1 < N ? id_start_[i + 1] : block_ids_.size()) - id_start_[i]), k = n - 1;
     // Lower Cholesky factor of the correlation block of [N(i), i] (with the
     // reciprocals of its diagonal: multiplications, not divisions, inside).
     for (int r = 0; r < n; ++r) {
@@ -160,10 +234,8 @@ VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const 
       }
       z[0][r] = v0 * inv_diag[r], z[1][r] = v1 * inv_diag[r], z[2][r] = v2 * inv_diag[r];
     }
-    const double w0 = z[0][k], w1 = z[1][k], w2 = z[2][k];
-    a00 += w0 * w0, a01 += w0 * w1, a11 += w1 * w1, b0 += w0 * w2, b1 += w1 * w2, q += w2 * w2;
-    prod_d *= diag[k];  // d_i in [1e-12, 1]: one log per 16 samples
-    if ((i & 15) == 15) sum_log_d += std::log(prod_d), prod_d = 1.0;
+    accumulate(i, z[0][k], z[1][k], z[2][k], diag[k]);
+    ++i;
   }
   sum_log_d += std::log(prod_d);
   Eval e{};
@@ -193,9 +265,14 @@ CovarianceEstimate VecchiaReml::fit(const std::optional<CovarianceEstimate>& sta
     x0 = std::clamp(x0, lo0, hi0);
     x1 = std::clamp(x1, -kLogitNuMax, kLogitNuMax);
   };
+  // The evaluation at the current point (x0, x1) is kept: it is the fit's
+  // result, so it is not computed a second time at the end.
+  Eval last{}, best{};
+  bool have_best = false;
   auto F = [&](double x0, double x1) {
     ++evals;
-    return evaluate(x0, x1).objective;
+    last = evaluate(x0, x1);
+    return last.objective;
   };
   double x0, x1, f;
   if (start && start->beta_m > 0 && start->xi_db > 0 && start->omega_db > 0) {
@@ -203,6 +280,7 @@ CovarianceEstimate VecchiaReml::fit(const std::optional<CovarianceEstimate>& sta
     x1 = std::log(start->omega_db * start->omega_db) - std::log(start->xi_db * start->xi_db);
     clampx(x0, x1);
     f = F(x0, x1);
+    best = last, have_best = true;
   } else {
     // A coarse scan (3 ranges x 2 nugget fractions, 0.12 and 0.5) picks the start.
     f = std::numeric_limits<double>::infinity();
@@ -211,7 +289,7 @@ CovarianceEstimate VecchiaReml::fit(const std::optional<CovarianceEstimate>& sta
       for (int b = 0; b < 2; ++b) {
         const double u0 = lo0 + (hi0 - lo0) * (a + 0.5) / 3, u1 = -2.0 + 2.0 * b;
         const double v = F(u0, u1);
-        if (v < f) f = v, x0 = u0, x1 = u1;
+        if (v < f) f = v, x0 = u0, x1 = u1, best = last, have_best = true;
       }
   }
   // Newton on the two log-scale parameters, derivatives by central differences
@@ -267,7 +345,7 @@ CovarianceEstimate VecchiaReml::fit(const std::optional<CovarianceEstimate>& sta
         // A step below 0.02 (2 % in beta or in the nugget's odds) that gained
         // under 1e-3 nats ends the search: the optimum is that close.
         const double step = std::hypot(y0 - x0, y1 - x1), gain = f - fy;
-        x0 = y0, x1 = y1, f = fy;
+        x0 = y0, x1 = y1, f = fy, best = last, have_best = true;
         moved = step > 0.02 || gain > 1e-3;
         if (!moved) converged = true;
         break;
@@ -286,7 +364,9 @@ CovarianceEstimate VecchiaReml::fit(const std::optional<CovarianceEstimate>& sta
     h00 = (fp0 - 2 * f + fm0) / (h * h), h11 = (f0p - 2 * f + f0m) / (h * h);
     h01 = (fpp + fmm - fp0 - fm0 - f0p - f0m + 2 * f) / (2 * h * h);
   }
-  const Eval e = evaluate(x0, x1);
+  int final_evals = 0;
+  if (!have_best) best = evaluate(x0, x1), final_evals = 1;  // only if every scan point was NaN
+  const Eval& e = best;  // evaluate(x0, x1)
   const double nu = sigmoid(x1);
   CovarianceEstimate out;
   out.beta_m = std::exp(x0);
@@ -294,7 +374,7 @@ CovarianceEstimate VecchiaReml::fit(const std::optional<CovarianceEstimate>& sta
   out.omega_db = std::sqrt(e.s2 * nu);
   out.K_db = e.K, out.n_pl = e.n;
   out.log_posterior = -e.objective;
-  out.evaluations = evals + 1;
+  out.evaluations = evals + final_evals;
   out.beta_on_bound = x0 <= lo0 + 1e-9 || x0 >= hi0 - 1e-9;
   out.h00 = h00, out.h01 = h01, out.h11 = h11;
   out.samples = y_.size();

@@ -79,6 +79,10 @@ class VecchiaReml {
 
  private:
   void nearest_earlier(std::size_t i, std::vector<std::uint32_t>& out) const;
+  // evaluate()'s work for samples i and i + 1, whose blocks both have n
+  // members, in the two lanes of SSE2 registers: w[lane] = {w(1), w(g), w(y),
+  // d} of each, the same doubles as the scalar loop's.
+  void block_pair(std::size_t i, int n, double (&w)[2][4]) const;
   int m_;
   double cell_m_;
   std::vector<Point2> pos_;
