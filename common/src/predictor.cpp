@@ -468,17 +468,26 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
   out.resize(queries.size());
   for (std::size_t c0 = 0; c0 < queries.size(); c0 += kLanes) {
     const std::size_t lanes = std::min(kLanes, queries.size() - c0);
+    // A last block of one or two queries (49 candidates: one) computes one
+    // pair of lanes, not four: the same operations in each lane it keeps.
+    const std::size_t active = lanes <= 2 ? 2 : kLanes;
     Site q[kLanes];
-    for (std::size_t j = 0; j < kLanes; ++j) q[j] = site_of(queries[c0 + std::min(j, lanes - 1)]);
+    for (std::size_t j = 0; j < active; ++j) q[j] = site_of(queries[c0 + std::min(j, lanes - 1)]);
     double vv[kLanes] = {}, gv0[kLanes] = {}, gv1[kLanes] = {}, mean[kLanes] = {};
     double* V = local_v_.data();
     for (std::size_t r = 0; r < K; ++r) {
       const double* Lr = L + r * K;
       const Site& sr = site_[local_ids_[r]];
       double v[kLanes];
-      for (std::size_t j = 0; j < kLanes; ++j) v[j] = cov(sr, q[j]);
+      for (std::size_t j = 0; j < active; ++j) v[j] = cov(sr, q[j]);
 #if defined(__SSE2__)
       static_assert(kLanes == 8, "four SSE2 pairs");
+      if (active == 2) {
+        __m128d v01 = _mm_loadu_pd(v);
+        for (std::size_t t = 0; t < r; ++t)
+          v01 = _mm_sub_pd(v01, _mm_mul_pd(_mm_set1_pd(Lr[t]), _mm_loadu_pd(V + t * kLanes)));
+        _mm_storeu_pd(v, v01);
+      } else {
       __m128d v01 = _mm_loadu_pd(v), v23 = _mm_loadu_pd(v + 2), v45 = _mm_loadu_pd(v + 4), v67 = _mm_loadu_pd(v + 6);
       for (std::size_t t = 0; t < r; ++t) {
         const __m128d l = _mm_set1_pd(Lr[t]);
@@ -489,14 +498,15 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
         v67 = _mm_sub_pd(v67, _mm_mul_pd(l, _mm_loadu_pd(Vt + 6)));
       }
       _mm_storeu_pd(v, v01), _mm_storeu_pd(v + 2, v23), _mm_storeu_pd(v + 4, v45), _mm_storeu_pd(v + 6, v67);
+      }
 #else
       for (std::size_t t = 0; t < r; ++t) {
         const double l = Lr[t];
-        for (std::size_t j = 0; j < kLanes; ++j) v[j] -= l * V[t * kLanes + j];
+        for (std::size_t j = 0; j < active; ++j) v[j] -= l * V[t * kLanes + j];
       }
 #endif
       const double inv = local_inv_diag_[r], w0 = local_w_[3 * r], w1 = local_w_[3 * r + 1], w2 = local_w_[3 * r + 2];
-      for (std::size_t j = 0; j < kLanes; ++j) {
+      for (std::size_t j = 0; j < active; ++j) {
         const double x = v[j] * inv;
         V[r * kLanes + j] = x;
         vv[j] += x * x, gv0[j] += w0 * x, gv1[j] += w1 * x, mean[j] += w2 * x;
