@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <vector>
 
@@ -170,6 +171,24 @@ TEST(LogQ, ContinuousAtTheBranchPoints) {
       const long double want = log_q_ref(x0 + dx);
       EXPECT_LE(std::fabs(log_q(x0 + dx) - want), std::max(3e-16L, 1e-14L * std::fabs(want))) << x0 + dx;
     }
+}
+
+// log_add_exp of two equal finite terms (eq. 11's two at pi0 = 1/2) takes a
+// shortcut: the same double as the general formula with e^0 = 1, bit for bit;
+// and the infinite and one-sided cases are as before.
+TEST(LogAddExp, EqualTermsGiveTheGeneralFormulasDouble) {
+  Rng rng(5, Purpose::planner);
+  for (int i = 0; i < 10000; ++i) {
+    const double x = -std::exp(40 * rng.uniform() - 20) * (i % 3 == 0 ? 1e-300 : 1.0);
+    volatile double zero = x - x;
+    const double general = x + std::log1p(std::exp(zero));
+    const double shortcut = log_add_exp(x, x);
+    ASSERT_EQ(std::memcmp(&general, &shortcut, sizeof general), 0) << x;
+  }
+  EXPECT_EQ(log_add_exp(-kInf, -kInf), -kInf);
+  EXPECT_EQ(log_add_exp(-3.0, -kInf), -3.0);
+  EXPECT_TRUE(std::isnan(log_add_exp(kInf, kInf)));  // inf - inf, as the formula gives
+  EXPECT_DOUBLE_EQ(log_add_exp(0.0, 0.0), std::log(2.0));
 }
 
 TEST(QFunction, KnownValues) {

@@ -187,6 +187,33 @@ TEST(BaseStation, ReconstructsInformationExactlyAndScoresCorrectly) {
   EXPECT_DOUBLE_EQ(st.empirical_error, static_cast<double>(wrong) / g.size());
 }
 
+// The fused decision of every cell is that of its fused sum at every step,
+// though the base station recomputes it only where a delivered map's eq. 9
+// term changed (or its error probability depends on the SNR): elsewhere the
+// sum is the same doubles. Seeds 1 and 4, 150 steps, a robot parked at the
+// base station (saturated terms) among them.
+TEST(BaseStation, FusedDecisionsStayCurrentAtEveryStep) {
+  for (const std::uint64_t seed : {1u, 4u}) {
+    Scenario s = test::paper_scenario();
+    s.seed = seed;
+    s.robots.push_back({{15.1, 15.1}});
+    Simulation sim(s);
+    const Grid g(s.workspace);
+    const double t = decision_threshold(s.prior);
+    for (int k = 0; k < 150; ++k) {
+      const StepStatus st = sim.step();
+      const BaseStation& bs = sim.base_station();
+      std::size_t wrong = 0;
+      for (Cell c = 0; c < g.size(); ++c) {
+        const std::uint8_t fused = bs.fused_log_lr(c) > t ? 1 : 0;
+        ASSERT_EQ(fused, bs.fused_decisions()[c]) << "seed " << seed << " step " << k + 1 << " cell " << c;
+        wrong += fused != bs.ground_truth()[c];
+      }
+      ASSERT_DOUBLE_EQ(st.empirical_error, static_cast<double>(wrong) / g.size()) << "step " << k + 1;
+    }
+  }
+}
+
 // Near the base station the received LLR is finite and equals the high-SNR
 // limit: with h^2/sigma^2 ~ 1e4, a = 2 h z / sigma^2 ~ +-2e4.
 TEST(BaseStation, FusionIsFiniteAtHighSnr) {
