@@ -5,10 +5,6 @@
 #include <limits>
 #include <stdexcept>
 
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
-
 namespace cas {
 
 SensingGain::SensingGain(const SensingModel& model, const Grid& grid, std::shared_ptr<const InformationTable> info)
@@ -184,22 +180,12 @@ double SensingGain::prepared(Cell c0, const std::vector<double>& S, const std::v
     const std::ptrdiff_t* off = term_offset_.data();
     double acc[4] = {0, 0, 0, 0};
     std::size_t k = 0;
-#if defined(__SSE2__)
-    // The four partial sums in two SSE2 registers: the same additions.
-    __m128d a01 = _mm_setzero_pd(), a23 = _mm_setzero_pd();
-    for (; k + 4 <= n; k += 4) {
-      a01 = _mm_add_pd(a01, _mm_loadh_pd(_mm_load_sd(Tc + off[k]), Tc + off[k + 1]));
-      a23 = _mm_add_pd(a23, _mm_loadh_pd(_mm_load_sd(Tc + off[k + 2]), Tc + off[k + 3]));
-    }
-    _mm_storeu_pd(acc, a01), _mm_storeu_pd(acc + 2, a23);
-#else
     for (; k + 4 <= n; k += 4) {
       acc[0] += Tc[off[k]];
       acc[1] += Tc[off[k + 1]];
       acc[2] += Tc[off[k + 2]];
       acc[3] += Tc[off[k + 3]];
     }
-#endif
     for (; k < n; ++k) acc[0] += Tc[off[k]];
     return (acc[0] + acc[1]) + (acc[2] + acc[3]);
   }
