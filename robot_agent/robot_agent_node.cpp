@@ -38,7 +38,9 @@ using cas_dds::PeerId;
 using State = cas_dds::Presence::State;
 using Clock = std::chrono::steady_clock;
 
-int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s) {
+int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s, const std::string& scheduling) {
+  // Before any thread exists: Fast DDS's and Presence's threads inherit it.
+  if (scheduling == "batch") cas_dds::use_batch_scheduling();
   const cas::Scenario s = opt.load();
   cas::RobotAgent agent(s, id);
   // Checkpoints: the reports this robot was given (a journal), written after
@@ -350,6 +352,13 @@ int main(int argc, char** argv) {
   app.add_option("--id", id, "robot index in the scenario's robots list")->required();
   app.add_option("--step-timeout", step_timeout_s, "seconds to wait for a step's link reports")
       ->check(CLI::PositiveNumber);
+  std::string scheduling = "batch";
+  app.add_option("--scheduling", scheduling,
+                 "Linux scheduling policy of this process: batch (SCHED_BATCH: a robot woken by a step command "
+                 "does not preempt the base station's sending of it to the others) or normal")
+      ->check(CLI::IsMember({"batch", "normal"}))
+      ->capture_default_str();
   return cas_dds::node_main(
-      app, argc, argv, opt, [&] { return std::string("robot_" + std::to_string(id)); }, [&] { return run(opt, id, step_timeout_s); });
+      app, argc, argv, opt, [&] { return std::string("robot_" + std::to_string(id)); },
+      [&] { return run(opt, id, step_timeout_s, scheduling); });
 }

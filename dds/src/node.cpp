@@ -4,6 +4,7 @@
 #include <spdlog/spdlog.h>
 
 #include <fcntl.h>
+#include <sched.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -11,6 +12,7 @@
 #include <csignal>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <thread>
 
 #include "cas/run_id.hpp"
@@ -55,6 +57,23 @@ extern "C" void on_continue(int) {
   g_last_progress_ms.store(0);
 }
 }  // namespace
+
+bool use_batch_scheduling() {
+  sched_param param{};
+  param.sched_priority = 0;
+  // The threads that exist already (the watchdog, say), then this one:
+  // threads created later inherit the calling thread's policy.
+  bool ok = true;
+  std::error_code ec;
+  for (const auto& task : std::filesystem::directory_iterator("/proc/self/task", ec)) {
+    const pid_t tid = static_cast<pid_t>(std::atol(task.path().filename().c_str()));
+    if (tid > 0 && ::sched_setscheduler(tid, SCHED_BATCH, &param) != 0 && errno != ESRCH) ok = false;
+  }
+  if (ok && !ec && ::sched_setscheduler(0, SCHED_BATCH, &param) == 0) return true;
+  spdlog::warn("could not switch to SCHED_BATCH scheduling ({}); running with the default policy",
+               ec ? ec.message() : std::strerror(errno));
+  return false;
+}
 
 void note_progress() {
   g_last_progress_ms.store(steady_ms(), std::memory_order_relaxed);

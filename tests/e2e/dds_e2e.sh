@@ -157,6 +157,19 @@ case "$case_name" in
     grep -q "duplicate identity" "$work/dup.log" || fail "no clear message: $(cat "$work/dup.log")"
     sleep 0.5
     kill -0 "$pid_robot_0" 2>/dev/null || fail "the original robot 0 stopped too: $(cat "$work/robot_0.log")"
+    # Robots run under SCHED_BATCH (policy 3 in /proc/PID/stat), every thread
+    # of the process; --scheduling normal keeps the default (0); a typo exits 2.
+    for task in /proc/"$pid_robot_0"/task/*; do
+      [ "$(awk '{print $41}' "$task/stat")" = 3 ] || fail "robot 0's thread ${task##*/} is not SCHED_BATCH"
+    done
+    robot "$paper" $d 1 --scheduling normal --discovery-timeout 20
+    sleep 0.5
+    for task in /proc/"$pid_robot_1"/task/*; do
+      [ "$(awk '{print $41}' "$task/stat")" = 0 ] || fail "robot 1 (--scheduling normal) has a thread of another policy"
+    done
+    rc=0; "$build/robot_agent/robot_agent" --scenario "$paper" --domain $d --id 2 --scheduling fast 2>"$work/sched.log" >/dev/null || rc=$?
+    [ "$rc" -eq 2 ] || fail "--scheduling fast exited with $rc, expected 2"
+    grep -q "scheduling" "$work/sched.log" || fail "no clear message: $(cat "$work/sched.log")"
     ;;
   discovery_timeout)  # a participant that never appears: clear message, non-zero exit
     d=171

@@ -124,6 +124,15 @@ bool interrupted();
 // Marks that the node's loops ran (interrupted() does too; call it where a
 // long computation runs without polling). Renews the --heartbeat file.
 void note_progress();
+
+// Switches every thread of the process, and every thread created from then
+// on, to Linux's SCHED_BATCH policy (any user may): its wake-ups then do not preempt
+// the thread running on the core, they wait for it to block or for the next
+// tick. For a robot, woken with every other robot by one step command: the
+// first one woken no longer interrupts the base station's sending of the
+// command to the others (measured: the step 5-10 % shorter at 3 robots). Its
+// share of the CPU is unchanged. False (and a warning) if refused.
+bool use_batch_scheduling();
 // A thread that ends the process with kExitFailure, after logging why, once
 // nothing has called note_progress() / interrupted() for `limit_s` seconds:
 // a call into the middleware that never returns (a deadlock) must not leave
