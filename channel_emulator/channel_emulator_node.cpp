@@ -87,11 +87,17 @@ int run(const cas_dds::NodeOptions& opt) {
       const auto wire_report = cas_dds::to_wire(out.report);
       transmission_writer.write(cas_dds::to_wire(std::move(out)));
       cas_dds::trace::mark("tx_tx", w.step(), topic_robot);
-      if (shared)
-        report_writer->write(wire_report);
-      else
-        own_writers[wire_report.robot()]->write(wire_report);
-      cas_dds::trace::mark("own_tx", w.step(), topic_robot);
+      // A robot uses a step's report when it plans the next step: the last
+      // step's would serve nothing, and could reach a robot that already
+      // quit on the final command (written as soon as this transmission is
+      // in), after its reader is gone.
+      if (wire_report.step() < static_cast<std::uint32_t>(s.steps)) {
+        if (shared)
+          report_writer->write(wire_report);
+        else
+          own_writers[wire_report.robot()]->write(wire_report);
+        cas_dds::trace::mark("own_tx", w.step(), topic_robot);
+      }
     } catch (const cas::InvalidMessage& e) {
       ++rejected;
       junk.warn(fmt::format("dropped a malformed decision map (robot {}, step {}): {}", w.robot(), w.step(), e.what()));

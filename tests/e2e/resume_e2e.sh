@@ -90,11 +90,18 @@ PY
   # remove it: three Fast DDS warnings that name that port, expected after a
   # kill -9 and no loss of the live processes' data (that would show as a
   # node error, and in the byte-for-byte comparison above). Anything else fails.
+  # And a restarted node may take its dead predecessor's participant id and
+  # ports: until the peers drop the dead one's readers (its lease), their
+  # writers' samples and heartbeats to those readers reach the new process,
+  # which has no such reader and says so. Allowed in a restarted node's log
+  # after its restart only.
   local f
   mkdir -p "$work/filtered"
   for f in "$out"/logs/*.log; do
-    grep -v -E 'SHM Port [0-9]+ failure: the port is marked as not ok!|Existing Port [0-9]+ \([0-9a-f]+\) NOT Healthy|Port [0-9]+ \([0-9a-f]+\) Removed' \
-      "$f" >"$work/filtered/$(basename "$f")" || true
+    grep -v -E 'SHM Port [0-9]+ failure: the port is marked as not ok!|Existing Port [0-9]+ \([0-9a-f]+\) NOT Healthy|Port [0-9]+ \([0-9a-f]+\) Removed' "$f" |
+      awk '/^run_local.sh: restarted with --resume/ { restarted = 1 }
+           restarted && /No Reader accepts this message|Data received when NO readers are listening/ { next }
+           { print }' >"$work/filtered/$(basename "$f")" || true
   done
   clean_logs "$work"/filtered/*.log
   [ ! -e "$out/checkpoints" ] || fail "checkpoints left: $(ls -la "$out/checkpoints")"
