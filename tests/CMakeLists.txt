@@ -33,7 +33,15 @@ cas_test(test_bad_input)
 cas_test(test_validate)
 cas_test(test_checkpoint)
 
-# End-to-end tests of the distributed system (one DDS domain per case).
+# End-to-end tests of the distributed system (one DDS domain per case):
+# cas_e2e_cases(SCRIPT PREFIX LABELS TIMEOUT CASE...) registers PREFIX_CASE
+# as `e2e/SCRIPT BUILD CASE`, run alone (each case owns its domains).
+function(cas_e2e_cases script prefix labels timeout)
+  foreach(case ${ARGN})
+    add_test(NAME ${prefix}_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/${script} ${PROJECT_BINARY_DIR} ${case})
+    set_tests_properties(${prefix}_${case} PROPERTIES LABELS "${labels}" TIMEOUT ${timeout} RUN_SERIAL TRUE)
+  endforeach()
+endfunction()
 if(CAS_BUILD_DDS)
   # The node code that needs no DDS traffic (the stall watchdog).
   add_executable(test_node test_node.cpp)
@@ -42,11 +50,9 @@ if(CAS_BUILD_DDS)
   # dds/shm_clean.sh, which the e2e cases' leftover check relies on.
   add_test(NAME dds_shm_clean COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/shm_clean_test.sh)
   set_tests_properties(dds_shm_clean PROPERTIES LABELS dds TIMEOUT 60)
-  foreach(case paper shared horizon corner order_base_first order_robots_first order_emulator_last kill_robot interrupt two_runs
-          malformed undecodable duplicate_id discovery_timeout bad_input)
-    add_test(NAME dds_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/dds_e2e.sh ${PROJECT_BINARY_DIR} ${case})
-    set_tests_properties(dds_e2e_${case} PROPERTIES LABELS "dds;e2e" TIMEOUT 180 RUN_SERIAL TRUE)
-  endforeach()
+  cas_e2e_cases(dds_e2e.sh dds_e2e "dds;e2e" 180
+    paper shared horizon corner order_base_first order_robots_first order_emulator_last kill_robot interrupt two_runs
+    malformed undecodable duplicate_id discovery_timeout bad_input)
 endif()
 
 # Team sizes other than the shipped three (tests/e2e/team_e2e.sh): 1, 4, 8
@@ -54,21 +60,16 @@ endif()
 # a machine under load, a kill at 16; 32 and 64 robots (the loader's
 # maximum) are labelled slow (they run in .ci/run too).
 if(CAS_BUILD_DDS)
-  foreach(case team1 team4_corners team8_shared large order8_robots_first order8_base_first order8_emulator_last
-          load kill16 team32 team64)
-    add_test(NAME team_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/team_e2e.sh ${PROJECT_BINARY_DIR} ${case})
-    set_tests_properties(team_e2e_${case} PROPERTIES LABELS "dds;e2e;team" TIMEOUT 300 RUN_SERIAL TRUE)
-  endforeach()
+  cas_e2e_cases(team_e2e.sh team_e2e "dds;e2e;team" 300
+    team1 team4_corners team8_shared large order8_robots_first order8_base_first order8_emulator_last load kill16 team32
+    team64)
   set_tests_properties(team_e2e_team32 team_e2e_team64 PROPERTIES LABELS "dds;e2e;team;slow")
 endif()
 
 # Faults and shared domains (tests/e2e/fault_e2e.sh): two runs on one domain,
 # the same run twice, a paused robot, 10 % and 30 % datagram loss.
 if(CAS_BUILD_DDS)
-  foreach(case two_runs_one_domain same_run_twice pause lossy10 lossy30)
-    add_test(NAME fault_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/fault_e2e.sh ${PROJECT_BINARY_DIR} ${case})
-    set_tests_properties(fault_e2e_${case} PROPERTIES LABELS "dds;e2e;fault" TIMEOUT 300 RUN_SERIAL TRUE)
-  endforeach()
+  cas_e2e_cases(fault_e2e.sh fault_e2e "dds;e2e;fault" 300 two_runs_one_domain same_run_twice pause lossy10 lossy30)
 endif()
 
 # DDS-Security (tests/e2e/security_e2e.sh, domains 20-23 and 25): run_local.sh
@@ -77,20 +78,14 @@ endif()
 # command or another's Hello, neither by its permissions nor with forged
 # ones; bad or mismatched files exit 2 naming them.
 if(CAS_BUILD_DDS)
-  foreach(case secure_paper rogue insider forged bad_files)
-    add_test(NAME security_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/security_e2e.sh ${PROJECT_BINARY_DIR} ${case})
-    set_tests_properties(security_e2e_${case} PROPERTIES LABELS "dds;e2e;security" TIMEOUT 120 RUN_SERIAL TRUE)
-  endforeach()
+  cas_e2e_cases(security_e2e.sh security_e2e "dds;e2e;security" 120 secure_paper rogue insider forged bad_files)
 endif()
 
 # Restarts with nothing lost (tests/e2e/resume_e2e.sh): each role killed -9
 # and resumed, two kills in one run, a kill halfway through a checkpoint,
 # shared measurements, checkpoints that must be refused.
 if(CAS_BUILD_DDS)
-  foreach(case robot emulator base twice torn shared refused)
-    add_test(NAME resume_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/resume_e2e.sh ${PROJECT_BINARY_DIR} ${case})
-    set_tests_properties(resume_e2e_${case} PROPERTIES LABELS "dds;e2e;fault;resume" TIMEOUT 300 RUN_SERIAL TRUE)
-  endforeach()
+  cas_e2e_cases(resume_e2e.sh resume_e2e "dds;e2e;fault;resume" 300 robot emulator base twice torn shared refused)
 endif()
 
 # The figure tools (skipped, exit 77, where matplotlib is missing).
@@ -101,10 +96,8 @@ set_tests_properties(plot_tools PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 LABEL
 # bridge, made and removed by the test), through a Discovery Server and by
 # multicast on the test's own bridge. Skipped (77) when not root.
 if(CAS_BUILD_DDS)
-  foreach(mode discovery multicast)
-    add_test(NAME netns_e2e_${mode} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/netns_e2e.sh ${PROJECT_BINARY_DIR} ${mode})
-    set_tests_properties(netns_e2e_${mode} PROPERTIES LABELS "dds;e2e" TIMEOUT 120 RUN_SERIAL TRUE SKIP_RETURN_CODE 77)
-  endforeach()
+  cas_e2e_cases(netns_e2e.sh netns_e2e "dds;e2e" 120 discovery multicast)
+  set_tests_properties(netns_e2e_discovery netns_e2e_multicast PROPERTIES SKIP_RETURN_CODE 77)
 endif()
 
 # The deployment files: docker-compose config -q and static checks of the

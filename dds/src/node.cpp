@@ -61,15 +61,15 @@ extern "C" void on_continue(int) {
 bool use_batch_scheduling() {
   sched_param param{};
   param.sched_priority = 0;
-  // The threads that exist already (the watchdog, say), then this one:
-  // threads created later inherit the calling thread's policy.
+  // Every thread that exists already (this one, the watchdog): threads
+  // created later inherit their creator's policy.
   bool ok = true;
   std::error_code ec;
   for (const auto& task : std::filesystem::directory_iterator("/proc/self/task", ec)) {
     const pid_t tid = static_cast<pid_t>(std::atol(task.path().filename().c_str()));
     if (tid > 0 && ::sched_setscheduler(tid, SCHED_BATCH, &param) != 0 && errno != ESRCH) ok = false;
   }
-  if (ok && !ec && ::sched_setscheduler(0, SCHED_BATCH, &param) == 0) return true;
+  if (ok && !ec) return true;
   spdlog::warn("could not switch to SCHED_BATCH scheduling ({}); running with the default policy",
                ec ? ec.message() : std::strerror(errno));
   return false;
