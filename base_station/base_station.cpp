@@ -34,6 +34,7 @@ BaseStation::BaseStation(const Scenario& s)
       delivered_(s.robots.size()),
       bound_q_(grid_.size()),
       perr_q_(grid_.size()),
+      perr_hw_q_(grid_.size(), 0),
       snr_dependent_(grid_.size(), 0),
       robot_snr_(s.robots.size(), 0.0),
       snr_min_(std::pow(10.0, s.channel.snr_threshold_db / 10.0)),
@@ -249,6 +250,7 @@ StepStatus BaseStation::close_step() {
     if (snr_dependent_[c] && changed_stamp_[c] != stamp_) update_error_probability(c);
   const double n = static_cast<double>(grid_.size());
   st.error_probability = static_cast<double>(perr_sum_q_) / kFixedScale / n;
+  st.error_probability_halfwidth = static_cast<double>(perr_hw_sum_q_) / kFixedScale / n;
   st.error_bound = static_cast<double>(bound_sum_q_) / kFixedScale / n;
   st.empirical_error = static_cast<double>(mismatches_) / n;
   st.lost_robots = lost_robots();
@@ -274,6 +276,10 @@ void BaseStation::update_error_probability(Cell c) {
   const auto q = static_cast<std::int64_t>(std::llround(e.p * kFixedScale));
   perr_sum_q_ += q - perr_q_[c];
   perr_q_[c] = q;
+  // Rounded up: the average half-width must not understate the accuracy.
+  const auto hw = static_cast<std::int64_t>(std::ceil(e.halfwidth * kFixedScale));
+  perr_hw_sum_q_ += hw - perr_hw_q_[c];
+  perr_hw_q_[c] = hw;
 }
 
 std::vector<double> BaseStation::error_probability_map() const {
@@ -326,6 +332,8 @@ std::string BaseStation::save_state() const {
   w.put(bound_sum_q_);
   w.put_vector(perr_q_);
   w.put(perr_sum_q_);
+  w.put_vector(perr_hw_q_);
+  w.put(perr_hw_sum_q_);
   w.put_vector(snr_dependent_);
   w.put_vector(robot_snr_);
   w.put(mismatches_);
@@ -383,6 +391,8 @@ void BaseStation::restore_state(std::string_view payload, const std::string& whe
   bound_sum_q_ = rd.get<std::int64_t>();
   perr_q_ = rd.get_vector<std::int64_t>();
   perr_sum_q_ = rd.get<std::int64_t>();
+  perr_hw_q_ = rd.get_vector<std::int64_t>();
+  perr_hw_sum_q_ = rd.get<std::int64_t>();
   snr_dependent_ = rd.get_vector<std::uint8_t>();
   robot_snr_ = rd.get_vector<double>();
   mismatches_ = rd.get<std::int64_t>();
@@ -395,6 +405,7 @@ void BaseStation::restore_state(std::string_view payload, const std::string& whe
   sized(decision_.size(), grid_.size(), "fused map");
   sized(bound_q_.size(), grid_.size(), "bound map");
   sized(perr_q_.size(), grid_.size(), "error probability map");
+  sized(perr_hw_q_.size(), grid_.size(), "error probability half-widths");
   sized(snr_dependent_.size(), grid_.size(), "SNR marks");
   sized(robot_snr_.size(), robots_.size(), "link SNRs");
   if (!rd.done()) rd.fail("bytes after the base station's state");

@@ -142,6 +142,8 @@ class BaseStation {
   // whose value depends on the links' SNR (recomputed at every delivery).
   std::vector<std::int64_t> perr_q_;
   std::int64_t perr_sum_q_ = 0;
+  std::vector<std::int64_t> perr_hw_q_;  // each cell's half-width, rounded up
+  std::int64_t perr_hw_sum_q_ = 0;
   std::vector<std::uint8_t> snr_dependent_;
   std::vector<double> robot_snr_;  // h^2 / sigma^2 of each robot's last kept map
   double snr_min_;

@@ -62,6 +62,7 @@ std::string encode(const NodeState& n, const cas::BaseStation& bs) {
   w.put(st.robots_connected);
   w.put_vector(st.lost_robots);
   w.put(st.error_probability);
+  w.put(st.error_probability_halfwidth);
   w.put<std::uint64_t>(n.restarts.size());
   for (const auto& [node, steps] : n.restarts) {
     w.put_vector(std::vector<char>(node.begin(), node.end()));
@@ -87,6 +88,7 @@ NodeState decode(const std::string& payload, const std::string& where, cas::Base
   st.robots_connected = r.get<std::uint32_t>();
   st.lost_robots = r.get_vector<std::uint32_t>();
   st.error_probability = r.get<double>();
+  st.error_probability_halfwidth = r.get<double>();
   const auto count = r.get<std::uint64_t>();
   if (count > 64) r.fail("a restart record of " + std::to_string(count) + " nodes");
   for (std::uint64_t i = 0; i < count; ++i) {

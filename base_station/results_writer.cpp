@@ -14,7 +14,7 @@ ResultsWriter::ResultsWriter(const std::filesystem::path& dir, bool flush_each_s
   metrics_.open(dir_ / "metrics.csv", std::ios::binary | std::ios::trunc);
   traj_.open(dir_ / "trajectories.csv", std::ios::binary | std::ios::trunc);
   if (!metrics_ || !traj_) throw std::runtime_error("cannot write the results in " + dir_.string());
-  put(metrics_, metrics_bytes_, "step,error_bound,empirical_error,robots_connected,error_probability\n");
+  put(metrics_, metrics_bytes_, "step,error_bound,empirical_error,robots_connected,error_probability,error_probability_halfwidth\n");
   put(traj_, traj_bytes_, "step,robot,x_m,y_m,connected,power_db\n");
 }
 
@@ -51,8 +51,8 @@ ResultsWriter::Position ResultsWriter::position() {
 
 void ResultsWriter::write_step(const StepStatus& st, const std::vector<TrajectoryRow>& rows) {
   put(metrics_, metrics_bytes_,
-      fmt::format("{},{},{},{},{}\n", st.step, st.error_bound, st.empirical_error, st.robots_connected,
-                  st.error_probability));
+      fmt::format("{},{},{},{},{},{}\n", st.step, st.error_bound, st.empirical_error, st.robots_connected,
+                  st.error_probability, st.error_probability_halfwidth));
   for (const auto& r : rows)
     put(traj_, traj_bytes_,
         fmt::format("{},{},{},{},{},{}\n", r.step, r.robot, r.x_m, r.y_m, r.connected ? 1 : 0, r.power_db));

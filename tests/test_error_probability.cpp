@@ -113,26 +113,111 @@ TEST(FusedErrorProbability, NeverAboveTheBoundAtTheKeptSnrs) {
   }
 }
 
-TEST(FusedErrorProbability, CrowdedCellsGetTheBoundOfEq11) {
-  // More than kMaxExactTerms maps at a cell (a 32-robot team's crowded
-  // cells): the bound of eqs. 10-11, computed independently here; up to
-  // kMaxExactTerms, the exact value. Weak maps (S = 0.5) prune no pattern, so
-  // the exact sum would be 2^n patterns.
-  for (int n : {kMaxExactTerms, kMaxExactTerms + 1, 32, 64}) {
-    const double prior = 0.5, t = decision_threshold(prior);
-    std::vector<FusedTerm> terms;
-    double sum_log_b = 0;
+std::vector<PreparedTerm> prepared(const Case& c, double snr_min) {
+  const double t = decision_threshold(c.prior);
+  std::vector<PreparedTerm> out;
+  for (std::size_t i = 0; i < c.S.size(); ++i) {
+    const DetectionLogs d = detection_logs(c.S[i], t);
+    out.push_back({{d, c.snr[i]}, term_bounds(d, snr_min)});
+  }
+  return out;
+}
+
+TEST(FusedErrorProbability, TheGridMethodBracketsTheSumOverBitPatterns) {
+  // Up to kMaxExactTerms maps both methods apply: the grid's bracket must
+  // hold the exact sum (to its 1e-9), at the kept SNRs (22 dB and up, where
+  // the terms are nearly two atoms) and at low ones (0-6 dB: soft terms, the
+  // links' SNR-dependent distributions on the grid), at pi0 = 1/2 and others.
+  Rng rng(21, Purpose::sensing);
+  double widest = 0;
+  int free_cases = 0;
+  for (int k = 0; k < 600; ++k) {
+    const bool high = k % 2 == 0;
+    // (At low SNR the exact method's nested quadrature costs exponentially in
+    // n: 2 maps there.)
+    const int n = high ? 2 + static_cast<int>(rng.below(kMaxExactTerms - 1)) : 2;
+    Case c{{}, {}, k % 3 == 0 ? 0.5 : 0.1 + 0.8 * rng.uniform()};
+    const double snr_min = high ? 158.5 : 1.0;
     for (int i = 0; i < n; ++i) {
-      terms.push_back({detection_logs(0.5 + 0.01 * i, t), 200.0});
-      sum_log_b += log_bhattacharyya(terms.back().logs);
+      c.S.push_back(std::exp(7 * rng.uniform() - 3));  // 0.05 .. 55
+      c.snr.push_back(snr_min * std::exp(rng.uniform() * (high ? 3 : 1.4)));
     }
-    const auto r = fused_error_probability(terms, prior, t, 158.5);
-    if (n <= kMaxExactTerms) {
-      EXPECT_TRUE(r.exact) << n;
-      EXPECT_LE(r.p, std::exp(log_error_bound(prior, sum_log_b)) * (1 + 1e-12)) << n;
-    } else {
+    const double t = decision_threshold(c.prior);
+    const auto terms = prepared(c, snr_min);
+    const CellErrorProbability ex = prepared_error_probability(terms, c.prior, t);
+    const CellErrorProbability g = grid_error_probability(terms, c.prior, t);
+    ASSERT_TRUE(ex.exact);
+    EXPECT_FALSE(g.exact);
+    EXPECT_NEAR(g.p, ex.p, g.halfwidth + 2e-9) << "case " << k << " n " << n;
+    if (high) {
+      EXPECT_LE(g.halfwidth, 1e-9) << "case " << k;  // the grid reaches its tolerance
+    }
+    widest = std::max(widest, g.halfwidth);
+    free_cases += g.snr_free;
+    // The SNR-free result holds at any SNR >= snr_min: at 4x the links' SNR the same.
+    if (g.snr_free) {
+      Case c4 = c;
+      for (double& s : c4.snr) s *= 4;
+      EXPECT_NEAR(grid_error_probability(prepared(c4, snr_min), c.prior, t).p, g.p, 2 * g.halfwidth + 2e-9) << k;
+    }
+  }
+  std::printf("widest half-width %.3g, SNR-free in %d of 600\n", widest, free_cases);
+  EXPECT_GT(free_cases, 250);  // all the high-SNR cases, about
+}
+
+TEST(FusedErrorProbability, CrowdedCellsMatchAMonteCarloOfTheWholeChain) {
+  // Beyond kMaxExactTerms maps (a large team's crowded cells): the grid
+  // method against the whole chain, strong maps (S 4-40) and weak ones (S
+  // 0.5-1.1, whose sums crowd the threshold: the hardest case for a grid),
+  // at 22 dB and at low SNRs. Tolerance: 4 binomial SDs plus the half-width.
+  // The half-width each reaches is checked too (`widest`): at the kept SNRs
+  // the terms are nearly two atoms and the bracket closes to ~1e-8; at 0-3
+  // dB every term spreads over the grid, the work grows with the square of
+  // the bins and stops the refinement early (4096 bins for 64 maps).
+  struct Crowd {
+    int n;
+    double s0, ds, snr, prior, widest;
+  };
+  const std::vector<Crowd> crowds{{9, 0.5, 0.01, 200, 0.5, 1e-9},    {12, 4.0, 3.0, 158.5, 0.5, 1e-9},
+                                  {16, 0.5, 0.04, 2.0, 0.5, 1e-4},   {24, 1.0, 0.05, 158.5, 0.3, 1e-9},
+                                  {32, 0.5, 0.01, 200, 0.5, 1e-8},   {64, 0.5, 0.01, 200, 0.5, 1e-8},
+                                  {64, 0.05, 0.002, 1.0, 0.5, 5e-3}};
+  const long draws = 200000;
+  for (std::size_t k = 0; k < crowds.size(); ++k) {
+    const Crowd& w = crowds[k];
+    Case c{{}, {}, w.prior};
+    for (int i = 0; i < w.n; ++i) c.S.push_back(w.s0 + w.ds * i), c.snr.push_back(w.snr * (1 + 0.01 * i));
+    const double snr_min = w.snr;
+    const double t = decision_threshold(c.prior);
+    const CellErrorProbability g = grid_error_probability(prepared(c, snr_min), c.prior, t);
+    const double mc = monte_carlo(c, draws, 40 + k), sd = std::sqrt(g.p * (1 - g.p) / draws);
+    EXPECT_NEAR(mc, g.p, 4 * sd + g.halfwidth + 1e-6) << "crowd " << k;
+    EXPECT_LE(g.halfwidth, w.widest) << "crowd " << k;
+    std::printf("crowd %zu (n %d): grid %.6f +- %.2g, Monte Carlo %.6f (%.2f SD)\n", k, w.n, g.p, g.halfwidth, mc,
+                (mc - g.p) / sd);
+  }
+}
+
+TEST(FusedErrorProbability, CrowdedCellsStayBelowTheBoundOfEq11) {
+  // Eq. 10-11's bound holds for the exact value at the kept SNRs; the grid's
+  // lower end must not exceed it, at 9 to 64 maps. And its reports flag the
+  // method: exact = false, a half-width.
+  for (int n : {kMaxExactTerms + 1, 16, 32, 64}) {
+    for (double s0 : {0.5, 3.0, 20.0}) {
+      const double prior = 0.5, t = decision_threshold(prior);
+      std::vector<FusedTerm> terms;
+      double sum_log_b = 0;
+      for (int i = 0; i < n; ++i) {
+        terms.push_back({detection_logs(s0 + 0.01 * i, t), 200.0});
+        sum_log_b += log_bhattacharyya(terms.back().logs);
+      }
+      const auto r = fused_error_probability(terms, prior, t, 158.5);
       EXPECT_FALSE(r.exact) << n;
-      EXPECT_NEAR(r.p, std::exp(log_error_bound(prior, sum_log_b)), 1e-14) << n;
+      EXPECT_LE(r.p - r.halfwidth, std::exp(log_error_bound(prior, sum_log_b)) * (1 + 1e-12)) << n << " " << s0;
+      EXPECT_GT(r.p, 0) << n << " " << s0;
+      if (s0 >= 3) {
+        EXPECT_LE(r.halfwidth, 1e-8) << n << " " << s0;  // strong maps: the bracket closes
+      }
     }
   }
 }

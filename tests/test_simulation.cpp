@@ -50,7 +50,7 @@ TEST(Simulation, OutputsHaveTheContractColumns) {
   Scenario s = test::paper_scenario();
   s.steps = 5;
   const RunOutput a = run_to_files(s, "cols");
-  EXPECT_EQ(a.metrics.substr(0, a.metrics.find('\n')), "step,error_bound,empirical_error,robots_connected,error_probability");
+  EXPECT_EQ(a.metrics.substr(0, a.metrics.find('\n')), "step,error_bound,empirical_error,robots_connected,error_probability,error_probability_halfwidth");
   EXPECT_EQ(a.trajectories.substr(0, a.trajectories.find('\n')), "step,robot,x_m,y_m,connected,power_db");
   EXPECT_EQ(std::count(a.metrics.begin(), a.metrics.end(), '\n'), 1 + 5);
   EXPECT_EQ(std::count(a.trajectories.begin(), a.trajectories.end(), '\n'), 1 + 5 * 3);

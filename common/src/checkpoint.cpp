@@ -8,7 +8,7 @@
 namespace cas {
 namespace {
 
-constexpr std::string_view kMagic = "CASCKPT1";
+constexpr std::string_view kMagic = "CASCKPT2";
 // Far above any state the scenario ceiling allows; refuses absurd lengths
 // before allocating.
 constexpr std::uint64_t kMaxBytes = std::uint64_t{8} << 30;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
 #include "cas/fusion.hpp"
@@ -60,16 +61,245 @@ double p_above(const Gauss* g, int n, double t) {
     const double a = log_sub_exp(t + d.log_1m_pf, d.log_1m_pd) - log_sub_exp(d.log_pd, t + d.log_pf);
     return q_function((a - g->m) / g->s);
   }
-  const double fa = integrand(g, n, t, -kKappa), fm = integrand(g, n, t, 0.0), fb = integrand(g, n, t, kKappa);
-  const double whole = 2 * kKappa / 6 * (fa + 4 * fm + fb);
-  return std::clamp(simpson(g, n, t, -kKappa, kKappa, fa, fm, fb, whole, kQuadratureTol, 24), 0.0, 1.0);
+  // Over robot 0's a = m + s z: the others' probability is 1 where g_0(a) >
+  // t - (their least sum) and 0 where g_0(a) <= t - (their greatest), so
+  // the quadrature runs only between those two points (z_lo, z_hi) and the
+  // part above z_hi is a Gaussian tail in closed form. (Across the whole box
+  // the integrand would be nearly a step, which adaptive Simpson misses by a
+  // few 1e-9.)
+  double rest_lo = lo - term(*g->d, g->m - kKappa * g->s), rest_hi = hi - term(*g->d, g->m + kKappa * g->s);
+  const DetectionLogs& d0 = *g->d;
+  auto z_at = [&](double x) {  // z where g_0 = x, clipped to the box
+    const double top = d0.log_pd - d0.log_pf, bottom = d0.log_1m_pd - d0.log_1m_pf;
+    if (!(x > bottom)) return -kKappa;
+    if (!(x < top)) return kKappa;
+    const double a = log_sub_exp(x + d0.log_1m_pf, d0.log_1m_pd) - log_sub_exp(d0.log_pd, x + d0.log_pf);
+    return std::clamp((a - g->m) / g->s, -kKappa, kKappa);
+  };
+  const double z_lo = z_at(t - rest_hi), z_hi = z_at(t - rest_lo);
+  double p = q_function(z_hi) - q_function(kKappa);
+  if (z_hi > z_lo) {
+    const double zm = 0.5 * (z_lo + z_hi);
+    const double fa = integrand(g, n, t, z_lo), fm = integrand(g, n, t, zm), fb = integrand(g, n, t, z_hi);
+    const double whole = (z_hi - z_lo) / 6 * (fa + 4 * fm + fb);
+    p += simpson(g, n, t, z_lo, z_hi, fa, fm, fb, whole, kQuadratureTol, 24);
+  }
+  return std::clamp(p, 0.0, 1.0);
 }
 
 Gauss gauss_of(const FusedTerm& f, int bit) {
   const double m = 2 * f.snr, s = 2 * std::sqrt(f.snr);
   return {&f.logs, bit ? m : -m, s};
 }
+
+// The grid method. The fused sum S = sum_i g_i(a_i) is the exact log
+// likelihood ratio of everything the base station received at the cell
+// (eq. 9 is each link's exact LLR), so an outcome whose sum is S errs with
+// probability min(pi0 p1, (1 - pi0) p0) = (1 - pi0) p0 min(1, e^(S - t)),
+// p1, p0 its probabilities with and without a target. Each term's value is
+// binned on a grid of step h (bin k holds the values in [k h, (k + 1) h))
+// and the distribution of the binned sum convolved term by term, keeping in
+// each bin both hypotheses' masses and the least and greatest true sum of
+// the outcomes in it, exactly. A bin wholly on one side of t contributes its
+// error exactly; a bin across t is bounded by the identity above, so the
+// bracket's width is the mass of the bins across t times e^(their width) - 1
+// (second order). Where the links' SNR is left open (snr_free), a bit's value
+// is anywhere in the interval [lo_b, hi_b] eq. 9 can take over snr >=
+// snr_min; otherwise the link's own a ~ N(+-m, s) spreads it over bins by
+// the Gaussian CDF at the inverse of eq. 9. Bins decided whatever the
+// remaining terms add are folded in as soon as that is so, and bins below
+// 1e-24 under both hypotheses dropped (their error added to the upper end).
+struct Bracket {
+  double lo = 0, hi = 0;
+  void add(double m1, double m0, double s_lo, double s_hi, double prior, double t) {
+    const double a = prior * m1, b = (1 - prior) * m0;  // the error if "absent" / if "present"
+    if (s_lo > t) {
+      lo += b, hi += b;
+    } else if (s_hi <= t) {
+      lo += a, hi += a;
+    } else {
+      lo += std::max(b * std::exp(std::min(0.0, s_lo - t)), a * std::exp(std::min(0.0, t - s_hi)));
+      hi += std::min({a, b, b * std::exp(std::min(0.0, s_hi - t)), a * std::exp(std::min(0.0, t - s_lo))});
+    }
+  }
+};
+
+struct GridBin {
+  double m1, m0;  // probability with and without a target
+  double lo, hi;  // the range of the true values (+inf, -inf when empty)
+};
+struct GridEntry {
+  std::int64_t k;
+  GridBin v;
+};
+struct GridTerm {
+  std::vector<GridEntry> entries;  // by k, one per k
+  std::int64_t kmin = 0, kmax = 0;
+  double vmin = 0, vmax = 0;  // the range of the term's true value
+};
+
+constexpr double kGridDrop = 1e-24;
+constexpr double kGridFirstBins = 32, kGridMaxBins = 1 << 20;  // bins over the terms' extent
+constexpr double kGridTolerance = 1e-9;                        // the half-width sought
+constexpr std::int64_t kGridWork = 20'000'000;                 // bins x entries per bracket
+constexpr double kTailMass = 1.1285884059538425e-19;           // Q(9): a beyond m +- 9 s, per bit
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+void grid_term(const PreparedTerm& pt, double h, bool snr_free, GridTerm& out, double& tails) {
+  const TermBounds& p = pt.bounds;
+  const DetectionLogs& d = pt.term.logs;
+  out.entries.clear();
+  out.vmin = kInf, out.vmax = -kInf;
+  auto bin_of = [h](double v) { return static_cast<std::int64_t>(std::floor(v / h)); };
+  for (int b = 0; b < 2; ++b) {
+    if (p.w1[b] == 0 && p.w0[b] == 0) continue;
+    tails += 2 * kTailMass * std::max(p.w1[b], p.w0[b]);
+    if (snr_free) {
+      out.entries.push_back({bin_of(p.lo[b]), {p.w1[b], p.w0[b], p.lo[b], p.hi[b]}});
+      out.vmin = std::min(out.vmin, p.lo[b]), out.vmax = std::max(out.vmax, p.hi[b]);
+      continue;
+    }
+    const Gauss g = gauss_of(pt.term, b);
+    const double gl = term(d, g.m - kKappa * g.s), gu = term(d, g.m + kKappa * g.s);
+    out.vmin = std::min(out.vmin, gl), out.vmax = std::max(out.vmax, gu);
+    const std::int64_t k0 = bin_of(gl), k1 = bin_of(gu);
+    double below = 0;  // P(value below the bin | bit), from the box's lower end
+    for (std::int64_t k = k0; k <= k1; ++k) {
+      double next = 1;
+      const double x = static_cast<double>(k + 1) * h;
+      if (k < k1) {
+        // g(a) = x at a* = log(e^x (1 - pf) - (1 - pd)) - log(pd - e^x pf), x inside g's range.
+        const double a = log_sub_exp(x + d.log_1m_pf, d.log_1m_pd) - log_sub_exp(d.log_pd, x + d.log_pf);
+        next = 1 - q_function((a - g.m) / g.s);
+        if (!(next >= below)) next = below;  // monotone, and no NaN at g's limits
+      }
+      const double mass = next - below;
+      below = next;
+      if (mass > 0)
+        out.entries.push_back(
+            {k, {p.w1[b] * mass, p.w0[b] * mass, std::max(gl, static_cast<double>(k) * h), std::min(gu, x)}});
+    }
+  }
+  // In order of k (the two bits' may interleave), equal k merged.
+  std::sort(out.entries.begin(), out.entries.end(), [](const GridEntry& x, const GridEntry& y) { return x.k < y.k; });
+  std::size_t m = 0;
+  for (const GridEntry& e : out.entries) {
+    if (m > 0 && out.entries[m - 1].k == e.k) {
+      GridBin& v = out.entries[m - 1].v;
+      v.m1 += e.v.m1, v.m0 += e.v.m0, v.lo = std::min(v.lo, e.v.lo), v.hi = std::max(v.hi, e.v.hi);
+    } else {
+      out.entries[m++] = e;
+    }
+  }
+  out.entries.resize(m);
+  if (m == 0) out.entries.push_back({0, {0, 0, 0, 0}}), out.vmin = out.vmax = 0;
+  out.kmin = out.entries.front().k, out.kmax = out.entries.back().k;
+}
+
+struct GridResult {
+  double lo = 0, hi = 1;
+  std::int64_t work = 0;  // entries x live bins convolved
+};
+
+GridResult grid_bracket(const std::vector<PreparedTerm>& terms, double prior, double t, double h, bool snr_free) {
+  const std::size_t n = terms.size();
+  thread_local std::vector<GridTerm> gt;
+  gt.resize(n);
+  double tails = 0, scale = std::abs(t);
+  for (std::size_t i = 0; i < n; ++i) {
+    grid_term(terms[i], h, snr_free, gt[i], tails);
+    scale += std::max(std::abs(gt[i].vmin), std::abs(gt[i].vmax));
+  }
+  // The rounding of the sums of doubles, kept out of the decisions.
+  const double eps = 1e-13 * scale;
+  // rest_lo[i], rest_hi[i]: the range of the true sum of terms i..n-1.
+  thread_local std::vector<double> rest_lo, rest_hi;
+  rest_lo.assign(n + 1, 0.0), rest_hi.assign(n + 1, 0.0);
+  for (std::size_t i = n; i-- > 0;) rest_lo[i] = rest_lo[i + 1] + gt[i].vmin, rest_hi[i] = rest_hi[i + 1] + gt[i].vmax;
+
+  Bracket br;
+  GridResult out;
+  thread_local std::vector<GridBin> cur, next;
+  cur.assign(1, GridBin{1, 1, 0, 0});
+  std::ptrdiff_t first = 0, last = 0;  // the live bins, none when first > last
+  double dropped = 0;
+  for (std::size_t i = 0; i < n && first <= last; ++i) {
+    const GridTerm& g = gt[i];
+    const std::ptrdiff_t width = last - first + 1, grow = static_cast<std::ptrdiff_t>(g.kmax - g.kmin);
+    next.assign(static_cast<std::size_t>(width + grow), GridBin{0, 0, kInf, -kInf});
+    const GridBin* src = cur.data() + first;
+    for (const GridEntry& e : g.entries) {
+      GridBin* dst = next.data() + (e.k - g.kmin);
+      for (std::ptrdiff_t j = 0; j < width; ++j) {
+        const GridBin& x = src[j];
+        GridBin& y = dst[j];
+        y.m1 += e.v.m1 * x.m1, y.m0 += e.v.m0 * x.m0;
+        y.lo = std::min(y.lo, x.lo + e.v.lo), y.hi = std::max(y.hi, x.hi + e.v.hi);
+      }
+    }
+    out.work += static_cast<std::int64_t>(width) * static_cast<std::int64_t>(g.entries.size());
+    cur.swap(next);
+    first = 0, last = width + grow - 1;
+    // Fold in the bins decided whatever terms i+1.. add (at the top: present
+    // even if they all take their least value; at the bottom: absent even if
+    // they all take their greatest), and drop the negligible ones at the ends.
+    const double r_lo = rest_lo[i + 1], r_hi = rest_hi[i + 1];
+    auto settle = [&](const GridBin& b) {
+      if (b.m1 == 0 && b.m0 == 0) return true;
+      if (b.lo + r_lo > t + eps) return br.add(b.m1, b.m0, kInf, kInf, prior, t), true;
+      if (b.hi + r_hi <= t - eps) return br.add(b.m1, b.m0, -kInf, -kInf, prior, t), true;
+      if (std::max(b.m1, b.m0) < kGridDrop) return dropped += std::min(prior * b.m1, (1 - prior) * b.m0), true;
+      return false;
+    };
+    while (first <= last && settle(cur[static_cast<std::size_t>(last)])) --last;
+    while (first <= last && settle(cur[static_cast<std::size_t>(first)])) ++first;
+  }
+  for (std::ptrdiff_t j = first; j <= last; ++j) {
+    const GridBin& b = cur[static_cast<std::size_t>(j)];
+    if (b.m1 != 0 || b.m0 != 0) br.add(b.m1, b.m0, b.lo - eps, b.hi + eps, prior, t);
+  }
+  out.lo = std::clamp(br.lo, 0.0, 1.0);
+  out.hi = std::clamp(br.hi + dropped + tails, 0.0, 1.0);
+  return out;
+}
 }  // namespace
+
+CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& terms, double prior, double t) {
+  // The grid's extent: the sum of the terms' ranges (over snr >= snr_min).
+  double extent = 0, open = 0;
+  for (const PreparedTerm& pt : terms) {
+    const TermBounds& p = pt.bounds;
+    extent += std::max(p.hi[0], p.hi[1]) - std::min(p.lo[0], p.lo[1]);
+    open = std::max({open, p.hi[0] - p.lo[0], p.hi[1] - p.lo[1]});
+  }
+  if (!(extent > 0)) extent = 1;
+  CellErrorProbability out;
+  GridResult best;
+  // Each refinement multiplies the work by 4 with the SNR-free terms (two
+  // entries each) and by 16 with the links' distributions (spread over bins
+  // in proportion to the grid): refined while the next grid stays within
+  // kGridWork.
+  std::int64_t free_work = 0, snr_work = 0;
+  for (double bins = kGridFirstBins; bins <= kGridMaxBins; bins *= 4) {
+    const double h = extent / bins;
+    GridResult r = grid_bracket(terms, prior, t, h, true);
+    free_work = r.work;
+    bool free = true;
+    // Where the links' SNR leaves a term more open than a bin, the
+    // SNR-dependent distributions can narrow the bracket.
+    if (r.hi - r.lo > 2 * kGridTolerance && open > h && snr_work * 16 <= kGridWork) {
+      const GridResult s = grid_bracket(terms, prior, t, h, false);
+      snr_work = s.work;
+      if (s.hi - s.lo < r.hi - r.lo) r = s, free = false;
+    }
+    if (r.hi - r.lo < best.hi - best.lo) best = r, out.snr_free = free;
+    if (best.hi - best.lo <= 2 * kGridTolerance || free_work * 4 > kGridWork) break;
+  }
+  out.p = 0.5 * (best.lo + best.hi);
+  out.halfwidth = 0.5 * (best.hi - best.lo);
+  out.exact = false;
+  return out;
+}
 
 double fused_present_probability(const std::vector<FusedTerm>& terms, const std::vector<int>& bits, double t) {
   std::vector<Gauss> g;
@@ -101,9 +331,7 @@ CellErrorProbability fused_error_probability(const std::vector<FusedTerm>& terms
                                              double snr_min) {
   thread_local std::vector<PreparedTerm> prepared;
   prepared.clear();
-  // Beyond kMaxExactTerms the bounds are not used.
-  const bool exact = static_cast<int>(terms.size()) <= kMaxExactTerms;
-  for (const FusedTerm& f : terms) prepared.push_back({f, exact ? term_bounds(f.logs, snr_min) : TermBounds{}});
+  for (const FusedTerm& f : terms) prepared.push_back({f, term_bounds(f.logs, snr_min)});
   return prepared_error_probability(prepared, prior, t);
 }
 
@@ -115,19 +343,9 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
     return out;
   }
   // The sum over bit patterns is exponential in the number of maps fused at
-  // the cell: beyond kMaxExactTerms (a large team's crowded cells) the cell
-  // gets the s = 1/2 bound of eqs. 10-11 instead, which does not depend on
-  // the links (README, "The exact error probability").
-  if (n > kMaxExactTerms) {
-    double log_b = 0.5 * (std::log(prior) + std::log1p(-prior));
-    for (const PreparedTerm& f : terms) {
-      const DetectionLogs& d = f.term.logs;
-      log_b += log_add_exp(0.5 * (d.log_pd + d.log_pf), 0.5 * (d.log_1m_pd + d.log_1m_pf));
-    }
-    out.p = std::clamp(std::exp(log_b), 0.0, 1.0);
-    out.exact = false;
-    return out;
-  }
+  // the cell: beyond kMaxExactTerms (a large team's crowded cells) the
+  // distribution of the fused sum is convolved on a grid instead.
+  if (n > kMaxExactTerms) return grid_error_probability(terms, prior, t);
   if (n == 1) {
     // One robot (most cells): the fused decision is the robot's bit whenever
     // g(a_min) > t >= g(-a_min), and the error is that of eq. 8.

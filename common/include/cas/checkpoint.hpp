@@ -6,7 +6,7 @@
 // being half-used.
 //
 // Layout (host byte order; all integers fixed width):
-//   "CASCKPT1"            8 bytes, the magic and the format version
+//   "CASCKPT2"            8 bytes, the magic and the format version
 //   u32 n, n bytes        the node ("robot_1", "base_station")
 //   u32 n, n bytes        the run id (cas::run_id)
 //   u32                   the step the state is from

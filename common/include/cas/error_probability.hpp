@@ -13,9 +13,21 @@
 // (kappa = 9) exceeds t the decision is "present" there, if the sum at the
 // upper corner does not it is "absent"; otherwise it is computed exactly (one
 // robot: Q at the inverse of eq. 9 in closed form; more: an adaptive Simpson
-// integral over one robot's a of the others' probability, recursively).
+// integral over one robot's a of the others' probability, recursively, only
+// between the two points where the others' probability leaves 0 and reaches
+// 1, the part above in closed form).
 // Absolute error per cell below 1e-9 (the box's tails: n Q(9) < 1e-18 per
 // robot; the dropped patterns; the quadrature's tolerance 1e-10 per level).
+//
+// Beyond kMaxExactTerms maps (a large team's crowded cells) the 2^n patterns
+// are too many: the distribution of the fused sum is convolved on a grid
+// instead, and the result is the middle of a rigorous bracket whose
+// half-width is returned (error_probability.cpp, "The grid method"). The grid
+// is refined (64 to 2^20 bins over the terms' extent) until the half-width is
+// at most 1e-9, or until the next grid would cost more than 2e7 bin-entry
+// products; then it is what the grid achieved (~1e-8 at the kept SNRs of 22
+// dB and up, up to ~3e-3 for 64 weak maps on 0 dB links), and the base
+// station reports the spatial average of the half-widths.
 //
 // Every link the base station keeps has snr >= snr_min (the threshold of eq.
 // 2). When every pattern is decided by the intervals g_i can take over all
@@ -38,11 +50,14 @@ struct FusedTerm {
 struct CellErrorProbability {
   double p = 0;
   bool snr_free = true;
-  bool exact = true;  // false: more than kMaxExactTerms maps, p is the bound of eq. 11
+  // false: more than kMaxExactTerms maps, p from the grid method, within
+  // +-halfwidth of the exact value (a rigorous bracket).
+  bool exact = true;
+  double halfwidth = 0;
 };
 
-// Cells where more maps than this are fused get the bound of eqs. 10-11
-// (the exact sum over bit patterns is exponential in their number).
+// Up to this many maps fused at a cell the error probability is the sum
+// over their bit patterns (2^n of them); beyond, the grid method.
 inline constexpr int kMaxExactTerms = 8;
 
 // `terms` in robot-id order (the fusion's summation order); t = log((1 - pi0) / pi0).
@@ -66,6 +81,11 @@ struct PreparedTerm {
 // fused_error_probability with every term's bounds given (the same result,
 // bit for bit).
 CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>& terms, double prior, double t);
+
+// The grid method that prepared_error_probability uses beyond kMaxExactTerms
+// maps (any number of them), exposed for the tests: p is the middle of a
+// rigorous bracket of the exact value, halfwidth its half-width.
+CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& terms, double prior, double t);
 
 // P(sum_i g_i(a_i) > t) for fixed bits u_i (a_i ~ N(+-2 snr_i, 4 snr_i)):
 // exposed for the tests.
