@@ -198,6 +198,28 @@ TEST(FusedErrorProbability, CrowdedCellsMatchAMonteCarloOfTheWholeChain) {
   }
 }
 
+TEST(FusedErrorProbability, SoftLinksOfThreeOrMoreMapsGoToTheGrid) {
+  // With a low SNR threshold (0 dB) some bit patterns are left undecided by
+  // the box; for 3+ maps their nested quadrature would cost exponentially
+  // (8 maps: hours), so such a cell goes to the grid method: it returns at
+  // once, flagged, and agrees with the whole chain's Monte Carlo.
+  for (int n : {3, 5, 8}) {
+    Case c{{}, {}, 0.5};
+    for (int i = 0; i < n; ++i) c.S.push_back(2.0 + 1.5 * i), c.snr.push_back(1.0 + 0.3 * i);
+    const double t = decision_threshold(c.prior);
+    std::vector<FusedTerm> terms;
+    for (std::size_t i = 0; i < c.S.size(); ++i) terms.push_back({detection_logs(c.S[i], t), c.snr[i]});
+    const CellErrorProbability r = fused_error_probability(terms, c.prior, t, 1.0);
+    EXPECT_FALSE(r.exact) << n;
+    EXPECT_FALSE(r.snr_free) << n;
+    const long draws = 200000;
+    const double mc = monte_carlo(c, draws, 70 + n), sd = std::sqrt(r.p * (1 - r.p) / draws);
+    EXPECT_NEAR(mc, r.p, 4 * sd + r.halfwidth) << n;
+    EXPECT_LE(r.halfwidth, 1e-5) << n;
+    std::printf("%d soft maps: grid %.6f +- %.2g, Monte Carlo %.6f (%.2f SD)\n", n, r.p, r.halfwidth, mc, (mc - r.p) / sd);
+  }
+}
+
 TEST(FusedErrorProbability, CrowdedCellsStayBelowTheBoundOfEq11) {
   // Eq. 10-11's bound holds for the exact value at the kept SNRs; the grid's
   // lower end must not exceed it, at 9 to 64 maps. And its reports flag the

@@ -12,6 +12,10 @@ namespace {
 constexpr double kKappa = 9.0;           // box half-width in standard deviations
 constexpr double kDropPattern = 1e-18;   // patterns less likely than this under both hypotheses
 constexpr double kQuadratureTol = 1e-10;
+// Patterns left undecided by the box (links near the SNR threshold of low
+// thresholds) are integrated for up to this many maps; beyond, the nested
+// quadrature would cost exponentially and the cell goes to the grid method.
+constexpr int kMaxQuadratureTerms = 2;
 constexpr double kInvSqrt2Pi = 0.39894228040143267794;
 
 // Eq. 9 at a, with the fusion's own function (so ties and saturation agree
@@ -264,7 +268,21 @@ GridResult grid_bracket(const std::vector<PreparedTerm>& terms, double prior, do
 }
 }  // namespace
 
-CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& terms, double prior, double t) {
+CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& all, double prior, double t) {
+  // A map with pi_d = pi_f at the cell (no information: S = 0) adds exactly 0
+  // to the fused sum whatever it received; left out.
+  thread_local std::vector<PreparedTerm> terms;
+  terms.clear();
+  for (const PreparedTerm& pt : all) {
+    const DetectionLogs& d = pt.term.logs;
+    if (!(d.log_pd == d.log_pf && d.log_1m_pd == d.log_1m_pf)) terms.push_back(pt);
+  }
+  if (terms.empty()) {
+    CellErrorProbability out;
+    out.p = 0.0 > t ? 1 - prior : prior;  // the prior's decision
+    out.exact = false;
+    return out;
+  }
   // The grid's extent: the sum of the terms' ranges (over snr >= snr_min).
   double extent = 0, open = 0;
   for (const PreparedTerm& pt : terms) {
@@ -381,14 +399,18 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
     int i;
     double w1, w0, lo, hi;
   };
+  bool soft = false;
   auto visit = [&](auto&& self, const Frame& f) -> void {
-    if (f.w1 < kDropPattern && f.w0 < kDropPattern) return;
+    if (soft || (f.w1 < kDropPattern && f.w0 < kDropPattern)) return;
     if (f.i == n) {
       double present;
       if (f.lo > t) {
         present = 1;
       } else if (f.hi <= t) {
         present = 0;
+      } else if (n > kMaxQuadratureTerms) {
+        soft = true;  // nested quadrature over 3+ robots costs exponentially: the grid instead
+        return;
       } else {
         out.snr_free = false;
         thread_local std::vector<Gauss> g;
@@ -406,6 +428,7 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
     }
   };
   visit(visit, Frame{0, 1.0, 1.0, 0.0, 0.0});
+  if (soft) return grid_error_probability(terms, prior, t);
   out.p = std::clamp(err, 0.0, 1.0);
   return out;
 }

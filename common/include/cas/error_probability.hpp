@@ -13,9 +13,10 @@
 // (kappa = 9) exceeds t the decision is "present" there, if the sum at the
 // upper corner does not it is "absent"; otherwise it is computed exactly (one
 // robot: Q at the inverse of eq. 9 in closed form; more: an adaptive Simpson
-// integral over one robot's a of the others' probability, recursively, only
-// between the two points where the others' probability leaves 0 and reaches
-// 1, the part above in closed form).
+// integral over one robot's a of the other's probability, only between the
+// two points where that probability leaves 0 and reaches 1, the part above in
+// closed form; a cell of 3+ maps with such a pattern, whose nested quadrature
+// would cost exponentially, goes to the grid method below).
 // Absolute error per cell below 1e-9 (the box's tails: n Q(9) < 1e-18 per
 // robot; the dropped patterns; the quadrature's tolerance 1e-10 per level).
 //
