@@ -220,6 +220,27 @@ TEST(FusedErrorProbability, SoftLinksOfThreeOrMoreMapsGoToTheGrid) {
   }
 }
 
+TEST(FusedErrorProbability, ExtremeInformationAndPriorsStayInRange) {
+  // S from 0 (pi_d = pi_f: NaN term bounds away from pi0 = 1/2) to 1e12
+  // (log(1 - pi_d) ~ -1e11), priors from 1e-6 to 1 - 1e-6, 1 to 16 maps,
+  // links at 0 and 22 dB: a probability in [0, 1] with a finite half-width,
+  // at once (the sanitizer build runs this too: no undefined conversion).
+  Rng rng(3, Purpose::sensing);
+  const double info[] = {0.0, 1e-300, 1e-12, 1e-3, 1.0, 1e3, 1e6, 1e12};
+  const double priors[] = {0.5, 1e-6, 1 - 1e-6, 0.3};
+  for (int k = 0; k < 400; ++k) {
+    const int n = 1 + static_cast<int>(rng.below(16));
+    const double prior = priors[k % 4], t = decision_threshold(prior), snr_min = k % 2 ? 158.5 : 1.0;
+    std::vector<FusedTerm> terms;
+    for (int i = 0; i < n; ++i) terms.push_back({detection_logs(info[rng.below(8)], t), snr_min * (1 + rng.uniform())});
+    const CellErrorProbability r = fused_error_probability(terms, prior, t, snr_min);
+    EXPECT_GE(r.p, 0.0) << k;
+    EXPECT_LE(r.p, 1.0) << k;
+    EXPECT_GE(r.halfwidth, 0.0) << k;
+    EXPECT_LE(r.halfwidth, 0.5) << k;
+  }
+}
+
 TEST(FusedErrorProbability, CrowdedCellsStayBelowTheBoundOfEq11) {
   // Eq. 10-11's bound holds for the exact value at the kept SNRs; the grid's
   // lower end must not exceed it, at 9 to 64 maps. And its reports flag the
