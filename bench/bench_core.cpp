@@ -5,6 +5,7 @@
 #include "cas/channel.hpp"
 #include "cas/config.hpp"
 #include "cas/detection.hpp"
+#include "cas/error_probability.hpp"
 #include "cas/estimator.hpp"
 #include "cas/predictor.hpp"
 #include "cas/rng.hpp"
@@ -227,5 +228,29 @@ void BM_InformationExact(benchmark::State& state) {
 BENCHMARK(BM_InformationExact);
 
 }  // namespace
+
+// The error probability of one crowded cell (n maps, beyond the pattern
+// sum's 8: the grid method) at 22 dB, strong maps (S 3-9) and weak ones (S
+// 0.5-0.8, whose sums crowd the threshold).
+void crowded_cell(benchmark::State& state, double s0, double ds) {
+  const int n = static_cast<int>(state.range(0));
+  const double prior = 0.5, t = cas::decision_threshold(prior), snr_min = 158.5;
+  std::vector<cas::PreparedTerm> terms;
+  for (int i = 0; i < n; ++i) {
+    const cas::DetectionLogs d = cas::detection_logs(s0 + ds * i / n, t);
+    terms.push_back({{d, 200.0 + i}, cas::term_bounds(d, snr_min)});
+  }
+  double hw = 0;
+  for (auto _ : state) {
+    const cas::CellErrorProbability r = cas::prepared_error_probability(terms, prior, t);
+    benchmark::DoNotOptimize(r.p);
+    hw = r.halfwidth;
+  }
+  state.counters["halfwidth"] = hw;
+}
+void BM_CrowdedCellStrong(benchmark::State& state) { crowded_cell(state, 3.0, 6.0); }
+void BM_CrowdedCellWeak(benchmark::State& state) { crowded_cell(state, 0.5, 0.3); }
+BENCHMARK(BM_CrowdedCellStrong)->Arg(9)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_CrowdedCellWeak)->Arg(9)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMicrosecond);
 
 BENCHMARK_MAIN();

@@ -144,8 +144,8 @@ struct GridTerm {
 
 constexpr double kGridDrop = 1e-24;
 constexpr double kGridFirstBins = 32, kGridMaxBins = 1 << 20;  // bins over the terms' extent
-constexpr double kGridTolerance = 1e-9;                        // the half-width sought
-constexpr std::int64_t kGridWork = 20'000'000;                 // bins x entries per bracket
+constexpr double kGridTolerance = 1e-8;                        // the half-width sought
+constexpr std::int64_t kGridWork = 5'000'000;                 // bins x entries per bracket
 constexpr double kTailMass = 1.1285884059538425e-19;           // Q(9): a beyond m +- 9 s, per bit
 constexpr double kInf = std::numeric_limits<double>::infinity();
 

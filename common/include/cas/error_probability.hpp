@@ -25,9 +25,9 @@
 // instead, and the result is the middle of a rigorous bracket whose
 // half-width is returned (error_probability.cpp, "The grid method"). The grid
 // is refined (64 to 2^20 bins over the terms' extent) until the half-width is
-// at most 1e-9, or until the next grid would cost more than 2e7 bin-entry
-// products; then it is what the grid achieved (~1e-8 at the kept SNRs of 22
-// dB and up, up to ~3e-3 for 64 weak maps on 0 dB links), and the base
+// at most 1e-8, or until the next grid would cost more than 5e6 bin-entry
+// products; then it is what the grid achieved (up to ~6e-8 at the kept SNRs
+// of 22 dB and up, up to ~1e-2 for 64 weak maps on 0 dB links), and the base
 // station reports the spatial average of the half-widths.
 //
 // Every link the base station keeps has snr >= snr_min (the threshold of eq.

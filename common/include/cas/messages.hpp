@@ -91,8 +91,8 @@ struct StepStatus {
   // The spatial average of the fused decision's exact error probability
   // (error_probability.hpp). Written to metrics.csv; not on the wire.
   double error_probability = 0.0;
-  // Its accuracy: the spatial average of each cell's half-width (0 on cells
-  // of at most kMaxExactTerms maps; the grid method's beyond).
+  // Its accuracy: the spatial average of each cell's half-width (0 where
+  // the sum over bit patterns applies; the grid method's elsewhere).
   double error_probability_halfwidth = 0.0;
 };
 
