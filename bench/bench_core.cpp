@@ -130,10 +130,11 @@ BENCHMARK(BM_PaperRun)->Unit(benchmark::kMillisecond);
 // connectivity weight of 10): a whole paper step (sense, transmit, fuse, and
 // every robot's plan), after `warm-up` steps; per_robot is the step's time
 // over the robots, an upper bound on one robot's planning.
-void BM_HorizonPaperStep(benchmark::State& state) {
+void horizon_paper_step(benchmark::State& state, const char* objective) {
   cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
   s.planner.strategy = "horizon";
   s.planner.horizon.connect_weight = 10;
+  s.planner.horizon.objective = objective;
   s.steps = 100000;  // the steps left stay many: the search keeps its full depth
   cas::Simulation sim(s);
   for (int k = 0; k < state.range(0); ++k) sim.step();
@@ -141,7 +142,11 @@ void BM_HorizonPaperStep(benchmark::State& state) {
   state.counters["per_robot"] = benchmark::Counter(static_cast<double>(state.iterations() * s.robots.size()),
                                                       benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
+void BM_HorizonPaperStep(benchmark::State& state) { horizon_paper_step(state, "bound"); }
+// The same planning for the exact error probability (planner.horizon.objective).
+void BM_HorizonPaperStepExact(benchmark::State& state) { horizon_paper_step(state, "error_probability"); }
 BENCHMARK(BM_HorizonPaperStep)->Arg(20)->Arg(100)->Unit(benchmark::kMillisecond)->Iterations(50);
+BENCHMARK(BM_HorizonPaperStepExact)->Arg(20)->Arg(100)->Unit(benchmark::kMillisecond)->Iterations(50);
 
 // The paper scenario, 150 steps, with the horizon planner (setup included).
 void BM_HorizonPaperRun(benchmark::State& state) {

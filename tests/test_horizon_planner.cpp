@@ -92,7 +92,8 @@ struct Tiny {
   double p_th = 0;
   double lambda_of(Cell c) const { return 0.05 + 0.9 * ((c * 37u) % 101u) / 101.0; }
 
-  explicit Tiny(bool share) {
+  explicit Tiny(bool share, const std::string& objective = "bound") {
+    s.planner.horizon.objective = objective;
     s.workspace = {6.0, 6.0, 0.5};
     s.base_station.position_m = {0.25, 0.25};
     s.robots = {{{1.0, 1.0}}, {{5.0, 5.0}}};
@@ -151,7 +152,11 @@ struct Tiny {
   }
 
   // Everything below recomputes the model from its definition, on the whole grid.
-  double e(double x) const { return std::exp(-information(x, decision_threshold(s.prior))); }
+  double e(double x) const {
+    if (s.planner.horizon.objective == "error_probability")
+      return local_error_probability(x, s.prior) / local_error_probability(0.0, s.prior);
+    return std::exp(-information(x, decision_threshold(s.prior)));
+  }
   void sense(std::vector<double>& m, Cell pose) const {
     SensingModel(s.sensing, grid).for_each(grid, pose, [&](Cell c, const DiskCell& dc) { m[c] += dc.weight; });
   }
@@ -219,13 +224,14 @@ void enumerate(const Tiny& w, const HorizonPlanner& p, int depth, std::vector<Ce
       path.push_back(w.grid.index(x + m.dx, y + m.dy)), enumerate(w, p, depth, path, f), path.pop_back();
 }
 
-class HorizonBruteForce : public ::testing::TestWithParam<bool> {};
+// (shared measurements, the objective)
+class HorizonBruteForce : public ::testing::TestWithParam<std::tuple<bool, std::string>> {};
 
 // With a beam wider than the tree the search is exhaustive: its value is the
 // brute-force maximum of the model recomputed from its definition (tolerance:
 // the information table's 1e-9 error), and its first move starts a maximiser.
 TEST_P(HorizonBruteForce, ExhaustiveSearchFindsTheBruteForceOptimum) {
-  const Tiny w(GetParam());
+  const Tiny w(std::get<0>(GetParam()), std::get<1>(GetParam()));
   HorizonPlanner p(w.s, w.grid, 0);
   ASSERT_EQ(p.expansion_moves().size(), 5u);
   w.feed(p);
@@ -248,7 +254,7 @@ TEST_P(HorizonBruteForce, ExhaustiveSearchFindsTheBruteForceOptimum) {
 
 // A narrow beam may miss the optimum, but the value it reports is its path's.
 TEST_P(HorizonBruteForce, NarrowBeamReportsItsPathsValue) {
-  Tiny w(GetParam());
+  Tiny w(std::get<0>(GetParam()), std::get<1>(GetParam()));
   w.s.planner.horizon.beam_width = 3;
   HorizonPlanner p(w.s, w.grid, 0);
   w.feed(p);
@@ -260,7 +266,8 @@ TEST_P(HorizonBruteForce, NarrowBeamReportsItsPathsValue) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(SharedOrNot, HorizonBruteForce, ::testing::Bool());
+INSTANTIATE_TEST_SUITE_P(SharedOrNotByObjective, HorizonBruteForce,
+                         ::testing::Combine(::testing::Bool(), ::testing::Values("bound", "error_probability")));
 
 // The value of the chosen path against a Monte Carlo of the same model: keeps
 // drawn per path step, connected from d + r on; what the base station has at
@@ -311,10 +318,30 @@ TEST(HorizonPlanner, KnowsMeasuredCellsTerritoryAndTheWayBack) {
   EXPECT_NEAR(p.error_term()(10.0), w.e(10.0), 1e-9);
 }
 
+// The exact-error objective's per-map factor: e(0) = 1, decreasing, eq. 8's
+// P_e(S) / P_e(0) to 5e-9 through the table (sampled off its knots, at
+// several priors) and beyond it; e(25) = 2 Q(2.5) = 0.0124 at pi0 = 1/2.
+TEST(HorizonPlanner, LocalErrorTermIsEq8Normalised) {
+  for (double prior : {0.5, 0.2, 0.9, 0.01}) {
+    const LocalErrorTerm e(prior);
+    EXPECT_NEAR(e(0.0), 1.0, 1e-15) << prior;
+    const double p0 = local_error_probability(0.0, prior);
+    double worst = 0, last = 2;
+    for (double S = 0; S < 5000; S += (S < 4 ? 0.0013 : S < 100 ? 0.071 : 3.7)) {
+      const double v = e(S);
+      worst = std::max(worst, std::abs(v - local_error_probability(S, prior) / p0));
+      EXPECT_LE(v, last + 1e-12) << prior << " " << S;
+      last = v;
+    }
+    EXPECT_LT(worst, 5e-9) << prior;  // 2.6e-9 at pi0 = 0.2, where P_e is steep near S = 0
+  }
+  EXPECT_NEAR(LocalErrorTerm(0.5)(25.0), 2 * q_function(2.5), 1e-10);
+}
+
 TEST(HorizonPlanner, SettingsAreValidatedByKey) {
   for (const char* bad : {"planner.horizon.steps=0", "planner.horizon.steps=17", "planner.horizon.beam_width=0",
                           "planner.horizon.branching=0", "planner.horizon.connect_weight=-1",
-                          "planner.horizon.territory_weight=1.5"}) {
+                          "planner.horizon.territory_weight=1.5", "planner.horizon.objective=exact"}) {
     const std::string key = std::string(bad).substr(0, std::string(bad).find('='));
     try {
       parse_scenario("", "test", {bad});

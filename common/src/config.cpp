@@ -533,6 +533,8 @@ void validate(const Scenario& s, const Origins& o, const ResourceLimits& limits)
     o.fail("planner.horizon.connect_weight", "must be finite and >= 0");
   if (!(h.final_weight >= 0) || !std::isfinite(h.final_weight))
     o.fail("planner.horizon.final_weight", "must be finite and >= 0");
+  if (h.objective != "bound" && h.objective != "error_probability")
+    o.fail("planner.horizon.objective", "unknown objective '" + h.objective + "' (known: bound, error_probability)");
   if (!(h.territory_weight >= 0 && h.territory_weight <= 1))
     o.fail("planner.horizon.territory_weight", "must be in [0, 1]");
   if (s.planner.strategy == "lawnmower") {

@@ -9,6 +9,28 @@
 
 namespace cas {
 
+LocalErrorTerm::LocalErrorTerm(double prior) : prior_(prior), p0_(local_error_probability(0.0, prior)) {
+  // e(u^2) and its derivative in u: P_e = pi0 (1 - Q(x_d)) + (1 - pi0) Q(x_f)
+  // with x_d = t / u - u / 2, x_f = t / u + u / 2 (eq. 7), so dP_e/du =
+  // -pi0 phi(x_d) (t / u^2 + 1/2) + (1 - pi0) phi(x_f) (t / u^2 - 1/2); at u = 0
+  // the limit is -phi(0) / 2 for t = 0 and 0 otherwise.
+  constexpr double kInvSqrt2Pi = 0.39894228040143267794;
+  const double t = decision_threshold(prior);
+  auto phi = [](double x) { return kInvSqrt2Pi * std::exp(-0.5 * x * x); };
+  auto slope = [&](double u) {
+    if (u == 0) return t == 0 ? -0.5 * phi(0.0) / p0_ : 0.0;
+    const double xd = t / u - u / 2, xf = t / u + u / 2, tu = t / (u * u);
+    return (-prior * phi(xd) * (tu + 0.5) + (1 - prior) * phi(xf) * (tu - 0.5)) / p0_;
+  };
+  cubic_.resize(kIntervals);
+  const double h = 1.0 / kPerUnit;
+  for (int k = 0; k < kIntervals; ++k) {
+    const double a = k * h, b = (k + 1) * h;
+    const double va = exact(a * a), vb = exact(b * b), da = slope(a) * h, db = slope(b) * h;
+    cubic_[static_cast<std::size_t>(k)] = {va, da, 3 * (vb - va) - 2 * da - db, 2 * (va - vb) + da + db};
+  }
+}
+
 double expected_delivered_steps(const double* lambda, int d, int h, int T, long long return_steps) {
   double sum = 0.0, none = 1.0;  // none = N_{h,t}: no map kept in [h, t]
   for (int t = h; t <= d; ++t) {
@@ -35,7 +57,9 @@ HorizonPlanner::HorizonPlanner(const Scenario& s, const Grid& g, std::uint32_t r
       d_max_m_(s.motion.d_max_m),
       power_threshold_db_(LinkModel(s.channel).power_threshold_db()),
       base_m_(s.base_station.position_m),
-      error_(std::make_unique<BhattacharyyaTerm>(InformationTable::shared(decision_threshold(s.prior)))),
+      error_(s.planner.horizon.objective == "error_probability"
+                 ? std::unique_ptr<MapErrorTerm>(std::make_unique<LocalErrorTerm>(s.prior))
+                 : std::make_unique<BhattacharyyaTerm>(InformationTable::shared(decision_threshold(s.prior)))),
       disk_(SensingModel(s.sensing, g).disk()),
       measured_(g.size(), -1) {
   if (cfg_.steps < 1 || cfg_.steps > kMaxDepth) throw std::invalid_argument("planner.horizon.steps must be in 1..16");

@@ -32,6 +32,13 @@ case "$case_name" in
       --build-dir "$build" >/dev/null
     same "$work/sim" "$work/dds"
     [ "$(json "$work/dds/summary.json" "['strategy']")" = horizon ] || fail "not the horizon planner"
+    # ... and planning for the exact error probability instead of the bound.
+    set_h+=(--set planner.horizon.objective=error_probability)
+    sim --scenario "$paper" --seed 3 "${set_h[@]}" --out "$work/sim_exact"
+    "$src/scripts/run_local.sh" "$paper" --seed 3 "${set_h[@]}" --domain 201 --out "$work/dds_exact" \
+      --build-dir "$build" >/dev/null
+    same "$work/sim_exact" "$work/dds_exact"
+    cmp -s "$work/sim/trajectories.csv" "$work/sim_exact/trajectories.csv" && fail "the objective changed nothing"
     ;;
   corner)
     sim --scenario "$corner" --seed 11 --out "$work/sim"

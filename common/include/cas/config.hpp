@@ -115,6 +115,10 @@ struct HorizonConfig {
   double connect_weight = 0.0;    // value of an expected connected step, in cells of error factor (>= 0)
   double territory_weight = 0.5;  // weight of cells nearer another robot's start, in [0, 1]
   double final_weight = 0.0;      // weight of the final bound beside the time-averaged one (>= 0)
+  // The base station's error the planner reduces: "bound" (eq. 11, the
+  // factor B(S) = e^-I(S)) or "error_probability" (the exact error of the
+  // fused decision, per map eq. 8's P_e(S) / P_e(0)).
+  std::string objective = "bound";
   template <class A> void visit(A& a) {
     a("steps", steps);
     a("beam_width", beam_width);
@@ -122,6 +126,7 @@ struct HorizonConfig {
     a("connect_weight", connect_weight);
     a("territory_weight", territory_weight);
     a("final_weight", final_weight);
+    a("objective", objective);
   }
 };
 

@@ -20,8 +20,9 @@
 // channel is static), T the steps left, and r_d the steps from c_d to the
 // nearest cell known to be connected (after the horizon the robot is assumed
 // to head there; the base station's position while none is known). e(S) is
-// the robot's per-cell error factor (MapErrorTerm: the bound's B today; the
-// exact error probability can be plugged in there), F(c) what the robot knows
+// the robot's per-cell error factor (MapErrorTerm, planner.horizon.objective:
+// the bound's B, or eq. 8's exact error of a lone map normalised, LocalErrorTerm),
+// F(c) what the robot knows
 // of the others: territory_weight for cells nearer another robot's start, and
 // e(S_others(c)) from the others' poses when measurements are shared (their
 // information pooled into one sum: I is concave, so this overestimates the
@@ -70,6 +71,35 @@ class BhattacharyyaTerm final : public MapErrorTerm {
 
  private:
   std::shared_ptr<const InformationTable> table_;
+};
+
+// The exact error probability's analogue: a map alone at a cell, on a link
+// the base station keeps (>= 22 dB in the paper, where the link flips no bit),
+// errs with eq. 8's P_e(S) = pi0 (1 - pi_d) + (1 - pi0) pi_f; e(S) = P_e(S) /
+// P_e(0). (Where several maps overlap the fused error is not a product of
+// per-map factors; the planner weighs the others' by the same e, as it does
+// for the bound.) It falls much faster than B: e(25) = 0.012 at pi0 = 1/2,
+// B(25) = 0.16. By cubic Hermite interpolation in u = sqrt(S) (P_e has a
+// sqrt(S) cusp at 0), 64 intervals per unit of u up to S = 4096, the formula
+// beyond: absolute error below 5e-9 (tested), a lookup a few times cheaper
+// than the two erfc of the formula.
+class LocalErrorTerm final : public MapErrorTerm {
+ public:
+  explicit LocalErrorTerm(double prior);
+  double operator()(double S) const override {
+    const double u = std::sqrt(S) * kPerUnit;
+    if (!(u < kIntervals)) return exact(S);
+    const int k = static_cast<int>(u);
+    const double f = u - k;
+    const auto& c = cubic_[static_cast<std::size_t>(k)];
+    return c[0] + f * (c[1] + f * (c[2] + f * c[3]));
+  }
+  double exact(double S) const { return local_error_probability(S, prior_) / p0_; }
+
+ private:
+  static constexpr int kPerUnit = 64, kIntervals = 64 * 64;  // u up to 64: S up to 4096
+  double prior_, p0_;
+  std::vector<std::array<double, 4>> cubic_;
 };
 
 // E_h above: the expected number of the steps h..T (1-based, relative to the
