@@ -474,6 +474,11 @@ def fig5_error(metrics, summary, args, outdir, written):
     if "error_probability" in metrics:
         ax.plot(st, metrics["error_probability"][o], color=OKABE_ITO[1], lw=1.8, ls="-.",
                 label="exact error probability of the fused decision, spatial average")
+        hw = metrics.get("error_probability_halfwidth")
+        if hw is not None and float(np.max(hw[o])) > 1e-6:  # the grid method's accuracy, where visible
+            p = metrics["error_probability"][o]
+            ax.fill_between(st, np.maximum(p - hw[o], 0.0), p + hw[o], color=OKABE_ITO[1], alpha=0.25, lw=0,
+                            label="its accuracy (± error_probability_halfwidth)")
     ax.plot(st, metrics["empirical_error"][o], color=OKABE_ITO[5], lw=1.6, ls="--",
             label="empirical error (misclassified fraction of cells)")
     if args.logy:
@@ -571,6 +576,8 @@ def main(argv=None):
     columns = ["step", "error_bound", "empirical_error", "robots_connected"]
     if metrics_has_column(mpath, "error_probability"):  # results written before the column existed lack it
         columns.append("error_probability")
+    if metrics_has_column(mpath, "error_probability_halfwidth"):
+        columns.append("error_probability_halfwidth")
     metrics = read_csv(mpath, columns, integer=("step", "robots_connected"))
     traj = read_csv(tpath, ["step", "robot", "x_m", "y_m", "connected", "power_db"],
                     integer=("step", "robot"), binary=("connected",))

@@ -150,6 +150,25 @@ if run results_default 0 "$py" "$plot_results" "$res" --logy --dpi 80; then
   check_png "$res/figures/fig5_error.png"
 fi
 
+# The current metrics.csv columns, with the grid method's accuracy visible
+# (a large team's crowded cells): Fig. 5 draws the band around the exact
+# error probability.
+hw="$tmp/halfwidth"
+mkdir -p "$hw"
+cp "$res/trajectories.csv" "$res/summary.json" "$hw/"
+cat >"$hw/metrics.csv" <<'EOF'
+step,error_bound,empirical_error,robots_connected,error_probability,error_probability_halfwidth
+1,0.5,0.06,0,0.5,0
+2,0.45,0.055,1,0.2,0.004
+3,0.40,0.05,2,0.1,0.003
+4,0.36,0.04,2,0.05,0.002
+5,0.33,0.03,2,0.04,1e-12
+EOF
+if run results_halfwidth 0 "$py" "$plot_results" "$hw" --out "$tmp/fig_hw"; then
+  check_png "$tmp/fig_hw/fig5_error.png"
+  cmp -s "$tmp/fig_hw/fig5_error.png" "$tmp/fig_full/fig5_error.png" && fail "results_halfwidth: the same Fig. 5 as without the columns"
+fi
+
 # Only the required files: fig3 and final_map skipped with notes, fig4 without the map.
 min="$tmp/minimal"
 mkdir -p "$min"
