@@ -101,7 +101,7 @@ InformationTable::InformationTable(double t) : t_(t) {
   auto add = [&](double a, double b) {
     const double h = b - a, va = information(a, t), vb = information(b, t);
     const double da = dIdS(a) * h, db = dIdS(b) * h;
-    const Cubic c{va, da, 3 * (vb - va) - 2 * da - db, 2 * (va - vb) + da + db};
+    const Cubic c = Cubic::of(va, vb, da, db);
     cubic_.push_back(c);
     // The interpolant's slope (c1 + 2 c2 f + 3 c3 f^2) / h, sampled finely.
     for (int q = 0; q <= 8; ++q) {

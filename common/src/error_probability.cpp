@@ -36,6 +36,15 @@ struct Gauss {
 // log(e^x - e^y), x > y.
 double log_sub_exp(double x, double y) { return x + std::log1p(-std::exp(y - x)); }
 
+// The inverse of eq. 9: g(a) = x at a = log(e^x (1 - pf) - (1 - pd)) - log(pd -
+// e^x pf), for x strictly inside g's range (log((1 - pd)/(1 - pf)), log(pd / pf)).
+double term_inverse(const DetectionLogs& d, double x) {
+  return log_sub_exp(x + d.log_1m_pf, d.log_1m_pd) - log_sub_exp(d.log_pd, x + d.log_pf);
+}
+
+// The error of the prior's decision alone (no map at the cell).
+double prior_error(double prior, double t) { return 0.0 > t ? 1 - prior : prior; }
+
 double p_above(const Gauss* g, int n, double t);
 
 // Adaptive Simpson of phi(z) P(rest > t - g_0(m + s z)) over z.
@@ -59,11 +68,8 @@ double p_above(const Gauss* g, int n, double t) {
   if (lo > t) return 1.0;
   if (hi <= t) return 0.0;
   if (n == 1) {
-    // g(a) = t at a* = log(e^t (1 - pf) - (1 - pd)) - log(pd - e^t pf); here
-    // g(lo) <= t < g(hi) so t lies strictly between the limits of g.
-    const DetectionLogs& d = *g->d;
-    const double a = log_sub_exp(t + d.log_1m_pf, d.log_1m_pd) - log_sub_exp(d.log_pd, t + d.log_pf);
-    return q_function((a - g->m) / g->s);
+    // Here g(lo) <= t < g(hi), so t lies strictly between the limits of g.
+    return q_function((term_inverse(*g->d, t) - g->m) / g->s);
   }
   // Over robot 0's a = m + s z: the others' probability is 1 where g_0(a) >
   // t - (their least sum) and 0 where g_0(a) <= t - (their greatest), so
@@ -71,14 +77,13 @@ double p_above(const Gauss* g, int n, double t) {
   // part above z_hi is a Gaussian tail in closed form. (Across the whole box
   // the integrand would be nearly a step, which adaptive Simpson misses by a
   // few 1e-9.)
-  double rest_lo = lo - term(*g->d, g->m - kKappa * g->s), rest_hi = hi - term(*g->d, g->m + kKappa * g->s);
+  const double rest_lo = lo - term(*g->d, g->m - kKappa * g->s), rest_hi = hi - term(*g->d, g->m + kKappa * g->s);
   const DetectionLogs& d0 = *g->d;
   auto z_at = [&](double x) {  // z where g_0 = x, clipped to the box
     const double top = d0.log_pd - d0.log_pf, bottom = d0.log_1m_pd - d0.log_1m_pf;
     if (!(x > bottom)) return -kKappa;
     if (!(x < top)) return kKappa;
-    const double a = log_sub_exp(x + d0.log_1m_pf, d0.log_1m_pd) - log_sub_exp(d0.log_pd, x + d0.log_pf);
-    return std::clamp((a - g->m) / g->s, -kKappa, kKappa);
+    return std::clamp((term_inverse(d0, x) - g->m) / g->s, -kKappa, kKappa);
   };
   const double z_lo = z_at(t - rest_hi), z_hi = z_at(t - rest_lo);
   double p = q_function(z_hi) - q_function(kKappa);
@@ -172,9 +177,7 @@ void grid_term(const PreparedTerm& pt, double h, bool snr_free, GridTerm& out, d
       double next = 1;
       const double x = static_cast<double>(k + 1) * h;
       if (k < k1) {
-        // g(a) = x at a* = log(e^x (1 - pf) - (1 - pd)) - log(pd - e^x pf), x inside g's range.
-        const double a = log_sub_exp(x + d.log_1m_pf, d.log_1m_pd) - log_sub_exp(d.log_pd, x + d.log_pf);
-        next = 1 - q_function((a - g.m) / g.s);
+        next = 1 - q_function((term_inverse(d, x) - g.m) / g.s);  // x inside g's range
         if (!(next >= below)) next = below;  // monotone, and no NaN at g's limits
       }
       const double mass = next - below;
@@ -279,7 +282,7 @@ CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& all
   }
   if (terms.empty()) {
     CellErrorProbability out;
-    out.p = 0.0 > t ? 1 - prior : prior;  // the prior's decision
+    out.p = prior_error(prior, t);
     out.exact = false;
     return out;
   }
@@ -357,7 +360,7 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
   const int n = static_cast<int>(terms.size());
   CellErrorProbability out;
   if (n == 0) {
-    out.p = 0.0 > t ? 1 - prior : prior;  // the prior's decision
+    out.p = prior_error(prior, t);
     return out;
   }
   // The sum over bit patterns is exponential in the number of maps fused at

@@ -27,7 +27,7 @@ LocalErrorTerm::LocalErrorTerm(double prior) : prior_(prior), p0_(local_error_pr
   for (int k = 0; k < kIntervals; ++k) {
     const double a = k * h, b = (k + 1) * h;
     const double va = exact(a * a), vb = exact(b * b), da = slope(a) * h, db = slope(b) * h;
-    cubic_[static_cast<std::size_t>(k)] = {va, da, 3 * (vb - va) - 2 * da - db, 2 * (va - vb) + da + db};
+    cubic_[static_cast<std::size_t>(k)] = HermiteCubic::of(va, vb, da, db);
   }
 }
 

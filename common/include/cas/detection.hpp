@@ -74,6 +74,17 @@ double information_du(double u, double t);
 // The paper's KL(pi_d) computed directly from pi_d (valid for pi_d in (0, 1)).
 double kl_from_half(double pd);
 
+// One interval of a cubic Hermite interpolant, in monomial form in the
+// interval's own coordinate f in [0, 1): from the values va, vb at its ends
+// and the derivatives da, db there (in units of f, i.e. times the width).
+struct HermiteCubic {
+  double c0, c1, c2, c3;
+  static HermiteCubic of(double va, double vb, double da, double db) {
+    return {va, da, 3 * (vb - va) - 2 * da - db, 2 * (va - vb) + da + db};
+  }
+  double operator()(double f) const { return c0 + f * (c1 + f * (c2 + f * c3)); }
+};
+
 // I(S) by cubic Hermite interpolation on a table in S itself: 256 intervals
 // on [0, 1), then 128 per octave [2^e, 2^(e+1)) up to S = 4096, the exact
 // formula beyond. The octave and the position in it come from the bits of the
@@ -111,12 +122,8 @@ class InformationTable {
   static constexpr int kOctaves = 12;     // up to 2^12
   static constexpr double kMax = 4096.0;
   static constexpr double kFracScale = 1.0 / static_cast<double>(std::uint64_t{1} << (52 - kOctaveBits));
-  // The Hermite cubic of each interval in monomial form (Horner evaluation),
-  // in the interval's own local coordinate f in [0, 1).
-  struct Cubic {
-    double c0, c1, c2, c3;
-  };
-  static double eval(const Cubic& c, double f) { return c.c0 + f * (c.c1 + f * (c.c2 + f * c.c3)); }
+  using Cubic = HermiteCubic;  // one per interval, Horner evaluation
+  static double eval(const Cubic& c, double f) { return c(f); }
   double t_;
   std::vector<Cubic> cubic_;
   double max_slope_ = 0.0;

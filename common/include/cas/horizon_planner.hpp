@@ -90,16 +90,14 @@ class LocalErrorTerm final : public MapErrorTerm {
     const double u = std::sqrt(S) * kPerUnit;
     if (!(u < kIntervals)) return exact(S);
     const int k = static_cast<int>(u);
-    const double f = u - k;
-    const auto& c = cubic_[static_cast<std::size_t>(k)];
-    return c[0] + f * (c[1] + f * (c[2] + f * c[3]));
+    return cubic_[static_cast<std::size_t>(k)](u - k);
   }
   double exact(double S) const { return local_error_probability(S, prior_) / p0_; }
 
  private:
   static constexpr int kPerUnit = 64, kIntervals = 64 * 64;  // u up to 64: S up to 4096
   double prior_, p0_;
-  std::vector<std::array<double, 4>> cubic_;
+  std::vector<HermiteCubic> cubic_;
 };
 
 // E_h above: the expected number of the steps h..T (1-based, relative to the
