@@ -14,7 +14,9 @@
 
 #include "cas/channel.hpp"
 #include "cas/config.hpp"
+#include "cas/detection.hpp"
 #include "cas/grid.hpp"
+#include "test_util.hpp"
 
 namespace cas {
 namespace {
@@ -277,6 +279,45 @@ TEST(ChannelField, MultipathIsIidWithVarianceOmegaSquared) {
   std::printf("multipath: mean %.4f, var %.4f (omega^2 %.4f, sd %.4f), lag-1 corr x %.4f y %.4f, corr with shadowing %.4f\n",
               sum / N, var, w * w, w * w * std::sqrt(2.0 / N), nx_corr / Nx / (w * w), ny_corr / Ny / (w * w),
               sh_corr / std::sqrt(sq * sh_sq));
+}
+
+// What a robot could know of a cell's connection if it knew the path loss
+// and the shadowing exactly: the multipath term (i.i.d. N(0, omega^2) per
+// cell) leaves P(connected) = Q((P_th - PL - shadowing) / omega). The sum of
+// these probabilities is the expected number of connected cells (checked
+// against the count, SD sqrt(sum P (1 - P))), and the README's frontier
+// section quotes the fractions (20 seeds of paper.yaml and corner_base.yaml,
+// the seeds of its Monte Carlo tables).
+TEST(ChannelField, WhatTheShadowingAloneTellsOfAConnection) {
+  struct Case {
+    const char* file;
+    std::uint64_t first_seed;
+    double connected, reliable, uncertain;  // the README's figures
+  };
+  for (const Case& k : {Case{"scenarios/paper.yaml", 1, 0.315, 0.171, 0.305},
+                        Case{"scenarios/corner_base.yaml", 7, 0.098, 0.054, 0.102}}) {
+    Scenario s = load_scenario(test::source_path(k.file));
+    const Grid grid(s.workspace);
+    const LinkModel link(s.channel);
+    const double th = link.power_threshold_db(), w = s.channel.omega_db;
+    double n = 0, kept = 0, expected = 0, var = 0, reliable = 0, uncertain = 0;
+    for (std::uint64_t seed = k.first_seed; seed < k.first_seed + 20; ++seed) {
+      s.seed = seed;
+      const ChannelField field(s, grid);
+      for (Cell c = 0; c < grid.size(); ++c) {
+        const double mean = field.path_loss_db()[c] + field.shadowing_db()[c];
+        const double p = q_function((th - mean) / w);
+        n += 1, kept += link.kept(field.power_db(c)), expected += p, var += p * (1 - p);
+        reliable += p >= 0.9, uncertain += p > 0.1 && p < 0.9;
+      }
+    }
+    EXPECT_NEAR(kept, expected, 4 * std::sqrt(var)) << k.file;
+    std::printf("%s: connected %.4f, P >= 0.9 %.4f, 0.1 < P < 0.9 %.4f (expected connected %.4f)\n", k.file, kept / n,
+                reliable / n, uncertain / n, expected / n);
+    EXPECT_NEAR(kept / n, k.connected, 5e-4) << k.file;
+    EXPECT_NEAR(reliable / n, k.reliable, 5e-4) << k.file;
+    EXPECT_NEAR(uncertain / n, k.uncertain, 5e-4) << k.file;
+  }
 }
 
 TEST(ChannelField, ComponentsAreTheConfiguredModels) {

@@ -11,6 +11,7 @@
 #include "cas/channel.hpp"
 #include "cas/detection.hpp"
 #include "cas/horizon_planner.hpp"
+#include "channel_emulator.hpp"
 #include "simulation.hpp"
 #include "test_util.hpp"
 
@@ -316,6 +317,33 @@ TEST(HorizonPlanner, KnowsMeasuredCellsTerritoryAndTheWayBack) {
   EXPECT_EQ(p.others_factor(w.grid.index(11, 11)), 0.6);
   EXPECT_DOUBLE_EQ(p.error_term()(0.0), 1.0);
   EXPECT_NEAR(p.error_term()(10.0), w.e(10.0), 1e-9);
+}
+
+// The README's perfect-knowledge reference for the frontier (a survey of
+// every cell, --set assessment.prior_fraction=1.0): the planner then knows
+// every cell's connection, and knows it right.
+TEST(HorizonPlanner, AFullSurveyTellsItEveryCellsConnection) {
+  Scenario s = test::paper_scenario();
+  s.planner.strategy = "horizon";
+  s.assessment.prior_fraction = 1.0;
+  const ChannelEmulator em(s);
+  const ChannelSurvey survey = em.survey();
+  ASSERT_EQ(survey.cells.size(), em.grid().size());
+  HorizonPlanner p(s, em.grid(), 0);
+  for (std::size_t i = 0; i < survey.cells.size(); ++i)
+    p.observe({ChannelObservation::kSurvey, 0, survey.cells[i], survey.power_db[i]});
+  const LinkModel link(s.channel);
+  std::size_t connected = 0;
+  for (Cell c = 0; c < em.grid().size(); ++c) {
+    const auto known = p.known_connection(c);
+    ASSERT_TRUE(known.has_value()) << c;
+    const bool kept = link.kept(em.field().power_db(c));
+    EXPECT_EQ(*known, kept ? 1.0 : 0.0) << c;
+    connected += kept;
+    if (kept) EXPECT_EQ(p.return_steps(c), 1) << c;
+  }
+  EXPECT_GT(connected, 0u);
+  EXPECT_LT(connected, em.grid().size());
 }
 
 // The exact-error objective's per-map factor: e(0) = 1, decreasing, eq. 8's
