@@ -222,6 +222,45 @@ TEST(FusedErrorProbability, SoftLinksOfThreeOrMoreMapsGoToTheGrid) {
   }
 }
 
+TEST(FusedErrorProbability, StrongMapsOnSoftLinksAreNotTakenForDecided) {
+  // Maps that are sure of themselves (S 100-400: each bit's own log ratio
+  // +-S/2) sent over soft links (0-12 dB). The error is the links' flips, so
+  // it depends on the SNR. The SNR-free grid holds bit patterns, not
+  // outcomes; a pattern whose own ratio sits at t (two maps of equal S and
+  // opposite bits at pi0 = 1/2) is decided by the noise, so its bin must be
+  // bounded by its greater mass, not its lesser one. (Bounded by the lesser,
+  // such cells came out 7e-19 +- 7e-19 where the error is 0.04, and were
+  // flagged SNR-free, so never recomputed.)
+  for (int n : {2, 3, 4}) {
+    for (double S : {100.0, 400.0}) {
+      Case c{std::vector<double>(n, S), std::vector<double>(n, 1.0), 0.5};
+      const double t = decision_threshold(c.prior);
+      std::vector<FusedTerm> terms;
+      for (std::size_t i = 0; i < c.S.size(); ++i) terms.push_back({detection_logs(c.S[i], t), c.snr[i]});
+      const CellErrorProbability r = fused_error_probability(terms, c.prior, t, 1.0);
+      EXPECT_FALSE(r.snr_free) << n << " " << S;
+      const long draws = 200000;
+      const double mc = monte_carlo(c, draws, 90 + n), sd = std::sqrt(r.p * (1 - r.p) / draws);
+      EXPECT_NEAR(mc, r.p, 4 * sd + r.halfwidth) << n << " " << S;
+      EXPECT_LE(r.halfwidth, 1e-4) << n << " " << S;  // 0 (2 maps: the pattern sum) and 1.9e-5 to 4.4e-5 reached
+      std::printf("%d maps of S %g at 0 dB: %.6f +- %.2g, Monte Carlo %.6f (%.2f SD)\n", n, S, r.p, r.halfwidth, mc,
+                  (mc - r.p) / sd);
+    }
+  }
+  // Two maps, against the exact pattern sum at 6 and 12 dB.
+  for (double snr : {4.0, 16.0}) {
+    const Case c{{300.0, 300.0}, {snr, snr}, 0.5};
+    const double t = decision_threshold(c.prior);
+    const auto terms = prepared(c, snr);
+    const CellErrorProbability ex = prepared_error_probability(terms, c.prior, t);
+    const CellErrorProbability g = grid_error_probability(terms, c.prior, t);
+    EXPECT_GT(ex.p, 1e-9) << snr;
+    EXPECT_NEAR(g.p, ex.p, g.halfwidth + 2e-9) << snr;
+    EXPECT_LE(g.halfwidth, 5e-6) << snr;  // 2e-6 reached
+    std::printf("2 maps of S 300 at snr %g: grid %.10g +- %.2g, pattern sum %.10g\n", snr, g.p, g.halfwidth, ex.p);
+  }
+}
+
 TEST(FusedErrorProbability, ExtremeInformationAndPriorsStayInRange) {
   // S from 0 (pi_d = pi_f: NaN term bounds away from pi0 = 1/2) to 1e12
   // (log(1 - pi_d) ~ -1e11), priors from 1e-6 to 1 - 1e-6, 1 to 16 maps,

@@ -340,7 +340,9 @@ TEST(HorizonPlanner, AFullSurveyTellsItEveryCellsConnection) {
     const bool kept = link.kept(em.field().power_db(c));
     EXPECT_EQ(*known, kept ? 1.0 : 0.0) << c;
     connected += kept;
-    if (kept) EXPECT_EQ(p.return_steps(c), 1) << c;
+    if (kept) {
+      EXPECT_EQ(p.return_steps(c), 1) << c;
+    }
   }
   EXPECT_GT(connected, 0u);
   EXPECT_LT(connected, em.grid().size());

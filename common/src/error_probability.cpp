@@ -118,17 +118,42 @@ Gauss gauss_of(const FusedTerm& f, int bit) {
 // the Gaussian CDF at the inverse of eq. 9. Bins decided whatever the
 // remaining terms add are folded in as soon as that is so, and bins below
 // 1e-24 under both hypotheses dropped (their error added to the upper end).
+//
+// An SNR-free bin holds bit patterns u, not outcomes: the noise of each
+// pattern's outcomes is left open, so the identity above does not bound it.
+// A pattern's own ratio is exact, though: pi0 P(u | target) / ((1 - pi0)
+// P(u | none)) = e^(s_u - t), with s_u its sum of the bits' log ratios (an
+// end of each bit's interval, so s_u is in the bin's range), and its error is
+// somewhere between the least and the greatest of its two masses, as the
+// noise decides: exactly the least where the pattern's whole range is on one
+// side of t. A pattern's range is at most w wide (w: the sum over the terms
+// of their bits' widest range), and only one whose range holds t can go the
+// other way, with |s_u - t| <= w: its greater mass is at most e^w times its
+// least. So a bin across t is bounded from above by e^w times the bound of
+// outcomes, and by its greater masses (a + b, and the ratios at its ends):
+// at the kept SNRs w is tiny and the bracket as tight as for outcomes; on
+// soft links it is wide, and the SNR-dependent grid serves.
 struct Bracket {
   double lo = 0, hi = 0;
-  void add(double m1, double m0, double s_lo, double s_hi, double prior, double t) {
+  // w < 0: the bin is a set of outcomes (the SNR-dependent grid); else of
+  // bit patterns whose ranges are at most w wide (the SNR-free one).
+  void add(double m1, double m0, double s_lo, double s_hi, double prior, double t, double w) {
     const double a = prior * m1, b = (1 - prior) * m0;  // the error if "absent" / if "present"
     if (s_lo > t) {
       lo += b, hi += b;
     } else if (s_hi <= t) {
       lo += a, hi += a;
     } else {
+      // Both: sum min(a_u, b_u) >= these, each pattern or outcome having
+      // a_u / b_u = e^(s_u - t) with s_u in [s_lo, s_hi].
       lo += std::max(b * std::exp(std::min(0.0, s_lo - t)), a * std::exp(std::min(0.0, t - s_hi)));
-      hi += std::min({a, b, b * std::exp(std::min(0.0, s_hi - t)), a * std::exp(std::min(0.0, t - s_lo))});
+      // An outcome errs with exactly min(a_u, b_u).
+      const double least = std::min({a, b, b * std::exp(std::min(0.0, s_hi - t)), a * std::exp(std::min(0.0, t - s_lo))});
+      if (w < 0)
+        hi += least;
+      else  // a pattern with at most max(a_u, b_u) <= e^w min(a_u, b_u)
+        hi += std::min({least * std::exp(w), a + b, b * std::exp(std::max(0.0, s_hi - t)),
+                        a * std::exp(std::max(0.0, t - s_lo))});
     }
   }
 };
@@ -145,6 +170,7 @@ struct GridTerm {
   std::vector<GridEntry> entries;  // by k, one per k
   std::int64_t kmin = 0, kmax = 0;
   double vmin = 0, vmax = 0;  // the range of the term's true value
+  double width = 0;           // SNR-free: the widest range of one bit's value
 };
 
 constexpr double kGridDrop = 1e-24;
@@ -159,12 +185,14 @@ void grid_term(const PreparedTerm& pt, double h, bool snr_free, GridTerm& out, d
   const DetectionLogs& d = pt.term.logs;
   out.entries.clear();
   out.vmin = kInf, out.vmax = -kInf;
+  out.width = 0;
   auto bin_of = [h](double v) { return static_cast<std::int64_t>(std::floor(v / h)); };
   for (int b = 0; b < 2; ++b) {
     if (p.w1[b] == 0 && p.w0[b] == 0) continue;
     tails += 2 * kTailMass * std::max(p.w1[b], p.w0[b]);
     if (snr_free) {
       out.entries.push_back({bin_of(p.lo[b]), {p.w1[b], p.w0[b], p.lo[b], p.hi[b]}});
+      out.width = std::max(out.width, p.hi[b] - p.lo[b]);
       out.vmin = std::min(out.vmin, p.lo[b]), out.vmax = std::max(out.vmax, p.hi[b]);
       continue;
     }
@@ -177,7 +205,7 @@ void grid_term(const PreparedTerm& pt, double h, bool snr_free, GridTerm& out, d
       double next = 1;
       const double x = static_cast<double>(k + 1) * h;
       if (k < k1) {
-        next = 1 - q_function((term_inverse(d, x) - g.m) / g.s);  // x inside g's range
+        next = q_function((g.m - term_inverse(d, x)) / g.s);  // Phi(z) = Q(-z); x inside g's range
         if (!(next >= below)) next = below;  // monotone, and no NaN at g's limits
       }
       const double mass = next - below;
@@ -253,19 +281,29 @@ GridResult grid_bracket(const std::vector<PreparedTerm>& terms, double prior, do
     const double r_lo = rest_lo[i + 1], r_hi = rest_hi[i + 1];
     auto settle = [&](const GridBin& b) {
       if (b.m1 == 0 && b.m0 == 0) return true;
-      if (b.lo + r_lo > t + eps) return br.add(b.m1, b.m0, kInf, kInf, prior, t), true;
-      if (b.hi + r_hi <= t - eps) return br.add(b.m1, b.m0, -kInf, -kInf, prior, t), true;
-      if (std::max(b.m1, b.m0) < kGridDrop) return dropped += std::min(prior * b.m1, (1 - prior) * b.m0), true;
+      if (b.lo + r_lo > t + eps) return br.add(b.m1, b.m0, kInf, kInf, prior, t, -1), true;
+      if (b.hi + r_hi <= t - eps) return br.add(b.m1, b.m0, -kInf, -kInf, prior, t, -1), true;
+      if (std::max(b.m1, b.m0) < kGridDrop)  // at most min (outcomes) or max (patterns) of its two errors
+        return dropped += snr_free ? std::max(prior * b.m1, (1 - prior) * b.m0) : std::min(prior * b.m1, (1 - prior) * b.m0), true;
       return false;
     };
     while (first <= last && settle(cur[static_cast<std::size_t>(last)])) --last;
     while (first <= last && settle(cur[static_cast<std::size_t>(first)])) ++first;
   }
+  // SNR-free: no bit pattern's range is wider than the sum of the terms'
+  // widest (plus the rounding of its ends).
+  double w = -1;
+  if (snr_free) {
+    w = 2 * eps;
+    for (const GridTerm& g : gt) w += g.width;
+  }
   for (std::ptrdiff_t j = first; j <= last; ++j) {
     const GridBin& b = cur[static_cast<std::size_t>(j)];
-    if (b.m1 != 0 || b.m0 != 0) br.add(b.m1, b.m0, b.lo - eps, b.hi + eps, prior, t);
+    if (b.m1 != 0 || b.m0 != 0) br.add(b.m1, b.m0, b.lo - eps, b.hi + eps, prior, t, w);
   }
-  out.lo = std::clamp(br.lo, 0.0, 1.0);
+  // The outcomes beyond the links' +-9 s boxes are counted in the end bins,
+  // whose ranges leave them out: their mass is taken off the lower end too.
+  out.lo = std::clamp(br.lo - tails, 0.0, 1.0);
   out.hi = std::clamp(br.hi + dropped + tails, 0.0, 1.0);
   return out;
 }

@@ -207,7 +207,7 @@ case "$case" in
     log "every node healthy"
     # Healthy is alive, not yet running steps: wait until the run started.
     end=$(( $(date +%s) + 60 ))
-    until docker logs "$(container base_station)" 2>&1 | grep -q "ready after"; do
+    until docker logs "$(container base_station)" 2>&1 | grep "ready after" >/dev/null; do
       [ "$(date +%s)" -le "$end" ] || fail "the run did not start within 60 s"
       sleep 0.2
     done
@@ -255,7 +255,7 @@ EOF
     run_compose
     nodes_exit_ok
     for s in base_station channel_emulator robot_0 robot_1 robot_2; do
-      dc logs --no-color "$s" 2>&1 | grep -q "DDS-Security: identity $s" || fail "$s did not run with DDS-Security"
+      dc logs --no-color "$s" 2>&1 | grep "DDS-Security: identity $s" >/dev/null || fail "$s did not run with DDS-Security"
     done
     results_out
     same_as_cas_sim "$repo/scenarios/paper.yaml"

@@ -10,6 +10,14 @@
 paper=$src/scenarios/paper.yaml
 corner=$src/scenarios/corner_base.yaml
 
+# paper.yaml with 1000 steps (about 1.5 s distributed), in $work.
+longer_paper() {
+  local long="$work/long.yaml"
+  sed -E 's/^steps: [0-9]+/steps: 1000/' "$paper" >"$long"
+  grep -q '^steps: 1000' "$long" || fail "could not set steps in $long"
+  echo "$long"
+}
+
 case "$case_name" in
   paper)  # distributed == cas_sim, bit for bit, and nothing leaves the loopback
     sim --scenario "$paper" --seed 1 --out "$work/sim"
@@ -117,10 +125,13 @@ case "$case_name" in
     ;;
   malformed)  # malformed samples are dropped and counted; the run is unchanged
     d=169
-    sim --scenario "$paper" --seed 3 --out "$work/sim"
-    emu "$paper" $d --seed 3; base "$paper" $d "$work/dds" --seed 3
-    for i in 0 1 2; do robot "$paper" $d $i --seed 3; done
-    "$build/dds/dds_inject" --domain $d --scenario "$paper" --seed 3 --count 4 >"$work/inject.log" 2>&1 || { cat "$work/inject.log" >&2; fail "injector failed"; }
+    # Injected while the run goes on: long enough for the injector's
+    # discovery and a heartbeat's repair (see undecodable).
+    long=$(longer_paper)
+    sim --scenario "$long" --seed 3 --out "$work/sim"
+    emu "$long" $d --seed 3; base "$long" $d "$work/dds" --seed 3
+    for i in 0 1 2; do robot "$long" $d $i --seed 3; done
+    "$build/dds/dds_inject" --domain $d --scenario "$long" --seed 3 --count 4 >"$work/inject.log" 2>&1 || { cat "$work/inject.log" >&2; fail "injector failed"; }
     all_ok base emulator robot_0 robot_1 robot_2
     same "$work/sim" "$work/dds"
     n=$(json "$work/dds/summary.json" "['rejected_messages']")
@@ -133,11 +144,16 @@ case "$case_name" in
     ;;
   undecodable)  # payloads that do not decode (bad CDR) are dropped and counted by every node; the run is unchanged
     d=24
-    sim --scenario "$paper" --seed 6 --out "$work/sim"
+    # The injector writes once its writers matched every node's readers, but
+    # a reader that has not yet matched the injector's writer drops the first
+    # send, which a heartbeat (100 ms) repairs: the 150 steps (0.2 s) could
+    # end before that (seen once). 1000 steps (about 1.5 s) leave it time.
+    long=$(longer_paper)
+    sim --scenario "$long" --seed 6 --out "$work/sim"
     # The injector first: it writes once every node's readers matched it.
-    start inject "$build/dds/dds_inject" --domain $d --scenario "$paper" --seed 6 --count 4 --undecodable
-    emu "$paper" $d --seed 6; base "$paper" $d "$work/dds" --seed 6
-    for i in 0 1 2; do robot "$paper" $d $i --seed 6; done
+    start inject "$build/dds/dds_inject" --domain $d --scenario "$long" --seed 6 --count 4 --undecodable
+    emu "$long" $d --seed 6; base "$long" $d "$work/dds" --seed 6
+    for i in 0 1 2; do robot "$long" $d $i --seed 6; done
     all_ok inject base emulator robot_0 robot_1 robot_2
     same "$work/sim" "$work/dds"
     # Each node counts each bad sample it took, and a sample that stayed in a

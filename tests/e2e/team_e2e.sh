@@ -98,7 +98,7 @@ PY
     lag=$(python3 -c "print(round($t1 - $t0, 2))")
     echo "e2e $case_name: the kill was noticed after $lag s (liveliness lease 1 s + grace 2 s)" >&2
     python3 -c "import sys; sys.exit(0 if $lag <= 4.0 else 1)" || fail "the kill was noticed after $lag s, documented: 3 s"
-    grep "robot 5 lost" "$work/base.log" | grep -q "no liveliness" || fail "loss reason: $(grep 'robot 5 lost' "$work/base.log")"
+    grep "robot 5 lost" "$work/base.log" | grep "no liveliness" >/dev/null || fail "loss reason: $(grep 'robot 5 lost' "$work/base.log")"
     sleep 1
     # The others run on: stop the run cleanly and check the summary.
     kill -TERM "$pid_base"; wait_pid base

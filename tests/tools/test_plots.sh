@@ -72,7 +72,7 @@ expect_error() {
   local name=$1 file=$2
   shift 2
   run "$name" 2 "$@" || return
-  if grep '^error:' "$tmp/$name.err" | grep -q -- "$file"; then
+  if grep "^error:" "$tmp/$name.err" | grep -- "$file" >/dev/null; then
     pass "$name: exit 2, $(grep '^error:' "$tmp/$name.err" | head -1)"
   else
     fail "$name: no error message naming $file"
@@ -268,7 +268,7 @@ expect_error tradeoff_bad_aggregate "b/aggregate.csv" "$py" "$plot_tr" "$tr/b" -
 # ---------------------------------------------------------------------------
 # A short real run, if the simulator is built and can dump the objective.
 sim="$build/apps/cas_sim"
-if [ -x "$sim" ] && "$sim" --help 2>/dev/null | grep -q -- --dump-objective; then
+if [ -x "$sim" ] && "$sim" --help 2>/dev/null | grep -- --dump-objective >/dev/null; then
   out="$tmp/sim"
   if "$sim" --scenario "$root/scenarios/paper.yaml" --steps 20 --dump-objective 0:10 --out "$out" \
        >"$tmp/sim.out" 2>"$tmp/sim.err"; then

@@ -24,7 +24,8 @@
 // are too many: the distribution of the fused sum is convolved on a grid
 // instead, and the result is the middle of a rigorous bracket whose
 // half-width is returned (error_probability.cpp, "The grid method"). The grid
-// is refined (64 to 2^20 bins over the terms' extent) until the half-width is
+// is refined (32 bins over the terms' extent, 4 times finer each time, at
+// most 2^19) until the half-width is
 // at most 1e-8, or until the next grid would cost more than 5e6 bin-entry
 // products; then it is what the grid achieved (up to ~6e-8 at the kept SNRs
 // of 22 dB and up, up to ~1e-2 for 64 weak maps on 0 dB links), and the base
@@ -34,7 +35,11 @@
 // 2). When every pattern is decided by the intervals g_i can take over all
 // snr_i >= snr_min, the result does not depend on the links' SNR: `snr_free`
 // says so, and the base station then recomputes the cell only when a map's
-// information S changes there, not at every delivery.
+// information S changes there, not at every delivery. (On the grid an
+// SNR-free bin holds bit patterns, whose outcomes the noise decides: a bin
+// across t is bounded by its greater mass, so such a bracket is narrow only
+// where those bins weigh nothing, and otherwise the SNR-dependent grid
+// serves.)
 #pragma once
 
 #include <vector>
