@@ -222,6 +222,64 @@ TEST(FusedErrorProbability, SoftLinksOfThreeOrMoreMapsGoToTheGrid) {
   }
 }
 
+// Two maps on soft links, where patterns are left to the quadrature: against
+// an independent integration in long double (composite Simpson, 200 000
+// intervals over +-14 SD of robot 0's a, robot 1's probability in closed
+// form). The stated accuracy is 1e-9 per cell; the Gauss-Kronrod quadrature
+// reaches about 1e-14 here (the adaptive Simpson it replaced missed the first
+// case by 2.2e-9).
+TEST(FusedErrorProbability, TwoSoftMapsAgreeWithALongDoubleIntegration) {
+  using LD = long double;
+  auto Q = [](LD x) { return 0.5L * std::erfc(x / std::sqrt(2.0L)); };
+  struct Two {
+    double prior, snr, S0, S1;
+  };
+  double worst = 0;
+  for (const Two& w : {Two{0.1, 30.0, 4.07865, 6.16515}, Two{0.5, 4.0, 10.0, 11.0}, Two{0.3, 1.0, 2.0, 40.0},
+                       Two{0.7, 8.0, 0.6, 3.0}}) {
+    const double t = decision_threshold(w.prior);
+    const DetectionLogs d[2] = {detection_logs(w.S0, t), detection_logs(w.S1, t)};
+    std::vector<FusedTerm> terms{{d[0], w.snr}, {d[1], w.snr}};
+    const CellErrorProbability e = fused_error_probability(terms, w.prior, t, w.snr);
+    ASSERT_TRUE(e.exact);
+    LD pd[2], pf[2];
+    for (int i = 0; i < 2; ++i) pd[i] = std::exp(static_cast<LD>(d[i].log_pd)), pf[i] = std::exp(static_cast<LD>(d[i].log_pf));
+    const LD m = 2 * static_cast<LD>(w.snr), sd = 2 * std::sqrt(static_cast<LD>(w.snr));
+    // P(g_1(a_1) > x | bit b): a_1 ~ N(+-m, sd), g_1 increasing, inverted in closed form.
+    auto above1 = [&](LD x, int b) -> LD {
+      const LD top = std::log(pd[1] / pf[1]), bottom = std::log((1 - pd[1]) / (1 - pf[1]));
+      if (x >= top) return 0;
+      if (x <= bottom) return 1;
+      const LD ex = std::exp(x);
+      const LD a = std::log(ex * (1 - pf[1]) - (1 - pd[1])) - std::log(pd[1] - ex * pf[1]);
+      return Q((a - (b ? m : -m)) / sd);
+    };
+    LD err = 0;
+    for (int b0 = 0; b0 < 2; ++b0)
+      for (int b1 = 0; b1 < 2; ++b1) {
+        const LD w1 = (b0 ? pd[0] : 1 - pd[0]) * (b1 ? pd[1] : 1 - pd[1]);
+        const LD w0 = (b0 ? pf[0] : 1 - pf[0]) * (b1 ? pf[1] : 1 - pf[1]);
+        const LD mu = b0 ? m : -m;
+        const int N = 200000;
+        const LD lo = mu - 14 * sd, h = 28 * sd / N;
+        LD I = 0;
+        for (int k = 0; k <= N; ++k) {
+          const LD a = lo + k * h, z = (a - mu) / sd;
+          const LD phi = std::exp(-0.5L * z * z) / std::sqrt(2 * static_cast<LD>(M_PI)) / sd;
+          const LD g0 = std::log(pd[0] * std::exp(a) + 1 - pd[0]) - std::log(pf[0] * std::exp(a) + 1 - pf[0]);
+          I += (k == 0 || k == N ? 1 : k % 2 ? 4 : 2) * phi * above1(static_cast<LD>(t) - g0, b1);
+        }
+        I *= h / 3;  // P(fused says present | pattern)
+        err += w.prior * w1 * (1 - I) + (1 - w.prior) * w0 * I;
+      }
+    const double diff = std::abs(e.p - static_cast<double>(err));
+    worst = std::max(worst, diff);
+    EXPECT_LT(diff, 1e-9) << w.prior << " " << w.snr << " " << w.S0 << " " << w.S1;
+    std::printf("prior %g snr %g S %g %g: %.13f, long double %.13Lf\n", w.prior, w.snr, w.S0, w.S1, e.p, err);
+  }
+  std::printf("worst difference %.2g\n", worst);
+}
+
 TEST(FusedErrorProbability, StrongMapsOnSoftLinksAreNotTakenForDecided) {
   // Maps that are sure of themselves (S 100-400: each bit's own log ratio
   // +-S/2) sent over soft links (0-12 dB). The error is the links' flips, so

@@ -45,26 +45,86 @@ double term_inverse(const DetectionLogs& d, double x) {
 // The error of the prior's decision alone (no map at the cell).
 double prior_error(double prior, double t) { return 0.0 > t ? 1 - prior : prior; }
 
-double p_above(const Gauss* g, int n, double t);
-
-// Adaptive Simpson of phi(z) P(rest > t - g_0(m + s z)) over z.
-double integrand(const Gauss* g, int n, double t, double z) {
-  return kInvSqrt2Pi * std::exp(-0.5 * z * z) * p_above(g + 1, n - 1, t - term(*g->d, g->m + g->s * z));
-}
-double simpson(const Gauss* g, int n, double t, double a, double b, double fa, double fm, double fb, double whole,
-               double tol, int depth) {
-  const double m = 0.5 * (a + b), lm = 0.5 * (a + m), rm = 0.5 * (m + b);
-  const double flm = integrand(g, n, t, lm), frm = integrand(g, n, t, rm);
-  const double left = (m - a) / 6 * (fa + 4 * flm + fm), right = (b - m) / 6 * (fm + 4 * frm + fb);
-  if (depth <= 0 || std::abs(left + right - whole) <= 15 * tol) return left + right + (left + right - whole) / 15;
-  return simpson(g, n, t, a, m, fa, flm, fm, left, tol / 2, depth - 1) +
-         simpson(g, n, t, m, b, fm, frm, fb, right, tol / 2, depth - 1);
-}
-
-double p_above(const Gauss* g, int n, double t) {
-  if (n == 0) return 0.0 > t ? 1.0 : 0.0;
+// The least and the greatest sum of g[0..n) over the box.
+struct BoxSums {
   double lo = 0, hi = 0;
-  for (int i = 0; i < n; ++i) lo += term(*g[i].d, g[i].m - kKappa * g[i].s), hi += term(*g[i].d, g[i].m + kKappa * g[i].s);
+};
+BoxSums box_sums(const Gauss* g, int n) {
+  BoxSums b;
+  for (int i = 0; i < n; ++i) b.lo += term(*g[i].d, g[i].m - kKappa * g[i].s), b.hi += term(*g[i].d, g[i].m + kKappa * g[i].s);
+  return b;
+}
+// P(sum of g[0..n) > t), given their box sums.
+double p_above_in(const Gauss* g, int n, double t, const BoxSums& box);
+
+// phi(z) P(rest > t - g_0(m + s z)): the integrand over robot 0's z (the
+// rest's box sums computed once per integral).
+double integrand(const Gauss* g, int n, double t, double z, const BoxSums& rest) {
+  return kInvSqrt2Pi * std::exp(-0.5 * z * z) * p_above_in(g + 1, n - 1, t - term(*g->d, g->m + g->s * z), rest);
+}
+
+// Globally adaptive Gauss-Kronrod (7 and 15 points, QUADPACK's nodes and
+// weights) of the integrand over [a, b]: the interval whose two rules differ
+// most is halved until the differences add up to at most tol (|K15 - G7|
+// bounds G7's error, so K15's is far smaller). The integrand is smooth
+// between the split points p_above integrates between: a few intervals
+// suffice where adaptive Simpson needed thousands of evaluations.
+constexpr double kKronrodX[8] = {0.991455371120812639206854697526329, 0.949107912342758524526189684047851,
+                                 0.864864423359769072789712788640926, 0.741531185599394439863864773280788,
+                                 0.586087235467691130294144845693013, 0.405845151377397166906606412076961,
+                                 0.207784955007898467600689403773245, 0.0};
+constexpr double kKronrodW[8] = {0.022935322010529224963732008058970, 0.063092092629978553290700663189204,
+                                 0.104790010322250183839876322541518, 0.140653259715525918745189590510238,
+                                 0.169004726639267902826583426598550, 0.190350578064785409913256402421014,
+                                 0.204432940075298892414161999234649, 0.209482141084727828012999174891714};
+constexpr double kGaussW[4] = {0.129484966168869693270611432679082, 0.279705391489276667901467771423780,
+                               0.381830050505118944950369775488975, 0.417959183673469387755102040816327};
+constexpr int kMaxPanels = 256;
+struct Panel {
+  double a, b, k, err;
+};
+Panel kronrod_panel(const Gauss* g, int n, double t, const BoxSums& rest, double a, double b) {
+  const double c = 0.5 * (a + b), h = 0.5 * (b - a);
+  const double fc = integrand(g, n, t, c, rest);
+  double k = kKronrodW[7] * fc, gs = kGaussW[3] * fc;
+  for (int j = 0; j < 7; ++j) {
+    const double x = h * kKronrodX[j];
+    const double f = integrand(g, n, t, c - x, rest) + integrand(g, n, t, c + x, rest);
+    k += kKronrodW[j] * f;
+    if (j % 2 == 1) gs += kGaussW[j / 2] * f;
+  }
+  return {a, b, k * h, std::abs(k - gs) * h};
+}
+double kronrod(const Gauss* g, int n, double t, double a, double b, double tol) {
+  const BoxSums rest = box_sums(g + 1, n - 1);
+  Panel panels[kMaxPanels];
+  int count = 1;
+  panels[0] = kronrod_panel(g, n, t, rest, a, b);
+  for (;;) {
+    int worst = 0;
+    double err = 0;
+    for (int i = 0; i < count; ++i) {
+      err += panels[i].err;
+      if (panels[i].err > panels[worst].err) worst = i;
+    }
+    if (err <= tol || count == kMaxPanels) break;
+    const Panel p = panels[worst];
+    const double m = 0.5 * (p.a + p.b);
+    panels[worst] = kronrod_panel(g, n, t, rest, p.a, m);
+    panels[count++] = kronrod_panel(g, n, t, rest, m, p.b);
+  }
+  // Summed in order of position, whatever the order of the splits.
+  std::sort(panels, panels + count, [](const Panel& x, const Panel& y) { return x.a < y.a; });
+  double sum = 0;
+  for (int i = 0; i < count; ++i) sum += panels[i].k;
+  return sum;
+}
+
+double p_above(const Gauss* g, int n, double t) { return p_above_in(g, n, t, box_sums(g, n)); }
+
+double p_above_in(const Gauss* g, int n, double t, const BoxSums& box) {
+  if (n == 0) return 0.0 > t ? 1.0 : 0.0;
+  const double lo = box.lo, hi = box.hi;
   if (lo > t) return 1.0;
   if (hi <= t) return 0.0;
   if (n == 1) {
@@ -87,12 +147,7 @@ double p_above(const Gauss* g, int n, double t) {
   };
   const double z_lo = z_at(t - rest_hi), z_hi = z_at(t - rest_lo);
   double p = q_function(z_hi) - q_function(kKappa);
-  if (z_hi > z_lo) {
-    const double zm = 0.5 * (z_lo + z_hi);
-    const double fa = integrand(g, n, t, z_lo), fm = integrand(g, n, t, zm), fb = integrand(g, n, t, z_hi);
-    const double whole = (z_hi - z_lo) / 6 * (fa + 4 * fm + fb);
-    p += simpson(g, n, t, z_lo, z_hi, fa, fm, fb, whole, kQuadratureTol, 24);
-  }
+  if (z_hi > z_lo) p += kronrod(g, n, t, z_lo, z_hi, kQuadratureTol);
   return std::clamp(p, 0.0, 1.0);
 }
 

@@ -12,13 +12,15 @@
 // in a_i, so if the sum at the lower corner of the box a_i in m_i +- kappa s_i
 // (kappa = 9) exceeds t the decision is "present" there, if the sum at the
 // upper corner does not it is "absent"; otherwise it is computed exactly (one
-// robot: Q at the inverse of eq. 9 in closed form; more: an adaptive Simpson
-// integral over one robot's a of the other's probability, only between the
-// two points where that probability leaves 0 and reaches 1, the part above in
-// closed form; a cell of 3+ maps with such a pattern, whose nested quadrature
+// robot: Q at the inverse of eq. 9 in closed form; more: a globally adaptive
+// Gauss-Kronrod (7/15) integral over one robot's a of the other's
+// probability, only between the two points where that probability leaves 0
+// and reaches 1, the part above in closed form; a cell of 3+ maps with such a pattern, whose nested quadrature
 // would cost exponentially, goes to the grid method below).
 // Absolute error per cell below 1e-9 (the box's tails: n Q(9) < 1e-18 per
-// robot; the dropped patterns; the quadrature's tolerance 1e-10 per level).
+// robot; the dropped patterns; the quadrature's tolerance 1e-10, the sum of
+// its intervals' |K15 - G7|; 3e-14 measured against a long-double
+// integration).
 //
 // Beyond kMaxExactTerms maps (a large team's crowded cells) the 2^n patterns
 // are too many: the distribution of the fused sum is convolved on a grid
