@@ -141,7 +141,7 @@ for s in "${runtime_from[@]}"; do
       pkg=$(dpkg -S "$s" 2>/dev/null | cut -d: -f1 | head -n 1 || true)
       if [ -z "$pkg" ]; then
         note "cannot tell which package has $s (not installed here)"
-      elif ! packages build-packages.txt | grep -qx "$pkg"; then
+      elif ! packages build-packages.txt | grep -x "$pkg" >/dev/null; then
         bad "COPY --from=build $s: it comes with $pkg, which build-packages.txt does not list"
       fi ;;
   esac

@@ -49,7 +49,7 @@ answers() { timeout 20 docker ${1:+-H "$1"} info >/dev/null 2>&1; }
 private_pid() {  # the pid of our dockerd, if it runs
   local pid
   pid=$(cat "$pidfile" 2>/dev/null) || return 1
-  [ -n "$pid" ] && [ -r "/proc/$pid/cmdline" ] && tr '\0' ' ' <"/proc/$pid/cmdline" | grep -q -- "--pidfile $pidfile" &&
+  [ -n "$pid" ] && [ -r "/proc/$pid/cmdline" ] && tr '\0' ' ' <"/proc/$pid/cmdline" | grep -- "--pidfile $pidfile" >/dev/null &&
     echo "$pid"
 }
 # The engine to use: an external one that answers, else ours (running or not).

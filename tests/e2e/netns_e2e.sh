@@ -222,8 +222,8 @@ for ((i = 0; i < robots; i++)); do hosts+=("r$i"); done
 for h in "${hosts[@]}"; do
   ok=0
   for _ in $(seq 50); do
-    if ip -n "$prefix-$h" -o link show eth0 | grep -q "state UP" &&
-       ip -n "$prefix-br" -o link show "p-$h" | grep -q "state UP"; then ok=1; break; fi
+    if ip -n "$prefix-$h" -o link show eth0 | grep "state UP" >/dev/null &&
+       ip -n "$prefix-br" -o link show "p-$h" | grep "state UP" >/dev/null; then ok=1; break; fi
     sleep 0.1
   done
   [ "$ok" = 1 ] || fail "the link of $h did not come up"
