@@ -36,6 +36,29 @@ double expected_steps_by_definition(const std::vector<double>& lambda, int h, in
   return sum;
 }
 
+// P_h by its definition: the probability that a map is kept at some step of
+// [h, T], each path step k kept with lambda_k, every step from d + r on.
+double delivered_by_end_by_definition(const std::vector<double>& lambda, int h, int T, long long r) {
+  const int d = static_cast<int>(lambda.size());
+  double none = 1.0;
+  for (int t = h; t <= T; ++t) none *= t <= d ? 1.0 - lambda[t - 1] : (t >= d + r ? 0.0 : 1.0);
+  return 1.0 - none;
+}
+
+TEST(HorizonPlanner, DeliveredByTheEndClosedForms) {
+  const std::vector<double> ones(4, 1.0), zeros(4, 0.0), lam{0.3, 0.9, 0.05, 0.6, 0.2};
+  const long long never = std::numeric_limits<long long>::max() / 2;
+  EXPECT_EQ(delivered_by_end(ones.data(), 4, 2, 10, never), 1.0);
+  EXPECT_EQ(delivered_by_end(zeros.data(), 4, 1, 10, never), 0.0);
+  EXPECT_EQ(delivered_by_end(zeros.data(), 4, 1, 10, 6), 1.0);   // back at step 10 = T
+  EXPECT_EQ(delivered_by_end(zeros.data(), 4, 1, 10, 7), 0.0);   // back at step 11: too late
+  for (int h = 1; h <= 5; ++h)
+    for (int T : {5, 6, 9, 12})
+      for (long long r : {1LL, 2LL, 4LL, 100LL})
+        EXPECT_NEAR(delivered_by_end(lam.data(), 5, h, T, r), delivered_by_end_by_definition(lam, h, T, r), 1e-15)
+            << h << " " << T << " " << r;
+}
+
 TEST(HorizonPlanner, ExpectedDeliveredStepsClosedForms) {
   const std::vector<double> ones(4, 1.0), zeros(4, 0.0);
   // Always connected: every step from h on counts.
@@ -59,12 +82,13 @@ TEST(HorizonPlanner, ExpectedDeliveredStepsClosedForms) {
 TEST(HorizonPlanner, ExpectedDeliveredStepsMatchMonteCarlo) {
   const std::vector<double> lam{0.3, 0.9, 0.05, 0.6, 0.2};
   const int T = 12, d = 5;
-  const long long r = 3;
   std::mt19937_64 gen(11);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   const int n = 200000;
+  // Back in time (r = 3) and too late to be back (r = 100: only the path counts).
+  for (long long r : {3LL, 100LL})
   for (int h = 1; h <= d; ++h) {
-    double sum = 0.0, sum2 = 0.0;
+    double sum = 0.0, sum2 = 0.0, by_end = 0.0;
     std::mt19937_64 g = gen;
     for (int i = 0; i < n; ++i) {
       bool delivered = false;
@@ -74,9 +98,12 @@ TEST(HorizonPlanner, ExpectedDeliveredStepsMatchMonteCarlo) {
         count += delivered;
       }
       sum += count, sum2 += double(count) * count;
+      by_end += delivered;
     }
     const double mean = sum / n, se = std::sqrt((sum2 / n - mean * mean) / n);
     EXPECT_NEAR(expected_delivered_steps(lam.data(), d, h, T, r), mean, 4 * se) << "h = " << h;
+    const double pe = by_end / n;
+    EXPECT_NEAR(delivered_by_end(lam.data(), d, h, T, r), pe, 4 * std::sqrt(pe * (1 - pe) / n) + 1e-12) << "h = " << h;
   }
 }
 
@@ -108,6 +135,7 @@ struct Tiny {
     s.planner.horizon.branching = 4;
     s.planner.horizon.connect_weight = 0.7;
     s.planner.horizon.territory_weight = 0.6;
+    s.planner.horizon.final_weight = 0.8;
     p_th = LinkModel(s.channel).power_threshold_db();
     std::mt19937_64 g(5);
     std::uniform_real_distribution<double> u(0.0, 1.0);
@@ -173,7 +201,7 @@ struct Tiny {
       if (k == c) return 1.0;
     for (Cell k : survey_disconnected)
       if (k == c) return 0.0;
-    for (Cell k : peer_poses)  // measured by the peer (disconnected) when shared or not: reports reach the planner
+    for (Cell k : peer_poses)  // measured by the peer (disconnected): fed to the planner here, shared or not
       if (k == c) return 0.0;
     return lambda_of(c);
   }
@@ -206,7 +234,9 @@ struct Tiny {
     double v = 0.0;
     for (int h = 1; h <= static_cast<int>(path.size()); ++h) {
       const double G = D[h] - (h == 1 ? 0.0 : D[h - 1]);
-      v += G * expected_steps_by_definition(lam, h, T, r) / T + s.planner.horizon.connect_weight * lam[h - 1];
+      v += G * (expected_steps_by_definition(lam, h, T, r) / T +
+                s.planner.horizon.final_weight * delivered_by_end_by_definition(lam, h, T, r)) +
+           s.planner.horizon.connect_weight * lam[h - 1];
     }
     return v;
   }
@@ -296,7 +326,9 @@ TEST(HorizonPlanner, ValueMatchesMonteCarloOfTheModel) {
       if (t <= d ? u(g) < w.lambda_at(path[t - 1]) : t >= d + r) last_kept = std::min(t, d);
       total += last_kept ? D[last_kept] : 0.0;
     }
-    sum += total / T, sum2 += (total / T) * (total / T);
+    // phi times what is at the base station at the end (P_h summed with G_h).
+    const double v = total / T + w.s.planner.horizon.final_weight * (last_kept ? D[last_kept] : 0.0);
+    sum += v, sum2 += v * v;
   }
   const double mean = sum / n, se = std::sqrt((sum2 / n - mean * mean) / n);
   EXPECT_GT(mean, 0.0);
@@ -346,6 +378,31 @@ TEST(HorizonPlanner, AFullSurveyTellsItEveryCellsConnection) {
   }
   EXPECT_GT(connected, 0u);
   EXPECT_LT(connected, em.grid().size());
+}
+
+// A plan that fails (no channel prediction, a step outside the run) throws
+// and leaves the planner as it was: the way back is still to every known
+// connected cell, not to the failed plan's pruned set.
+TEST(HorizonPlanner, AFailedPlanLeavesNoTrace) {
+  const Tiny w(false);
+  HorizonPlanner p(w.s, w.grid, 0);
+  w.feed(p);
+  const Cell far = w.grid.index(3, 10);
+  const long long before = p.return_steps(far);
+  PlanInput in = w.input(5);
+  in.log_connect_at = nullptr;
+  EXPECT_THROW(p.choose(in), std::logic_error);
+  EXPECT_EQ(p.return_steps(far), before);
+  ASSERT_GT(before, 1);
+  p.observe({ChannelObservation::kSurvey, 0, far, w.p_th + 5});  // a cell found connected since
+  EXPECT_EQ(p.return_steps(far), 1);
+  in = w.input(11);  // past the run's 10 steps
+  EXPECT_THROW(p.choose(in), std::logic_error);
+  in = w.input(5);
+  in.steps_total = 0;
+  EXPECT_THROW(p.choose(in), std::logic_error);
+  EXPECT_NO_THROW(p.choose(w.input(5)));
+  EXPECT_EQ(p.return_steps(far), 1);
 }
 
 // The exact-error objective's per-map factor: e(0) = 1, decreasing, eq. 8's

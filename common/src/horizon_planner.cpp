@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <string>
 
 #include "cas/channel.hpp"
 
@@ -218,7 +219,16 @@ void HorizonPlanner::predict_lambdas(const PlanInput& in, const std::vector<Cell
 std::size_t HorizonPlanner::choose(const PlanInput& in) {
   if (!in.information || !in.candidates || in.candidates->empty())
     throw std::logic_error("horizon planner: the plan input lacks the robot's map or candidates");
+  if (in.steps_total == 0 || in.step == 0 || in.step > in.steps_total)
+    throw std::logic_error("horizon planner: step " + std::to_string(in.step) + " of a run of " +
+                           std::to_string(in.steps_total) + " steps");
   S_ = in.information;
+  // S_ marks a plan in progress (return_steps() then uses its rendezvous
+  // cells): cleared however choose() ends.
+  struct Clear {
+    const std::vector<double>*& s;
+    ~Clear() { s = nullptr; }
+  } clear{S_};
   T_ = std::max(1, static_cast<int>(in.steps_total) - static_cast<int>(in.step) + 1);
   const int depth = std::min(cfg_.steps, T_);
   backlog_ = backlog(in);
@@ -300,7 +310,6 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
   const Node& b = level_[best];
   last_path_.assign(b.path.begin(), b.path.begin() + b.depth);
   last_value_ = b.score;
-  S_ = nullptr;
   return b.first;
 }
 
