@@ -229,7 +229,7 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
     const std::vector<double>*& s;
     ~Clear() { s = nullptr; }
   } clear{S_};
-  T_ = std::max(1, static_cast<int>(in.steps_total) - static_cast<int>(in.step) + 1);
+  T_ = static_cast<int>(in.steps_total - in.step) + 1;  // >= 1: the step is in the run (checked above)
   const int depth = std::min(cfg_.steps, T_);
   backlog_ = backlog(in);
   lambda_cache_.clear();
