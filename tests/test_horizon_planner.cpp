@@ -455,6 +455,53 @@ std::string run_trajectories(const Scenario& s, int steps) {
   return out;
 }
 
+// Past the shipped three: six robots on a ring of 12 m around the base
+// station. Runs are deterministic, and the robots spread out: with the
+// territories and the others' pooled information (shared measurements) a
+// larger share of the cells a robot senses is sensed by it alone than
+// without them (territory_weight 1, nothing shared), whose robots converge
+// on the base station's connected region. Measured over 40 steps: 0.441
+// against 0.064.
+double sensed_alone(const Scenario& s, int steps) {
+  const Grid grid(s.workspace);
+  const SensingModel sm(s.sensing, grid);
+  std::vector<std::vector<std::uint8_t>> seen(s.robots.size(), std::vector<std::uint8_t>(grid.size(), 0));
+  Simulation sim(s);
+  for (int k = 0; k < steps; ++k) {
+    sim.step();
+    for (const auto& r : sim.base_station().last_rows())
+      sm.for_each(grid, *grid.cell_at({r.x_m, r.y_m}), [&](Cell c, const DiskCell&) { seen[r.robot][c] = 1; });
+  }
+  std::size_t own = 0, alone = 0;
+  for (Cell c = 0; c < grid.size(); ++c) {
+    int by = 0;
+    for (const auto& v : seen) by += v[c];
+    own += by;
+    alone += by == 1;
+  }
+  return static_cast<double>(alone) / static_cast<double>(own);
+}
+
+TEST(HorizonPlanner, ASixRobotTeamIsDeterministicAndSpreadsOut) {
+  Scenario s = test::paper_scenario();
+  s.robots.clear();
+  for (int i = 0; i < 6; ++i)
+    s.robots.push_back({{15 + 12 * std::cos(2 * M_PI * i / 6), 15 + 12 * std::sin(2 * M_PI * i / 6)}});
+  s.planner.strategy = "horizon";
+  s.planner.horizon.connect_weight = 10;
+  s.assessment.share_measurements = true;
+  const int steps = 40;
+  EXPECT_EQ(run_trajectories(s, steps), run_trajectories(s, steps));
+  const double spread = sensed_alone(s, steps);
+  Scenario blind = s;
+  blind.assessment.share_measurements = false;
+  blind.planner.horizon.territory_weight = 1.0;
+  const double together = sensed_alone(blind, steps);
+  std::printf("six robots: %.3f of the cells a robot sensed by it alone; %.3f without territories or sharing\n",
+              spread, together);
+  EXPECT_GT(spread, together);
+}
+
 // One seed decides a run; shared measurements change it; both deterministic.
 TEST(HorizonPlanner, WholeRunsAreDeterministic) {
   Scenario s = test::paper_scenario();
