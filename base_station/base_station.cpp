@@ -155,6 +155,7 @@ void BaseStation::fuse(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>
         r.log_b.push_back(0.0);
         r.log_l.push_back(0.0);
         r.logs.push_back({});
+        r.sat.push_back({});
         r.bounds.push_back({});
         r.bounds_valid.push_back(0);
       }
@@ -168,6 +169,7 @@ void BaseStation::fuse(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>
     scratch_stamp_[c] = 0;
     const auto s = static_cast<std::size_t>(r.slot[c]);
     r.logs[s] = detection_logs(r.S[s], t_);
+    r.sat[s] = saturation(r.logs[s]);
     r.bounds_valid[s] = 0;
     r.log_b[s] = log_bhattacharyya(r.logs[s]);
   }
@@ -184,7 +186,7 @@ void BaseStation::fuse(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>
   for (const auto& run : m.cells)
     for (Cell c = run.start; c < run.start + run.length; ++c, ++j) {
       const auto s = static_cast<std::size_t>(r.slot[c]);
-      const double v = log_lr_received(r.logs[s], scale * static_cast<double>(m.soft[j]));
+      const double v = log_lr_received(r.logs[s], r.sat[s], scale * static_cast<double>(m.soft[j]));
       if (!same_bits(v, r.log_l[s]) || snr_dependent_[c]) mark(touched_stamp_, touched_list_, c);
       r.log_l[s] = v;
     }
@@ -262,16 +264,32 @@ StepStatus BaseStation::close_step() {
 }
 
 void BaseStation::update_error_probability(Cell c) {
-  thread_local std::vector<PreparedTerm> terms;
-  terms.clear();
-  for (std::size_t i = 0; i < robots_.size(); ++i) {
-    Robot& r = robots_[i];
-    if (r.slot[c] < 0) continue;
-    const auto s = static_cast<std::size_t>(r.slot[c]);
+  auto bounds = [&](Robot& r, std::size_t s) -> const TermBounds& {
     if (!r.bounds_valid[s]) r.bounds[s] = term_bounds(r.logs[s], snr_min_), r.bounds_valid[s] = 1;
-    terms.push_back({{r.logs[s], robot_snr_[i]}, r.bounds[s]});
+    return r.bounds[s];
+  };
+  std::size_t maps = 0, only = 0;
+  for (std::size_t i = 0; i < robots_.size(); ++i)
+    if (robots_[i].slot[c] >= 0) ++maps, only = i;
+  CellErrorProbability e;
+  // Most cells: one robot's map, whose decision no SNR can change (what
+  // prepared_error_probability returns for it, without gathering terms).
+  bool done = false;
+  if (maps == 1) {
+    Robot& r = robots_[only];
+    done = single_map_error_probability(bounds(r, static_cast<std::size_t>(r.slot[c])), prior_, t_, e.p);
   }
-  const CellErrorProbability e = prepared_error_probability(terms, prior_, t_);
+  if (!done) {
+    thread_local std::vector<PreparedTerm> terms;
+    terms.clear();
+    for (std::size_t i = 0; i < robots_.size(); ++i) {
+      Robot& r = robots_[i];
+      if (r.slot[c] < 0) continue;
+      const auto s = static_cast<std::size_t>(r.slot[c]);
+      terms.push_back({{r.logs[s], robot_snr_[i]}, bounds(r, s)});
+    }
+    e = prepared_error_probability(terms, prior_, t_);
+  }
   snr_dependent_[c] = !e.snr_free;
   const auto q = static_cast<std::int64_t>(std::llround(e.p * kFixedScale));
   perr_sum_q_ += q - perr_q_[c];
@@ -367,9 +385,11 @@ void BaseStation::restore_state(std::string_view payload, const std::string& whe
     }
     // Recomputed exactly as fuse() computes them.
     r.logs.resize(r.S.size());
+    r.sat.resize(r.S.size());
     r.log_b.resize(r.S.size());
     for (std::size_t s = 0; s < r.S.size(); ++s) {
       r.logs[s] = detection_logs(r.S[s], t_);
+      r.sat[s] = saturation(r.logs[s]);
       r.log_b[s] = log_bhattacharyya(r.logs[s]);
     }
     // The error probability's per-cell term bounds: recomputed when needed.

@@ -19,6 +19,7 @@
 #include "cas/config.hpp"
 #include "cas/detection.hpp"
 #include "cas/error_probability.hpp"
+#include "cas/fusion.hpp"
 #include "cas/grid.hpp"
 #include "cas/messages.hpp"
 #include "cas/validate.hpp"
@@ -112,6 +113,7 @@ class BaseStation {
     std::vector<Cell> cell;          // slot -> cell
     std::vector<double> S, log_b, log_l;
     std::vector<DetectionLogs> logs;
+    std::vector<Saturation> sat;  // saturation(logs): eq. 9 without its branches where it saturates
     // term_bounds(logs) for the error probability, computed when first
     // needed after the logs changed (bounds_valid).
     std::vector<TermBounds> bounds;

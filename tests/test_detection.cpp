@@ -561,6 +561,43 @@ TEST(InformationTable, MatchesInformationOnADenseSweep) {
   EXPECT_EQ(InformationTable::shared(kLog9)->threshold(), kLog9);
 }
 
+// increments(s, w, n, base) is the scalar lookup's I(s + w[i]) - base bit for
+// bit, whatever its lanes do: arguments spread over every octave
+// (log-uniform, and on the octaves' and intervals' edges), below 1 and beyond
+// the table (done one at a time inside a group of four), 0 and infinity,
+// shifted by s and not, and every length from 0 to 13 (the last group
+// overlapping the one before it).
+TEST(InformationTable, IncrementsEqualTheScalarLookupBitForBit) {
+  auto same = [](double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; };
+  for (const double t : {0.0, kLog9}) {
+    const InformationTable table(t);
+    std::vector<double> w;
+    Rng rng(17, Purpose::targets);
+    for (int i = 0; i < 20000; ++i) w.push_back(std::exp2(13.0 * rng.uniform()));  // [1, 8192)
+    for (int e = 0; e <= 13; ++e)
+      for (int k = 0; k < 128; ++k) {
+        const double edge = std::ldexp(1.0 + k / 128.0, e);
+        w.insert(w.end(), {edge, std::nextafter(edge, 0.0), std::nextafter(edge, kInf)});
+      }
+    for (int i = 0; i < 64; ++i) w.push_back(rng.uniform());  // below the octaves
+    w.insert(w.end(), {0.0, 4095.999999, 4096.0, 1e6, kInf});
+    for (const auto& [s, base] : {std::pair{0.0, 0.0}, std::pair{3.25, 0.7}, std::pair{1e-3, -2.5}}) {
+      std::vector<double> out(w.size());
+      table.increments(s, w.data(), w.size(), base, out.data());
+      std::size_t differ = 0;
+      for (std::size_t i = 0; i < w.size(); ++i) differ += !same(out[i], table(s + w[i]) - base);
+      EXPECT_EQ(differ, 0u) << "t = " << t << ", s = " << s;
+      for (std::size_t n = 0; n <= 13; ++n) {
+        std::vector<double> z(n + 1, -1.0);
+        table.increments(s, w.data() + 5, n, base, z.data());
+        for (std::size_t i = 0; i < n; ++i)
+          EXPECT_TRUE(same(z[i], table(s + w[5 + i]) - base)) << "n = " << n << ", i = " << i;
+        EXPECT_EQ(z[n], -1.0) << "n = " << n << ": wrote past the end";
+      }
+    }
+  }
+}
+
 // ---------------------------------------------------------------------------
 // SensingModel (eq. 16)
 

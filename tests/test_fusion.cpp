@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <vector>
@@ -211,6 +212,44 @@ TEST(LogLrReceived, SixtyDbSnrGivesTheNoiselessChannelLimit) {
 
 // ---------------------------------------------------------------------------
 // Bhattacharyya factor and bound (eqs. 10-11, s = 1/2)
+
+// The saturated shortcut is the general formula bit for bit: information
+// sums from 1e-3 to 1e6 at three priors (and S = 0, whose logs are infinite:
+// never short-cut), a on a log sweep of both signs up to 1e7, and on and
+// around each bound.
+TEST(LogLrReceived, SaturationShortcutIsTheGeneralFormulaBitForBit) {
+  auto same = [](double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; };
+  std::size_t checked = 0, short_cut = 0;
+  for (const double prior : {0.5, 0.1, 0.8}) {
+    const double t = decision_threshold(prior);
+    for (double S = 1e-3; S < 2e6; S *= 1.37) {
+      for (const double s_val : {S, 0.0}) {
+        const auto d = detection_logs(s_val, t);
+        const Saturation sat = saturation(d);
+        if (s_val == 0.0) {
+          EXPECT_TRUE(std::isnan(sat.above) && std::isnan(sat.below));
+        }
+        std::vector<double> as = {0.0};
+        for (double a = 1e-3; a < 1e7; a *= 1.21) as.insert(as.end(), {a, -a});
+        for (const double b : {sat.above, sat.below})
+          if (std::isfinite(b)) as.insert(as.end(), {b, std::nextafter(b, -kInf), std::nextafter(b, kInf)});
+        for (const double a : as) {
+          ++checked;
+          const bool cut = a > sat.above || a < sat.below;
+          short_cut += cut;
+          ASSERT_TRUE(same(log_lr_received(d, sat, a), log_lr_received(d, a))) << "S " << s_val << " prior " << prior << " a " << a;
+          // The paper's links give |a| of 300 and more (2 SNR at the 22 dB
+          // threshold); from 1e3 on, a cell of S in [1, 1e3] (the disk
+          // weights are 4.5 to 25; |log pi| up to ~130) is always short-cut.
+          if (s_val >= 1 && s_val <= 1e3 && std::abs(a) >= 1e3) {
+            EXPECT_TRUE(cut) << "S " << s_val << " a " << a;
+          }
+        }
+      }
+    }
+  }
+  std::printf("saturation shortcut: %zu of %zu values short-cut\n", short_cut, checked);
+}
 
 TEST(Bhattacharyya, MatchesDirectComputation) {
   // B = sqrt(pi_d pi_f) + sqrt((1 - pi_d)(1 - pi_f)).

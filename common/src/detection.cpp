@@ -1,9 +1,15 @@
 #include "cas/detection.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
 #include <mutex>
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define CAS_AVX2_PATH 1
+#endif
 
 namespace cas {
 namespace {
@@ -118,6 +124,59 @@ InformationTable::InformationTable(double t) : t_(t) {
   // the sampling of the interpolant's slope.
   max_slope_ = 1.01 * std::max(max_slope_, dIdS(kMax));
 }
+
+void InformationTable::increments(double s, const double* w, std::size_t n, double base, double* out) const {
+#if defined(CAS_AVX2_PATH)
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (n >= 4 && avx2) return increments_avx2(s, w, n, base, out);
+#endif
+  for (std::size_t i = 0; i < n; ++i) out[i] = (*this)(s + w[i]) - base;
+}
+
+#if defined(CAS_AVX2_PATH)
+// increments() on four arguments in the table's octaves at once. The interval
+// index kLow + e * kPerOctave + (m >> 45) is (bits >> 45) - (1023 * 128 -
+// kLow), the exponent and the top mantissa bits in one shift; the fraction's
+// integer (< 2^45) becomes a double exactly by the 2^52 trick; the four
+// intervals' coefficients are loaded and transposed, and Horner's rule runs
+// with separate products and sums, as the scalar code does. A group with an
+// argument outside [1, kMax) is done one at a time; the last group overlaps
+// the one before it when n is not a multiple of four.
+__attribute__((target("avx2"))) void InformationTable::increments_avx2(double s, const double* w, std::size_t n,
+                                                                       double base, double* out) const {
+  static_assert(sizeof(Cubic) == 4 * sizeof(double), "a cubic is its four coefficients");
+  const __m256d one = _mm256_set1_pd(1.0), top = _mm256_set1_pd(kMax);
+  const __m256i bias = _mm256_set1_epi64x((std::int64_t{1023} << kOctaveBits) - kLow);
+  const __m256i frac_mask = _mm256_set1_epi64x((std::int64_t{1} << (52 - kOctaveBits)) - 1);
+  const __m256i two52_bits = _mm256_set1_epi64x(0x4330000000000000);
+  const __m256d two52 = _mm256_set1_pd(0x1.0p52), frac_scale = _mm256_set1_pd(kFracScale);
+  const __m256d sv = _mm256_set1_pd(s), bv = _mm256_set1_pd(base);
+  const Cubic* cubic = cubic_.data();
+  for (std::size_t start = 0; start < n; start += 4) {
+    const std::size_t i = std::min(start, n - 4);
+    const __m256d v = _mm256_add_pd(sv, _mm256_loadu_pd(w + i));
+    const __m256d in = _mm256_and_pd(_mm256_cmp_pd(v, one, _CMP_GE_OQ), _mm256_cmp_pd(v, top, _CMP_LT_OQ));
+    if (_mm256_movemask_pd(in) != 0xF) {
+      for (std::size_t j = i; j < i + 4; ++j) out[j] = (*this)(s + w[j]) - base;
+      continue;
+    }
+    const __m256i bits = _mm256_castpd_si256(v);
+    alignas(32) std::int64_t k[4];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(k), _mm256_sub_epi64(_mm256_srli_epi64(bits, 52 - kOctaveBits), bias));
+    const __m256d fi = _mm256_castsi256_pd(_mm256_or_si256(_mm256_and_si256(bits, frac_mask), two52_bits));
+    const __m256d f = _mm256_mul_pd(_mm256_sub_pd(fi, two52), frac_scale);
+    const __m256d r0 = _mm256_loadu_pd(&cubic[k[0]].c0), r1 = _mm256_loadu_pd(&cubic[k[1]].c0);
+    const __m256d r2 = _mm256_loadu_pd(&cubic[k[2]].c0), r3 = _mm256_loadu_pd(&cubic[k[3]].c0);
+    const __m256d t0 = _mm256_unpacklo_pd(r0, r1), t1 = _mm256_unpackhi_pd(r0, r1);
+    const __m256d t2 = _mm256_unpacklo_pd(r2, r3), t3 = _mm256_unpackhi_pd(r2, r3);
+    const __m256d c0 = _mm256_permute2f128_pd(t0, t2, 0x20), c2 = _mm256_permute2f128_pd(t0, t2, 0x31);
+    const __m256d c1 = _mm256_permute2f128_pd(t1, t3, 0x20), c3 = _mm256_permute2f128_pd(t1, t3, 0x31);
+    const __m256d h = _mm256_add_pd(c2, _mm256_mul_pd(f, c3));
+    const __m256d g = _mm256_add_pd(c1, _mm256_mul_pd(f, h));
+    _mm256_storeu_pd(out + i, _mm256_sub_pd(_mm256_add_pd(c0, _mm256_mul_pd(f, g)), bv));
+  }
+}
+#endif
 
 std::shared_ptr<const InformationTable> InformationTable::shared(double t) {
   static std::mutex mutex;

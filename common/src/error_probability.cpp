@@ -464,10 +464,7 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
     // One robot (most cells): the fused decision is the robot's bit whenever
     // g(a_min) > t >= g(-a_min), and the error is that of eq. 8.
     const TermBounds& p = terms[0].bounds;
-    if (p.lo[1] > t && p.hi[0] <= t) {  // the usual case
-      out.p = std::clamp(prior * p.w1[0] + (1 - prior) * p.w0[1], 0.0, 1.0);
-      return out;
-    }
+    if (single_map_error_probability(p, prior, t, out.p)) return out;  // the usual case
     double present[2];
     for (int b = 0; b < 2; ++b) {
       if (p.lo[b] > t) {

@@ -145,6 +145,7 @@ void SensingGain::prepare(Cell centre, const std::vector<Offset>& moves, const s
   const auto K = weights_.size();
   const int x = grid_.ix(centre), y = grid_.iy(centre);
   std::uint64_t computed = 0;
+  const std::uint64_t all = K == 64 ? ~std::uint64_t{0} : (std::uint64_t{1} << K) - 1;
   for (const WindowCell& wc : pattern_) {
     const int qx = x + wc.dx, qy = y + wc.dy;
     if (!grid_.contains(qx, qy)) continue;
@@ -154,14 +155,11 @@ void SensingGain::prepare(Cell centre, const std::vector<Offset>& moves, const s
     if (kq.S != s) kq.S = s, kq.have = 0;  // NaN at first: never equal
     std::uint64_t missing = wc.need & ~kq.have;
     if (!missing) continue;
-    kq.have |= missing;
-    double* Tq = terms_.data() + q * K;
-    const double iq = I[q];
-    for (; missing; missing &= missing - 1) {
-      const int j = __builtin_ctzll(missing);
-      Tq[j] = info(s + weights_[static_cast<std::size_t>(j)]) - iq;
-      ++computed;
-    }
+    // A cell that lacks a term gets all of its terms, in one batch: the
+    // others are the same doubles, needed by the next plans' windows.
+    kq.have = all;
+    info.increments(s, weights_.data(), K, I[q], terms_.data() + q * K);
+    computed += K;
   }
   terms_computed_ += computed;
   prepared_ = true;

@@ -110,6 +110,11 @@ class InformationTable {
     const double f = static_cast<double>(m & ((std::uint64_t{1} << (52 - kOctaveBits)) - 1)) * kFracScale;
     return eval(cubic_[k], f);
   }
+  // out[i] = (*this)(s + w[i]) - base for i < n, bit for bit: four at a time
+  // with AVX2 where the processor has it (the same IEEE operations in each
+  // lane, no fused multiply-add), one at a time elsewhere and for arguments
+  // outside [1, 4096). out must not overlap w.
+  void increments(double s, const double* w, std::size_t n, double base, double* out) const;
   double threshold() const { return t_; }
   // An upper bound on dI/dS over S >= 0 (of the table and of the exact
   // function), with a margin: I(S + w) - I(S) <= w * max_slope().
@@ -124,6 +129,7 @@ class InformationTable {
   static constexpr double kFracScale = 1.0 / static_cast<double>(std::uint64_t{1} << (52 - kOctaveBits));
   using Cubic = HermiteCubic;  // one per interval, Horner evaluation
   static double eval(const Cubic& c, double f) { return c(f); }
+  void increments_avx2(double s, const double* w, std::size_t n, double base, double* out) const;
   double t_;
   std::vector<Cubic> cubic_;
   double max_slope_ = 0.0;

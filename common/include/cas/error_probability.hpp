@@ -44,6 +44,7 @@
 // serves.)
 #pragma once
 
+#include <algorithm>
 #include <vector>
 
 #include "cas/detection.hpp"
@@ -82,6 +83,14 @@ struct TermBounds {
   double lo[2], hi[2];
 };
 TermBounds term_bounds(const DetectionLogs& logs, double snr_min);
+// One map at a cell, the usual case: its link's SNR cannot change the fused
+// decision (g(a_min) > t >= g(-a_min)), which is then the map's bit, and the
+// error is eq. 8's. Sets p and returns true there; false elsewhere.
+inline bool single_map_error_probability(const TermBounds& b, double prior, double t, double& p) {
+  if (!(b.lo[1] > t && b.hi[0] <= t)) return false;
+  p = std::clamp(prior * b.w1[0] + (1 - prior) * b.w0[1], 0.0, 1.0);
+  return true;
+}
 struct PreparedTerm {
   FusedTerm term;
   TermBounds bounds;  // term_bounds(term.logs, snr_min)

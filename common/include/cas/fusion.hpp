@@ -1,6 +1,7 @@
 // Likelihood-ratio fusion at the base station (eqs. 9-11) in the log domain.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -31,6 +32,34 @@ inline double log_lr_received(const DetectionLogs& d, double a) {
   else
     head = (first_x ? x1 : y1) - (second_x ? x2 : y2);
   return head + tail(x1, y1) - tail(x2, y2);
+}
+
+// Where eq. 9 saturates. For a > above, log_lr_received(d, a) is `high` bit
+// for bit (both log-sum-exps more than 50 nats apart, their first terms the
+// larger), for a < below it is `low`; in between, and for every a when a log
+// of d is infinite or beyond 1e12 in magnitude (the bounds are then NaN),
+// only the general formula answers. The margin of 1 nat on the 50 covers the
+// roundings of x - y in log_lr_received for logs up to 1e12.
+struct Saturation {
+  double below, above, low, high;
+};
+inline Saturation saturation(const DetectionLogs& d) {
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  const double logs[] = {d.log_pd, d.log_1m_pd, d.log_pf, d.log_1m_pf};
+  for (const double x : logs)
+    if (!(std::abs(x) <= 1e12)) return {kNaN, kNaN, kNaN, kNaN};
+  const double r1 = d.log_1m_pd - d.log_pd, r2 = d.log_1m_pf - d.log_pf;
+  // The general formula's value there: head + 0 - 0 (which turns -0 into +0).
+  const double zero = 0.0;
+  return {std::min(r1, r2) - 51.0, std::max(r1, r2) + 51.0, (d.log_1m_pd - d.log_1m_pf + zero) - zero,
+          (d.log_pd - d.log_pf + zero) - zero};
+}
+// log_lr_received(d, a) with its saturation s = saturation(d) known: the
+// same double, without the general formula's branches where it saturates.
+inline double log_lr_received(const DetectionLogs& d, const Saturation& s, double a) {
+  if (a > s.above) return s.high;
+  if (a < s.below) return s.low;
+  return log_lr_received(d, a);
 }
 
 // Eq. 10-11 with s = 1/2: log of the bound pi0^1/2 (1 - pi0)^1/2 prod_i B_i,
