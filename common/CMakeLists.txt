@@ -14,6 +14,7 @@ add_library(cas_common STATIC
   src/validate.cpp
   src/atomic_file.cpp
   src/checkpoint.cpp
+  src/simd.cpp
 )
 target_include_directories(cas_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cas_common

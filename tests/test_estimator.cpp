@@ -19,6 +19,7 @@
 #include "cas/grid.hpp"
 #include "cas/predictor.hpp"
 #include "cas/rng.hpp"
+#include "cas/simd.hpp"
 #include <fmt/format.h>
 
 #include <fstream>
@@ -148,6 +149,37 @@ TEST(VecchiaReml, EvaluationsDoNotDependOnWhatWasEvaluatedBefore) {
   }
   for (; n < 50; ++n) v.add(f.grid.centre(cells[n]), f.truth.power_db(cells[n]), f.pl.log_term(f.grid.centre(cells[n])));
   EXPECT_EQ(v.evaluate(1.4, -1.4).objective, fresh(n, 1.4, -1.4).objective);
+}
+
+// The blocks of two (SSE2) and eight (AVX2) samples at once give the scalar
+// loop's doubles: 300 samples (blocks of every size from 1 to 11, groups cut
+// at every offset as the sample count runs from 290 to 300) at four points.
+TEST(VecchiaReml, VectorPathsGiveTheScalarDoubles) {
+  struct Restore {
+    ~Restore() { set_vector_paths(true); }
+  } restore;
+  const Field f(5);
+  const auto cells = survey_cells(f.grid, 0.1, 5);
+  ASSERT_GE(cells.size(), 300u);
+  VecchiaReml v(10, 0.5, 30, 30);
+  std::size_t n = 0;
+  auto add_to = [&](std::size_t upto) {
+    for (; n < upto; ++n) v.add(f.grid.centre(cells[n]), f.truth.power_db(cells[n]), f.pl.log_term(f.grid.centre(cells[n])));
+  };
+  const double pts[][2] = {{1.4, -1.4}, {0.2, 2.0}, {2.5, -4.0}, {1.4, 0.3}};
+  for (std::size_t upto = 290; upto <= 300; ++upto) {
+    add_to(upto);
+    for (const auto& p : pts) {
+      set_vector_paths(true);
+      const auto a = v.evaluate(p[0], p[1]);
+      set_vector_paths(false);
+      const auto b = v.evaluate(p[0], p[1]);
+      EXPECT_EQ(a.objective, b.objective) << n << " samples at " << p[0] << ", " << p[1];
+      EXPECT_EQ(a.s2, b.s2);
+      EXPECT_EQ(a.K, b.K);
+      EXPECT_EQ(a.n, b.n);
+    }
+  }
 }
 
 TEST(VecchiaReml, RejectsBadArguments) {

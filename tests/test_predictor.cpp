@@ -17,6 +17,7 @@
 #include "cas/config.hpp"
 #include "cas/grid.hpp"
 #include "cas/predictor.hpp"
+#include "cas/simd.hpp"
 
 namespace cas {
 namespace {
@@ -431,9 +432,18 @@ void check_local_mode(const Field& f, const Samples& smp, const AssessmentConfig
     std::vector<Point2> queries;
     for (const auto& o : grid.disk(2.0, true))
       if (grid.contains(ax + o.dx, ay + o.dy)) queries.push_back(grid.centre(grid.index(ax + o.dx, ay + o.dy)));
-    std::vector<Prediction> got;
+    std::vector<Prediction> got, scalar;
     pred.predict(grid.centre(anchor), queries, got);
     ASSERT_EQ(got.size(), queries.size());
+    // The SSE2 lanes give the scalar loop's doubles (blocks of 8 queries,
+    // and last blocks of 1 to 7 at the edges and corners).
+    set_vector_paths(false);
+    pred.predict(grid.centre(anchor), queries, scalar);
+    set_vector_paths(true);
+    for (std::size_t j = 0; j < queries.size(); ++j) {
+      EXPECT_EQ(got[j].mean_db, scalar[j].mean_db) << ax << "," << ay << " q " << j;
+      EXPECT_EQ(got[j].std_db, scalar[j].std_db) << ax << "," << ay << " q " << j;
+    }
     const auto ids = k_nearest(smp.pos, grid.centre(anchor), static_cast<std::size_t>(cfg.neighbourhood));
     std::vector<Point2> pos;
     std::vector<double> y;

@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cas/simd.hpp"
 #include "results_writer.hpp"
 #include "simulation.hpp"
 #include "test_util.hpp"
@@ -44,6 +45,31 @@ TEST(Simulation, SameSeedSameBytesOtherSeedDifferent) {
   const RunOutput c = run_to_files(s, "det_c");
   EXPECT_NE(a.metrics, c.metrics);
   EXPECT_NE(a.trajectories, c.trajectories);
+}
+
+// The vector paths (SSE2 pairs, AVX2 lanes: the sensing gain's lookups, the
+// REML's blocks, the kriging's queries) compute the scalar loops' doubles:
+// whole runs give the same bytes with them turned off. Two seeds of the
+// paper run, and one with the variogram estimator and shared measurements.
+TEST(Simulation, VectorPathsChangeNoByte) {
+  struct Restore {
+    ~Restore() { set_vector_paths(true); }
+  } restore;
+  Scenario s = test::paper_scenario();
+  Scenario v = s;
+  v.seed = 3;
+  v.assessment.estimator = "variogram";
+  v.assessment.share_measurements = true;
+  Scenario t = s;
+  t.seed = 10;
+  for (const Scenario* sc : {&s, &t, &v}) {
+    set_vector_paths(true);
+    const RunOutput on = run_to_files(*sc, "simd_on");
+    set_vector_paths(false);
+    const RunOutput off = run_to_files(*sc, "simd_off");
+    EXPECT_EQ(on.metrics, off.metrics) << "seed " << sc->seed;
+    EXPECT_EQ(on.trajectories, off.trajectories) << "seed " << sc->seed;
+  }
 }
 
 TEST(Simulation, OutputsHaveTheContractColumns) {

@@ -1,5 +1,7 @@
 #include "cas/detection.hpp"
 
+#include "cas/simd.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -127,8 +129,7 @@ InformationTable::InformationTable(double t) : t_(t) {
 
 void InformationTable::increments(double s, const double* w, std::size_t n, double base, double* out) const {
 #if defined(CAS_AVX2_PATH)
-  static const bool avx2 = __builtin_cpu_supports("avx2");
-  if (n >= 4 && avx2) return increments_avx2(s, w, n, base, out);
+  if (n >= 4 && avx2_paths()) return increments_avx2(s, w, n, base, out);
 #endif
   for (std::size_t i = 0; i < n; ++i) out[i] = (*this)(s + w[i]) - base;
 }

@@ -1,5 +1,7 @@
 #include "cas/estimator.hpp"
 
+#include "cas/simd.hpp"
+
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -9,6 +11,10 @@
 
 #if defined(__SSE2__)
 #include <emmintrin.h>
+#endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define CAS_AVX2_PATH 1
 #endif
 
 namespace cas {
@@ -153,6 +159,77 @@ void VecchiaReml::block_pair(std::size_t i, int n, double (&w)[2][4]) const {
 }
 #endif
 
+#if defined(CAS_AVX2_PATH)
+namespace {
+// Four lanes' values at offset e of their own arrays.
+__attribute__((target("avx2"))) inline __m256d lanes4(const double* const* p, int e) {
+  return _mm256_set_pd(p[3][e], p[2][e], p[1][e], p[0][e]);
+}
+}  // namespace
+
+__attribute__((target("avx2"))) void VecchiaReml::block_octet(std::size_t i, int n, double (&w)[8][4]) const {
+  // Lane l of set A is sample i + l, of set B sample i + 4 + l. The factor's
+  // lower triangle is packed (row r from r (r + 1) / 2); every lane does the
+  // scalar loop's IEEE operations in its order (no fused multiply-add;
+  // max(v, 1e-12) is the scalar clamp, NaN included).
+  struct Pair {
+    __m256d a, b;
+  };
+  Pair L[(kMaxNeighbours + 1) * (kMaxNeighbours + 2) / 2];
+  Pair z0[kMaxNeighbours + 1], z1[kMaxNeighbours + 1], z2[kMaxNeighbours + 1];
+  Pair diag[kMaxNeighbours + 1], inv_diag[kMaxNeighbours + 1];
+  const double* cr[8];
+  const std::uint32_t* idx[8];
+  for (int l = 0; l < 8; ++l) cr[l] = &corr_[dist_start_[i + l]], idx[l] = &block_ids_[id_start_[i + l]];
+  const __m256d one = _mm256_set1_pd(1.0), floor = _mm256_set1_pd(1e-12);
+  int e = 0;  // the correlation's index in each block's lower triangle
+  for (int r = 0; r < n; ++r) {
+    Pair* Lr = &L[r * (r + 1) / 2];
+    for (int c = 0; c < r; ++c, ++e) {
+      const Pair* Lc = &L[c * (c + 1) / 2];
+      __m256d va = lanes4(cr, e), vb = lanes4(cr + 4, e);
+      for (int t = 0; t < c; ++t) {
+        va = _mm256_sub_pd(va, _mm256_mul_pd(Lr[t].a, Lc[t].a));
+        vb = _mm256_sub_pd(vb, _mm256_mul_pd(Lr[t].b, Lc[t].b));
+      }
+      Lr[c] = {_mm256_mul_pd(va, inv_diag[c].a), _mm256_mul_pd(vb, inv_diag[c].b)};
+    }
+    __m256d va = one, vb = one;
+    for (int t = 0; t < r; ++t) {
+      va = _mm256_sub_pd(va, _mm256_mul_pd(Lr[t].a, Lr[t].a));
+      vb = _mm256_sub_pd(vb, _mm256_mul_pd(Lr[t].b, Lr[t].b));
+    }
+    va = _mm256_max_pd(va, floor), vb = _mm256_max_pd(vb, floor);
+    diag[r] = {va, vb};
+    inv_diag[r] = {_mm256_div_pd(one, _mm256_sqrt_pd(va)), _mm256_div_pd(one, _mm256_sqrt_pd(vb))};
+  }
+  for (int r = 0; r < n; ++r) {
+    const Pair* Lr = &L[r * (r + 1) / 2];
+    double g[8], y[8];
+    for (int l = 0; l < 8; ++l) g[l] = g_[idx[l][r]], y[l] = y_[idx[l][r]];
+    __m256d a0 = one, a1 = _mm256_loadu_pd(g), a2 = _mm256_loadu_pd(y);
+    __m256d b0 = one, b1 = _mm256_loadu_pd(g + 4), b2 = _mm256_loadu_pd(y + 4);
+    for (int t = 0; t < r; ++t) {
+      const __m256d la = Lr[t].a, lb = Lr[t].b;
+      a0 = _mm256_sub_pd(a0, _mm256_mul_pd(la, z0[t].a)), b0 = _mm256_sub_pd(b0, _mm256_mul_pd(lb, z0[t].b));
+      a1 = _mm256_sub_pd(a1, _mm256_mul_pd(la, z1[t].a)), b1 = _mm256_sub_pd(b1, _mm256_mul_pd(lb, z1[t].b));
+      a2 = _mm256_sub_pd(a2, _mm256_mul_pd(la, z2[t].a)), b2 = _mm256_sub_pd(b2, _mm256_mul_pd(lb, z2[t].b));
+    }
+    const Pair& inv = inv_diag[r];
+    z0[r] = {_mm256_mul_pd(a0, inv.a), _mm256_mul_pd(b0, inv.b)};
+    z1[r] = {_mm256_mul_pd(a1, inv.a), _mm256_mul_pd(b1, inv.b)};
+    z2[r] = {_mm256_mul_pd(a2, inv.a), _mm256_mul_pd(b2, inv.b)};
+  }
+  const int k = n - 1;
+  const Pair* out[4] = {&z0[k], &z1[k], &z2[k], &diag[k]};
+  for (int j = 0; j < 4; ++j) {
+    double t[8];
+    _mm256_storeu_pd(t, out[j]->a), _mm256_storeu_pd(t + 4, out[j]->b);
+    for (int l = 0; l < 8; ++l) w[l][j] = t[l];
+  }
+}
+#endif
+
 VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const {
   const std::size_t N = y_.size();
   const double inv_beta = std::exp(-log_beta), nu = sigmoid(logit_nu), c1 = 1.0 - nu;
@@ -189,10 +266,31 @@ VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const 
     prod_d *= d;  // d_i in [1e-12, 1]: one log per 16 samples
     if ((i & 15) == 15) sum_log_d += std::log(prod_d), prod_d = 1.0;
   };
+#if defined(CAS_AVX2_PATH)
+  const bool avx2 = avx2_paths();
+#endif
+#if defined(__SSE2__)
+  const bool sse2 = vector_paths();
+#endif
   for (std::size_t i = 0; i < N;) {
     const int n = block_size(i), k = n - 1;
+#if defined(CAS_AVX2_PATH)
+    if (avx2 && i + 8 <= N && block_size(i + 7) == n) {
+      bool same = true;
+      for (std::size_t l = 1; l < 7 && same; ++l) same = block_size(i + l) == n;
+      if (same) {
+        // Eight samples with blocks of one size: the same doubles as the
+        // scalar loop below, each in its lane.
+        double w[8][4];
+        block_octet(i, n, w);
+        for (std::size_t l = 0; l < 8; ++l) accumulate(i + l, w[l][0], w[l][1], w[l][2], w[l][3]);
+        i += 8;
+        continue;
+      }
+    }
+#endif
 #if defined(__SSE2__)
-    if (i + 1 < N && block_size(i + 1) == n) {
+    if (sse2 && i + 1 < N && block_size(i + 1) == n) {
       // Two samples with blocks of one size at once, one per SSE2 lane: the
       // same IEEE operations in the same order as the scalar loop below
       // (max(v, 1e-12) is its clamp, NaN included), so the same doubles.

@@ -1,5 +1,7 @@
 #include "cas/predictor.hpp"
 
+#include "cas/simd.hpp"
+
 #include <Eigen/Cholesky>
 #include <Eigen/Dense>
 #include <algorithm>
@@ -464,8 +466,14 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
   // still in the order t = 0, 1, ...), two at a time with SSE2 where there is
   // one (the same IEEE products and differences as the scalar loop).
   constexpr std::size_t kLanes = 8;
+  static_assert(kLanes == 8, "four SSE2 pairs");
   local_v_.resize(K * kLanes);
   out.resize(queries.size());
+#if defined(__SSE2__)
+  const bool sse2 = vector_paths();
+#else
+  const bool sse2 = false;
+#endif
   for (std::size_t c0 = 0; c0 < queries.size(); c0 += kLanes) {
     const std::size_t lanes = std::min(kLanes, queries.size() - c0);
     // A last block of one or two queries (49 candidates: one) computes one
@@ -480,29 +488,29 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
       const Site& sr = site_[local_ids_[r]];
       double v[kLanes];
       for (std::size_t j = 0; j < active; ++j) v[j] = cov(sr, q[j]);
+      if (!sse2) {
+        for (std::size_t t = 0; t < r; ++t) {
+          const double l = Lr[t];
+          for (std::size_t j = 0; j < active; ++j) v[j] -= l * V[t * kLanes + j];
+        }
+      }
 #if defined(__SSE2__)
-      static_assert(kLanes == 8, "four SSE2 pairs");
-      if (active == 2) {
+      else if (active == 2) {
         __m128d v01 = _mm_loadu_pd(v);
         for (std::size_t t = 0; t < r; ++t)
           v01 = _mm_sub_pd(v01, _mm_mul_pd(_mm_set1_pd(Lr[t]), _mm_loadu_pd(V + t * kLanes)));
         _mm_storeu_pd(v, v01);
       } else {
-      __m128d v01 = _mm_loadu_pd(v), v23 = _mm_loadu_pd(v + 2), v45 = _mm_loadu_pd(v + 4), v67 = _mm_loadu_pd(v + 6);
-      for (std::size_t t = 0; t < r; ++t) {
-        const __m128d l = _mm_set1_pd(Lr[t]);
-        const double* Vt = V + t * kLanes;
-        v01 = _mm_sub_pd(v01, _mm_mul_pd(l, _mm_loadu_pd(Vt)));
-        v23 = _mm_sub_pd(v23, _mm_mul_pd(l, _mm_loadu_pd(Vt + 2)));
-        v45 = _mm_sub_pd(v45, _mm_mul_pd(l, _mm_loadu_pd(Vt + 4)));
-        v67 = _mm_sub_pd(v67, _mm_mul_pd(l, _mm_loadu_pd(Vt + 6)));
-      }
-      _mm_storeu_pd(v, v01), _mm_storeu_pd(v + 2, v23), _mm_storeu_pd(v + 4, v45), _mm_storeu_pd(v + 6, v67);
-      }
-#else
-      for (std::size_t t = 0; t < r; ++t) {
-        const double l = Lr[t];
-        for (std::size_t j = 0; j < active; ++j) v[j] -= l * V[t * kLanes + j];
+        __m128d v01 = _mm_loadu_pd(v), v23 = _mm_loadu_pd(v + 2), v45 = _mm_loadu_pd(v + 4), v67 = _mm_loadu_pd(v + 6);
+        for (std::size_t t = 0; t < r; ++t) {
+          const __m128d l = _mm_set1_pd(Lr[t]);
+          const double* Vt = V + t * kLanes;
+          v01 = _mm_sub_pd(v01, _mm_mul_pd(l, _mm_loadu_pd(Vt)));
+          v23 = _mm_sub_pd(v23, _mm_mul_pd(l, _mm_loadu_pd(Vt + 2)));
+          v45 = _mm_sub_pd(v45, _mm_mul_pd(l, _mm_loadu_pd(Vt + 4)));
+          v67 = _mm_sub_pd(v67, _mm_mul_pd(l, _mm_loadu_pd(Vt + 6)));
+        }
+        _mm_storeu_pd(v, v01), _mm_storeu_pd(v + 2, v23), _mm_storeu_pd(v + 4, v45), _mm_storeu_pd(v + 6, v67);
       }
 #endif
       const double inv = local_inv_diag_[r], w0 = local_w_[3 * r], w1 = local_w_[3 * r + 1], w2 = local_w_[3 * r + 2];

@@ -83,6 +83,9 @@ class VecchiaReml {
   // members, in the two lanes of SSE2 registers: w[lane] = {w(1), w(g), w(y),
   // d} of each, the same doubles as the scalar loop's.
   void block_pair(std::size_t i, int n, double (&w)[2][4]) const;
+  // The same for samples i .. i + 7 (blocks of one size), in two sets of four
+  // AVX2 lanes whose dependency chains interleave (where the processor has it).
+  void block_octet(std::size_t i, int n, double (&w)[8][4]) const;
   int m_;
   double cell_m_;
   std::vector<Point2> pos_;
