@@ -11,6 +11,10 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define CAS_AVX2_PATH 1
+#endif
 
 namespace cas {
 namespace {
@@ -474,6 +478,9 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
 #else
   const bool sse2 = false;
 #endif
+#if defined(CAS_AVX2_PATH)
+  const bool avx2 = avx2_paths();
+#endif
   for (std::size_t c0 = 0; c0 < queries.size(); c0 += kLanes) {
     const std::size_t lanes = std::min(kLanes, queries.size() - c0);
     // A last block of one or two queries (49 candidates: one) computes one
@@ -481,8 +488,14 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
     const std::size_t active = lanes <= 2 ? 2 : kLanes;
     Site q[kLanes];
     for (std::size_t j = 0; j < active; ++j) q[j] = site_of(queries[c0 + std::min(j, lanes - 1)]);
-    double vv[kLanes] = {}, gv0[kLanes] = {}, gv1[kLanes] = {}, mean[kLanes] = {};
+    double acc[4 * kLanes] = {};
+    double *vv = acc, *gv0 = acc + kLanes, *gv1 = acc + 2 * kLanes, *mean = acc + 3 * kLanes;
     double* V = local_v_.data();
+#if defined(CAS_AVX2_PATH)
+    if (avx2 && active == kLanes)
+      query_block_avx2(q, V, acc);
+    else
+#endif
     for (std::size_t r = 0; r < K; ++r) {
       const double* Lr = L + r * K;
       const Site& sr = site_[local_ids_[r]];
@@ -529,6 +542,62 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
     }
   }
 }
+
+#if defined(CAS_AVX2_PATH)
+__attribute__((target("avx2"))) void ChannelPredictor::query_block_avx2(const Site* q, double* V, double* acc) const {
+  // Lanes 0-3 in a, 4-7 in b. A row whose eight covariances are all table
+  // entries (both cells on the grid, at most kTableCells apart) looks them up
+  // with the offsets computed in AVX2 integer lanes; any other row calls cov().
+  const std::size_t K = local_ids_.size();
+  const double* L = local_L_.data();
+  alignas(32) int qx[8], qy[8];
+  bool lanes_on_grid = true;
+  for (int j = 0; j < 8; ++j) qx[j] = q[j].ix, qy[j] = q[j].iy, lanes_on_grid = lanes_on_grid && q[j].ix != kOffGrid;
+  const __m256i qxv = _mm256_load_si256(reinterpret_cast<const __m256i*>(qx));
+  const __m256i qyv = _mm256_load_si256(reinterpret_cast<const __m256i*>(qy));
+  const __m256i lim = _mm256_set1_epi32(kTableCells), row = _mm256_set1_epi32(kTableCells + 1);
+  const __m256d zero = _mm256_setzero_pd();
+  __m256d vva = zero, vvb = zero, g0a = zero, g0b = zero, g1a = zero, g1b = zero, ma = zero, mb = zero;
+  for (std::size_t r = 0; r < K; ++r) {
+    const Site& sr = site_[local_ids_[r]];
+    alignas(32) double v[8];
+    bool looked_up = false;
+    if (lanes_on_grid && sr.ix != kOffGrid) {
+      const __m256i dx = _mm256_abs_epi32(_mm256_sub_epi32(_mm256_set1_epi32(sr.ix), qxv));
+      const __m256i dy = _mm256_abs_epi32(_mm256_sub_epi32(_mm256_set1_epi32(sr.iy), qyv));
+      const __m256i far = _mm256_or_si256(_mm256_cmpgt_epi32(dx, lim), _mm256_cmpgt_epi32(dy, lim));
+      if (_mm256_testz_si256(far, far)) {
+        alignas(32) int at[8];
+        _mm256_store_si256(reinterpret_cast<__m256i*>(at), _mm256_add_epi32(_mm256_mullo_epi32(dy, row), dx));
+        for (int j = 0; j < 8; ++j) v[j] = cov_table_[static_cast<std::size_t>(at[j])];
+        looked_up = true;
+      }
+    }
+    if (!looked_up)
+      for (int j = 0; j < 8; ++j) v[j] = cov(sr, q[j]);
+    __m256d a = _mm256_load_pd(v), b = _mm256_load_pd(v + 4);
+    const double* Lr = L + r * K;
+    for (std::size_t t = 0; t < r; ++t) {
+      const __m256d l = _mm256_set1_pd(Lr[t]);
+      a = _mm256_sub_pd(a, _mm256_mul_pd(l, _mm256_loadu_pd(V + t * 8)));
+      b = _mm256_sub_pd(b, _mm256_mul_pd(l, _mm256_loadu_pd(V + t * 8 + 4)));
+    }
+    const __m256d inv = _mm256_set1_pd(local_inv_diag_[r]);
+    const __m256d xa = _mm256_mul_pd(a, inv), xb = _mm256_mul_pd(b, inv);
+    _mm256_storeu_pd(V + r * 8, xa), _mm256_storeu_pd(V + r * 8 + 4, xb);
+    const __m256d w0 = _mm256_set1_pd(local_w_[3 * r]), w1 = _mm256_set1_pd(local_w_[3 * r + 1]);
+    const __m256d w2 = _mm256_set1_pd(local_w_[3 * r + 2]);
+    vva = _mm256_add_pd(vva, _mm256_mul_pd(xa, xa)), vvb = _mm256_add_pd(vvb, _mm256_mul_pd(xb, xb));
+    g0a = _mm256_add_pd(g0a, _mm256_mul_pd(w0, xa)), g0b = _mm256_add_pd(g0b, _mm256_mul_pd(w0, xb));
+    g1a = _mm256_add_pd(g1a, _mm256_mul_pd(w1, xa)), g1b = _mm256_add_pd(g1b, _mm256_mul_pd(w1, xb));
+    ma = _mm256_add_pd(ma, _mm256_mul_pd(w2, xa)), mb = _mm256_add_pd(mb, _mm256_mul_pd(w2, xb));
+  }
+  _mm256_storeu_pd(acc, vva), _mm256_storeu_pd(acc + 4, vvb);
+  _mm256_storeu_pd(acc + 8, g0a), _mm256_storeu_pd(acc + 12, g0b);
+  _mm256_storeu_pd(acc + 16, g1a), _mm256_storeu_pd(acc + 20, g1b);
+  _mm256_storeu_pd(acc + 24, ma), _mm256_storeu_pd(acc + 28, mb);
+}
+#endif
 
 void ChannelPredictor::predict(const Point2& anchor, const std::vector<Point2>& queries,
                                std::vector<Prediction>& out) {

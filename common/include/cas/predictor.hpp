@@ -101,6 +101,11 @@ class ChannelPredictor {
   void nearest(const Point2& q, std::size_t k, std::vector<std::uint32_t>& ids) const;
   void predict_global(const std::vector<Point2>& queries, std::vector<Prediction>& out);
   void predict_local(const Point2& anchor, const std::vector<Point2>& queries, std::vector<Prediction>& out);
+  // predict_local's forward substitution of a block of 8 queries, its lanes
+  // in AVX2 registers (the same doubles as the scalar loop): fills V and the
+  // four sums per lane (acc[0..8) |v|^2, [8..16) and [16..24) Gw, [24..32)
+  // the mean term).
+  void query_block_avx2(const Site* q, double* V, double* acc) const;
 
   Grid grid_;
   PathLoss path_loss_;
