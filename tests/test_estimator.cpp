@@ -130,15 +130,18 @@ TEST(VecchiaReml, EvaluationsDoNotDependOnWhatWasEvaluatedBefore) {
   // calls must give, bit for bit, what a fresh object gives at each point
   // (same range with another nugget, a third range, samples added between).
   const Field f(4);
+  std::vector<double> fresh_corr;
   auto fresh = [&](std::size_t n, double lb, double ln) {
     VecchiaReml w(10, 0.5, 30, 30);
     std::size_t k = 0;
-    for (Cell c : survey_cells(f.grid, 0.02, 4))
+    for (Cell c : survey_cells(f.grid, 0.04, 4))
       if (k++ < n) w.add(f.grid.centre(c), f.truth.power_db(c), f.pl.log_term(f.grid.centre(c)));
-    return w.evaluate(lb, ln);
+    const auto e = w.evaluate(lb, ln);
+    fresh_corr = w.last_correlations();
+    return e;
   };
   VecchiaReml v(10, 0.5, 30, 30);
-  const auto cells = survey_cells(f.grid, 0.02, 4);
+  const auto cells = survey_cells(f.grid, 0.04, 4);
   std::size_t n = 0;
   for (; n < 40; ++n) v.add(f.grid.centre(cells[n]), f.truth.power_db(cells[n]), f.pl.log_term(f.grid.centre(cells[n])));
   const double pts[][2] = {{1.4, -1.4}, {1.4, -1.2}, {1.6, -1.4}, {1.4, 0.3}, {0.9, -1.4}, {1.6, -2.0}, {1.4, -1.4}};
@@ -149,6 +152,24 @@ TEST(VecchiaReml, EvaluationsDoNotDependOnWhatWasEvaluatedBefore) {
   }
   for (; n < 50; ++n) v.add(f.grid.centre(cells[n]), f.truth.power_db(cells[n]), f.pl.log_term(f.grid.centre(cells[n])));
   EXPECT_EQ(v.evaluate(1.4, -1.4).objective, fresh(n, 1.4, -1.4).objective);
+  // One sample at a time, at a kept range (its exponentials extended from
+  // an odd and from an even count of distances) and at a new one.
+  ASSERT_GE(cells.size(), 120u);
+  for (; n < 120; ++n) {
+    v.add(f.grid.centre(cells[n]), f.truth.power_db(cells[n]), f.pl.log_term(f.grid.centre(cells[n])));
+    for (const double lb : {1.4, 1.0 + 0.037 * static_cast<double>(n % 7)}) {
+      const auto a = v.evaluate(lb, -0.7), b = fresh(n + 1, lb, -0.7);
+      // Every correlation, bit for bit (a last-bit change in one of them is
+      // often absorbed by the sums below).
+      ASSERT_EQ(v.last_correlations().size(), fresh_corr.size());
+      std::size_t differ = 0;
+      for (std::size_t e = 0; e < fresh_corr.size(); ++e) differ += v.last_correlations()[e] != fresh_corr[e];
+      EXPECT_EQ(differ, 0u) << n + 1 << " samples, log beta " << lb;
+      EXPECT_EQ(a.objective, b.objective) << n + 1 << " samples, log beta " << lb;
+      EXPECT_EQ(a.s2, b.s2) << n + 1 << " samples, log beta " << lb;
+      EXPECT_EQ(a.K, b.K) << n + 1 << " samples, log beta " << lb;
+    }
+  }
 }
 
 // The blocks of two (SSE2) and eight (AVX2) samples at once give the scalar

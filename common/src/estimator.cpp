@@ -240,17 +240,29 @@ VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const 
   // Every correlation of every block at once (a vectorised exp), c1 e^(-d /
   // beta). The exponentials of the last two betas are kept: the optimiser's
   // differences in the nugget fraction leave beta as it was, and then only
-  // the factor c1 changes (the same products, bit for bit).
+  // the factor c1 changes (the same products, bit for bit). Samples only
+  // join, so a kept beta's exponentials stay valid for the distances they
+  // cover, and a refit at the last optimum's beta computes only the new
+  // samples' ones. Eigen's vectorised exp does pairs of elements from the
+  // (16-byte aligned) start and the scalar exp for an odd last element,
+  // whose value may differ in the last bit: the extension starts at the
+  // even index at or below the kept count, so each element is computed by
+  // the path a computation from scratch would take.
   const auto nd = static_cast<Eigen::Index>(block_dist_.size());
   ExpCache* hit = nullptr;
   for (ExpCache& e : exp_cache_)
-    if (e.log_beta == log_beta && e.values.size() == block_dist_.size()) hit = &e;
+    if (e.log_beta == log_beta && e.values.size() <= block_dist_.size()) hit = &e;
   if (!hit) {
     hit = &exp_cache_[exp_cache_[0].last_use <= exp_cache_[1].last_use ? 0 : 1];
-    hit->values.resize(block_dist_.size());
-    const Eigen::Map<const Eigen::ArrayXd> d(block_dist_.data(), nd);
-    Eigen::Map<Eigen::ArrayXd>(hit->values.data(), nd) = (-inv_beta * d).exp();
     hit->log_beta = log_beta;
+    hit->values.clear();
+  }
+  if (hit->values.size() != block_dist_.size()) {
+    const std::size_t from = hit->values.size() & ~std::size_t{1};
+    hit->values.resize(block_dist_.size());
+    const auto m = static_cast<Eigen::Index>(block_dist_.size() - from);
+    const Eigen::Map<const Eigen::ArrayXd> d(block_dist_.data() + from, m);
+    Eigen::Map<Eigen::ArrayXd>(hit->values.data() + from, m) = (-inv_beta * d).exp();
   }
   hit->last_use = ++exp_clock_;
   corr_.resize(block_dist_.size());

@@ -30,6 +30,7 @@
 // beta is searched in [cell_m / 4, 4 D], nu in [1e-4, 1 - 1e-4] (logit scale).
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <limits>
 #include <optional>
@@ -72,6 +73,9 @@ class VecchiaReml {
     double objective, s2, K, n, reml;
   };
   Eval evaluate(double log_beta, double logit_nu) const;
+  // The blocks' correlations of the last evaluation, (1 - nu) e^(-d / beta)
+  // per distance (for the tests: they must not depend on what came before).
+  const std::vector<double>& last_correlations() const { return corr_; }
   // log prior of (log beta, logit nu) (up to a constant).
   double log_prior(double log_beta, double logit_nu) const;
   double log_beta_min() const;
@@ -100,7 +104,7 @@ class VecchiaReml {
   struct ExpCache {
     double log_beta = std::numeric_limits<double>::quiet_NaN();
     std::uint64_t last_use = 0;
-    std::vector<double> values;
+    std::vector<double, Eigen::aligned_allocator<double>> values;  // aligned: Eigen's pairs start at 0
   };
   mutable ExpCache exp_cache_[2];
   mutable std::uint64_t exp_clock_ = 0;
