@@ -252,13 +252,15 @@ VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const 
   ExpCache* hit = nullptr;
   for (ExpCache& e : exp_cache_)
     if (e.log_beta == log_beta && e.values.size() <= block_dist_.size()) hit = &e;
+  std::size_t from = block_dist_.size();  // nothing to compute
   if (!hit) {
     hit = &exp_cache_[exp_cache_[0].last_use <= exp_cache_[1].last_use ? 0 : 1];
     hit->log_beta = log_beta;
-    hit->values.clear();
+    from = 0;
+  } else if (hit->values.size() < block_dist_.size()) {
+    from = hit->values.size() & ~std::size_t{1};
   }
-  if (hit->values.size() != block_dist_.size()) {
-    const std::size_t from = hit->values.size() & ~std::size_t{1};
+  if (from < block_dist_.size()) {
     hit->values.resize(block_dist_.size());
     const auto m = static_cast<Eigen::Index>(block_dist_.size() - from);
     const Eigen::Map<const Eigen::ArrayXd> d(block_dist_.data() + from, m);

@@ -200,11 +200,13 @@ void ChannelPredictor::add_sample_at(const Point2& position, double power_db) {
 }
 
 ChannelPredictor::Site ChannelPredictor::site_of(const Point2& p) const {
+  // grid_.cell_at(p) and grid_.centre(), without the cell index's round trip
+  // through an integer division.
   Site s{p};
-  if (const auto c = grid_.cell_at(p)) {
-    const Point2 centre = grid_.centre(*c);
-    if (centre[0] == p[0] && centre[1] == p[1]) s.ix = grid_.ix(*c), s.iy = grid_.iy(*c);
-  }
+  const double cell = grid_.cell_m(), x = std::floor(p[0] / cell), y = std::floor(p[1] / cell);
+  if (!(x >= 0 && y >= 0 && x < grid_.nx() && y < grid_.ny())) return s;
+  const int ix = static_cast<int>(x), iy = static_cast<int>(y);
+  if ((ix + 0.5) * cell == p[0] && (iy + 0.5) * cell == p[1]) s.ix = ix, s.iy = iy;
   return s;
 }
 
