@@ -107,13 +107,6 @@ std::vector<std::uint32_t> BaseStation::reported() const {
   return out;
 }
 
-void BaseStation::mark(std::vector<std::uint32_t>& stamp, std::vector<Cell>& list, Cell c) {
-  if (stamp[c] != stamp_) {
-    stamp[c] = stamp_;
-    list.push_back(c);
-  }
-}
-
 // The map must cover exactly the cells its poses sensed, and its poses must be
 // every step since the robot's last kept map.
 bool BaseStation::consistent(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>& expected) {

@@ -122,7 +122,12 @@ class BaseStation {
   };
   bool consistent(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>& expected);
   void fuse(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>& expected);
-  void mark(std::vector<std::uint32_t>& stamp, std::vector<Cell>& list, Cell c);
+  void mark(std::vector<std::uint32_t>& stamp, std::vector<Cell>& list, Cell c) {
+    if (stamp[c] != stamp_) {
+      stamp[c] = stamp_;
+      list.push_back(c);
+    }
+  }
 
   Scenario scenario_;
   Grid grid_;

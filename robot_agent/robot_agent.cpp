@@ -139,7 +139,8 @@ void RobotAgent::sense(std::uint32_t step) {
   // information S grows by A^2 / sigma^2 (eq. 6-7).
   Rng rng(scenario_.seed, Purpose::sensing, id_, step);
   const double A = sensing_.A(), area = grid_.cell_area_m2();
-  std::vector<Cell> fresh;
+  std::vector<Cell>& fresh = fresh_;
+  fresh.clear();
   sensing_.for_each(grid_, position_, [&](Cell c, const DiskCell& d) {
     const double y = A * targets_[c] + d.noise_std * rng.normal();
     llr_[c] += (A * y - 0.5 * A * A) / (d.noise_std * d.noise_std);
@@ -150,11 +151,12 @@ void RobotAgent::sense(std::uint32_t step) {
     I_[c] = i_new;
   });
   if (!fresh.empty()) {
+    // Merged in place from the back (no cell is in both): only the cells
+    // after the first fresh one move.
     std::sort(fresh.begin(), fresh.end());
-    std::vector<Cell> merged;
-    merged.reserve(visited_.size() + fresh.size());
-    std::merge(visited_.begin(), visited_.end(), fresh.begin(), fresh.end(), std::back_inserter(merged));
-    visited_.swap(merged);
+    std::size_t i = visited_.size(), k = fresh.size(), out = i + k;
+    visited_.resize(out);
+    while (k > 0) visited_[--out] = i > 0 && visited_[i - 1] > fresh[k - 1] ? visited_[--i] : fresh[--k];
   }
 }
 

@@ -121,6 +121,7 @@ class RobotAgent {
   std::uint64_t rejected_ = 0;
   std::string last_rejection_;
   std::vector<Cell> visited_;        // sorted cells with S > 0
+  std::vector<Cell> fresh_;          // scratch of sense(): the cells it senses first
   double info_total_ = 0.0;          // area * sum I(S) now
   double info_at_kept_ = 0.0;        // ... at the last kept message (C_k)
   std::uint32_t kept_step_ = 0;      // kappa

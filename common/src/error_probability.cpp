@@ -485,8 +485,7 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
     return out;
   }
   // Depth-first over the bit patterns.
-  thread_local std::vector<int> bits;
-  bits.assign(static_cast<std::size_t>(n), 0);
+  int bits[kMaxExactTerms] = {};
   double err = 0;
   struct Frame {
     int i;
@@ -508,7 +507,7 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
         out.snr_free = false;
         thread_local std::vector<Gauss> g;
         g.clear();
-        for (int i = 0; i < n; ++i) g.push_back(gauss_of(terms[static_cast<std::size_t>(i)].term, bits[static_cast<std::size_t>(i)]));
+        for (int i = 0; i < n; ++i) g.push_back(gauss_of(terms[static_cast<std::size_t>(i)].term, bits[i]));
         present = p_above(g.data(), n, t);
       }
       err += prior * f.w1 * (1 - present) + (1 - prior) * f.w0 * present;
@@ -516,7 +515,7 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
     }
     const TermBounds& p = terms[static_cast<std::size_t>(f.i)].bounds;
     for (int b = 0; b < 2; ++b) {
-      bits[static_cast<std::size_t>(f.i)] = b;
+      bits[f.i] = b;
       self(self, Frame{f.i + 1, f.w1 * p.w1[b], f.w0 * p.w0[b], f.lo + p.lo[b], f.hi + p.hi[b]});
     }
   };
