@@ -273,7 +273,7 @@ void BaseStation::update_error_probability(Cell c) {
     done = single_map_error_probability(bounds(r, static_cast<std::size_t>(r.slot[c])), prior_, t_, e.p);
   }
   if (!done) {
-    thread_local std::vector<PreparedTerm> terms;
+    std::vector<PreparedTerm>& terms = ep_terms_;
     terms.clear();
     for (std::size_t i = 0; i < robots_.size(); ++i) {
       Robot& r = robots_[i];

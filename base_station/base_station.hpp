@@ -157,6 +157,7 @@ class BaseStation {
   void update_error_probability(Cell c);
   std::int64_t mismatches_ = 0;
   std::vector<std::uint32_t> changed_stamp_, touched_stamp_, scratch_stamp_;
+  std::vector<PreparedTerm> ep_terms_;  // scratch of update_error_probability
   std::vector<Cell> changed_list_, touched_list_;
   std::uint32_t stamp_ = 0;
   std::vector<TrajectoryRow> rows_;

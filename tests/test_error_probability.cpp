@@ -6,6 +6,8 @@
 // with targets drawn at density pi0, against the empirical error.
 #include <gtest/gtest.h>
 
+#include <functional>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <vector>
@@ -397,6 +399,49 @@ TEST(FusedErrorProbability, TermBoundsAreTheBitProbabilitiesAndTheRangeOfEq9) {
     }
     EXPECT_EQ(fused_error_probability(terms, 0.5, t, snr_min).p, prepared_error_probability(prepared, 0.5, t).p);
   }
+}
+
+// Two and three maps on decided links: the sum over bit patterns is the
+// depth-first search's, bit for bit, written out here as nested loops in its
+// order (map 0's bit outermost), with its running products and sums and its
+// rule for dropping patterns (both weights below 1e-18, checked at every
+// level). Information sums from 0.5 to 400 at three priors, SNR 22 dB.
+TEST(FusedErrorProbability, FewMapsSumTheirPatternsInTheSearchsOrder) {
+  constexpr double kDrop = 1e-18;
+  const double snr_min = std::pow(10.0, 2.2);
+  Rng rng(23, Purpose::sensing);
+  int checked = 0;
+  for (const double prior : {0.5, 0.2, 0.7}) {
+    const double t = decision_threshold(prior);
+    for (int k = 0; k < 400; ++k) {
+      const int n = 2 + static_cast<int>(rng.below(2));
+      std::vector<PreparedTerm> prepared;
+      for (int i = 0; i < n; ++i) {
+        const FusedTerm f{detection_logs(0.5 + 400 * rng.uniform() * rng.uniform(), t), snr_min * (1 + rng.uniform())};
+        prepared.push_back({f, term_bounds(f.logs, snr_min)});
+      }
+      double err = 0;
+      bool decided = true;
+      std::function<void(int, double, double, double, double)> visit = [&](int i, double w1, double w0, double lo, double hi) {
+        if (w1 < kDrop && w0 < kDrop) return;
+        if (i == n) {
+          if (!(lo > t) && !(hi <= t)) decided = false;
+          const double present = lo > t ? 1.0 : 0.0;
+          err += prior * w1 * (1 - present) + (1 - prior) * w0 * present;
+          return;
+        }
+        const TermBounds& b = prepared[static_cast<std::size_t>(i)].bounds;
+        for (int bit = 0; bit < 2; ++bit) visit(i + 1, w1 * b.w1[bit], w0 * b.w0[bit], lo + b.lo[bit], hi + b.hi[bit]);
+      };
+      visit(0, 1.0, 1.0, 0.0, 0.0);
+      if (!decided) continue;
+      ++checked;
+      const CellErrorProbability got = prepared_error_probability(prepared, prior, t);
+      EXPECT_EQ(got.p, std::clamp(err, 0.0, 1.0)) << "prior " << prior << ", " << n << " maps, case " << k;
+      EXPECT_TRUE(got.snr_free);
+    }
+  }
+  EXPECT_GT(checked, 1000);
 }
 
 TEST(FusedErrorProbability, NoRobotIsThePriorsDecision) {

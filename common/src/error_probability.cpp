@@ -484,6 +484,40 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
     out.p = std::clamp(err, 0.0, 1.0);
     return out;
   }
+  if (n <= 3) {
+    // Two or three maps, every pattern decided whatever the links' SNR (the
+    // usual case): the depth-first sum below, pattern by pattern in its
+    // order (map 0's bit outermost) and with its products and sums, without
+    // the recursion. A pattern whose partial weights fall below kDropPattern
+    // has its full ones below it too (weights are at most 1), so dropping at
+    // the leaves drops what the search prunes. Any undecided pattern: the
+    // search.
+    double err = 0;
+    bool decided = true;
+    for (int k = 0; k < (1 << n) && decided; ++k) {
+      double w1 = 1.0, w0 = 1.0, lo = 0.0, hi = 0.0;
+      for (int i = 0; i < n; ++i) {
+        const int b = (k >> (n - 1 - i)) & 1;
+        const TermBounds& p = terms[static_cast<std::size_t>(i)].bounds;
+        w1 *= p.w1[b], w0 *= p.w0[b], lo += p.lo[b], hi += p.hi[b];
+      }
+      if (w1 < kDropPattern && w0 < kDropPattern) continue;
+      double present;
+      if (lo > t) {
+        present = 1;
+      } else if (hi <= t) {
+        present = 0;
+      } else {
+        decided = false;
+        break;
+      }
+      err += prior * w1 * (1 - present) + (1 - prior) * w0 * present;
+    }
+    if (decided) {
+      out.p = std::clamp(err, 0.0, 1.0);
+      return out;
+    }
+  }
   // Depth-first over the bit patterns.
   int bits[kMaxExactTerms] = {};
   double err = 0;
