@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <string>
+#include <utility>
 
 #include "cas/channel.hpp"
 #include "cas/checkpoint.hpp"
@@ -70,6 +71,12 @@ void BaseStation::on_transmission(const Transmission& t) {
   if (t.delivered) accept_delivered(*t.delivered);
 }
 
+void BaseStation::on_transmission(Transmission&& t) {
+  validate(t, bounds_);
+  accept_outcome(t.report);
+  if (t.delivered) accept_delivered(std::move(*t.delivered));
+}
+
 void BaseStation::accept_outcome(const LinkReport& r) {
   if (r.step < open_step_) {  // for a step closed without it: late, not malformed
     ++(seen_at(r.robot, r.step) ? duplicates_ : late_);
@@ -81,15 +88,23 @@ void BaseStation::accept_outcome(const LinkReport& r) {
   outcome_[r.robot] = r;
 }
 
-void BaseStation::accept_delivered(const DeliveredMap& m) {
+bool BaseStation::take_delivered(const DeliveredMap& m) {
   if (m.step < open_step_) {
     ++(seen_at(m.robot, m.step) ? duplicates_ : late_);
-    return;
+    return false;
   }
   if (m.step != open_step_)
     throw InvalidMessage("map of robot " + std::to_string(m.robot) + " for step " + std::to_string(m.step) +
                          " while step " + std::to_string(open_step_) + " is open");
-  delivered_[m.robot] = m;
+  return true;
+}
+
+void BaseStation::accept_delivered(const DeliveredMap& m) {
+  if (take_delivered(m)) delivered_[m.robot] = m;
+}
+
+void BaseStation::accept_delivered(DeliveredMap&& m) {
+  if (take_delivered(m)) delivered_[m.robot] = std::move(m);
 }
 
 bool BaseStation::ready_to_close(const std::vector<std::uint32_t>& live) const {

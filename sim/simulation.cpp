@@ -1,5 +1,7 @@
 #include "simulation.hpp"
 
+#include <utility>
+
 namespace cas {
 
 Simulation::Simulation(const Scenario& s) : scenario_(s), emulator_(s), base_(s) {
@@ -19,8 +21,8 @@ StepStatus Simulation::step() {
   for (auto& r : robots_) {
     const DecisionMap m = r->act(k);
     auto out = emulator_.transmit(m);
-    base_.on_transmission(out);
     reports_.push_back(out.report);
+    base_.on_transmission(std::move(out));
   }
   done_ = k;
   return base_.close_step();
