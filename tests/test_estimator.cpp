@@ -172,6 +172,39 @@ TEST(VecchiaReml, EvaluationsDoNotDependOnWhatWasEvaluatedBefore) {
   }
 }
 
+// The correlations are what Eigen's exp of every distance at once gives
+// (pairs from the aligned start, the scalar exp for an odd last entry), bit
+// for bit, whether evaluate() exponentiates the distinct distances (samples
+// on cell centres: a few hundred distinct among thousands) or every entry
+// (samples anywhere): sample counts of both parities, three points each.
+TEST(VecchiaReml, CorrelationsAreEigensExpOfEveryDistance) {
+  const Field f(6);
+  const auto cells = survey_cells(f.grid, 0.05, 6);
+  Rng rng(6, Purpose::survey);
+  for (const bool on_cells : {true, false}) {
+    VecchiaReml v(10, 0.5, 30, 30);
+    for (std::size_t n = 0; n < 120; ++n) {
+      Point2 p = f.grid.centre(cells[n]);
+      if (!on_cells) p = {p[0] + 0.4 * (rng.uniform() - 0.5), p[1] + 0.4 * (rng.uniform() - 0.5)};
+      v.add(p, f.truth.power_db(cells[n]), f.pl.log_term(p));
+      if (n < 100 || n % 3 == 1) continue;  // from 101 samples on, every third
+      for (const auto& [lb, ln] : {std::pair{1.4, -0.7}, std::pair{0.3, 1.5}, std::pair{2.2, -3.0}}) {
+        v.evaluate(lb, ln);
+        const std::vector<double>& d = v.block_distances();
+        std::vector<double, Eigen::aligned_allocator<double>> e(d.size());
+        const auto m = static_cast<Eigen::Index>(d.size());
+        Eigen::Map<Eigen::ArrayXd>(e.data(), m) = (-std::exp(-lb) * Eigen::Map<const Eigen::ArrayXd>(d.data(), m)).exp();
+        const double c1 = 1.0 - 1.0 / (1.0 + std::exp(-ln));
+        const std::vector<double>& got = v.last_correlations();
+        ASSERT_EQ(got.size(), d.size());
+        std::size_t differ = 0;
+        for (std::size_t k = 0; k < d.size(); ++k) differ += got[k] != c1 * e[k];
+        EXPECT_EQ(differ, 0u) << (on_cells ? "on cells, " : "anywhere, ") << n + 1 << " samples at " << lb << ", " << ln;
+      }
+    }
+  }
+}
+
 // The blocks of two (SSE2) and eight (AVX2) samples at once give the scalar
 // loop's doubles: 300 samples (blocks of every size from 1 to 11, groups cut
 // at every offset as the sample count runs from 290 to 300) at four points.

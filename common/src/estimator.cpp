@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -88,7 +89,13 @@ void VecchiaReml::add(const Point2& p, double y, double g) {
   for (std::size_t r = 1; r < ids.size(); ++r)
     for (std::size_t c = 0; c < r; ++c) {
       const Point2 &a = pos_[ids[r]], &b = pos_[ids[c]];
-      block_dist_.push_back(std::hypot(a[0] - b[0], a[1] - b[1]));
+      const double d = std::hypot(a[0] - b[0], a[1] - b[1]);
+      block_dist_.push_back(d);
+      std::uint64_t bits;
+      std::memcpy(&bits, &d, sizeof bits);
+      const auto [it, fresh] = dist_lookup_.try_emplace(bits, static_cast<std::uint32_t>(dist_values_.size()));
+      if (fresh) dist_values_.push_back(d);
+      dist_index_.push_back(it->second);
     }
   const int bx = std::clamp(static_cast<int>(p[0] / bucket_m_), 0, nbx_ - 1);
   const int by = std::clamp(static_cast<int>(p[1] / bucket_m_), 0, nby_ - 1);
@@ -261,10 +268,27 @@ VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const 
     from = hit->values.size() & ~std::size_t{1};
   }
   if (from < block_dist_.size()) {
-    hit->values.resize(block_dist_.size());
-    const auto m = static_cast<Eigen::Index>(block_dist_.size() - from);
-    const Eigen::Map<const Eigen::ArrayXd> d(block_dist_.data() + from, m);
-    Eigen::Map<Eigen::ArrayXd>(hit->values.data() + from, m) = (-inv_beta * d).exp();
+    const std::size_t n = block_dist_.size();
+    hit->values.resize(n);
+    if (2 * dist_values_.size() < n - from) {
+      // Few distinct distances (samples on grid cells): each exponentiated
+      // once, in Eigen's pairs (the count padded to even), and looked up.
+      // Element e of a computation from scratch is that same pair value for
+      // e below n rounded down to even; an odd last one is the scalar exp.
+      const std::size_t D = dist_values_.size(), padded = (D + 1) & ~std::size_t{1};
+      dist_arg_.assign(dist_values_.begin(), dist_values_.end());
+      dist_arg_.resize(padded, 0.0);
+      dist_exp_.resize(padded);
+      const auto P = static_cast<Eigen::Index>(padded);
+      Eigen::Map<Eigen::ArrayXd>(dist_exp_.data(), P) = (-inv_beta * Eigen::Map<const Eigen::ArrayXd>(dist_arg_.data(), P)).exp();
+      const std::size_t paired = n & ~std::size_t{1};
+      for (std::size_t e = from; e < paired; ++e) hit->values[e] = dist_exp_[dist_index_[e]];
+      if (paired < n) hit->values[n - 1] = std::exp(-inv_beta * block_dist_[n - 1]);
+    } else {
+      const auto m = static_cast<Eigen::Index>(n - from);
+      const Eigen::Map<const Eigen::ArrayXd> d(block_dist_.data() + from, m);
+      Eigen::Map<Eigen::ArrayXd>(hit->values.data() + from, m) = (-inv_beta * d).exp();
+    }
   }
   hit->last_use = ++exp_clock_;
   corr_.resize(block_dist_.size());

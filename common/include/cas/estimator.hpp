@@ -34,6 +34,7 @@
 #include <cstdint>
 #include <limits>
 #include <optional>
+#include <unordered_map>
 #include <vector>
 
 #include "cas/config.hpp"
@@ -76,6 +77,9 @@ class VecchiaReml {
   // The blocks' correlations of the last evaluation, (1 - nu) e^(-d / beta)
   // per distance (for the tests: they must not depend on what came before).
   const std::vector<double>& last_correlations() const { return corr_; }
+  // Every block's pairwise distances, lower triangle row by row, block after
+  // block (for the tests).
+  const std::vector<double>& block_distances() const { return block_dist_; }
   // log prior of (log beta, logit nu) (up to a constant).
   double log_prior(double log_beta, double logit_nu) const;
   double log_beta_min() const;
@@ -100,6 +104,13 @@ class VecchiaReml {
   std::vector<double> block_dist_;
   std::vector<std::uint32_t> id_start_, dist_start_;
   mutable std::vector<double> corr_;  // scratch: the correlations of block_dist_
+  // The distinct values among block_dist_ and each entry's index into them:
+  // samples on grid cells have few distances, and evaluate() exponentiates
+  // those instead of every entry.
+  std::vector<double> dist_values_;
+  std::vector<std::uint32_t> dist_index_;
+  std::unordered_map<std::uint64_t, std::uint32_t> dist_lookup_;
+  mutable std::vector<double, Eigen::aligned_allocator<double>> dist_arg_, dist_exp_;  // scratch
   // e^(-d / beta) of block_dist_ at the last two log betas evaluated.
   struct ExpCache {
     double log_beta = std::numeric_limits<double>::quiet_NaN();
