@@ -91,6 +91,10 @@ case "$case_name" in
     ;;
   insider)  # robot 1's identity may not write robot 0's map, a step command or another's Hello
     d=22
+    # Long enough (about 2 s) for the probe to finish its refusals and its
+    # handshake and match the emulator: under a loaded machine a 60-step run
+    # could end first (the probe then waits 20 s for a peer that is gone).
+    run=(--seed 4 --set steps=600)
     make_pki
     sim --scenario "$paper" "${run[@]}" --out "$work/sim"
     # Robot 1's certificate, with robot 1's permissions, next to the run
