@@ -96,13 +96,18 @@ case "$case_name" in
     # Unicast discovery: Fast DDS 2.9's Discovery Server loses track of its
     # clients when 30 % of its datagrams are dropped (its database logs
     # "has no associated participant" and removes live peers).
+    # A peer grace of 10 s: the Hello liveliness (1 s lease, asserted every
+    # 250 ms) lapses whenever a second of assertions is dropped, which a
+    # 40 s run at 30 % loss sees, and once a peer took longer than the
+    # default 2 s to be heard again (robot 0 lost the base station at step
+    # 36 and quit).
     pct=${case_name#lossy}
     d=$((143 + pct / 10))
     sim --scenario "$paper" --seed 8 --set steps=60 --out "$work/sim"
     t0=$SECONDS
     CAS_DDS_TEST_DROP_PERCENT=$pct \
       "$src/scripts/run_local.sh" "$paper" --seed 8 --set steps=60 --domain $d --out "$work/dds" --build-dir "$build" --discovery simple \
-      >"$work/run.log" 2>&1 || { cat "$work/run.log" >&2; tail -n 3 "$work"/dds/logs/*.log >&2; fail "run_local.sh failed"; }
+      -- --peer-grace 10 >"$work/run.log" 2>&1 || { cat "$work/run.log" >&2; tail -n 3 "$work"/dds/logs/*.log >&2; fail "run_local.sh failed"; }
     echo "e2e $case_name: 60 steps with $pct % of datagrams dropped in $((SECONDS - t0)) s" >&2
     grep -q "dropping $pct % of UDP datagrams" "$work/dds/logs/base_station.log" || fail "the test transport was not used"
     same "$work/sim" "$work/dds"
