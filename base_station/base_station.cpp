@@ -65,13 +65,7 @@ void BaseStation::on_delivered(const DeliveredMap& m) {
   accept_delivered(m);
 }
 
-void BaseStation::on_transmission(const Transmission& t) {
-  validate(t, bounds_);
-  accept_outcome(t.report);
-  if (t.delivered) accept_delivered(*t.delivered);
-}
-
-void BaseStation::on_transmission(Transmission&& t) {
+void BaseStation::on_transmission(Transmission t) {
   validate(t, bounds_);
   accept_outcome(t.report);
   if (t.delivered) accept_delivered(std::move(*t.delivered));
@@ -88,23 +82,15 @@ void BaseStation::accept_outcome(const LinkReport& r) {
   outcome_[r.robot] = r;
 }
 
-bool BaseStation::take_delivered(const DeliveredMap& m) {
+void BaseStation::accept_delivered(DeliveredMap m) {
   if (m.step < open_step_) {
     ++(seen_at(m.robot, m.step) ? duplicates_ : late_);
-    return false;
+    return;
   }
   if (m.step != open_step_)
     throw InvalidMessage("map of robot " + std::to_string(m.robot) + " for step " + std::to_string(m.step) +
                          " while step " + std::to_string(open_step_) + " is open");
-  return true;
-}
-
-void BaseStation::accept_delivered(const DeliveredMap& m) {
-  if (take_delivered(m)) delivered_[m.robot] = m;
-}
-
-void BaseStation::accept_delivered(DeliveredMap&& m) {
-  if (take_delivered(m)) delivered_[m.robot] = std::move(m);
+  delivered_[m.robot] = std::move(m);
 }
 
 bool BaseStation::ready_to_close(const std::vector<std::uint32_t>& live) const {

@@ -57,9 +57,8 @@ class BaseStation {
   // Both in one: the outcome, then the map iff kept (cas::validate of a
   // Transmission first: a map without a kept outcome, or of another robot
   // or step, throws InvalidMessage and neither part is used).
-  void on_transmission(const Transmission& t);
-  // The same, the map moved in instead of copied.
-  void on_transmission(Transmission&& t);
+  // (By value: a caller done with it moves it in, and its map is not copied.)
+  void on_transmission(Transmission t);
 
   std::uint32_t open_step() const { return open_step_; }
   // All robots in `live` have an outcome for the open step, and every kept
@@ -109,9 +108,7 @@ class BaseStation {
 
  private:
   void accept_outcome(const LinkReport& r);  // on_outcome after validation
-  void accept_delivered(const DeliveredMap& m);
-  void accept_delivered(DeliveredMap&& m);
-  bool take_delivered(const DeliveredMap& m);  // counts a late or repeated map; throws for a later step
+  void accept_delivered(DeliveredMap m);
   struct Robot {
     std::vector<std::int32_t> slot;  // cell -> slot, -1 if never sensed by a kept map
     std::vector<Cell> cell;          // slot -> cell

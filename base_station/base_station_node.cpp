@@ -21,6 +21,7 @@
 #include <memory>
 #include <mutex>
 #include <set>
+#include <utility>
 
 #include "base_station.hpp"
 #include "cas_dds/convert.hpp"
@@ -198,9 +199,9 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     step_start = now;
     if (k < static_cast<std::uint32_t>(s.steps)) announce(k + 1, false);
   };
-  auto apply = [&](const cas::Transmission& t) {
+  auto apply = [&](cas::Transmission t) {
     try {
-      bs.on_transmission(t);
+      bs.on_transmission(std::move(t));
     } catch (const cas::InvalidMessage& e) {
       bs.count_rejected();
       junk.warn(std::string("dropped a malformed message: ") + e.what());
@@ -220,7 +221,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
               bs.count_rejected(), junk.warn("dropped a transmission: too many ahead of the open step");
             return;
           }
-          apply(t);
+          apply(std::move(t));
           try {
             complete_if_ready();
           } catch (...) {
@@ -311,7 +312,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   auto apply_early = [&] {
     std::vector<cas::Transmission> queued;
     queued.swap(early);
-    for (const auto& t : queued) apply(t);
+    for (auto& t : queued) apply(std::move(t));
     complete_if_ready();
   };
   if (first <= s.steps) {

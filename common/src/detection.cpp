@@ -1,17 +1,12 @@
 #include "cas/detection.hpp"
 
-#include "cas/simd.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
 #include <mutex>
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-#define CAS_AVX2_PATH 1
-#endif
+#include "cas/simd.hpp"
 
 namespace cas {
 namespace {

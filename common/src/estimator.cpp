@@ -1,7 +1,5 @@
 #include "cas/estimator.hpp"
 
-#include "cas/simd.hpp"
-
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -13,10 +11,8 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-#define CAS_AVX2_PATH 1
-#endif
+
+#include "cas/simd.hpp"
 
 namespace cas {
 namespace {

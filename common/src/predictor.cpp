@@ -1,7 +1,5 @@
 #include "cas/predictor.hpp"
 
-#include "cas/simd.hpp"
-
 #include <Eigen/Cholesky>
 #include <Eigen/Dense>
 #include <algorithm>
@@ -11,10 +9,8 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-#define CAS_AVX2_PATH 1
-#endif
+
+#include "cas/simd.hpp"
 
 namespace cas {
 namespace {

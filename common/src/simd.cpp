@@ -7,7 +7,7 @@ namespace {
 std::atomic<bool> g_vector_paths{true};
 
 bool cpu_has_avx2() {
-#if defined(__x86_64__) && defined(__GNUC__)
+#if defined(CAS_AVX2_PATH)
   static const bool has = __builtin_cpu_supports("avx2");
   return has;
 #else

@@ -6,6 +6,14 @@
 // check that claim (and for anyone who wants to see it).
 #pragma once
 
+// CAS_AVX2_PATH: the compiler can build AVX2 functions (GCC or clang on
+// x86-64, `__attribute__((target("avx2")))`); whether they run is
+// avx2_paths()'s answer at run time.
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define CAS_AVX2_PATH 1
+#endif
+
 namespace cas {
 
 // True unless set_vector_paths(false).
