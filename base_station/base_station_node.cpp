@@ -21,6 +21,7 @@
 #include <memory>
 #include <mutex>
 #include <set>
+#include <thread>
 #include <utility>
 
 #include "base_station.hpp"
@@ -119,6 +120,75 @@ std::string node_name(const PeerId& p) {
   return p.role == "emulator" ? "channel_emulator" : "base_station";
 }
 
+// The end of the run: the final command (step steps + 1) must reach every
+// live peer, and the run ends once each has said goodbye
+// (Presence::finished) or is lost. The final command goes out again every
+// second to peers that are there and have not said goodbye (one that was
+// not matched yet when it first went out: a volatile command does not reach
+// it later), and at once to a restarted peer once it is ready (with
+// --checkpoint-dir: one killed before its goodbye comes back and ends too).
+// A base station resumed after the final command went out cannot see the
+// peers that had already ended: one it has not seen within the grace time
+// has ended. A peer that is there but never says goodbye is given up after
+// the step timeout. Returns an exit code (kExitOk, or interrupted).
+template <class Announce>
+int end_run(const cas_dds::NodeOptions& opt, const cas::Scenario& s, const cas_dds::Presence& presence,
+            const std::vector<PeerId>& watched, const std::vector<std::uint32_t>& lost_ids, Announce& announce,
+            NodeState& node, const cas_dds::Checkpointer& checkpoints, std::chrono::milliseconds step_timeout) {
+  using Clock = std::chrono::steady_clock;
+  const auto final_step = static_cast<std::uint32_t>(s.steps + 1);
+  announce(final_step, true);
+  // Test hook point "final": the final command is out, no goodbye awaited.
+  checkpoints.crash_point("final");
+  const auto grace = cas_dds::seconds_ms(opt.peer_grace_s);
+  const auto t_final = Clock::now();
+  auto last_announce = t_final;
+  std::map<PeerId, std::uint32_t> incarnations;
+  for (const auto& w : watched) incarnations[w] = presence.incarnations(w);
+  std::set<PeerId> restarted;  // restarted peers that have not had the final command again
+  for (;;) {
+    if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
+    cas_dds::note_progress();
+    std::vector<PeerId> waiting;
+    bool resend = false;
+    for (const auto& w : watched) {
+      if (w.role == "robot" && std::find(lost_ids.begin(), lost_ids.end(), w.id) != lost_ids.end()) continue;
+      const auto inc = presence.incarnations(w);
+      // The first sighting is no restart: a base station resumed after the
+      // final command sees its peers anew.
+      if (inc > incarnations[w] && incarnations[w] > 0) {
+        incarnations[w] = inc;
+        if (!opt.resumable()) continue;  // without checkpoints a restart is a loss
+        restarted.insert(w);
+        node.restarts[node_name(w)].push_back(final_step);
+        spdlog::info("{} restarted after the last step: waiting for it to end the run", w.to_string());
+      } else if (incarnations[w] == 0) {
+        incarnations[w] = inc;
+      }
+      if (presence.finished(w)) continue;
+      const State st = presence.state(w);
+      if (st == State::lost) continue;
+      if (st == State::unseen && presence.since_start() > grace) continue;
+      if (st == State::ready && restarted.erase(w) > 0) resend = true;
+      waiting.push_back(w);
+    }
+    if (waiting.empty()) return cas_dds::kExitOk;
+    const auto now = Clock::now();
+    if (now - t_final > step_timeout + grace) {
+      std::string who;
+      for (const auto& w : waiting) who += (who.empty() ? "" : ", ") + w.to_string();
+      spdlog::warn("{} did not end the run within {} s of the final command: not waiting any longer", who,
+                   std::chrono::duration<double>(step_timeout + grace).count());
+      return cas_dds::kExitOk;
+    }
+    if (resend || now - last_announce > std::chrono::seconds(1)) {
+      announce(final_step, true);
+      last_announce = now;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+}
+
 int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step_timeout_s) {
   const auto t0 = std::chrono::steady_clock::now();
   const cas::Scenario s = opt.load();
@@ -130,13 +200,19 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   cas_dds::Checkpointer checkpoints(opt, "base_station", cas::run_id(s));
   NodeState node;
   const std::optional<cas::Checkpoint> restored = checkpoints.load();
+  // The record of a run this node had ended (Checkpointer::is_finished_record):
+  // its results are complete or only need writing again; no peer is needed.
+  const bool ended_before = restored && cas_dds::Checkpointer::is_finished_record(*restored, s.steps);
   if (restored) {
     node = decode(restored->payload, checkpoints.path().string(), bs);
-    if (bs.open_step() != restored->step + 1)
+    if (bs.open_step() != (ended_before ? restored->step : restored->step + 1))
       throw cas::CheckpointError("checkpoint " + checkpoints.path().string() + " refused: it names step " +
                                  std::to_string(restored->step) + " but holds the state after step " +
                                  std::to_string(bs.open_step() - 1));
     node.restarts["base_station"].push_back(bs.open_step());
+    if (ended_before) spdlog::info("the run was over when this base station was killed: writing its results again");
+  } else if (checkpoints.resuming()) {
+    node.restarts["base_station"].push_back(1);  // killed before its first checkpoint
   }
   const int domain = opt.resolved_domain();
   cas_dds::Participant p = opt.participant("base_station", s);
@@ -400,6 +476,8 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     cas_dds::trace::mark("closed", static_cast<std::uint32_t>(k), 0);
     writer.write_step(st, bs.last_rows());
     cas_dds::trace::mark("written", static_cast<std::uint32_t>(k), 0);
+    // Test hook point "step:K": step K is in the files, not in a checkpoint.
+    checkpoints.crash_point("step", static_cast<std::uint32_t>(k));
     if (checkpoints.enabled()) {
       // Before step k + 1 can complete: the peers are never more than one
       // step ahead of the last checkpoint (robots keep their last two maps).
@@ -419,7 +497,17 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     lock.lock();
   }
   const double run_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - run_start).count();
-  announce(static_cast<std::uint32_t>(s.steps + 1), true);
+  if (!ended_before) {
+    // Without the lock: the reader's callback applies nothing more, but takes it.
+    lock.unlock();
+    const int rc = end_run(opt, s, presence, watched, lost_ids, announce, node, checkpoints, step_timeout);
+    lock.lock();
+    if (rc != cas_dds::kExitOk) return rc;
+    // The record that this run is over (step steps + 1): a base station
+    // restarted from here on only writes the results again.
+    if (checkpoints.enabled()) checkpoints.save(static_cast<std::uint32_t>(s.steps + 1), encode(node, bs));
+    checkpoints.crash_point("finished");
+  }
   nlohmann::json extra;
   extra["discovery_seconds"] = discovery_s;
   extra["steps_per_second"] = s.steps / std::max(run_s, 1e-9);
@@ -432,17 +520,9 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   extra["run_id"] = cas::run_id(s);
   if (cas::Grid(s.workspace).size() <= 400000) writer.write_maps(s, bs);  // for the figures
   writer.write_summary(s, bs, elapsed_s(), extra_json(extra));
-  checkpoints.remove();  // the results are complete: nothing to resume
+  checkpoints.crash_point("summary");
   if (bs.duplicate_messages() > 0)
     spdlog::info("{} copies of messages already used were ignored (re-announced steps)", bs.duplicate_messages());
-  // The final command must reach every live node before this participant
-  // goes (a node that misses it would wait for its step timeout). Without
-  // the lock: the acknowledgements arrive on the receive thread that calls
-  // the transmission reader's callback.
-  lock.unlock();
-  const bool acknowledged = command_writer.wait_for_acknowledgments(std::chrono::seconds(2));
-  if (!(end_writer.wait_for_acknowledgments(std::chrono::seconds(2)) && acknowledged) && lost_ids.empty() && !finished)
-    spdlog::warn("not every node acknowledged the final command within 2 s");
   spdlog::info("{} steps in {:.3f} s ({:.0f} steps/s); results in {}", s.steps, run_s, s.steps / std::max(run_s, 1e-9),
                out_dir);
   if (cas_dds::middleware_losses() > 0) {

@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <atomic>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -37,8 +38,14 @@ int run(const cas_dds::NodeOptions& opt) {
   // Stateless by construction: every outcome is a pure function of the map
   // and of draws keyed by (seed, purpose, robot, step), so a restarted
   // emulator needs no checkpoint; --resume only checks the flags.
-  const cas_dds::Checkpointer checkpoints(opt, "channel_emulator", cas::run_id(s));
-  if (checkpoints.resuming()) spdlog::info("resuming: the emulator is stateless, nothing to restore");
+  // With --checkpoint-dir its one checkpoint is the record that it ended the
+  // run (Checkpointer::is_finished_record), so that a restart after the end
+  // knows the run is over.
+  cas_dds::Checkpointer checkpoints(opt, "channel_emulator", cas::run_id(s));
+  const std::optional<cas::Checkpoint> restored = checkpoints.load();
+  const bool ended_before = restored && cas_dds::Checkpointer::is_finished_record(*restored, s.steps);
+  if (checkpoints.resuming() && !ended_before)
+    spdlog::info("resuming: the emulator is stateless, nothing to restore");
   // The channel field is generated once the participant is enabled, so that
   // discovery runs meanwhile; no map can arrive before the survey is out
   // (robots wait for it), and `handle` refuses one that would.
@@ -49,7 +56,11 @@ int run(const cas_dds::NodeOptions& opt) {
   const PeerId base{"base", 0};
   cas_dds::Presence presence(p, {"emulator", 0}, {base}, opt.presence_options(s));
 
-  cas_dds::Inbox<bool> finals;
+  // Set by a well-formed final command; a restarted emulator may get it
+  // before it is ready (the run ended meanwhile: the base station sends it
+  // again to peers that have not said goodbye).
+  std::atomic<bool> run_ended{false};
+  cas_dds::Inbox<bool> finals;  // the same, to wake the main loop at once
   cas_dds::Writer<cas_idl::ChannelSurvey> survey_writer(p, cas_dds::topics::kChannelSurvey);
   cas_dds::Writer<cas_idl::Transmission> transmission_writer(p, cas_dds::topics::kTransmission);
   // Reports go to every robot on the common topic when they share
@@ -75,6 +86,8 @@ int run(const cas_dds::NodeOptions& opt) {
   auto handle = [&](std::uint32_t topic_robot, const cas_idl::DecisionMap& w) {
     cas_dds::trace::mark("map_rx", w.step(), topic_robot);
     std::lock_guard<std::mutex> lock(handling);
+    // Test hook point "step:K": robot 0's map of step K in, not forwarded.
+    if (topic_robot == 0) checkpoints.crash_point("step", w.step());
     try {
       if (w.robot() != topic_robot)
         throw cas::InvalidMessage("a map of robot " + std::to_string(w.robot()) + " on the topic of robot " +
@@ -114,6 +127,7 @@ int run(const cas_dds::NodeOptions& opt) {
     if (!w.final()) return;
     try {
       cas::validate(cas_dds::from_wire(w), bounds);
+      run_ended.store(true);
       finals.push(true);
     } catch (const cas::InvalidMessage& e) {
       junk.warn(std::string("dropped a malformed step command: ") + e.what());
@@ -121,6 +135,11 @@ int run(const cas_dds::NodeOptions& opt) {
   });
   p.enable();
   presence.start();
+  if (ended_before) {
+    cas_dds::say_goodbye_again(presence, base);
+    spdlog::info("the run is over (this emulator ended it): nothing to do");
+    return cas_dds::kExitOk;
+  }
   spdlog::info("generating the channel field ({} x {} cells)", cas::Grid(s.workspace).nx(), cas::Grid(s.workspace).ny());
   {
     std::lock_guard<std::mutex> lock(handling);  // in place: the field refers to the grid
@@ -149,7 +168,7 @@ int run(const cas_dds::NodeOptions& opt) {
   const bool matched = cas_dds::wait_until(
       [&] {
         presence.throw_if_duplicate();
-        return missing().empty();
+        return run_ended.load() || missing().empty();
       },
       cas_dds::seconds_ms(opt.discovery_timeout_s));
   if (!matched) {
@@ -162,7 +181,7 @@ int run(const cas_dds::NodeOptions& opt) {
 
   for (;;) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-    if (!finals.drain(std::chrono::milliseconds(50)).empty()) break;
+    if (run_ended.load() || !finals.drain(std::chrono::milliseconds(50)).empty()) break;
     presence.throw_if_duplicate();
     if (presence.state(base) == State::lost) {
       spdlog::error("the base station was lost (no liveliness for more than {} s)", opt.peer_grace_s);
@@ -173,12 +192,19 @@ int run(const cas_dds::NodeOptions& opt) {
       return cas_dds::kExitFailure;
     }
   }
+  // Test hook point "final": the end of the run is in, nothing recorded.
+  checkpoints.crash_point("final");
+  if (checkpoints.enabled()) checkpoints.save(static_cast<std::uint32_t>(s.steps + 1), std::string());
+  checkpoints.crash_point("finished");
   std::lock_guard<std::mutex> lock(handling);
   spdlog::info("run finished: {} maps forwarded, {} dropped by the channel, {} malformed, {} decode failures",
                forwarded, dropped, rejected, cas_dds::decode_failures());
   transmission_writer.wait_for_acknowledgments(std::chrono::seconds(2));
   if (report_writer) report_writer->wait_for_acknowledgments(std::chrono::seconds(2));
   for (auto& w : own_writers) w->wait_for_acknowledgments(std::chrono::seconds(2));
+  if (!presence.set_finished(cas_dds::kGoodbyeTimeout))
+    spdlog::warn("the base station did not acknowledge the emulator's goodbye within {} ms",
+                 cas_dds::kGoodbyeTimeout.count());
   if (cas_dds::middleware_losses() > 0) {
     spdlog::error("Fast DDS refused or lost {} sample(s) during the run", cas_dds::middleware_losses());
     return cas_dds::kExitFailure;

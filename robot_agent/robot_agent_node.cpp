@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <atomic>
 #include <deque>
 #include <functional>
@@ -47,8 +48,11 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   // each step before its map goes out; a resumed robot replays them.
   cas_dds::Checkpointer checkpoints(opt, "robot_" + std::to_string(id), cas::run_id(s));
   const std::optional<cas::Checkpoint> restored = checkpoints.load();
-  const std::vector<cas::LinkReport> journal =
-      restored ? cas::decode_journal(restored->payload, checkpoints.path().string()) : std::vector<cas::LinkReport>{};
+  // Restarted after it had ended the run: nothing to do but say goodbye.
+  const bool ended_before = restored && cas_dds::Checkpointer::is_finished_record(*restored, s.steps);
+  const std::vector<cas::LinkReport> journal = restored && !ended_before
+                                                   ? cas::decode_journal(restored->payload, checkpoints.path().string())
+                                                   : std::vector<cas::LinkReport>{};
   const int domain = opt.resolved_domain();
   cas_dds::Participant p = opt.participant("robot_" + std::to_string(id), s);
   const PeerId base{"base", 0}, emulator{"emulator", 0};
@@ -92,6 +96,11 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
 
   p.enable();
   presence.start();
+  if (ended_before) {
+    cas_dds::say_goodbye_again(presence, base);
+    spdlog::info("robot {}: the run is over (this robot ended it after step {}): nothing to do", id, s.steps);
+    return cas_dds::kExitOk;
+  }
   spdlog::info("robot {} on domain {}: waiting for the channel survey and the base station", id, domain);
   const auto discovery = cas_dds::seconds_ms(opt.discovery_timeout_s);
   std::deque<cas::StepCommand> pending;
@@ -119,14 +128,21 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
                               agent.last_rejection()));
     }
   };
+  // The final command may come first: a robot restarted after it had done
+  // its last step, when the emulator has ended the run and is gone (the base
+  // station sends the final command again to peers that have not said goodbye).
+  auto run_ended = [&] {
+    return std::any_of(arrived.begin(), arrived.end(), [](const cas::StepCommand& c) { return c.final; });
+  };
   const bool have_survey = cas_dds::wait_until(
       [&] {
         presence.throw_if_duplicate();
         std::lock_guard<std::mutex> lock(mutex);
         dispatch(inbox.drain(std::chrono::milliseconds(0)));
-        return agent.has_survey();
+        return agent.has_survey() || run_ended();
       },
       discovery);
+  const bool ended_early = have_survey && !agent.has_survey();
   if (!have_survey) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
     spdlog::error("timed out after {} s waiting for the channel survey: is channel_emulator running on domain {} "
@@ -134,7 +150,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
                   opt.discovery_timeout_s, domain, cas_dds::to_string(presence.state(emulator)));
     return cas_dds::kExitFailure;
   }
-  const bool matched = cas_dds::wait_until(
+  const bool matched = ended_early || cas_dds::wait_until(
       [&] {
         presence.throw_if_duplicate();
         return map_writer.matched() >= 1 && command_reader.matched() >= 1 && report_reader.matched() >= 1;
@@ -152,12 +168,14 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   // restarted (a map sent to an emulator that died, or fused by a base
   // station that died before its checkpoint, must go out again).
   std::deque<cas::DecisionMap> recent;
-  if (restored) {
+  if (restored && !ended_early) {
     const auto t_replay = Clock::now();
     for (auto& m : agent.replay(restored->step, journal)) recent.push_back(std::move(m));
     last_step = restored->step;
     spdlog::info("robot {}: replayed {} steps from the checkpoint in {:.3f} s", id, last_step,
                  std::chrono::duration<double>(Clock::now() - t_replay).count());
+  } else if (restored) {
+    last_step = restored->step;  // the run ended before this robot could rejoin it: nothing to replay
   }
   presence.ensure_unique(cas_dds::kDuplicateWindow);
   presence.set_ready();
@@ -266,6 +284,8 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
         // done this step, and sends the map again when asked.
         // Encoded only when checkpointing is on: the journal grows with the run.
         if (checkpoints.enabled()) checkpoints.save(cmd.step, cas::encode_journal(agent.journal()));
+        // Test hook point "step:K": step K done and checkpointed, its map not sent.
+        checkpoints.crash_point("step", cmd.step);
         if (opt.resumable()) {
           recent.push_back(m);
           if (recent.size() > 2) recent.pop_front();
@@ -291,7 +311,15 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   for (;;) {
     pump();
     if (outcome == cas_dds::kExitOk) {
-      checkpoints.remove();
+      // Test hook point "final": the final command is in, nothing recorded.
+      checkpoints.crash_point("final");
+      // The record that this robot ended the run, then the goodbye the base
+      // station waits for (Presence::set_finished).
+      if (checkpoints.enabled()) checkpoints.save(static_cast<std::uint32_t>(s.steps + 1), std::string());
+      checkpoints.crash_point("finished");
+      if (!presence.set_finished(cas_dds::kGoodbyeTimeout))
+        spdlog::warn("robot {}: the base station did not acknowledge this robot's goodbye within {} ms", id,
+                     cas_dds::kGoodbyeTimeout.count());
       spdlog::info("robot {}: run finished after step {} ({} decode failures)", id, last_step,
                    cas_dds::decode_failures());
       if (checkpoints.enabled())

@@ -284,9 +284,11 @@ while [ "$left" -gt 0 ]; do
   status[$idx]=$rc
   [ "$rc" -gt 128 ] && abnormal=1
   # --restart-on-crash: a node killed by a signal (not by SIGINT / SIGTERM)
-  # runs again with --resume, while the base station has not finished.
+  # runs again with --resume, even after the base station has ended: one
+  # that had ended the run finds the record of it in its checkpoint and
+  # exits 0 at once, one that had not is what the base station waited for.
   if [ "$rc" -gt 128 ] && [ "$rc" -ne 130 ] && [ "$rc" -ne 143 ] && [ "$restart_on_crash" -eq 1 ] &&
-     [ "${restarts[$idx]}" -lt "$max_restarts" ] && [ -z "$base_done_at" ]; then
+     [ "${restarts[$idx]}" -lt "$max_restarts" ]; then
     restart "$idx"
     index_of[${pids[$idx]}]=$idx
     continue
@@ -307,6 +309,10 @@ for idx in "${!pids[@]}"; do
   fi
 done
 if [ "$failed" -ne 0 ]; then exit 1; fi
-# Each node removed its checkpoint when the run ended normally.
-[ "$restart_on_crash" -eq 1 ] && rmdir "$out/checkpoints" 2>/dev/null
+# Every node ended the run: what is left in the checkpoints folder is each
+# node's record of that (a restart needs it no more), and the folder goes.
+if [ "$restart_on_crash" -eq 1 ]; then
+  rm -f "$out"/checkpoints/*.ckpt
+  rmdir "$out/checkpoints" 2>/dev/null
+fi
 echo "run_local.sh: $robots robots on DDS domain $domain; results in $out"

@@ -86,6 +86,11 @@ endif()
 # shared measurements, checkpoints that must be refused.
 if(CAS_BUILD_DDS)
   cas_e2e_cases(resume_e2e.sh resume_e2e "dds;e2e;fault;resume" 300 robot emulator base twice torn shared refused)
+  # Each role killed at a chosen point, from the first step to after the end.
+  cas_e2e_cases(resume_e2e.sh resume_e2e "dds;e2e;fault;resume;kill" 300
+    kill_robot_first kill_robot_middle kill_robot_last kill_robot_final kill_robot_finished
+    kill_emulator_first kill_emulator_middle kill_emulator_last kill_emulator_final kill_emulator_finished
+    kill_base_first kill_base_middle kill_base_last kill_base_final kill_base_finished kill_base_summary)
 endif()
 
 # The figure tools (skipped, exit 77, where matplotlib is missing).
@@ -116,6 +121,9 @@ if(CAS_SANITIZE_TESTS AND NOT CAS_SANITIZE)
   add_test(NAME sanitize_build COMMAND ${CAS_SAN}/tree.sh ${PROJECT_BINARY_DIR} ${CAS_SANITIZE_TREE})
   set_tests_properties(sanitize_build PROPERTIES LABELS "sanitize;fuzz" TIMEOUT 3600 RUN_SERIAL TRUE
                        FIXTURES_SETUP cas_sanitize_tree)
+  # The leak suppressions (tests/sanitize/lsan.supp) in force, and only for what they name.
+  add_test(NAME sanitize_lsan_suppression COMMAND ${CAS_SAN}/lsan_suppression.sh)
+  set_tests_properties(sanitize_lsan_suppression PROPERTIES LABELS "sanitize;fuzz" TIMEOUT 120)
   add_test(NAME sanitize_unit COMMAND ${CAS_SAN}/unit.sh ${CAS_SANITIZE_TREE})
   set_tests_properties(sanitize_unit PROPERTIES LABELS sanitize TIMEOUT 1800 RUN_SERIAL TRUE
                        FIXTURES_REQUIRED cas_sanitize_tree)
@@ -126,6 +134,7 @@ if(CAS_SANITIZE_TESTS AND NOT CAS_SANITIZE)
     add_test(NAME sanitize_e2e_paper COMMAND ${CMAKE_COMMAND} -E env
              ASAN_OPTIONS=detect_leaks=1:halt_on_error=1:abort_on_error=1:new_delete_type_mismatch=0
              UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+             LSAN_OPTIONS=suppressions=${CAS_SAN}/lsan.supp:print_suppressions=0
              ${CMAKE_CURRENT_SOURCE_DIR}/e2e/dds_e2e.sh ${CAS_SANITIZE_TREE} paper)
     set_tests_properties(sanitize_e2e_paper PROPERTIES LABELS "sanitize;dds;e2e" TIMEOUT 300 RUN_SERIAL TRUE
                          FIXTURES_REQUIRED cas_sanitize_tree)

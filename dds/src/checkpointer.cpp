@@ -1,6 +1,7 @@
 #include "cas_dds/checkpointer.hpp"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
@@ -30,6 +31,22 @@ std::optional<std::uint32_t> crash_step_for(const std::string& node) {
   return std::nullopt;
 }
 
+// The points of NODE in CAS_TEST_CRASH_AT=NODE:POINT[,NODE:POINT...].
+std::vector<std::string> crash_points_for(const std::string& node) {
+  std::vector<std::string> out;
+  const char* env = std::getenv("CAS_TEST_CRASH_AT");
+  if (env == nullptr) return out;
+  std::stringstream list(env);
+  std::string item;
+  while (std::getline(list, item, ',')) {
+    const auto colon = item.find(':');
+    if (colon == std::string::npos || colon + 1 == item.size())
+      throw std::invalid_argument("CAS_TEST_CRASH_AT: bad entry '" + item + "' (NODE:POINT)");
+    if (item.substr(0, colon) == node) out.push_back(item.substr(colon + 1));
+  }
+  return out;
+}
+
 // Half of the checkpoint into the temporary file, then die as a kill -9
 // would: what a crash in the middle of write_file_atomically leaves.
 [[noreturn]] void crash_halfway(const std::filesystem::path& path, const std::string& bytes) {
@@ -49,6 +66,7 @@ std::optional<std::uint32_t> crash_step_for(const std::string& node) {
 
 Checkpointer::Checkpointer(const NodeOptions& opt, std::string node, std::string run_id)
     : node_(std::move(node)), run_id_(std::move(run_id)), resume_(opt.resume) {
+  if (!resume_) crash_points_ = crash_points_for(node_);
   if (opt.checkpoint_dir.empty()) {
     if (opt.resume) throw std::invalid_argument("--resume needs --checkpoint-dir (where the checkpoints are)");
     return;
@@ -93,6 +111,14 @@ void Checkpointer::remove() {
   std::error_code ec;
   std::filesystem::remove(path_, ec);
   cas::remove_checkpoint_temporaries(path_);
+}
+
+void Checkpointer::crash_if_named(const std::string& point) const {
+  if (std::find(crash_points_.begin(), crash_points_.end(), point) == crash_points_.end()) return;
+  std::fprintf(stderr, "CAS_TEST_CRASH_AT: %s killing itself (SIGKILL) at %s\n", node_.c_str(), point.c_str());
+  std::fflush(stderr);
+  ::kill(::getpid(), SIGKILL);
+  ::pause();
 }
 
 double Checkpointer::median_save_seconds() const {

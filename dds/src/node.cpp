@@ -245,3 +245,17 @@ bool wait_until(const std::function<bool()>& ready, std::chrono::milliseconds ti
 }
 
 }  // namespace cas_dds
+
+namespace cas_dds {
+
+void say_goodbye_again(Presence& presence, const PeerId& base) {
+  const bool base_there = wait_until(
+      [&] {
+        const auto st = presence.state(base);
+        return st == Presence::State::ready || st == Presence::State::starting;
+      },
+      kGoodbyeTimeout);
+  if (base_there) presence.set_finished(kGoodbyeTimeout);
+}
+
+}  // namespace cas_dds

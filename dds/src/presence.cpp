@@ -63,6 +63,7 @@ struct Presence::State_ {
     std::uint32_t pid = 0;
     bool alive = false;
     bool ready = false;
+    bool finished = false;  // it said goodbye (sticky: it stays said when the process goes)
     Clock::time_point down_since{};  // when `alive` last became false
   };
   struct Peer {
@@ -169,6 +170,7 @@ struct Presence::State_ {
           inc.pid = hello.pid();
           inc.alive = true;
           inc.ready = hello.ready();
+          inc.finished = inc.finished || hello.finished();
           refresh(peer, expected, was_alive, events);
         }
       }
@@ -294,6 +296,7 @@ Presence::Presence(const Participant& p, PeerId self, std::vector<PeerId> watche
   st.hello.ready(false);
   st.hello.run_id(st.run_id);
   st.hello.protocol(cas::kProtocolVersion);
+  st.hello.finished(false);
   if (p.native().is_enabled()) start();
 }
 
@@ -320,6 +323,29 @@ void Presence::set_ready() {
     state_->hello.ready(true);
   }
   state_->publish();
+}
+
+bool Presence::set_finished(std::chrono::milliseconds timeout) {
+  {
+    std::lock_guard<std::mutex> lock(state_->writer_mutex);
+    state_->hello.ready(true);
+    state_->hello.finished(true);
+  }
+  state_->publish();
+  return state_->writer->wait_for_acknowledgments(timeout);
+}
+
+bool Presence::finished(const PeerId& peer) const {
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  auto it = state_->peers.find(peer);
+  if (it == state_->peers.end()) throw std::logic_error("cas_dds: " + peer.to_string() + " is not watched");
+  const auto& p = it->second;
+  return p.current != 0 && p.by_nonce.at(p.current).finished;
+}
+
+std::chrono::milliseconds Presence::since_start() const {
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  return std::chrono::duration_cast<std::chrono::milliseconds>(Clock::now() - state_->created);
 }
 
 Presence::State Presence::state(const PeerId& peer) const {

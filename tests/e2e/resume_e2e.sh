@@ -14,6 +14,17 @@
 #   torn       robot 1 and later the base station die halfway through writing
 #              a checkpoint (CAS_TEST_CRASH_IN_CHECKPOINT): the torn
 #              temporary files are never used, and are removed
+#   kill_NODE_POINT  NODE (robot = robot 1, emulator, base) killed with
+#              SIGKILL at a chosen point, deterministically (the test hook
+#              CAS_TEST_CRASH_AT, not a race): `first`, `middle`, `last`
+#              (steps 1, 75 and 150 of 150: a robot after its checkpoint of
+#              the step, before its map went out; the emulator with robot 0's
+#              map of the step in, not forwarded; the base station with the
+#              step in its files, not in its checkpoint), `final` (the final
+#              command in, or for the base station out, nothing recorded),
+#              `finished` (the node's record of the end written, its goodbye
+#              not said, or for the base station its results not written)
+#              and `summary` (the base station after writing summary.json)
 #   refused    checkpoints that must not be used: another run's, another
 #              node's, a torn one, and --resume without --checkpoint-dir:
 #              each refused with exit 2 and a message naming the file and why
@@ -173,6 +184,35 @@ case "$case_name" in
     # The refused robots wrote nothing and removed nothing but the torn temporary file.
     [ -z "$(find "$ck" -name '*.tmp.*')" ] || fail "temporary file left: $(ls "$ck")"
     no_leftovers $d
+    ;;
+  kill_*)
+    rest=${case_name#kill_}
+    who=${rest%%_*} point=${rest#*_}
+    case "$who" in
+      robot) node=robot_1 ;;
+      emulator) node=channel_emulator ;;
+      base) node=base_station ;;
+      *) fail "unknown node in $case_name" ;;
+    esac
+    case "$point" in
+      first) at=step:1 ;;
+      middle) at=step:75 ;;
+      last) at=step:150 ;;
+      final | finished | summary) at=$point ;;
+      *) fail "unknown point in $case_name" ;;
+    esac
+    # One domain per case: 60 + its place in this list.
+    cases=(robot_first robot_middle robot_last robot_final robot_finished
+           emulator_first emulator_middle emulator_last emulator_final emulator_finished
+           base_first base_middle base_last base_final base_finished base_summary)
+    d=""
+    for i in "${!cases[@]}"; do [ "${cases[$i]}" = "$rest" ] && d=$((60 + i)); done
+    [ -n "$d" ] || fail "unknown case $case_name"
+    start_run $d CAS_TEST_CRASH_AT="$node:$at"
+    finish $d "$node"
+    grep -q "CAS_TEST_CRASH_AT: $node killing itself (SIGKILL) at $at" "$out/logs/$node.log" ||
+      fail "$node was not killed at $at: $(tail -n 3 "$out/logs/$node.log")"
+    grep -q "run_local.sh: restarted with --resume" "$out/logs/$node.log" || fail "$node was not restarted"
     ;;
   *) fail "unknown case" ;;
 esac

@@ -19,8 +19,9 @@ namespace cas {
 // misreading each other. 2: per-identity Hello with ready/run_id, per-robot
 // decision map topics, StepCommand::lost_robots. 3: one Transmission per
 // outcome to the base station (cas_transmission), the final command to the
-// emulator on cas_run_end.
-inline constexpr std::uint32_t kProtocolVersion = 3;
+// emulator on cas_run_end. 4: Hello::finished (a node's goodbye: the base
+// station ends the run once every live peer has said it).
+inline constexpr std::uint32_t kProtocolVersion = 4;
 
 // 16 lowercase hex digits: FNV-1a (64 bit) of the canonical YAML of `s`
 // (cas::to_yaml, so key order and number formatting are fixed) followed by

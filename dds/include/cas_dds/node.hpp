@@ -35,6 +35,16 @@ inline constexpr int kExitInterrupted = 130;
 // refused (exit 3) as soon as it is seen.
 inline constexpr std::chrono::milliseconds kDuplicateWindow{100};
 
+// How long a node that has ended the run waits for the base station to
+// acknowledge its goodbye (Presence::set_finished) before it exits anyway.
+inline constexpr std::chrono::milliseconds kGoodbyeTimeout{2000};
+
+// A node restarted after it had ended the run (its checkpoint is the record
+// of that): if the base station is there, it may be waiting for this node's
+// goodbye, so say it again; a base station not seen within kGoodbyeTimeout
+// has ended too. Call after Presence::start().
+void say_goodbye_again(Presence& presence, const PeerId& base);
+
 // Flags every node takes.
 struct NodeOptions {
   std::string scenario_path;

@@ -83,6 +83,15 @@ class Presence {
   void start();
   // Republishes this node's Hello with ready = true.
   void set_ready();
+  // Republishes this node's Hello with finished = true (its goodbye: it has
+  // ended the run) and waits up to `timeout` for every matched reader to
+  // acknowledge it; false if some did not.
+  bool set_finished(std::chrono::milliseconds timeout);
+  // Whether the current incarnation of `peer` said goodbye (set_finished).
+  // It stays true after that process is gone; a restart starts afresh.
+  bool finished(const PeerId& peer) const;
+  // Time since start() (since construction before it).
+  std::chrono::milliseconds since_start() const;
 
   State state(const PeerId& peer) const;
   bool ready(const PeerId& peer) const { return state(peer) == State::ready; }
