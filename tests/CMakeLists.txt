@@ -156,3 +156,8 @@ foreach(case paper discovery kill team8 secure)
 endforeach()
 add_test(NAME docker_cleanup COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docker/docker_e2e.sh ${PROJECT_BINARY_DIR} cleanup)
 set_tests_properties(docker_cleanup PROPERTIES FIXTURES_CLEANUP docker LABELS docker TIMEOUT 300 SKIP_RETURN_CODE 77)
+
+# The manual's links: every relative link and #anchor of README.md,
+# CHANGELOG.md, dds/README.md and docs/*.md resolves (tests/tools/check_links.py).
+add_test(NAME docs_links COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_links.py --root ${PROJECT_SOURCE_DIR})
+set_tests_properties(docs_links PROPERTIES LABELS docs TIMEOUT 60)
