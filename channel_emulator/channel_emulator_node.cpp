@@ -30,7 +30,6 @@
 namespace {
 
 using cas_dds::PeerId;
-using State = cas_dds::Presence::State;
 
 int run(const cas_dds::NodeOptions& opt) {
   const cas::Scenario s = opt.load();
@@ -183,12 +182,8 @@ int run(const cas_dds::NodeOptions& opt) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
     if (run_ended.load() || !finals.drain(std::chrono::milliseconds(50)).empty()) break;
     presence.throw_if_duplicate();
-    if (presence.state(base) == State::lost) {
-      spdlog::error("the base station was lost (no liveliness for more than {} s)", opt.peer_grace_s);
-      return cas_dds::kExitFailure;
-    }
-    if (presence.incarnations(base) > 1 && !opt.resumable()) {
-      spdlog::error("the base station restarted; a restarted base station cannot resume this run");
+    if (const auto why = cas_dds::peer_gone(presence.view(base), opt.resumable(), opt.peer_grace_s)) {
+      spdlog::error("the base station is gone ({})", *why);
       return cas_dds::kExitFailure;
     }
   }

@@ -46,6 +46,18 @@ target_link_libraries(cas_idl PUBLIC fastrtps fastcdr)
 # Generated code is not ours to lint.
 target_compile_options(cas_idl PRIVATE -Wno-pedantic -Wno-unused-parameter)
 
+# --- cas_lockstep: the lockstep and fault policies, without middleware -------
+# (peer.hpp, coordinator.hpp, step_driver.hpp: events in, actions out, time
+# injected through clock.hpp); unit-tested with a fake clock, no DDS.
+add_library(cas_lockstep STATIC
+  src/lockstep/peer.cpp
+  src/lockstep/coordinator.cpp
+  src/lockstep/step_driver.cpp)
+target_include_directories(cas_lockstep PUBLIC
+  "${CMAKE_CURRENT_SOURCE_DIR}/include"
+  "${CMAKE_CURRENT_SOURCE_DIR}/../common/include")
+target_link_libraries(cas_lockstep PUBLIC fmt::fmt)
+
 # --- cas_dds: RAII helpers -----------------------------------------------------
 add_library(cas_dds STATIC
   src/domain.cpp
@@ -64,7 +76,7 @@ target_include_directories(cas_dds PUBLIC
 # OpenSSL (libssl-dev, which libfastrtps-dev depends on) checks the
 # DDS-Security files before Fast DDS sees them (src/security.cpp).
 find_package(OpenSSL REQUIRED)
-target_link_libraries(cas_dds PUBLIC cas_idl Threads::Threads cas_common CLI11::CLI11 spdlog::spdlog
+target_link_libraries(cas_dds PUBLIC cas_lockstep cas_idl Threads::Threads cas_common CLI11::CLI11 spdlog::spdlog
                       PRIVATE OpenSSL::Crypto)
 # Fallback profile file when neither a path nor FASTRTPS_DEFAULT_PROFILES_FILE
 # is given: the loopback profiles in the source tree (absolute path).

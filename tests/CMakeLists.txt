@@ -47,6 +47,10 @@ if(CAS_BUILD_DDS)
   add_executable(test_node test_node.cpp)
   target_link_libraries(test_node PRIVATE cas_dds GTest::gtest_main)
   gtest_discover_tests(test_node DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+  # The lockstep and fault policies with a fake clock: no DDS traffic.
+  add_executable(test_lockstep test_lockstep.cpp)
+  target_link_libraries(test_lockstep PRIVATE cas_lockstep GTest::gtest_main)
+  gtest_discover_tests(test_lockstep DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 60)
   # dds/shm_clean.sh, which the e2e cases' leftover check relies on.
   add_test(NAME dds_shm_clean COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/shm_clean_test.sh)
   set_tests_properties(dds_shm_clean PROPERTIES LABELS dds TIMEOUT 60)

@@ -24,23 +24,6 @@ namespace cas_dds {
 namespace dds = eprosima::fastdds::dds;
 using Clock = std::chrono::steady_clock;
 
-std::string PeerId::to_string() const {
-  if (role == "emulator") return "channel_emulator";
-  if (role == "base") return "base_station";
-  return role + " " + std::to_string(id);
-}
-
-const char* to_string(Presence::State s) {
-  switch (s) {
-    case Presence::State::unseen: return "never seen";
-    case Presence::State::starting: return "not ready";
-    case Presence::State::ready: return "ready";
-    case Presence::State::lapsed: return "liveliness lapsed";
-    case Presence::State::lost: return "lost";
-  }
-  return "?";
-}
-
 namespace {
 
 std::uint64_t make_nonce() {
@@ -341,6 +324,29 @@ bool Presence::finished(const PeerId& peer) const {
   if (it == state_->peers.end()) throw std::logic_error("cas_dds: " + peer.to_string() + " is not watched");
   const auto& p = it->second;
   return p.current != 0 && p.by_nonce.at(p.current).finished;
+}
+
+PeerView Presence::view(const PeerId& peer) const {
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  auto it = state_->peers.find(peer);
+  if (it == state_->peers.end()) throw std::logic_error("cas_dds: " + peer.to_string() + " is not watched");
+  const auto& p = it->second;
+  PeerView v;
+  v.state = state_->state_of(p, Clock::now());
+  v.incarnations = p.incarnations;
+  v.finished = p.current != 0 && p.by_nonce.at(p.current).finished;
+  return v;
+}
+
+PeerTable Presence::table() const {
+  PeerTable out;
+  std::vector<PeerId> ids;
+  {
+    std::lock_guard<std::mutex> lock(state_->mutex);
+    for (const auto& [id, peer] : state_->peers) ids.push_back(id);
+  }
+  for (const auto& id : ids) out[id] = view(id);
+  return out;
 }
 
 std::chrono::milliseconds Presence::since_start() const {

@@ -35,6 +35,7 @@
 #include <vector>
 
 #include "cas_dds/participant.hpp"
+#include "cas_dds/peer.hpp"
 
 namespace cas_dds {
 
@@ -45,28 +46,14 @@ class DuplicateIdentity : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-struct PeerId {
-  std::string role;
-  std::uint32_t id = 0;
-  bool operator<(const PeerId& o) const { return role != o.role ? role < o.role : id < o.id; }
-  bool operator==(const PeerId& o) const { return role == o.role && id == o.id; }
-  std::string to_string() const;  // "robot 3", "base 0"
-};
-
 class Presence {
  public:
   struct Options {
     std::string run_id;                          // announced; a peer with another is ignored
     std::chrono::milliseconds grace{2000};       // see the rule above
   };
-  // What a node knows of one watched peer.
-  enum class State {
-    unseen,    // never announced itself
-    starting,  // announced, not ready yet
-    ready,     // announced ready
-    lapsed,    // liveliness lost or writer gone, within the grace time
-    lost,      // lost for good (see the rule above)
-  };
+  // What a node knows of one watched peer (peer.hpp).
+  using State = PeerState;
   // Called on a Fast DDS thread when a watched peer appears (joined = true)
   // or its liveliness lapses (joined = false; it may still come back).
   using PeerCallback = std::function<void(const PeerId&, bool joined)>;
@@ -87,6 +74,9 @@ class Presence {
   // ended the run) and waits up to `timeout` for every matched reader to
   // acknowledge it; false if some did not.
   bool set_finished(std::chrono::milliseconds timeout);
+  // State, incarnations and goodbye of one watched peer, or of all of them.
+  PeerView view(const PeerId& peer) const;
+  PeerTable table() const;
   // Whether the current incarnation of `peer` said goodbye (set_finished).
   // It stays true after that process is gone; a restart starts afresh.
   bool finished(const PeerId& peer) const;
@@ -129,7 +119,5 @@ class Presence {
   std::unique_ptr<State_> state_;
 };
 
-// Printable name of a state ("ready", "lost", ...).
-const char* to_string(Presence::State s);
 
 }  // namespace cas_dds
