@@ -32,6 +32,7 @@
 #include "cas_dds/trace.hpp"
 #include "cas_dds/types.hpp"
 #include "node_checkpoint.hpp"
+#include "step_intake.hpp"
 #include "results_writer.hpp"
 
 namespace {
@@ -73,19 +74,18 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
 
   // Shared by the reader's callback and this thread under `mutex`. Each
   // transmission is applied in the callback, on the Fast DDS thread that
-  // received it, and the one that completes the step announces the next at
-  // once; this thread then fuses the step, writes it and watches the peers.
-  // Transmissions of the next step that arrive before the step is closed
-  // wait in `early` (bounded: far more than a step's worth is a flood).
+  // received it (StepIntake), and the one that completes the step announces
+  // the next at once; this thread then fuses the step, writes it and
+  // watches the peers.
   std::mutex mutex;
   std::condition_variable step_done;
-  bool started = false, complete = false;  // the open step's outcomes all in, not closed yet
-  std::vector<cas::Transmission> early;
+  bool complete = false;  // the open step's outcomes all in, not closed yet
   std::exception_ptr callback_error;
+  cas_dds::RateLimitedLog junk;
+  cas::StepIntake intake(bs, n, [&](const std::string& why) { junk.warn(why); });
   std::vector<std::uint32_t> reported = node.reported;
   std::vector<double> step_seconds;  // command written -> every outcome in
   auto step_start = Clock::now();
-  cas_dds::RateLimitedLog junk;
   auto announce = [&](std::uint32_t step, bool final) {
     cas::StepCommand cmd{step, reported, final, coordinator.lost()};
     std::sort(cmd.lost_robots.begin(), cmd.lost_robots.end());
@@ -99,8 +99,8 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     announce(k, false);
     coordinator.opened(k);
   };
-  auto complete_if_ready = [&] {  // under `mutex`
-    if (complete || !started || !bs.ready_to_close(coordinator.live())) return;
+  auto on_complete = [&](bool completed) {  // under `mutex`: every outcome of the open step is in
+    if (!completed) return;
     complete = true;
     const std::uint32_t k = bs.open_step();
     cas_dds::trace::mark("ready", k, 0);
@@ -108,37 +108,15 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     const auto now = Clock::now();
     step_seconds.push_back(std::chrono::duration<double>(now - step_start).count());
     step_start = now;
-    if (k < steps) open(k + 1);
-  };
-  auto apply = [&](cas::Transmission t) {
-    try {
-      bs.on_transmission(std::move(t));
-    } catch (const cas::InvalidMessage& e) {
-      bs.count_rejected();
-      junk.warn(std::string("dropped a malformed message: ") + e.what());
-    }
-  };
-  auto apply_early = [&] {
-    std::vector<cas::Transmission> queued;
-    queued.swap(early);
-    for (auto& t : queued) apply(std::move(t));
-    complete_if_ready();
+    if (k < steps) open(k + 1);  // the robots work while this one is fused
   };
   cas_dds::Reader<cas_idl::Transmission> transmission_reader(
       p, cas_dds::topics::kTransmission, [&](const cas_idl::Transmission& w) {
         cas_dds::trace::mark("out_rx", w.report().step(), w.report().robot());
         cas::Transmission t = cas_dds::from_wire(cas_idl::Transmission(w));  // converted outside the lock
         std::lock_guard<std::mutex> lock(mutex);
-        if (!started || complete) {
-          if (early.size() < 16 * n + 256)
-            early.push_back(std::move(t));
-          else
-            bs.count_rejected(), junk.warn("dropped a transmission: too many ahead of the open step");
-          return;
-        }
-        apply(std::move(t));
         try {
-          complete_if_ready();
+          on_complete(intake.receive(std::move(t), coordinator.live()));
         } catch (...) {
           callback_error = std::current_exception();
         }
@@ -202,16 +180,15 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
       spdlog::warn("robot {} lost at step {} ({}); its last kept map stays in the fusion", l.robot, bs.open_step(),
                    l.why);
     }
-    complete_if_ready();  // the robots still waited for may all be gone
+    on_complete(intake.check(coordinator.live()));  // the robots still waited for may all be gone
   };
 
   std::unique_lock<std::mutex> lock(mutex);
   coordinator.start(presence.table());
   if (!after_last_step) {
-    started = true;
     open(bs.open_step());
     step_start = Clock::now();
-    apply_early();
+    on_complete(intake.open(coordinator.live()));
   }
   for (std::uint32_t k = bs.open_step(); k <= steps; ++k) {
     cas_dds::note_progress();  // steps that close at once never poll interrupted()
@@ -253,7 +230,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     }
     if (k < steps) {
       complete = false;
-      apply_early();
+      on_complete(intake.open(coordinator.live()));
     }
     lock.unlock();
     status_writer.write(cas_dds::to_wire(st));

@@ -281,7 +281,7 @@ struct Driven : ::testing::Test {
   std::function<bool(const cas::StepCommand&)> in = [this](const cas::StepCommand&) { return reports; };
   cas_dds::StepDriver make(bool resumable = false, std::uint32_t last = 0, bool restored = false,
                            bool resume = false) {
-    return cas_dds::StepDriver({1, resumable, resume, 30.0, 30.0, 2.0}, clock, last, restored);
+    return cas_dds::StepDriver({1, resumable, resume, 30.0, 45.0, 2.0}, clock, last, restored);
   }
   static cas::StepCommand cmd(std::uint32_t step, bool final = false, std::vector<std::uint32_t> lost = {}) {
     return {step, {}, final, std::move(lost)};
@@ -334,9 +334,15 @@ TEST_F(Driven, ALaterStepBeforeAnyIsADuplicateIdentityUnlessResumed) {
   const auto a = next(fresh);
   EXPECT_EQ(a.kind, Kind::duplicate);
   EXPECT_NE(a.message.find("duplicate identity: this run is already at step 5"), std::string::npos);
+  // Resumed before its first checkpoint, it is no duplicate: it missed steps.
   auto resumed = make(true, 0, false, /*resume=*/true);
-  resumed.receive({cmd(1)});
-  EXPECT_EQ(next(resumed).kind, Kind::act);
+  resumed.receive({cmd(5)});
+  const auto b = next(resumed);
+  EXPECT_EQ(b.kind, Kind::fail);
+  EXPECT_EQ(b.message, "step 5 announced after step 0: steps were missed");
+  auto first = make(true, 0, false, /*resume=*/true);
+  first.receive({cmd(1)});
+  EXPECT_EQ(next(first).kind, Kind::act);
 }
 
 TEST_F(Driven, AStepWaitsForItsReportsThenTimesOut) {
@@ -425,19 +431,28 @@ TEST_F(Driven, TheBaseStationGoneOrSilentEndsTheRobot) {
   auto d = make();
   PeerView base{PeerState::ready, 1, false};
   EXPECT_FALSE(d.watch(base));
-  clock.advance(30s);
+  clock.advance(45s);
   EXPECT_FALSE(d.watch(base));
-  clock.advance(1ms);  // silent past the discovery timeout before step 1
+  clock.advance(1ms);  // silent past the discovery timeout (45 s) before step 1
   auto why = d.watch(base);
   ASSERT_TRUE(why);
-  EXPECT_EQ(*why, "timed out after 30 s waiting for step 1 from the base station (ready)");
-  d.receive({cmd(1)});
+  EXPECT_EQ(*why, "timed out after 45 s waiting for step 1 from the base station (ready)");
+  d.receive({cmd(1)});  // a command is a sign of the base station
+  EXPECT_FALSE(d.watch(base));
   d.acted(1);
+  clock.advance(30s);
+  EXPECT_FALSE(d.watch(base));
+  clock.advance(1ms);  // after step 1 the step timeout (30 s) applies
+  why = d.watch(base);
+  ASSERT_TRUE(why);
+  EXPECT_EQ(*why, "timed out after 30 s waiting for step 2 from the base station (ready)");
+  d.receive({cmd(2)});
+  d.acted(2);
   EXPECT_FALSE(d.watch(base));
   base.state = PeerState::lost;
   why = d.watch(base);
   ASSERT_TRUE(why);
-  EXPECT_EQ(*why, "the base station is gone after step 1 (no liveliness for more than 2 s)");
+  EXPECT_EQ(*why, "the base station is gone after step 2 (no liveliness for more than 2 s)");
   base = {PeerState::ready, 2, false};
   EXPECT_TRUE(d.watch(base));               // restarted, no checkpoints
   EXPECT_FALSE(make(true).watch(base));     // restarted, with checkpoints: it resumes

@@ -11,6 +11,7 @@
 #include "channel_emulator.hpp"
 #include "robot_agent.hpp"
 #include "simulation.hpp"
+#include "step_intake.hpp"
 #include "test_util.hpp"
 
 namespace cas {
@@ -148,6 +149,58 @@ TEST(BaseStation, CountsMessagesOfAClosedStepAsLate) {
   bs.close_step();
   EXPECT_EQ(bs.fused_decisions(), decisions);
   EXPECT_EQ(bs.rejected_messages(), 0u);
+}
+
+// The lockstep's intake (step_intake.hpp): what arrives before a step is
+// open waits, bounded; the step is complete once every live robot is in.
+TEST(StepIntake, QueuesUntilOpenCompletesOnTheLastLiveRobotAndBoundsTheQueue) {
+  const Scenario s = test::paper_scenario();
+  const ChannelEmulator em(s);
+  BaseStation bs(s);
+  std::vector<std::string> dropped;
+  StepIntake intake(bs, 3, [&](const std::string& why) { dropped.push_back(why); });
+  auto outcome_of = [&](std::uint32_t robot) {
+    RobotAgent r(s, robot);
+    auto out = em.transmit(r.act(1));
+    return Transmission{out.report, out.delivered};
+  };
+  const std::vector<std::uint32_t> all{0, 1, 2};
+  EXPECT_FALSE(intake.receive(outcome_of(0), all));  // no step open yet: it waits
+  EXPECT_EQ(intake.waiting(), 1u);
+  EXPECT_TRUE(bs.reported().empty());
+  EXPECT_FALSE(intake.open(all));
+  EXPECT_EQ(bs.reported(), (std::vector<std::uint32_t>{0}));
+  EXPECT_FALSE(intake.receive(outcome_of(1), all));
+  EXPECT_TRUE(intake.accepting());
+  // Robot 2 lost: the step is complete without it.
+  EXPECT_FALSE(intake.check(all));
+  bs.mark_lost(2);
+  EXPECT_TRUE(intake.check({0, 1}));
+  EXPECT_FALSE(intake.accepting());
+  EXPECT_FALSE(intake.check({0, 1}));  // complete once
+  // Between completing and closing: the next step's wait, up to 16 per robot + 256.
+  for (int i = 0; i < 16 * 3 + 256; ++i) EXPECT_FALSE(intake.receive(outcome_of(0), {0, 1}));
+  EXPECT_EQ(bs.rejected_messages(), 0u);
+  EXPECT_FALSE(intake.receive(outcome_of(0), {0, 1}));
+  EXPECT_EQ(intake.waiting(), 16u * 3 + 256);
+  EXPECT_EQ(bs.rejected_messages(), 1u);
+  ASSERT_EQ(dropped.size(), 1u);
+  EXPECT_EQ(dropped[0], "dropped a transmission: too many ahead of the open step");
+}
+
+TEST(StepIntake, AMalformedTransmissionIsDroppedAndCounted) {
+  const Scenario s = test::paper_scenario();
+  BaseStation bs(s);
+  std::vector<std::string> dropped;
+  StepIntake intake(bs, 3, [&](const std::string& why) { dropped.push_back(why); });
+  intake.open({0, 1, 2});
+  Transmission t;
+  t.report.robot = 7;  // no such robot
+  t.report.step = 1;
+  EXPECT_FALSE(intake.receive(t, {0, 1, 2}));
+  EXPECT_EQ(bs.rejected_messages(), 1u);
+  ASSERT_EQ(dropped.size(), 1u);
+  EXPECT_EQ(dropped[0].rfind("dropped a malformed message: ", 0), 0u);
 }
 
 // The base station's S of each robot's last kept map equals, bit for bit, the
