@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "cas/config.hpp"
+#include "cas/maps_output.hpp"
 #include "montecarlo.hpp"
 #include "results_writer.hpp"
 #include "simulation.hpp"
@@ -203,24 +204,31 @@ int main(int argc, char** argv) {
   std::vector<std::string> strategies;
   try {
     const cas::ResourceLimits limits = allow_large ? cas::ResourceLimits::large() : cas::ResourceLimits{};
-    std::vector<std::string> overrides = sets;
+    // Each override with the flag that gave it, which a message names.
+    std::vector<cas::Override> overrides;
+    for (const auto& o : sets) overrides.push_back({o, ""});
     if (!seed.empty()) {
       if (!cas::parse_unsigned(seed))
         throw cas::ConfigError("--seed " + seed + ": expected an integer in 0.." + std::to_string(UINT64_MAX));
-      overrides.push_back("seed=" + seed);
+      overrides.push_back({"seed=" + seed, "--seed " + seed});
     }
-    if (steps) overrides.push_back("steps=" + std::to_string(*steps));
+    if (steps) overrides.push_back({"steps=" + std::to_string(*steps), "--steps " + std::to_string(*steps)});
     strategies = split_list(strategy);
     if (strategies.size() > 1 && runs == 0)
       throw cas::ConfigError("--strategy " + strategy + ": a list of strategies needs --runs N");
+    const auto variant_overrides = [](const std::string& st) {
+      std::vector<cas::Override> out;
+      for (const auto& o : cas::parse_variant(st).overrides) out.push_back({o, "--strategy " + st});
+      return out;
+    };
     if (strategies.size() == 1)
-      for (const auto& o : cas::parse_variant(strategies[0]).overrides) overrides.push_back(o);
+      for (const auto& o : variant_overrides(strategies[0])) overrides.push_back(o);
     s = cas::load_scenario(scenario_path, overrides, limits);
     // Each strategy of a list with this scenario (a lawnmower needs lanes a
     // cell apart), its variant's keys validated too.
     for (const auto& st : strategies) {
       auto with = overrides;
-      for (const auto& o : cas::parse_variant(st).overrides) with.push_back(o);
+      for (const auto& o : variant_overrides(st)) with.push_back(o);
       cas::load_scenario(scenario_path, with, limits);
       cas::apply_variant(s, cas::parse_variant(st));
     }
@@ -251,8 +259,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (runs) return run_montecarlo(s, strategies, runs, jobs, out_dir, quiet);
-    const bool small = cas::Grid(s.workspace).size() <= 400000;
-    return run_single(s, out_dir, dump, !no_maps && (maps || small), quiet);
+    return run_single(s, out_dir, dump, !no_maps && (maps || cas::maps_by_default(s)), quiet);
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 1;

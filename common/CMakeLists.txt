@@ -4,6 +4,7 @@ add_library(cas_common STATIC
   src/channel.cpp
   src/predictor.cpp
   src/estimator.cpp
+  src/point_buckets.cpp
   src/error_probability.cpp
   src/planner.cpp
   src/sensing_gain.cpp

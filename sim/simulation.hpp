@@ -21,7 +21,6 @@ class Simulation {
   // Runs one step (1-based, in order) and returns its metrics;
   // trajectory rows are in base_station().last_rows().
   StepStatus step();
-  std::uint32_t steps_done() const { return done_; }
   const Scenario& scenario() const { return scenario_; }
 
   BaseStation& base_station() { return base_; }

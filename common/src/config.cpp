@@ -1,6 +1,7 @@
 // YAML <-> Scenario. yaml-cpp is used in this file only.
 #include "cas/config.hpp"
 #include "cas/estimator.hpp"
+#include "cas/maps_output.hpp"
 
 #include <yaml-cpp/eventhandler.h>
 #include <yaml-cpp/yaml.h>
@@ -30,12 +31,12 @@ struct is_visitable<T, std::void_t<decltype(std::declval<T&>().visit(std::declva
 struct Origins {
   std::string file;
   std::map<std::string, int> line;  // 1-based; absent = default value
-  std::set<std::string> overridden;
+  std::map<std::string, std::string> overridden;  // key -> the flag that set it
 
   std::string where(const std::string& key) const {
-    // A key set by --set, or inside a value that --set replaced.
+    // A key set by a flag, or inside a value that a flag replaced.
     for (std::string k = key;; k = k.substr(0, k.rfind('.'))) {
-      if (overridden.count(k)) return "--set " + k;
+      if (auto it = overridden.find(k); it != overridden.end()) return it->second;
       if (k.find('.') == std::string::npos) break;
     }
     auto it = line.find(key);
@@ -259,33 +260,37 @@ YAML::Node load_one_document(const std::string& text, const std::string& origin,
 }
 
 // --set a.b.c=value: the value is parsed as YAML (numbers, lists, booleans).
-void apply_override(YAML::Node& root, const std::string& spec, Origins& o) {
+// Messages name `ov.flag`, or "--set KEY" where it is empty.
+void apply_override(YAML::Node& root, const Override& ov, Origins& o) {
+  const std::string& spec = ov.spec;
   const auto eq = spec.find('=');
   if (eq == std::string::npos || eq == 0)
-    throw ConfigError("--set " + spec + ": expected KEY=VALUE with a dotted key, e.g. workspace.cell_m=0.25");
+    throw ConfigError((ov.flag.empty() ? "--set " + spec : ov.flag) +
+                      ": expected KEY=VALUE with a dotted key, e.g. workspace.cell_m=0.25");
   const std::string key = spec.substr(0, eq);
-  const YAML::Node value = load_one_document(spec.substr(eq + 1), "--set " + key, false);
-  TreeCheck("--set " + key, false).run(value, key);
+  const std::string flag = ov.flag.empty() ? "--set " + key : ov.flag;
+  const YAML::Node value = load_one_document(spec.substr(eq + 1), flag, false);
+  TreeCheck(flag, false).run(value, key);
   std::vector<std::string> parts;
   std::stringstream ss(key);
   for (std::string p; std::getline(ss, p, '.');) {
-    if (p.empty()) throw ConfigError("--set " + key + ": empty component in the dotted key");
+    if (p.empty()) throw ConfigError(flag + ": empty component in the dotted key");
     parts.push_back(p);
   }
-  if (key.back() == '.') throw ConfigError("--set " + key + ": empty component in the dotted key");
+  if (key.back() == '.') throw ConfigError(flag + ": empty component in the dotted key");
   YAML::Node cur = root;
   std::string prefix;
   for (std::size_t i = 0; i < parts.size(); ++i) {
     const std::string& p = parts[i];
     const bool last = i + 1 == parts.size();
     if (cur.IsScalar())
-      throw ConfigError("--set " + key + ": '" + prefix + "' is a value, not a mapping or a list, so it has no '" + p +
+      throw ConfigError(flag + ": '" + prefix + "' is a value, not a mapping or a list, so it has no '" + p +
                         "'");
     if (cur.IsSequence()) {
       const auto idx = parse_unsigned(p);
-      if (!idx) throw ConfigError("--set " + key + ": '" + p + "' must be a list index (digits only)");
+      if (!idx) throw ConfigError(flag + ": '" + p + "' must be a list index (digits only)");
       if (*idx >= cur.size())
-        throw ConfigError("--set " + key + ": index " + p + " is past the end of the list (" +
+        throw ConfigError(flag + ": index " + p + " is past the end of the list (" +
                           std::to_string(cur.size()) + " items)");
       if (last) {
         cur[*idx] = value;
@@ -304,7 +309,7 @@ void apply_override(YAML::Node& root, const std::string& spec, Origins& o) {
     }
     prefix = join(prefix, p);
   }
-  o.overridden.insert(key);
+  o.overridden[key] = flag;
 }
 
 bool inside(const Scenario& s, const Point2& p) {
@@ -549,7 +554,7 @@ void validate(const Scenario& s, const Origins& o, const ResourceLimits& limits)
 }  // namespace
 
 namespace {
-Scenario parse(const std::string& yaml_text, const std::string& origin, const std::vector<std::string>& overrides,
+Scenario parse(const std::string& yaml_text, const std::string& origin, const std::vector<Override>& overrides,
                const ResourceLimits& limits, bool require_keys) {
   Origins o;
   o.file = origin;
@@ -573,14 +578,28 @@ Scenario parse(const std::string& yaml_text, const std::string& origin, const st
   validate(s, o, limits);
   return s;
 }
+
+std::vector<Override> as_set_flags(const std::vector<std::string>& specs) {
+  std::vector<Override> out;
+  for (const auto& spec : specs) out.push_back({spec, ""});
+  return out;
+}
 }  // namespace
 
-Scenario parse_scenario(const std::string& yaml_text, const std::string& origin,
-                        const std::vector<std::string>& overrides, const ResourceLimits& limits) {
+Scenario parse_scenario(const std::string& yaml_text, const std::string& origin, const std::vector<Override>& overrides,
+                        const ResourceLimits& limits) {
   return parse(yaml_text, origin, overrides, limits, false);
 }
-
+Scenario parse_scenario(const std::string& yaml_text, const std::string& origin,
+                        const std::vector<std::string>& overrides, const ResourceLimits& limits) {
+  return parse_scenario(yaml_text, origin, as_set_flags(overrides), limits);
+}
 Scenario load_scenario(const std::string& path, const std::vector<std::string>& overrides,
+                       const ResourceLimits& limits) {
+  return load_scenario(path, as_set_flags(overrides), limits);
+}
+
+Scenario load_scenario(const std::string& path, const std::vector<Override>& overrides,
                        const ResourceLimits& limits) {
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec)) throw ConfigError(path + ": is a folder, not a scenario file");
@@ -621,8 +640,9 @@ ResourceEstimate estimate_resources(const Scenario& s, double runs, double paral
   const double robot_step = f.motion_disk * f.sensing_disk + f.motion_disk * f.neighbourhood +
                             f.neighbourhood * f.neighbourhood * f.neighbourhood + 3 * f.sensing_disk;
   e.work = runs * (f.steps * f.robots * robot_step + f.cells * 40);
-  // metrics.csv and trajectories.csv rows; maps.csv and field.csv up to 400k cells.
-  e.output_bytes = runs * (f.steps * (60 + 60 * f.robots) + (f.cells <= 400000 ? f.cells * 90 : 0));
+  // metrics.csv and trajectories.csv rows; maps.csv and field.csv where
+  // written by default (maps_by_default).
+  e.output_bytes = runs * (f.steps * (60 + 60 * f.robots) + (maps_by_default(f.cells) ? f.cells * 90 : 0));
   return e;
 }
 

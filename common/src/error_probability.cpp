@@ -415,12 +415,6 @@ CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& all
   return out;
 }
 
-double fused_present_probability(const std::vector<FusedTerm>& terms, const std::vector<int>& bits, double t) {
-  std::vector<Gauss> g;
-  for (std::size_t i = 0; i < terms.size(); ++i) g.push_back(gauss_of(terms[i], bits[i]));
-  return p_above(g.data(), static_cast<int>(g.size()), t);
-}
-
 namespace {
 // Over all snr >= snr_min, a with bit 1 stays above a_min = min over snr of
 // 2 snr - kappa 2 sqrt(snr) (and symmetrically below -a_min with bit 0).

@@ -31,43 +31,9 @@ VecchiaReml::VecchiaReml(int neighbours, double cell_m, double width_m, double h
   if (!(cell_m > 0) || !(width_m > 0) || !(height_m > 0))
     throw std::invalid_argument("VecchiaReml: cell and extent must be positive");
   // About 4 cells per bucket side, at most 256 x 256 buckets.
-  bucket_m_ = std::max({4 * cell_m, width_m / 256, height_m / 256});
-  nbx_ = std::max(1, static_cast<int>(std::ceil(width_m / bucket_m_)));
-  nby_ = std::max(1, static_cast<int>(std::ceil(height_m / bucket_m_)));
-  buckets_.resize(static_cast<std::size_t>(nbx_) * nby_);
-}
-
-void VecchiaReml::nearest_earlier(std::size_t i, std::vector<std::uint32_t>& out) const {
-  // Rings of buckets around sample i, over the samples already bucketed (all
-  // earlier ones), until the m-th nearest is closer than the next ring.
-  out.clear();
-  const Point2 q = pos_[i];
-  const int bx = std::clamp(static_cast<int>(q[0] / bucket_m_), 0, nbx_ - 1);
-  const int by = std::clamp(static_cast<int>(q[1] / bucket_m_), 0, nby_ - 1);
-  const std::size_t k = static_cast<std::size_t>(m_);
-  std::vector<std::pair<double, std::uint32_t>> found;
-  const int rmax = std::max(nbx_, nby_);
-  for (int r = 0; r <= rmax; ++r) {
-    for (int j = by - r; j <= by + r; ++j) {
-      if (j < 0 || j >= nby_) continue;
-      const bool edge_row = j == by - r || j == by + r;
-      for (int ii = bx - r; ii <= bx + r; ii += (edge_row || r == 0 ? 1 : 2 * r)) {
-        if (ii >= 0 && ii < nbx_)
-          for (std::uint32_t id : buckets_[static_cast<std::size_t>(j) * nbx_ + ii]) {
-            const double dx = pos_[id][0] - q[0], dy = pos_[id][1] - q[1];
-            found.emplace_back(dx * dx + dy * dy, id);
-          }
-      }
-    }
-    if (found.size() >= k) {
-      std::nth_element(found.begin(), found.begin() + static_cast<std::ptrdiff_t>(k - 1), found.end());
-      found.resize(k);
-      const double kth = std::max_element(found.begin(), found.end())->first;
-      if (kth <= (r * bucket_m_) * (r * bucket_m_)) break;
-    }
-  }
-  std::sort(found.begin(), found.end());
-  for (std::size_t a = 0; a < std::min(k, found.size()); ++a) out.push_back(found[a].second);
+  const double bucket_m = std::max({4 * cell_m, width_m / 256, height_m / 256});
+  buckets_ = PointBuckets(bucket_m, std::max(1, static_cast<int>(std::ceil(width_m / bucket_m))),
+                          std::max(1, static_cast<int>(std::ceil(height_m / bucket_m))));
 }
 
 void VecchiaReml::add(const Point2& p, double y, double g) {
@@ -76,8 +42,10 @@ void VecchiaReml::add(const Point2& p, double y, double g) {
   pos_.push_back(p);
   y_.push_back(y);
   g_.push_back(g);
+  // The conditioning set: the m nearest of the samples bucketed so far (all
+  // earlier ones).
   std::vector<std::uint32_t> ids;
-  nearest_earlier(i, ids);
+  buckets_.nearest(p, static_cast<std::size_t>(m_), pos_, ids);
   ids.push_back(static_cast<std::uint32_t>(i));
   id_start_.push_back(static_cast<std::uint32_t>(block_ids_.size()));
   dist_start_.push_back(static_cast<std::uint32_t>(block_dist_.size()));
@@ -93,9 +61,7 @@ void VecchiaReml::add(const Point2& p, double y, double g) {
       if (fresh) dist_values_.push_back(d);
       dist_index_.push_back(it->second);
     }
-  const int bx = std::clamp(static_cast<int>(p[0] / bucket_m_), 0, nbx_ - 1);
-  const int by = std::clamp(static_cast<int>(p[1] / bucket_m_), 0, nby_ - 1);
-  buckets_[static_cast<std::size_t>(by) * nbx_ + bx].push_back(static_cast<std::uint32_t>(i));
+  buckets_.add(static_cast<std::uint32_t>(i), p);
   xmin_ = std::min(xmin_, p[0]), xmax_ = std::max(xmax_, p[0]);
   ymin_ = std::min(ymin_, p[1]), ymax_ = std::max(ymax_, p[1]);
 }

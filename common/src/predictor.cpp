@@ -161,11 +161,10 @@ ChannelPredictor::ChannelPredictor(const Grid& grid, PathLoss path_loss, const A
       cfg_(cfg),
       estimate_(!true_params),
       reml_(kVecchiaNeighbours, grid.cell_m(), grid.nx() * grid.cell_m(), grid.ny() * grid.cell_m()),
-      sampled_(grid.size(), false) {
+      sampled_(grid.size(), false),
+      buckets_(kBucketCells * grid.cell_m(), (grid.nx() + kBucketCells - 1) / kBucketCells,
+               (grid.ny() + kBucketCells - 1) / kBucketCells) {
   if (true_params) p_ = *true_params;
-  nbx_ = (grid.nx() + bucket_cells_ - 1) / bucket_cells_;
-  nby_ = (grid.ny() + bucket_cells_ - 1) / bucket_cells_;
-  buckets_.resize(static_cast<std::size_t>(nbx_) * nby_);
 }
 
 bool ChannelPredictor::add_sample(Cell cell, double power_db) {
@@ -177,7 +176,6 @@ bool ChannelPredictor::add_sample(Cell cell, double power_db) {
 }
 
 void ChannelPredictor::add_sample_at(const Point2& position, double power_db) {
-  const double bm = bucket_cells_ * grid_.cell_m();
   if (!(position[0] >= 0 && position[1] >= 0 && position[0] <= grid_.nx() * grid_.cell_m() &&
         position[1] <= grid_.ny() * grid_.cell_m()))
     throw std::out_of_range("channel sample outside the workspace");
@@ -188,9 +186,7 @@ void ChannelPredictor::add_sample_at(const Point2& position, double power_db) {
   y_.push_back(power_db);
   g_.push_back(path_loss_.log_term(position));
   if (estimate_ && cfg_.estimator == "ml") reml_.add(position, power_db, g_.back());
-  const int bx = std::min(static_cast<int>(position[0] / bm), nbx_ - 1);
-  const int by = std::min(static_cast<int>(position[1] / bm), nby_ - 1);
-  buckets_[static_cast<std::size_t>(by) * nbx_ + bx].push_back(id);
+  buckets_.add(id, position);
   alpha_valid_ = false;
   ++generation_;
 }
@@ -359,38 +355,6 @@ std::array<double, 4> ChannelPredictor::trend_covariance() {
   return {d00_, d01_, d01_, d11_};
 }
 
-void ChannelPredictor::nearest(const Point2& q, std::size_t k, std::vector<std::uint32_t>& ids) const {
-  ids.clear();
-  const double bm = bucket_cells_ * grid_.cell_m();
-  const int bx = std::clamp(static_cast<int>(std::floor(q[0] / bm)), 0, nbx_ - 1);
-  const int by = std::clamp(static_cast<int>(std::floor(q[1] / bm)), 0, nby_ - 1);
-  std::vector<std::pair<double, std::uint32_t>> found;
-  const int rmax = std::max(nbx_, nby_);
-  for (int r = 0; r <= rmax; ++r) {
-    for (int j = by - r; j <= by + r; ++j) {
-      if (j < 0 || j >= nby_) continue;
-      const bool edge_row = j == by - r || j == by + r;
-      for (int i = bx - r; i <= bx + r; i += (edge_row ? 1 : 2 * r)) {
-        if (i >= 0 && i < nbx_)
-          for (std::uint32_t id : buckets_[static_cast<std::size_t>(j) * nbx_ + i]) {
-            const double dx = pos_[id][0] - q[0], dy = pos_[id][1] - q[1];
-            found.emplace_back(dx * dx + dy * dy, id);
-          }
-        if (r == 0) break;
-      }
-    }
-    if (found.size() >= k) {
-      std::nth_element(found.begin(), found.begin() + static_cast<std::ptrdiff_t>(k - 1), found.end());
-      const double kth = found[k - 1].first;
-      // Every sample of ring r + 1 is at least r bucket widths away.
-      if (kth <= (r * bm) * (r * bm)) break;
-    }
-  }
-  const std::size_t m = std::min(k, found.size());
-  std::partial_sort(found.begin(), found.begin() + static_cast<std::ptrdiff_t>(m), found.end());
-  for (std::size_t i = 0; i < m; ++i) ids.push_back(found[i].second);
-}
-
 void ChannelPredictor::predict_global(const std::vector<Point2>& queries, std::vector<Prediction>& out) {
   const Eigen::Index N = static_cast<Eigen::Index>(factored_);
   const auto L = L_.topLeftCorner(N, N).triangularView<Eigen::Lower>();
@@ -431,7 +395,7 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
   // theta^) is v^T w, phi^T U^-1 phi is |v|^2 and Gamma^T U^-1 phi is Gw^T v.
   // Plain loops on the predictor's own buffers: at K = 24 and 49 queries the
   // blocked solves of a general library spend most of their time in set-up.
-  nearest(anchor, static_cast<std::size_t>(cfg_.neighbourhood), local_ids_);
+  buckets_.nearest(anchor, static_cast<std::size_t>(cfg_.neighbourhood), pos_, local_ids_);
   const std::size_t K = local_ids_.size();
   const double xi2 = p_.xi_db * p_.xi_db, omega2 = p_.omega_db * p_.omega_db;
   ensure_table();

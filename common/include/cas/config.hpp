@@ -215,6 +215,18 @@ Scenario load_scenario(const std::string& path, const std::vector<std::string>& 
 Scenario parse_scenario(const std::string& yaml_text, const std::string& origin,
                         const std::vector<std::string>& overrides = {}, const ResourceLimits& limits = {});
 
+// An override with the flag a user typed for it, which messages name:
+// {"planner.strategy=horizon", "--strategy horizon"} fails as "--strategy
+// horizon: key 'planner.strategy': ...". The overloads above name each of
+// theirs "--set KEY".
+struct Override {
+  std::string spec;  // "dotted.key=yaml_value", as for --set
+  std::string flag;  // empty: "--set KEY"
+};
+Scenario load_scenario(const std::string& path, const std::vector<Override>& overrides, const ResourceLimits& limits);
+Scenario parse_scenario(const std::string& yaml_text, const std::string& origin, const std::vector<Override>& overrides,
+                        const ResourceLimits& limits);
+
 // A whole decimal number without sign, spaces or suffix that fits 64 bits
 // ("18446744073709551615" yes; "-1", "1x", "2^64", "" no).
 std::optional<std::uint64_t> parse_unsigned(const std::string& text);

@@ -104,8 +104,4 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
 // rigorous bracket of the exact value, halfwidth its half-width.
 CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& terms, double prior, double t);
 
-// P(sum_i g_i(a_i) > t) for fixed bits u_i (a_i ~ N(+-2 snr_i, 4 snr_i)):
-// exposed for the tests.
-double fused_present_probability(const std::vector<FusedTerm>& terms, const std::vector<int>& bits, double t);
-
 }  // namespace cas

@@ -38,6 +38,7 @@
 #include <vector>
 
 #include "cas/config.hpp"
+#include "cas/point_buckets.hpp"
 
 namespace cas {
 
@@ -86,7 +87,6 @@ class VecchiaReml {
   double log_beta_max() const;
 
  private:
-  void nearest_earlier(std::size_t i, std::vector<std::uint32_t>& out) const;
   // evaluate()'s work for samples i and i + 1, whose blocks both have n
   // members, in the two lanes of SSE2 registers: w[lane] = {w(1), w(g), w(y),
   // d} of each, the same doubles as the scalar loop's.
@@ -120,10 +120,8 @@ class VecchiaReml {
   mutable ExpCache exp_cache_[2];
   mutable std::uint64_t exp_clock_ = 0;
   double xmin_ = 1e300, xmax_ = -1e300, ymin_ = 1e300, ymax_ = -1e300;
-  // Square buckets of sample ids for the neighbour search.
-  double bucket_m_ = 1;
-  int nbx_ = 1, nby_ = 1;
-  std::vector<std::vector<std::uint32_t>> buckets_;
+  // The samples' ids for the neighbour search.
+  PointBuckets buckets_;
 };
 
 // The names assessment.estimator accepts (for validation).

@@ -24,6 +24,7 @@
 #include "cas/config.hpp"
 #include "cas/estimator.hpp"
 #include "cas/grid.hpp"
+#include "cas/point_buckets.hpp"
 
 namespace cas {
 
@@ -98,7 +99,6 @@ class ChannelPredictor {
     return cov_off_grid(a, b);
   }
   double cov_off_grid(const Site& a, const Site& b) const;
-  void nearest(const Point2& q, std::size_t k, std::vector<std::uint32_t>& ids) const;
   void predict_global(const std::vector<Point2>& queries, std::vector<Prediction>& out);
   void predict_local(const Point2& anchor, const std::vector<Point2>& queries, std::vector<Prediction>& out);
   // predict_local's forward substitution of a block of 8 queries, its lanes
@@ -124,9 +124,10 @@ class ChannelPredictor {
   double table_xi_ = -1, table_beta_ = -1;
   std::vector<double> y_, g_;  // value and path-loss regressor -10 log10 d
   std::vector<bool> sampled_;
-  // Buckets of sample ids for nearest-neighbour search.
-  int bucket_cells_ = 8, nbx_ = 1, nby_ = 1;
-  std::vector<std::vector<std::uint32_t>> buckets_;
+  // The samples' ids for the nearest-neighbour search, in square buckets of
+  // kBucketCells cells.
+  static constexpr int kBucketCells = 8;
+  PointBuckets buckets_;
   // Incremental GLS over the first max_trend_samples samples: lower Cholesky
   // factor L of U (the top-left factored_ x factored_ block of L_), Gw =
   // L^-1 Gamma, yw = L^-1 Y, and the normal equations A = Gw^T Gw, b = Gw^T yw.
