@@ -4,10 +4,17 @@
 # process, over Fast DDS on loopback (dds/profiles/loopback.xml).
 #
 #   scripts/run_local.sh SCENARIO [--out DIR] [--seed N] [--domain N]
-#                        [--build-dir DIR] [--set KEY=VALUE]... [--verbose]
+#                        [--strategy NAME[:KEY=VALUE]...] [--set KEY=VALUE]...
+#                        [--build-dir DIR] [--verbose]
 #                        [--discovery server|simple] [--secure | --security PKI]
 #                        [--restart-on-crash [--max-restarts N]]
 #                        [-- NODE_FLAGS...]
+#
+# SCENARIO and the flags come in any order; everything after `--` is
+# NODE_FLAGS. A bad value exits 2 with a message naming the flag given.
+# --strategy NAME is planner.strategy (as cas_sim --strategy: one name, an
+# entry NAME:KEY=VALUE also sets planner.NAME.KEY); --domain is the DDS
+# domain id, 0..232 (default $CAS_DOMAIN, else a random one in 100..199).
 #
 # NODE_FLAGS are passed to every node. --secure: DDS-Security with a fresh
 # PKI for the team (scripts/make_pki.sh in a temporary folder, removed at the
@@ -35,20 +42,21 @@ set -uo pipefail
 [ "${BASH_VERSINFO[0]}" -gt 5 ] || { [ "${BASH_VERSINFO[0]}" -eq 5 ] && [ "${BASH_VERSINFO[1]}" -ge 1 ]; } ||
   { echo "run_local.sh: needs bash 5.1 or newer (wait -n -p); this is $BASH_VERSION" >&2; exit 2; }
 
-usage() { sed -n '2,33p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,/^[^#]/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; }
 here=$(cd "$(dirname "$0")/.." && pwd)
 [ $# -ge 1 ] || { usage >&2; exit 2; }
-case "$1" in -h|--help) usage; exit 0 ;; esac
-scenario=$1; shift
-out="" seed="" domain="${CAS_DOMAIN:-}" build="${CAS_BUILD_DIR:-$here/build}" verbose="" discovery=server secure="" pki=""
+scenario="" out="" seed="" strategy="" build="${CAS_BUILD_DIR:-$here/build}" verbose="" discovery=server secure="" pki=""
+domain="${CAS_DOMAIN:-}" domain_from=CAS_DOMAIN
 discovery_given=0
 sets=() node_flags=() restart_on_crash=0 max_restarts=3
-need() { [ $# -ge 2 ] || { echo "run_local.sh: $1 needs a value" >&2; exit 2; }; }
+# need FLAG [VALUE]: a value, and not the next flag (`--out --seed 3`).
+need() { [ $# -ge 2 ] && [[ "$2" != --* ]] || { echo "run_local.sh: $1 needs a value" >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --out) need "$@"; out=$2; shift 2 ;;
     --seed) need "$@"; seed=$2; shift 2 ;;
-    --domain) need "$@"; domain=$2; shift 2 ;;
+    --strategy) need "$@"; strategy=$2; shift 2 ;;
+    --domain) need "$@"; domain=$2; domain_from=--domain; shift 2 ;;
     --build-dir) need "$@"; build=$2; shift 2 ;;
     --set) need "$@"; sets+=(--set "$2"); shift 2 ;;
     --verbose) verbose=--verbose; shift ;;
@@ -60,10 +68,22 @@ while [ $# -gt 0 ]; do
       [[ "$max_restarts" =~ ^[0-9]+$ ]] || { echo "run_local.sh: --max-restarts takes a number" >&2; exit 2; } ;;
     --) shift; node_flags=("$@"); break ;;
     -h|--help) usage; exit 0 ;;
-    *) echo "run_local.sh: unknown argument '$1'" >&2; usage >&2; exit 2 ;;
+    -*) echo "run_local.sh: unknown flag '$1'" >&2; usage >&2; exit 2 ;;
+    *)
+      [ -z "$scenario" ] ||
+        { echo "run_local.sh: unknown argument '$1' (the scenario is '$scenario'; a flag's value?)" >&2; exit 2; }
+      scenario=$1; shift ;;
   esac
 done
+[ -n "$scenario" ] || { echo "run_local.sh: no scenario given" >&2; usage >&2; exit 2; }
 [ -f "$scenario" ] || { echo "run_local.sh: no scenario file '$scenario'" >&2; exit 2; }
+if [ -n "$domain" ] && ! { [[ "$domain" =~ ^[0-9]{1,3}$ ]] && [ "$domain" -le 232 ]; }; then
+  echo "run_local.sh: $domain_from: DDS domain '$domain' is not an id in 0..232" >&2
+  exit 2
+fi
+case "$strategy" in
+  *,*) echo "run_local.sh: --strategy $strategy: one strategy per run (a list is for cas_sim --runs)" >&2; exit 2 ;;
+esac
 case "$discovery" in
   server | simple) ;;
   *) echo "run_local.sh: --discovery must be 'server' or 'simple' (got '$discovery')" >&2; exit 2 ;;
@@ -93,8 +113,24 @@ done
 
 common=(--scenario "$scenario" "${sets[@]}")
 [ -n "$seed" ] && common+=(--seed "$seed")
-# One JSON line: name, seed, robots, default output folder (validates the scenario too).
-desc=$("$build/apps/cas_sim" "${common[@]}" --describe) || exit 2
+# One JSON line: name, seed, robots, default output folder (validates the
+# scenario and the flags too). cas_sim's messages name the flag the user
+# typed (--seed, --strategy, --set KEY); they are shown as this script's own.
+describe=("$build/apps/cas_sim" "${common[@]}")
+[ -z "$strategy" ] || describe+=(--strategy "$strategy")
+desc_err=$(mktemp "${TMPDIR:-/tmp}/cas_describe_XXXXXX")
+desc=$("${describe[@]}" --describe 2>"$desc_err")
+desc_rc=$?
+sed -E 's/^\[[0-9:.]+\] \[cas_sim\] [a-z]+: //; s/^/run_local.sh: /' "$desc_err" >&2
+rm -f "$desc_err"
+[ "$desc_rc" -eq 0 ] || exit 2
+# The nodes take --strategy as the keys it sets, in cas_sim's order: the
+# variant's planner.NAME.KEY, then planner.strategy.
+if [ -n "$strategy" ]; then
+  IFS=: read -r -a variant <<<"$strategy"
+  for kv in "${variant[@]:1}"; do common+=(--set "planner.${variant[0]}.$kv"); done
+  common+=(--set "planner.strategy=${variant[0]}")
+fi
 field() { sed -E "s/.*\"$1\": \"?([^\",}]*)\"?.*/\1/" <<<"$desc"; }
 robots=$(field robots)
 steps=$(field steps)

@@ -92,6 +92,12 @@ endif()
 add_test(NAME plot_tools COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_plots.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(plot_tools PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 LABELS tools)
 
+# scripts/run_local.sh's command line: SCENARIO and flags in any order,
+# --strategy, and messages naming the flag (stand-in nodes, no DDS; a few
+# seconds).
+add_test(NAME run_local_flags COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_run_local.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(run_local_flags PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120 LABELS tools)
+
 # Multi-host: every role in its own network namespace (veth pairs to a
 # bridge, made and removed by the test), through a Discovery Server and by
 # multicast on the test's own bridge. Skipped (77) when not root.
