@@ -2,6 +2,9 @@
 //   build/bench/bench_core --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
+#include <cstdint>
+#include <vector>
+
 #include "cas/channel.hpp"
 #include "cas/config.hpp"
 #include "cas/detection.hpp"
@@ -14,6 +17,29 @@
 namespace {
 
 std::string source(const std::string& rel) { return std::string(CAS_SOURCE_DIR) + "/" + rel; }
+
+// Whole runs of `s` (set-up included), one per iteration.
+void run_whole(benchmark::State& state, const cas::Scenario& s) {
+  for (auto _ : state) {
+    cas::Simulation sim(s);
+    for (int k = 0; k < s.steps; ++k) benchmark::DoNotOptimize(sim.step());
+  }
+}
+
+// One step of `sim` per iteration, after `warm` steps (its scenario has
+// steps enough).
+void step_after(benchmark::State& state, cas::Simulation& sim, std::int64_t warm) {
+  for (std::int64_t k = 0; k < warm; ++k) sim.step();
+  for (auto _ : state) benchmark::DoNotOptimize(sim.step());
+}
+
+// 4096 values of S, uniform in [0, 400) (a fixed stream).
+std::vector<double> sensing_values() {
+  std::vector<double> S(4096);
+  cas::Rng rng(3, cas::Purpose::sensing);
+  for (auto& v : S) v = 400.0 * rng.uniform();
+  return S;
+}
 
 // Shadowing field by circulant embedding, n x n cells of 0.5 m.
 void BM_FieldGeneration(benchmark::State& state) {
@@ -97,8 +123,7 @@ void BM_StepVsRobots(benchmark::State& state) {
   const int R = static_cast<int>(state.range(0));
   for (int i = 0; i < R; ++i) s.robots.push_back({{10.0 + 80.0 * i / std::max(1, R - 1), 20.0 + (i % 3) * 25.0}});
   cas::Simulation sim(s);
-  for (int k = 0; k < 20; ++k) sim.step();
-  for (auto _ : state) benchmark::DoNotOptimize(sim.step());
+  step_after(state, sim, 20);
 }
 BENCHMARK(BM_StepVsRobots)->Arg(1)->Arg(3)->Arg(8)->Arg(16)->Unit(benchmark::kMillisecond);
 
@@ -110,8 +135,7 @@ void BM_StepVsGrid(benchmark::State& state) {
   s.base_station.position_m = {15, 15};
   s.steps = 100000;
   cas::Simulation sim(s);
-  for (int k = 0; k < 20; ++k) sim.step();
-  for (auto _ : state) benchmark::DoNotOptimize(sim.step());
+  step_after(state, sim, 20);
   state.counters["cells"] = static_cast<double>(state.range(0) * state.range(0));
 }
 BENCHMARK(BM_StepVsGrid)->Arg(60)->Arg(250)->Arg(1000)->Unit(benchmark::kMillisecond);
@@ -119,10 +143,7 @@ BENCHMARK(BM_StepVsGrid)->Arg(60)->Arg(250)->Arg(1000)->Unit(benchmark::kMillise
 // The full paper scenario, 150 steps in process (setup included).
 void BM_PaperRun(benchmark::State& state) {
   const cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
-  for (auto _ : state) {
-    cas::Simulation sim(s);
-    for (int k = 0; k < s.steps; ++k) benchmark::DoNotOptimize(sim.step());
-  }
+  run_whole(state, s);
 }
 BENCHMARK(BM_PaperRun)->Unit(benchmark::kMillisecond);
 
@@ -137,8 +158,7 @@ void horizon_paper_step(benchmark::State& state, const char* objective) {
   s.planner.horizon.objective = objective;
   s.steps = 100000;  // the steps left stay many: the search keeps its full depth
   cas::Simulation sim(s);
-  for (int k = 0; k < state.range(0); ++k) sim.step();
-  for (auto _ : state) benchmark::DoNotOptimize(sim.step());
+  step_after(state, sim, state.range(0));
   state.counters["per_robot"] = benchmark::Counter(static_cast<double>(state.iterations() * s.robots.size()),
                                                       benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
@@ -152,10 +172,7 @@ BENCHMARK(BM_HorizonPaperStepExact)->Arg(20)->Arg(100)->Unit(benchmark::kMillise
 void BM_HorizonPaperRun(benchmark::State& state) {
   cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
   s.planner.strategy = "horizon";
-  for (auto _ : state) {
-    cas::Simulation sim(s);
-    for (int k = 0; k < s.steps; ++k) benchmark::DoNotOptimize(sim.step());
-  }
+  run_whole(state, s);
 }
 BENCHMARK(BM_HorizonPaperRun)->Unit(benchmark::kMillisecond)->Iterations(3);
 
@@ -164,10 +181,7 @@ BENCHMARK(BM_HorizonPaperRun)->Unit(benchmark::kMillisecond)->Iterations(3);
 void BM_PaperRunVariogram(benchmark::State& state) {
   cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
   s.assessment.estimator = "variogram";
-  for (auto _ : state) {
-    cas::Simulation sim(s);
-    for (int k = 0; k < s.steps; ++k) benchmark::DoNotOptimize(sim.step());
-  }
+  run_whole(state, s);
 }
 BENCHMARK(BM_PaperRunVariogram)->Unit(benchmark::kMillisecond);
 
@@ -199,17 +213,14 @@ void BM_LargeStep(benchmark::State& state) {
   cas::Scenario s = cas::load_scenario(source("scenarios/large.yaml"));
   s.steps = 100000;
   cas::Simulation sim(s);
-  for (int k = 0; k < 10; ++k) sim.step();
-  for (auto _ : state) benchmark::DoNotOptimize(sim.step());
+  step_after(state, sim, 10);
 }
 BENCHMARK(BM_LargeStep)->Unit(benchmark::kMillisecond)->Iterations(40);
 
 // I(S) by the interpolation table vs the exact log-domain formula.
 void BM_InformationTable(benchmark::State& state) {
   const auto table = cas::InformationTable::shared(0.0);
-  std::vector<double> S(4096);
-  cas::Rng rng(3, cas::Purpose::sensing);
-  for (auto& v : S) v = 400.0 * rng.uniform();
+  const std::vector<double> S = sensing_values();
   for (auto _ : state) {
     double sum = 0;
     for (double v : S) sum += (*table)(v);
@@ -220,9 +231,7 @@ void BM_InformationTable(benchmark::State& state) {
 BENCHMARK(BM_InformationTable);
 
 void BM_InformationExact(benchmark::State& state) {
-  std::vector<double> S(4096);
-  cas::Rng rng(3, cas::Purpose::sensing);
-  for (auto& v : S) v = 400.0 * rng.uniform();
+  const std::vector<double> S = sensing_values();
   for (auto _ : state) {
     double sum = 0;
     for (double v : S) sum += cas::information(v, 0.0);

@@ -21,6 +21,7 @@ cas_test(test_error_probability)
 cas_test(test_channel_field)
 cas_test(test_predictor)
 cas_test(test_estimator)
+cas_test(test_point_buckets)
 # Configuration, planning, roles, whole runs, command lines
 cas_test(test_config)
 cas_test(test_planner)

@@ -67,6 +67,16 @@ TEST_F(BadInput, SetIntoAScalar) {
   sim("--scenario " + kPaper + " --set workspace.cell_m.foo=1", {"--set workspace.cell_m.foo", "'workspace.cell_m'"});
 }
 
+// A flag that stands for scenario keys is named in their messages, not as
+// the --set it becomes (issue 20, part 5).
+TEST_F(BadInput, FlagsThatSetKeysAreNamed) {
+  sim("--scenario " + kPaper + " --strategy lawnmover", {"--strategy lawnmover: key 'planner.strategy'", "unknown strategy"});
+  sim("--scenario " + kPaper + " --strategy horizon:nosuchkey=1", {"--strategy horizon:nosuchkey=1: key 'planner.horizon.nosuchkey'"});
+  sim("--scenario " + kPaper + " --strategy comm_aware,lawnmovr --runs 2", {"--strategy lawnmovr: key 'planner.strategy'"});
+  sim("--scenario " + kPaper + " --steps 0", {"--steps 0: key 'steps'"});
+  sim("--scenario " + kPaper + " --set planner.strategy=lawnmover", {"--set planner.strategy: key 'planner.strategy'"});
+}
+
 TEST_F(BadInput, ScenarioThatIsNotARegularTextFile) {
   sim("--scenario /dev/zero", {"/dev/zero", "MiB"});  // bounded read: refused at 4 MiB
   sim("--scenario " + dir_.string(), {dir_.string(), "folder"});

@@ -207,6 +207,33 @@ TEST(ConfigErrors, BadOverride) {
   EXPECT_NE(error_of(kIssueExample, {"robots.7.start_m=[1, 1]"}).find("past the end"), std::string::npos);
 }
 
+// An override given with its flag is named by it, in every kind of message:
+// a bad value, a bad key, a bad spec; without a flag it reads "--set KEY".
+TEST(ConfigErrors, AnOverrideIsNamedByItsFlag) {
+  const auto error_with = [](const std::vector<Override>& ov) {
+    try {
+      parse_scenario("seed: 1\n", "s.yaml", ov, ResourceLimits{});
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const std::string typo = error_with({{"planner.strategy=lawnmover", "--strategy lawnmover"}});
+  EXPECT_EQ(typo.rfind("--strategy lawnmover: key 'planner.strategy': unknown strategy 'lawnmover'", 0), 0u) << typo;
+  EXPECT_EQ(typo.find("--set"), std::string::npos) << typo;
+  const std::string key = error_with({{"planner.horizon.depth=3", "--strategy horizon:depth=3"}});
+  EXPECT_EQ(key.rfind("--strategy horizon:depth=3: key 'planner.horizon.depth'", 0), 0u) << key;
+  const std::string value = error_with({{"steps=[1", "--steps x"}});
+  EXPECT_EQ(value.rfind("--steps x", 0), 0u) << value;
+  const std::string spec = error_with({{"noequals", "--strategy x"}});
+  EXPECT_EQ(spec.rfind("--strategy x: expected KEY=VALUE", 0), 0u) << spec;
+  const std::string plain = error_with({{"steps=0", ""}});
+  EXPECT_EQ(plain.rfind("--set steps: key 'steps'", 0), 0u) << plain;
+  // The later of two overrides of one key names it.
+  const std::string later = error_with({{"steps=3", ""}, {"steps=0", "--steps 0"}});
+  EXPECT_EQ(later.rfind("--steps 0: key 'steps'", 0), 0u) << later;
+}
+
 TEST(ConfigErrors, MissingFile) {
   try {
     load_scenario("/nonexistent/x.yaml");

@@ -323,23 +323,17 @@ Pooled pooled(double fraction, const std::string& estimator, int seeds = 20) {
 // of ((P - P^) / delta)^2 in [0.8, 1.25], the nominal 95 % interval covering
 // 93-97 % of the 12000 held-out cells, and MSE within 15 % (1 %) / 5 % (4 %)
 // of the predictor that knows xi, beta, omega.
-TEST(EstimatorCalibration, OnePercentSurvey) {
-  const Pooled p = pooled(0.01, "ml");
+void expect_calibrated(const Pooled& p, double mse_ratio) {
   EXPECT_GE(p.z2_est, 0.8);
   EXPECT_LE(p.z2_est, 1.25);
   EXPECT_GE(p.cover_est, 0.93);
   EXPECT_LE(p.cover_est, 0.97);
-  EXPECT_LE(p.mse_est, 1.15 * p.mse_true);
+  EXPECT_LE(p.mse_est, mse_ratio * p.mse_true);
 }
 
-TEST(EstimatorCalibration, FourPercentSurvey) {
-  const Pooled p = pooled(0.04, "ml");
-  EXPECT_GE(p.z2_est, 0.8);
-  EXPECT_LE(p.z2_est, 1.25);
-  EXPECT_GE(p.cover_est, 0.93);
-  EXPECT_LE(p.cover_est, 0.97);
-  EXPECT_LE(p.mse_est, 1.05 * p.mse_true);
-}
+TEST(EstimatorCalibration, OnePercentSurvey) { expect_calibrated(pooled(0.01, "ml"), 1.15); }
+
+TEST(EstimatorCalibration, FourPercentSurvey) { expect_calibrated(pooled(0.04, "ml"), 1.05); }
 
 TEST(EstimatorCalibration, VariogramRowsForTheTable) {
   // The comparison rows of the README table (not asserted beyond sanity).

@@ -228,6 +228,17 @@ Samples draw(const Field& f, std::size_t count, std::uint64_t seed) {
   return s;
 }
 
+// The samples to both predictors; `inc` predicts after each one (so that it
+// refits as it goes), `batch` only takes them.
+void feed_incremental_and_batch(const Field& f, const Samples& smp, ChannelPredictor& inc, ChannelPredictor& batch) {
+  const Point2 probe = f.grid.centre(f.grid.index(10, 10));
+  for (std::size_t i = 0; i < smp.cells.size(); ++i) {
+    inc.add_sample(smp.cells[i], smp.y[i]);
+    (void)inc.predict(probe);
+    batch.add_sample(smp.cells[i], smp.y[i]);
+  }
+}
+
 std::vector<Point2> query_points(const Field& f) {
   // Every cell centre, plus off-grid points: the base station itself (d = 0,
   // floored to min_distance), the corners and an arbitrary point.
@@ -350,12 +361,7 @@ TEST(ChannelPredictor, IncrementalMatchesBatchAtARefitWithEstimatedParameters) {
   AssessmentConfig cfg;
   cfg.estimator = "variogram";
   ChannelPredictor inc(f.grid, f.pl, cfg, std::nullopt), batch(f.grid, f.pl, cfg, std::nullopt);
-  const Point2 probe = f.grid.centre(f.grid.index(10, 10));
-  for (std::size_t i = 0; i < smp.cells.size(); ++i) {
-    inc.add_sample(smp.cells[i], smp.y[i]);
-    (void)inc.predict(probe);
-    batch.add_sample(smp.cells[i], smp.y[i]);
-  }
+  feed_incremental_and_batch(f, smp, inc, batch);
   const ChannelParams a = inc.params(), b = batch.params();
   EXPECT_NEAR(a.K_db, b.K_db, 1e-12);
   EXPECT_NEAR(a.n_pl, b.n_pl, 1e-12);
@@ -385,12 +391,7 @@ TEST(ChannelPredictor, MlRefitsWarmStartedAgreeWithABatchFit) {
   const Samples smp = draw(f, 30, 79);
   AssessmentConfig cfg;
   ChannelPredictor inc(f.grid, f.pl, cfg, std::nullopt), batch(f.grid, f.pl, cfg, std::nullopt);
-  const Point2 probe = f.grid.centre(f.grid.index(10, 10));
-  for (std::size_t i = 0; i < smp.cells.size(); ++i) {
-    inc.add_sample(smp.cells[i], smp.y[i]);
-    (void)inc.predict(probe);
-    batch.add_sample(smp.cells[i], smp.y[i]);
-  }
+  feed_incremental_and_batch(f, smp, inc, batch);
   const ChannelParams a = inc.params(), b = batch.params();
   EXPECT_NEAR(a.xi_db, b.xi_db, 0.04 * b.xi_db);
   EXPECT_NEAR(a.beta_m, b.beta_m, 0.04 * b.beta_m);

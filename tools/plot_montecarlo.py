@@ -155,8 +155,7 @@ def parse_args(argv):
     p.add_argument("--dpi", type=int, default=100, help="resolution of raster output (default 100)")
     p.add_argument("--logy", action="store_true", help="logarithmic error axes")
     a = p.parse_args(argv)
-    if not 20 <= a.dpi <= 1200:
-        p.error("--dpi must be in 20..1200")
+    pr.check_dpi(p, a)
     return a
 
 
@@ -240,13 +239,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except InputError as e:
-        sys.stderr.write("error: %s\n" % e)
-        sys.exit(pr.EXIT_BAD_INPUT)
-    except OSError as e:
-        sys.stderr.write("error: %s\n" % e)
-        sys.exit(1)
-    except KeyboardInterrupt:
-        sys.exit(130)
+    pr.run_main(main)

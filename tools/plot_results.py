@@ -118,6 +118,28 @@ def note(msg):
     sys.stderr.write("note: %s\n" % msg)
 
 
+def run_main(main):
+    """Runs a figure tool's main() as the program (this one's and the others'):
+    exits with its status; bad input (InputError) exits 2 with one line
+    'error: <message>' and no traceback, an OSError 1, Ctrl-C 130."""
+    try:
+        sys.exit(main())
+    except InputError as e:
+        sys.stderr.write("error: %s\n" % e)
+        sys.exit(EXIT_BAD_INPUT)
+    except OSError as e:
+        sys.stderr.write("error: %s\n" % e)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        sys.exit(130)
+
+
+def check_dpi(parser, args):
+    """--dpi in 20..1200, else the parser's usage error (exit 2)."""
+    if not 20 <= args.dpi <= 1200:
+        parser.error("--dpi must be in 20..1200")
+
+
 # --------------------------------------------------------------------------
 # Input
 
@@ -560,8 +582,7 @@ def parse_args(argv):
                    help="draw the reach of one move (d_max, m) around the robot in fig3 "
                         "(default: summary.json d_max_m if present, else not drawn)")
     a = p.parse_args(argv)
-    if not 20 <= a.dpi <= 1200:
-        p.error("--dpi must be in 20..1200")
+    check_dpi(p, a)
     if a.d_max is not None and not (math.isfinite(a.d_max) and a.d_max > 0):
         p.error("--d-max must be a positive number")
     return a
@@ -634,13 +655,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except InputError as e:
-        sys.stderr.write("error: %s\n" % e)
-        sys.exit(EXIT_BAD_INPUT)
-    except OSError as e:
-        sys.stderr.write("error: %s\n" % e)
-        sys.exit(1)
-    except KeyboardInterrupt:
-        sys.exit(130)
+    run_main(main)

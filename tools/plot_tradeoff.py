@@ -134,13 +134,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except InputError as e:
-        sys.stderr.write("error: %s\n" % e)
-        sys.exit(pr.EXIT_BAD_INPUT)
-    except OSError as e:
-        sys.stderr.write("error: %s\n" % e)
-        sys.exit(1)
-    except KeyboardInterrupt:
-        sys.exit(130)
+    pr.run_main(main)

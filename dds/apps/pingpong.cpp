@@ -102,15 +102,21 @@ Sample make_sample(std::size_t size) {
   return s;
 }
 
+// Waits until `self`'s writer and reader both match `peer`'s, for at most
+// `limit` each; false, with a message, if they do not.
+bool peer_matched(cas_dds::Writer<Sample>& out, cas_dds::Reader<Sample>& in, milliseconds limit, const char* self,
+                  const char* peer) {
+  if (out.wait_for_matched(1, limit) && in.wait_for_matched(1, limit)) return true;
+  std::cerr << self << ": no " << peer << " matched within " << limit.count() << " ms\n";
+  return false;
+}
+
 int run_pong(const Args& a) {
   auto p = make_participant(a, "cas_bench_pong");
   cas_dds::Reader<Sample> in(p, kPingTopic, cas_dds::profiles::kStep);
   cas_dds::Writer<Sample> out(p, kPongTopic, cas_dds::profiles::kStep);
   const milliseconds limit(a.timeout_ms);
-  if (!out.wait_for_matched(1, limit) || !in.wait_for_matched(1, limit)) {
-    std::cerr << "pong: no ping matched within " << a.timeout_ms << " ms\n";
-    return 1;
-  }
+  if (!peer_matched(out, in, limit, "pong", "ping")) return 1;
   // Echo until the stop sample, or until ping is gone (unmatched) and nothing
   // arrives for a while, so a crashed ping never leaves an orphan pong behind.
   auto last_activity = Clock::now();
@@ -155,10 +161,7 @@ int run_ping(const Args& a) {
   cas_dds::Writer<Sample> out(p, kPingTopic, cas_dds::profiles::kStep);
   cas_dds::Reader<Sample> in(p, kPongTopic, cas_dds::profiles::kStep);
   const milliseconds limit(a.timeout_ms);
-  if (!out.wait_for_matched(1, limit) || !in.wait_for_matched(1, limit)) {
-    std::cerr << "ping: no pong matched within " << a.timeout_ms << " ms\n";
-    return 1;
-  }
+  if (!peer_matched(out, in, limit, "ping", "pong")) return 1;
   const double match_ms =
       std::chrono::duration<double, std::milli>(Clock::now() - t_start).count();
 

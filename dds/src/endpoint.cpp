@@ -75,6 +75,14 @@ void guarded(const char* what, const std::string& topic, const F& f, A&&... args
 
 std::atomic<std::uint64_t> g_losses{0};
 
+// The error of a writer or reader Fast DDS did not create (most often: a
+// profile the XML file does not have).
+std::runtime_error not_created(const char* entity, const std::string& topic, const std::string& profile,
+                               const std::string& profiles_file) {
+  return std::runtime_error("cas_dds: cannot create a " + std::string(entity) + " on topic '" + topic +
+                            "' with profile '" + profile + "' (unknown profile in '" + profiles_file + "'?)");
+}
+
 // A sample the middleware refused or lost on a topic where nothing may be
 // lost: always an error, never a hidden warning.
 void report_loss(const std::string& topic, const std::string& what) {
@@ -123,11 +131,7 @@ class WriterImpl : public dds::DataWriterListener {
     // match notification finds a valid object.
     writer_ = core_->publisher->create_datawriter_with_profile(&topic, profile, this,
                                                                dds::StatusMask::all());
-    if (writer_ == nullptr) {
-      throw std::runtime_error("cas_dds: cannot create a DataWriter on topic '" + topic_name +
-                               "' with profile '" + profile + "' (unknown profile in '" +
-                               core_->profiles_file + "'?)");
-    }
+    if (writer_ == nullptr) throw not_created("DataWriter", topic_name, profile, core_->profiles_file);
   }
 
   ~WriterImpl() override {
@@ -184,11 +188,7 @@ class ReaderImpl : public dds::DataReaderListener {
     // may deliver its history during create_datareader itself.
     reader_ = core_->subscriber->create_datareader_with_profile(&topic, profile, this,
                                                                 dds::StatusMask::all());
-    if (reader_ == nullptr) {
-      throw std::runtime_error("cas_dds: cannot create a DataReader on topic '" + topic_name +
-                               "' with profile '" + profile + "' (unknown profile in '" +
-                               core_->profiles_file + "'?)");
-    }
+    if (reader_ == nullptr) throw not_created("DataReader", topic_name, profile, core_->profiles_file);
   }
 
   ~ReaderImpl() override {
