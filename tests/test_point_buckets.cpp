@@ -4,27 +4,16 @@
 
 #include <gtest/gtest.h>
 
-#include <algorithm>
-#include <utility>
 #include <vector>
 
 #include "cas/rng.hpp"
+#include "test_util.hpp"
 
 namespace cas {
 namespace {
 
-// Every point ranked by (squared distance, id): the order nearest() promises.
-std::vector<std::uint32_t> brute_force(const Point2& q, std::size_t k, const std::vector<Point2>& pos) {
-  std::vector<std::pair<double, std::uint32_t>> all;
-  for (std::uint32_t id = 0; id < pos.size(); ++id) {
-    const double dx = pos[id][0] - q[0], dy = pos[id][1] - q[1];
-    all.emplace_back(dx * dx + dy * dy, id);
-  }
-  std::sort(all.begin(), all.end());
-  std::vector<std::uint32_t> out;
-  for (std::size_t i = 0; i < std::min(k, all.size()); ++i) out.push_back(all[i].second);
-  return out;
-}
+// nearest()'s answer as the brute-force reference's type.
+std::vector<std::size_t> ids(const std::vector<std::uint32_t>& got) { return {got.begin(), got.end()}; }
 
 TEST(PointBuckets, MatchesBruteForceWithTiesOnCellCentres) {
   // 30 x 20 m in buckets of 2 m; points on a 0.5 m lattice, many at equal
@@ -41,7 +30,7 @@ TEST(PointBuckets, MatchesBruteForceWithTiesOnCellCentres) {
   for (const Point2 q : {Point2{0.25, 0.25}, Point2{15.25, 10.25}, Point2{29.75, 19.75}, Point2{7.3, 18.1}})
     for (std::size_t k : {std::size_t{1}, std::size_t{8}, std::size_t{24}, std::size_t{400}, std::size_t{500}}) {
       b.nearest(q, k, pos, got);
-      EXPECT_EQ(got, brute_force(q, k, pos)) << "q = (" << q[0] << ", " << q[1] << "), k = " << k;
+      EXPECT_EQ(ids(got), test::k_nearest(pos, q, k)) << "q = (" << q[0] << ", " << q[1] << "), k = " << k;
     }
 }
 
@@ -52,7 +41,7 @@ TEST(PointBuckets, PointsAndQueriesBeyondTheExtentUseTheEdgeBuckets) {
   std::vector<std::uint32_t> got;
   for (const Point2 q : {Point2{-3.0, -3.0}, Point2{10.0, 10.0}, Point2{2.0, 2.0}}) {
     b.nearest(q, 3, pos, got);
-    EXPECT_EQ(got, brute_force(q, 3, pos));
+    EXPECT_EQ(ids(got), test::k_nearest(pos, q, 3));
   }
 }
 

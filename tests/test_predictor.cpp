@@ -18,6 +18,7 @@
 #include "cas/grid.hpp"
 #include "cas/predictor.hpp"
 #include "cas/simd.hpp"
+#include "test_util.hpp"
 
 namespace cas {
 namespace {
@@ -403,20 +404,6 @@ TEST(ChannelPredictor, MlRefitsWarmStartedAgreeWithABatchFit) {
   }
 }
 
-// Indices of the k samples nearest to q, by (squared distance, index): the
-// library's order, with its own arithmetic for the squared distance.
-std::vector<std::size_t> k_nearest(const std::vector<Point2>& pos, const Point2& q, std::size_t k) {
-  std::vector<std::pair<double, std::size_t>> d;
-  for (std::size_t i = 0; i < pos.size(); ++i) {
-    const double dx = pos[i][0] - q[0], dy = pos[i][1] - q[1];
-    d.emplace_back(dx * dx + dy * dy, i);
-  }
-  std::sort(d.begin(), d.end());
-  std::vector<std::size_t> out;
-  for (std::size_t i = 0; i < std::min(k, d.size()); ++i) out.push_back(d[i].second);
-  return out;
-}
-
 void check_local_mode(const Field& f, const Samples& smp, const AssessmentConfig& cfg, double& worst) {
   const ChannelParams truth = ChannelParams::from(f.s.channel);
   ChannelPredictor pred(f.grid, f.pl, cfg, truth);
@@ -445,7 +432,7 @@ void check_local_mode(const Field& f, const Samples& smp, const AssessmentConfig
       EXPECT_EQ(got[j].mean_db, scalar[j].mean_db) << ax << "," << ay << " q " << j;
       EXPECT_EQ(got[j].std_db, scalar[j].std_db) << ax << "," << ay << " q " << j;
     }
-    const auto ids = k_nearest(smp.pos, grid.centre(anchor), static_cast<std::size_t>(cfg.neighbourhood));
+    const auto ids = test::k_nearest(smp.pos, grid.centre(anchor), static_cast<std::size_t>(cfg.neighbourhood));
     std::vector<Point2> pos;
     std::vector<double> y;
     for (std::size_t i : ids) pos.push_back(smp.pos[i]), y.push_back(smp.y[i]);

@@ -5,11 +5,14 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "cas/config.hpp"
 
@@ -18,6 +21,21 @@ namespace cas::test {
 inline std::string source_path(const std::string& rel) { return std::string(CAS_SOURCE_DIR) + "/" + rel; }
 
 inline Scenario paper_scenario() { return load_scenario(source_path("scenarios/paper.yaml")); }
+
+// Indices of the k points nearest to q, by (squared distance, index): the
+// order of cas::PointBuckets::nearest, by brute force, with its own
+// arithmetic for the squared distance.
+inline std::vector<std::size_t> k_nearest(const std::vector<Point2>& pos, const Point2& q, std::size_t k) {
+  std::vector<std::pair<double, std::size_t>> d;
+  for (std::size_t i = 0; i < pos.size(); ++i) {
+    const double dx = pos[i][0] - q[0], dy = pos[i][1] - q[1];
+    d.emplace_back(dx * dx + dy * dy, i);
+  }
+  std::sort(d.begin(), d.end());
+  std::vector<std::size_t> out;
+  for (std::size_t i = 0; i < std::min(k, d.size()); ++i) out.push_back(d[i].second);
+  return out;
+}
 
 inline std::string read_file(const std::filesystem::path& p) {
   std::ifstream in(p, std::ios::binary);

@@ -161,9 +161,7 @@ def parse_args(argv):
 
 def main(argv=None):
     args = parse_args(argv)
-    mc = args.mc
-    if not os.path.isdir(mc):
-        raise InputError("%s: no such Monte Carlo folder" % mc)
+    mc = pr.existing_folder(args.mc, "Monte Carlo")
     found = find_runs(mc)
     apath = os.path.join(mc, "aggregate.csv")
     order = sorted(found, key=lambda s: (list(STRATEGY_COLOURS).index(s) if s in STRATEGY_COLOURS else 99, s))

@@ -134,6 +134,13 @@ def run_main(main):
         sys.exit(130)
 
 
+def existing_folder(path, what):
+    """`path`, if it is a folder; else InputError '<path>: no such <what> folder'."""
+    if not os.path.isdir(path):
+        raise InputError("%s: no such %s folder" % (path, what))
+    return path
+
+
 def check_dpi(parser, args):
     """--dpi in 20..1200, else the parser's usage error (exit 2)."""
     if not 20 <= args.dpi <= 1200:
@@ -590,9 +597,7 @@ def parse_args(argv):
 
 def main(argv=None):
     args = parse_args(argv)
-    d = args.dir
-    if not os.path.isdir(d):
-        raise InputError("%s: no such results folder" % d)
+    d = existing_folder(args.dir, "results")
     mpath, tpath, spath = (os.path.join(d, n) for n in ("metrics.csv", "trajectories.csv", "summary.json"))
     columns = ["step", "error_bound", "empirical_error", "robots_connected"]
     if metrics_has_column(mpath, "error_probability"):  # results written before the column existed lack it

@@ -74,8 +74,7 @@ def scenario_title(mc):
 
 
 def panel(ax, mc, curve):
-    if not os.path.isdir(mc):
-        raise InputError("%s: no such Monte Carlo folder" % mc)
+    pr.existing_folder(mc, "Monte Carlo")
     apath = os.path.join(mc, "aggregate.csv")
     if not os.path.exists(apath):
         raise InputError("%s: file not found (run cas_sim --runs N first)" % apath)
