@@ -17,11 +17,10 @@
 namespace cas {
 namespace {
 
+using test::kChannel;
+using test::kPaper;
+using test::kSim;
 using test::run_command;
-
-const std::string kSim = CAS_SIM_EXE;
-const std::string kChannel = CAS_CHANNEL_EXE;
-const std::string kPaper = test::source_path("scenarios/paper.yaml");
 
 class BadInput : public ::testing::Test {
  protected:

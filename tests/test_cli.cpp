@@ -11,11 +11,10 @@
 namespace cas {
 namespace {
 
+using test::kChannel;
+using test::kPaper;
+using test::kSim;
 using test::run_command;
-
-const std::string kSim = CAS_SIM_EXE;
-const std::string kChannel = CAS_CHANNEL_EXE;
-const std::string kPaper = test::source_path("scenarios/paper.yaml");
 
 void write(const std::filesystem::path& p, const std::string& text) {
   std::ofstream(p, std::ios::binary) << text;

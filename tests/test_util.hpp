@@ -22,6 +22,12 @@ inline std::string source_path(const std::string& rel) { return std::string(CAS_
 
 inline Scenario paper_scenario() { return load_scenario(source_path("scenarios/paper.yaml")); }
 
+// The programs the command-line tests run (paths from CMake) and their
+// scenario.
+inline const std::string kSim = CAS_SIM_EXE;
+inline const std::string kChannel = CAS_CHANNEL_EXE;
+inline const std::string kPaper = source_path("scenarios/paper.yaml");
+
 // Indices of the k points nearest to q, by (squared distance, index): the
 // order of cas::PointBuckets::nearest, by brute force, with its own
 // arithmetic for the squared distance.
