@@ -17,11 +17,10 @@
 namespace cas {
 namespace {
 
+using test::kChannel;
+using test::kPaper;
+using test::kSim;
 using test::run_command;
-
-const std::string kSim = CAS_SIM_EXE;
-const std::string kChannel = CAS_CHANNEL_EXE;
-const std::string kPaper = test::source_path("scenarios/paper.yaml");
 
 class BadInput : public ::testing::Test {
  protected:
@@ -65,6 +64,16 @@ TEST_F(BadInput, KeyThatIsAListOrAMap) {
 TEST_F(BadInput, SetIntoAScalar) {
   sim("--scenario " + kPaper + " --set seed.x=1", {"--set seed.x", "'seed' is a value"});
   sim("--scenario " + kPaper + " --set workspace.cell_m.foo=1", {"--set workspace.cell_m.foo", "'workspace.cell_m'"});
+}
+
+// A flag that stands for scenario keys is named in their messages, not as
+// the --set it becomes (issue 20, part 5).
+TEST_F(BadInput, FlagsThatSetKeysAreNamed) {
+  sim("--scenario " + kPaper + " --strategy lawnmover", {"--strategy lawnmover: key 'planner.strategy'", "unknown strategy"});
+  sim("--scenario " + kPaper + " --strategy horizon:nosuchkey=1", {"--strategy horizon:nosuchkey=1: key 'planner.horizon.nosuchkey'"});
+  sim("--scenario " + kPaper + " --strategy comm_aware,lawnmovr --runs 2", {"--strategy lawnmovr: key 'planner.strategy'"});
+  sim("--scenario " + kPaper + " --steps 0", {"--steps 0: key 'steps'"});
+  sim("--scenario " + kPaper + " --set planner.strategy=lawnmover", {"--set planner.strategy: key 'planner.strategy'"});
 }
 
 TEST_F(BadInput, ScenarioThatIsNotARegularTextFile) {

@@ -18,6 +18,7 @@
 #include "cas/grid.hpp"
 #include "cas/predictor.hpp"
 #include "cas/simd.hpp"
+#include "test_util.hpp"
 
 namespace cas {
 namespace {
@@ -228,6 +229,17 @@ Samples draw(const Field& f, std::size_t count, std::uint64_t seed) {
   return s;
 }
 
+// The samples to both predictors; `inc` predicts after each one (so that it
+// refits as it goes), `batch` only takes them.
+void feed_incremental_and_batch(const Field& f, const Samples& smp, ChannelPredictor& inc, ChannelPredictor& batch) {
+  const Point2 probe = f.grid.centre(f.grid.index(10, 10));
+  for (std::size_t i = 0; i < smp.cells.size(); ++i) {
+    inc.add_sample(smp.cells[i], smp.y[i]);
+    (void)inc.predict(probe);
+    batch.add_sample(smp.cells[i], smp.y[i]);
+  }
+}
+
 std::vector<Point2> query_points(const Field& f) {
   // Every cell centre, plus off-grid points: the base station itself (d = 0,
   // floored to min_distance), the corners and an arbitrary point.
@@ -350,12 +362,7 @@ TEST(ChannelPredictor, IncrementalMatchesBatchAtARefitWithEstimatedParameters) {
   AssessmentConfig cfg;
   cfg.estimator = "variogram";
   ChannelPredictor inc(f.grid, f.pl, cfg, std::nullopt), batch(f.grid, f.pl, cfg, std::nullopt);
-  const Point2 probe = f.grid.centre(f.grid.index(10, 10));
-  for (std::size_t i = 0; i < smp.cells.size(); ++i) {
-    inc.add_sample(smp.cells[i], smp.y[i]);
-    (void)inc.predict(probe);
-    batch.add_sample(smp.cells[i], smp.y[i]);
-  }
+  feed_incremental_and_batch(f, smp, inc, batch);
   const ChannelParams a = inc.params(), b = batch.params();
   EXPECT_NEAR(a.K_db, b.K_db, 1e-12);
   EXPECT_NEAR(a.n_pl, b.n_pl, 1e-12);
@@ -385,12 +392,7 @@ TEST(ChannelPredictor, MlRefitsWarmStartedAgreeWithABatchFit) {
   const Samples smp = draw(f, 30, 79);
   AssessmentConfig cfg;
   ChannelPredictor inc(f.grid, f.pl, cfg, std::nullopt), batch(f.grid, f.pl, cfg, std::nullopt);
-  const Point2 probe = f.grid.centre(f.grid.index(10, 10));
-  for (std::size_t i = 0; i < smp.cells.size(); ++i) {
-    inc.add_sample(smp.cells[i], smp.y[i]);
-    (void)inc.predict(probe);
-    batch.add_sample(smp.cells[i], smp.y[i]);
-  }
+  feed_incremental_and_batch(f, smp, inc, batch);
   const ChannelParams a = inc.params(), b = batch.params();
   EXPECT_NEAR(a.xi_db, b.xi_db, 0.04 * b.xi_db);
   EXPECT_NEAR(a.beta_m, b.beta_m, 0.04 * b.beta_m);
@@ -400,20 +402,6 @@ TEST(ChannelPredictor, MlRefitsWarmStartedAgreeWithABatchFit) {
     EXPECT_NEAR(pa.mean_db, pb.mean_db, 0.05 * pb.std_db);
     EXPECT_NEAR(pa.std_db, pb.std_db, 0.05 * pb.std_db);
   }
-}
-
-// Indices of the k samples nearest to q, by (squared distance, index): the
-// library's order, with its own arithmetic for the squared distance.
-std::vector<std::size_t> k_nearest(const std::vector<Point2>& pos, const Point2& q, std::size_t k) {
-  std::vector<std::pair<double, std::size_t>> d;
-  for (std::size_t i = 0; i < pos.size(); ++i) {
-    const double dx = pos[i][0] - q[0], dy = pos[i][1] - q[1];
-    d.emplace_back(dx * dx + dy * dy, i);
-  }
-  std::sort(d.begin(), d.end());
-  std::vector<std::size_t> out;
-  for (std::size_t i = 0; i < std::min(k, d.size()); ++i) out.push_back(d[i].second);
-  return out;
 }
 
 void check_local_mode(const Field& f, const Samples& smp, const AssessmentConfig& cfg, double& worst) {
@@ -444,7 +432,7 @@ void check_local_mode(const Field& f, const Samples& smp, const AssessmentConfig
       EXPECT_EQ(got[j].mean_db, scalar[j].mean_db) << ax << "," << ay << " q " << j;
       EXPECT_EQ(got[j].std_db, scalar[j].std_db) << ax << "," << ay << " q " << j;
     }
-    const auto ids = k_nearest(smp.pos, grid.centre(anchor), static_cast<std::size_t>(cfg.neighbourhood));
+    const auto ids = test::k_nearest(smp.pos, grid.centre(anchor), static_cast<std::size_t>(cfg.neighbourhood));
     std::vector<Point2> pos;
     std::vector<double> y;
     for (std::size_t i : ids) pos.push_back(smp.pos[i]), y.push_back(smp.y[i]);

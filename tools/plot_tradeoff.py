@@ -74,8 +74,7 @@ def scenario_title(mc):
 
 
 def panel(ax, mc, curve):
-    if not os.path.isdir(mc):
-        raise InputError("%s: no such Monte Carlo folder" % mc)
+    pr.existing_folder(mc, "Monte Carlo")
     apath = os.path.join(mc, "aggregate.csv")
     if not os.path.exists(apath):
         raise InputError("%s: file not found (run cas_sim --runs N first)" % apath)
@@ -134,13 +133,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    try:
-        sys.exit(main())
-    except InputError as e:
-        sys.stderr.write("error: %s\n" % e)
-        sys.exit(pr.EXIT_BAD_INPUT)
-    except OSError as e:
-        sys.stderr.write("error: %s\n" % e)
-        sys.exit(1)
-    except KeyboardInterrupt:
-        sys.exit(130)
+    pr.run_main(main)
