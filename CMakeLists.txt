@@ -15,17 +15,33 @@ add_compile_options(-Wall -Wextra -Wpedantic -ffp-contract=off)
 option(CAS_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(CAS_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(CAS_BUILD_DDS "Build the Fast DDS nodes" ON)
-# Sanitizers and fuzzing (README, "Sanitizers and fuzzing"). The ctest tests of
-# label `sanitize` and `fuzz` configure and build such a tree themselves
-# (tests/sanitize/), so the main build needs none of these.
-option(CAS_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# Sanitizers and fuzzing (README, "Sanitizers and fuzzing"; docs/package.md).
+# The ctest tests of label `sanitize`, `fuzz` and `tsan` configure and build
+# such a tree themselves (tests/sanitize/), so the main build needs none of these.
+#   CAS_SANITIZE=address (or ON): AddressSanitizer + UndefinedBehaviorSanitizer
+#   CAS_SANITIZE=thread:          ThreadSanitizer
+set(CAS_SANITIZE OFF CACHE STRING "Sanitizer build: OFF, address (ASan + UBSan; ON is the same) or thread (TSan)")
+set_property(CACHE CAS_SANITIZE PROPERTY STRINGS OFF ON address thread)
 option(CAS_FUZZ "Build the libFuzzer targets of fuzz/ (needs clang)" OFF)
 option(CAS_SANITIZE_TESTS "Register the sanitizer and fuzz tests (they build a sanitizer tree)" ON)
-if(CAS_SANITIZE)
+option(CAS_WERROR "Treat compiler warnings as errors" OFF)
+option(CAS_INSTALL "Generate the install rules and the cas CMake package (docs/package.md)" ON)
+string(TOLOWER "${CAS_SANITIZE}" cas_sanitize_kind)
+if(cas_sanitize_kind STREQUAL "thread")
+  # Races are reported (and fail the process through TSAN_OPTIONS, tests/sanitize/tsan.sh);
+  # tests/sanitize/tsan.supp lists the reports inside Fast DDS that are not ours.
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=thread)
+elseif(cas_sanitize_kind MATCHES "^(address|on|yes|true|1)$")
   # Every finding aborts the process (no recovery), so a test cannot pass over it.
   add_compile_options(-fsanitize=address,undefined,float-cast-overflow -fno-sanitize-recover=all
                       -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=address,undefined,float-cast-overflow)
+elseif(CAS_SANITIZE)
+  message(FATAL_ERROR "CAS_SANITIZE=${CAS_SANITIZE}: expected OFF, address (or ON) or thread")
+endif()
+if(CAS_WERROR)
+  add_compile_options(-Werror)
 endif()
 if(CAS_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
@@ -49,6 +65,12 @@ if(CAS_BUILD_TESTS)
   enable_testing()
 endif()
 
+include(GNUInstallDirs)
+# Tells a program run from this build tree where the source tree is (its data
+# files: dds/profiles, scenarios, tools), read at run time by cas/data_files.hpp,
+# so that no source path is compiled into a program.
+file(WRITE "${PROJECT_BINARY_DIR}/cas-build-tree.txt" "${PROJECT_SOURCE_DIR}\n")
+
 add_subdirectory(common)
 if(CAS_BUILD_DDS)
   add_subdirectory(dds)
@@ -69,4 +91,9 @@ endif()
 if(CAS_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
+endif()
+
+# install() rules and the cas package (find_package(cas), cas:: targets).
+if(CAS_INSTALL)
+  include(cmake/CasInstall.cmake)
 endif()

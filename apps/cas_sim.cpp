@@ -18,6 +18,7 @@
 #include <thread>
 
 #include "cas/config.hpp"
+#include "cas/data_files.hpp"
 #include "montecarlo.hpp"
 #include "results_writer.hpp"
 #include "simulation.hpp"
@@ -124,7 +125,7 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
 // matplotlib are there; the table never depends on it.
 void plot_montecarlo(const std::string& out_dir, bool quiet) {
   const char* env = std::getenv("CAS_TOOLS_DIR");
-  const std::string tools = env ? env : std::string(CAS_SOURCE_DIR) + "/tools";
+  const std::string tools = env ? env : cas::data_file("tools", "tools").string();
   const std::string script = tools + "/plot_montecarlo.py";
   if (!std::filesystem::exists(script)) {
     spdlog::warn("no {}: the Monte Carlo figure is not drawn (set CAS_TOOLS_DIR)", script);

@@ -1,6 +1,9 @@
 add_library(cas_base STATIC base_station.cpp results_writer.cpp)
-target_include_directories(cas_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(cas_base PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+                                          $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/cas>)
 target_link_libraries(cas_base PUBLIC cas_common cas_emulator PRIVATE fmt::fmt nlohmann_json::nlohmann_json)
+set_target_properties(cas_base PROPERTIES EXPORT_NAME base_station)
+add_library(cas::base_station ALIAS cas_base)
 
 if(CAS_BUILD_DDS)
   add_executable(base_station base_station_node.cpp)

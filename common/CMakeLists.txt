@@ -15,8 +15,17 @@ add_library(cas_common STATIC
   src/atomic_file.cpp
   src/checkpoint.cpp
   src/simd.cpp
+  src/data_files.cpp
 )
-target_include_directories(cas_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(cas_common PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                             $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+# The installed programs find share/cas from their own folder (cas/data_files.hpp):
+# the relative path from the bin folder to it, never an absolute one.
+file(RELATIVE_PATH CAS_BINDIR_TO_DATADIR "${CMAKE_INSTALL_FULL_BINDIR}" "${CMAKE_INSTALL_FULL_DATADIR}/cas")
+set_property(SOURCE src/data_files.cpp APPEND PROPERTY COMPILE_DEFINITIONS
+             CAS_BINDIR_TO_DATADIR="${CAS_BINDIR_TO_DATADIR}")
 target_link_libraries(cas_common
   PUBLIC Eigen3::Eigen
   PRIVATE yaml-cpp PkgConfig::FFTW3 fmt::fmt nlohmann_json::nlohmann_json)
+set_target_properties(cas_common PROPERTIES EXPORT_NAME core)
+add_library(cas::core ALIAS cas_common)

@@ -19,6 +19,7 @@ if(NOT FASTDDSGEN_EXECUTABLE)
 endif()
 
 # --- cas_idl: type support generated at build time ---------------------------
+# (exported as cas::idl and cas::dds; cmake/CasInstall.cmake installs them)
 get_filename_component(CAS_IDL_FILE "${CMAKE_CURRENT_SOURCE_DIR}/../idl/cas.idl" ABSOLUTE)
 set(CAS_IDL_GEN_ROOT "${CMAKE_CURRENT_BINARY_DIR}/generated")
 set(CAS_IDL_GEN_DIR "${CAS_IDL_GEN_ROOT}/cas_idl")
@@ -41,7 +42,8 @@ add_custom_command(
   VERBATIM)
 
 add_library(cas_idl STATIC ${CAS_IDL_GENERATED})
-target_include_directories(cas_idl SYSTEM PUBLIC "${CAS_IDL_GEN_ROOT}")
+target_include_directories(cas_idl SYSTEM PUBLIC $<BUILD_INTERFACE:${CAS_IDL_GEN_ROOT}>
+                                                 $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(cas_idl PUBLIC fastrtps fastcdr)
 # Generated code is not ours to lint.
 target_compile_options(cas_idl PRIVATE -Wno-pedantic -Wno-unused-parameter)
@@ -58,18 +60,22 @@ add_library(cas_dds STATIC
   src/checkpointer.cpp
   src/trace.cpp)
 target_include_directories(cas_dds PUBLIC
-  "${CMAKE_CURRENT_SOURCE_DIR}/include"
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   # cas/messages.hpp (header only) for the plain <-> wire conversions.
-  "${CMAKE_CURRENT_SOURCE_DIR}/../common/include")
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/../common/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # OpenSSL (libssl-dev, which libfastrtps-dev depends on) checks the
 # DDS-Security files before Fast DDS sees them (src/security.cpp).
 find_package(OpenSSL REQUIRED)
 target_link_libraries(cas_dds PUBLIC cas_idl Threads::Threads cas_common CLI11::CLI11 spdlog::spdlog
                       PRIVATE OpenSSL::Crypto)
-# Fallback profile file when neither a path nor FASTRTPS_DEFAULT_PROFILES_FILE
-# is given: the loopback profiles in the source tree (absolute path).
-target_compile_definitions(cas_dds PRIVATE
-  CAS_DDS_DEFAULT_PROFILES_FILE="${CMAKE_CURRENT_SOURCE_DIR}/profiles/loopback.xml")
+# The fallback profile file when neither a path nor FASTRTPS_DEFAULT_PROFILES_FILE
+# is given, loopback.xml, is found at run time (cas_dds::default_profiles_file()):
+# <prefix>/share/cas/profiles/ when installed, profiles/ here from the build tree.
+set_target_properties(cas_idl PROPERTIES EXPORT_NAME idl)
+set_target_properties(cas_dds PROPERTIES EXPORT_NAME dds)
+add_library(cas::idl ALIAS cas_idl)
+add_library(cas::dds ALIAS cas_dds)
 
 # --- programs -------------------------------------------------------------------
 add_executable(dds_pingpong apps/pingpong.cpp)

@@ -10,7 +10,7 @@ pkgs=(
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools default-jre-headless
   libssl-dev openssl
   python3 python3-matplotlib python3-numpy
-  iproute2 procps util-linux docker-compose
+  iproute2 procps util-linux docker-compose strace
 )
 missing=()
 for p in "${pkgs[@]}"; do

@@ -1,3 +1,6 @@
 add_library(cas_simulation STATIC simulation.cpp montecarlo.cpp)
-target_include_directories(cas_simulation PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(cas_simulation PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
+                                          $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/cas>)
 target_link_libraries(cas_simulation PUBLIC cas_robot cas_emulator cas_base Threads::Threads PRIVATE fmt::fmt)
+set_target_properties(cas_simulation PROPERTIES EXPORT_NAME sim)
+add_library(cas::sim ALIAS cas_simulation)

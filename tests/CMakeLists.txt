@@ -141,6 +141,33 @@ if(CAS_SANITIZE_TESTS AND NOT CAS_SANITIZE)
   endforeach()
 endif()
 
+# ThreadSanitizer (label tsan; docs/package.md): one test builds a TSan tree of
+# the programs the DDS end-to-end cases run (tests/sanitize/tsan_tree.sh), the
+# others run a few of those cases in it (the nodes run Fast DDS callbacks on
+# several threads); any report not suppressed by tests/sanitize/tsan.supp fails.
+if(CAS_SANITIZE_TESTS AND NOT CAS_SANITIZE AND CAS_BUILD_DDS)
+  set(CAS_TSAN_TREE ${PROJECT_BINARY_DIR}/tsan-tree CACHE PATH "where the tsan tests build the ThreadSanitizer tree")
+  set(cas_tsan ${CMAKE_CURRENT_SOURCE_DIR}/sanitize)
+  add_test(NAME tsan_build COMMAND ${cas_tsan}/tsan_tree.sh ${PROJECT_BINARY_DIR} ${CAS_TSAN_TREE})
+  set_tests_properties(tsan_build PROPERTIES LABELS tsan TIMEOUT 1800 RUN_SERIAL TRUE FIXTURES_SETUP cas_tsan_tree)
+  foreach(c dds_e2e:paper dds_e2e:kill_robot dds_e2e:malformed)
+    string(REPLACE ":" ";" c "${c}")
+    list(GET c 0 script)
+    list(GET c 1 case)
+    add_test(NAME tsan_${script}_${case} COMMAND ${cas_tsan}/tsan_e2e.sh ${CAS_TSAN_TREE} ${script}.sh ${case})
+    set_tests_properties(tsan_${script}_${case} PROPERTIES LABELS "tsan;dds;e2e" TIMEOUT 300 RUN_SERIAL TRUE
+                         FIXTURES_REQUIRED cas_tsan_tree)
+  endforeach()
+endif()
+
+# The CMake package (tests/package/package_test.sh, label package): install
+# into a temporary prefix, build and run a find_package(cas) consumer against
+# it, run the installed programs away from the source tree.
+if(CAS_INSTALL AND NOT CAS_SANITIZE)
+  add_test(NAME package_install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/package/package_test.sh ${PROJECT_BINARY_DIR})
+  set_tests_properties(package_install PROPERTIES LABELS package TIMEOUT 300)
+endif()
+
 # The docker-compose deployment on a real engine (label docker): the setup
 # starts an engine (the running one, else a private dockerd) and builds the
 # image once (cold about 13 min on 2 cores, cached about 1 min); every case

@@ -4,6 +4,8 @@
 #include <cstdlib>
 #include <stdexcept>
 
+#include "cas/data_files.hpp"
+
 namespace cas_dds {
 
 namespace {
@@ -31,7 +33,9 @@ int resolve_domain(std::optional<int> cli) {
   return checked_domain(value, "CAS_DOMAIN");
 }
 
-const char* default_profiles_file() { return CAS_DDS_DEFAULT_PROFILES_FILE; }
+std::string default_profiles_file() {
+  return cas::data_file("profiles/loopback.xml", "dds/profiles/loopback.xml").string();
+}
 
 std::string resolve_profiles_file(const std::string& explicit_path) {
   if (!explicit_path.empty()) return explicit_path;

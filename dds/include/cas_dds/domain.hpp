@@ -18,11 +18,13 @@ int resolve_domain(std::optional<int> cli);
 
 // The XML profiles file a Participant loads: `explicit_path` if not empty,
 // else $FASTRTPS_DEFAULT_PROFILES_FILE (Fast DDS's own variable, so a file set
-// there is the one both we and the library read), else the loopback.xml of
-// this source tree (compiled in as an absolute path).
+// there is the one both we and the library read), else default_profiles_file().
 std::string resolve_profiles_file(const std::string& explicit_path = {});
 
-// The compiled-in fallback used by resolve_profiles_file().
-const char* default_profiles_file();
+// The fallback used by resolve_profiles_file(): the shipped loopback.xml,
+// <prefix>/share/cas/profiles/loopback.xml for an installed program, the
+// source tree's dds/profiles/loopback.xml for one run from its build tree
+// (cas::data_file, docs/package.md). No path is compiled in.
+std::string default_profiles_file();
 
 }  // namespace cas_dds
