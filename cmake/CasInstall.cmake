@@ -24,8 +24,7 @@ if(CAS_BUILD_DDS)
 endif()
 install(TARGETS ${cas_libraries} EXPORT casTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
-        INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY common/include/cas DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.hpp")
 # The role headers include each other by their bare names ("base_station.hpp"):
 # one folder keeps that working.

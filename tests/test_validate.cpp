@@ -64,8 +64,8 @@ TEST(Validate, RealMessagesPass) {
   EXPECT_EQ(validate(*f.out.delivered, f.b), f.out.delivered->soft.size());
   EXPECT_NO_THROW(validate(f.out.report, f.b));
   EXPECT_NO_THROW(validate(f.em.survey(), f.b));
-  EXPECT_NO_THROW(validate(StepCommand{1, {}, false}, f.b));
-  EXPECT_NO_THROW(validate(StepCommand{151, {0, 1, 2}, true}, f.b));
+  EXPECT_NO_THROW(validate(StepCommand{1, {}, false, {}}, f.b));
+  EXPECT_NO_THROW(validate(StepCommand{151, {0, 1, 2}, true, {}}, f.b));
   EXPECT_NO_THROW(validate(StepStatus{150, 0.3, 0.04, 3, {1}}, f.b));
 }
 
@@ -81,12 +81,12 @@ TEST(Validate, CellRuns) {
 
 TEST(Validate, StepCommandRejections) {
   const Fixture f;
-  expect_invalid(StepCommand{0, {}, false}, f.b, "step 0");
-  expect_invalid(StepCommand{151, {}, false}, f.b, "step 151");
-  expect_invalid(StepCommand{21, {}, true}, f.b, "final command for step 21");  // the forged end
-  expect_invalid(StepCommand{2, {3}, false}, f.b, "robot 3");
-  expect_invalid(StepCommand{2, {1, 0}, false}, f.b, "strictly increasing");
-  expect_invalid(StepCommand{2, {1, 1}, false}, f.b, "strictly increasing");
+  expect_invalid(StepCommand{0, {}, false, {}}, f.b, "step 0");
+  expect_invalid(StepCommand{151, {}, false, {}}, f.b, "step 151");
+  expect_invalid(StepCommand{21, {}, true, {}}, f.b, "final command for step 21");  // the forged end
+  expect_invalid(StepCommand{2, {3}, false, {}}, f.b, "robot 3");
+  expect_invalid(StepCommand{2, {1, 0}, false, {}}, f.b, "strictly increasing");
+  expect_invalid(StepCommand{2, {1, 1}, false, {}}, f.b, "strictly increasing");
 }
 
 TEST(Validate, DecisionMapRejections) {

@@ -63,6 +63,11 @@ case $found in "$prefix"/*) ;; *) fail "the consumer found cas in '$found', not 
 out=$("$tmp/consumer/consumer" "$prefix/share/cas/scenarios/paper.yaml") || fail "the consumer failed: $out"
 echo "$out"
 grep -q '^consumer: step 10 of 3 robots' <<<"$out" || fail "unexpected consumer output"
+if [ "$dds" = ON ]; then
+  out=$(CAS_DOMAIN=42 "$tmp/consumer/consumer_dds") || fail "consumer_dds failed: $out"
+  [ "$out" = "consumer_dds: domain 42" ] || fail "unexpected consumer_dds output: $out"
+  echo "$out"
+fi
 
 # --- the installed programs, away from the source tree ----------------------------------
 mkdir "$tmp/run"
