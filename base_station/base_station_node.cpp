@@ -20,6 +20,7 @@
 
 #include "base_station.hpp"
 #include "cas/checkpoint.hpp"
+#include "cas/maps_output.hpp"
 #include "cas/run_id.hpp"
 #include "cas/validate.hpp"
 #include "cas_dds/checkpointer.hpp"
@@ -264,7 +265,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
                              {"domain", domain},
                              {"decode_failures", cas_dds::decode_failures()},  // see cas_dds::decode_failures
                              {"run_id", cas::run_id(s)}};
-  if (cas::Grid(s.workspace).size() <= 400000) writer.write_maps(s, bs);  // for the figures
+  if (cas::maps_by_default(s)) writer.write_maps(s, bs);  // for the figures
   writer.write_summary(s, bs, elapsed_s(), extra_json(extra));
   checkpoints.crash_point("summary");  // test hook: summary.json written
   if (bs.duplicate_messages() > 0)
