@@ -15,7 +15,6 @@
 #include <exception>
 #include <memory>
 #include <mutex>
-#include <thread>
 #include <utility>
 
 #include "base_station.hpp"
@@ -30,6 +29,7 @@
 #include "cas_dds/node.hpp"
 #include "cas_dds/node_main.hpp"
 #include "cas_dds/presence.hpp"
+#include "cas_dds/run_end.hpp"
 #include "cas_dds/trace.hpp"
 #include "cas_dds/types.hpp"
 #include "node_checkpoint.hpp"
@@ -48,18 +48,12 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   const auto steps = static_cast<std::uint32_t>(s.steps);
   cas::BaseStation bs(s);
   cas_dds::Checkpointer checkpoints(opt, "base_station", cas::run_id(s));
-  cas::BaseStationCheckpoint node;
   const std::optional<cas::Checkpoint> restored = checkpoints.load();
-  // The record of a run this node had ended: only the results to write again.
-  const bool ended_before = restored && cas_dds::Checkpointer::is_finished_record(*restored, s.steps);
-  if (restored) {
-    node = cas::decode_base_station_checkpoint(restored->payload, checkpoints.path().string(), bs);
-    if (bs.open_step() != (ended_before ? restored->step : restored->step + 1))
-      throw cas::CheckpointError(fmt::format("checkpoint {} refused: it names step {} but holds the state after step {}",
-                                             checkpoints.path().string(), restored->step, bs.open_step() - 1));
-    if (ended_before) spdlog::info("the run was over when this base station was killed: writing its results again");
-  }
-  if (checkpoints.resuming()) node.restarts["base_station"].push_back(bs.open_step());
+  cas::BaseStationStart start =
+      cas::start_base_station(restored, checkpoints.resuming(), s.steps, checkpoints.path().string(), bs);
+  cas::BaseStationCheckpoint& node = start.state;
+  const bool ended_before = start.ended;
+  if (ended_before) spdlog::info("the run was over when this base station was killed: writing its results again");
   const int domain = opt.resolved_domain();
   cas_dds::Participant p = opt.participant("base_station", s);
   std::vector<PeerId> watched{{"emulator", 0}};
@@ -87,11 +81,13 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   std::vector<std::uint32_t> reported = node.reported;
   std::vector<double> step_seconds;  // command written -> every outcome in
   auto step_start = Clock::now();
-  auto announce = [&](std::uint32_t step, bool final) {
+  // The final command goes to the robots and, on cas_run_end, to the
+  // emulator; sent again, only to those still waited for.
+  auto announce = [&](std::uint32_t step, bool final, bool to_robots = true, bool to_emulator = true) {
     cas::StepCommand cmd{step, reported, final, coordinator.lost()};
     std::sort(cmd.lost_robots.begin(), cmd.lost_robots.end());
     const auto wire = cas_dds::to_wire(cmd);
-    if (!command_writer.write(wire) || (final && !end_writer.write(wire)))
+    if ((to_robots && !command_writer.write(wire)) || (final && to_emulator && !end_writer.write(wire)))
       throw std::runtime_error(fmt::format("could not publish the command of step {}", step));
     coordinator.announced();
     cas_dds::trace::mark("cmd_tx", step, 0);
@@ -143,18 +139,14 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
   };
   // A base station resumed after the last step needs no peer to start.
   const bool after_last_step = bs.open_step() > steps;
-  if (!after_last_step && !cas_dds::wait_until(
-                              [&] {
-                                presence.throw_if_duplicate();
-                                return all_ready() && endpoints_missing().empty();
-                              },
-                              cas_dds::seconds_ms(opt.discovery_timeout_s))) {
-    if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-    const std::string who = presence.not_ready_description();
-    spdlog::error("timed out after {} s waiting for: {}{}", opt.discovery_timeout_s, who.empty() ? "" : who + "; ",
-                  endpoints_missing());
-    return cas_dds::kExitFailure;
-  }
+  if (!after_last_step)
+    if (auto rc = cas_dds::await_ready(
+            presence, opt.discovery_timeout_s, [&] { return all_ready() && endpoints_missing().empty(); },
+            [&] {
+              const std::string who = presence.not_ready_description();
+              return (who.empty() ? "" : who + "; ") + endpoints_missing();
+            }))
+      return *rc;
   presence.ensure_unique(cas_dds::kDuplicateWindow);
   presence.set_ready();
   const double discovery_s = std::chrono::duration<double>(Clock::now() - t0).count();
@@ -242,18 +234,15 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
     announce(steps + 1, true);
     checkpoints.crash_point("final");  // test hook: the final command out, no goodbye awaited
     cas_dds::RunEnd end(lockstep, clock, watched, coordinator.lost(), steps + 1, presence.table());
-    for (;;) {  // without the lock: the reader's callback applies nothing more, but takes it
-      lock.unlock();
-      std::this_thread::sleep_for(cas_dds::kPollPeriod / 2);
-      lock.lock();
-      if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-      cas_dds::note_progress();
-      const auto a = end.poll(presence.table(), presence.since_start());
+    const int rc = cas_dds::await_goodbyes(end, presence, lock, [&](const cas_dds::RunEnd::Actions& a) {
       record(a.restarts, a.notes);
       if (a.gave_up) spdlog::warn("{}", *a.gave_up);
-      if (a.done) break;
-      if (a.announce) announce(steps + 1, true);
-    }
+      if (!a.announce || a.done) return;
+      bool robots = false, emulator = false;
+      for (const auto& w : a.waiting) (w.role == "robot" ? robots : emulator) = true;
+      announce(steps + 1, true, robots, emulator);
+    });
+    if (rc != cas_dds::kExitOk) return rc;
     node.lost_ids = coordinator.lost();
     if (checkpoints.enabled()) checkpoints.save(steps + 1, cas::encode_base_station_checkpoint(node, bs));
     checkpoints.crash_point("finished");  // test hook: the record of the end written, the results not

@@ -56,6 +56,20 @@ BaseStationCheckpoint decode_base_station_checkpoint(const std::string& payload,
   return c;
 }
 
+BaseStationStart start_base_station(const std::optional<Checkpoint>& c, bool resuming, int steps,
+                                    const std::string& where, BaseStation& bs) {
+  BaseStationStart out;
+  if (c) {
+    out.ended = c->step == static_cast<std::uint32_t>(steps) + 1;
+    out.state = decode_base_station_checkpoint(c->payload, where, bs);
+    if (bs.open_step() != (out.ended ? c->step : c->step + 1))
+      throw CheckpointError("checkpoint " + where + " refused: it names step " + std::to_string(c->step) +
+                            " but holds the state after step " + std::to_string(bs.open_step() - 1));
+  }
+  if (resuming) out.state.restarts["base_station"].push_back(bs.open_step());
+  return out;
+}
+
 nlohmann::json restarts_json(const std::map<std::string, std::vector<std::uint32_t>>& restarts,
                              std::uint64_t duplicate_messages) {
   nlohmann::json nodes = nlohmann::json::array();

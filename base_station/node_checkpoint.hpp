@@ -6,12 +6,14 @@
 
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "base_station.hpp"
+#include "cas/checkpoint.hpp"
 #include "results_writer.hpp"
 
 namespace cas {
@@ -29,6 +31,18 @@ std::string encode_base_station_checkpoint(const BaseStationCheckpoint& c, const
 // (naming `where`) for a torn or corrupt payload.
 BaseStationCheckpoint decode_base_station_checkpoint(const std::string& payload, const std::string& where,
                                                      BaseStation& bs);
+
+// A base station's state at its start: from its checkpoint `c` (restores
+// `bs`; refuses, with a CheckpointError naming `where`, a checkpoint whose
+// step and state disagree), with this start recorded as a restart at the
+// open step when `resuming`. `ended` says whether `c` is the record of a run
+// this node had ended (step steps + 1: only the results to write again).
+struct BaseStationStart {
+  BaseStationCheckpoint state;
+  bool ended = false;
+};
+BaseStationStart start_base_station(const std::optional<Checkpoint>& c, bool resuming, int steps,
+                                    const std::string& where, BaseStation& bs);
 
 // summary.json's `restarts`: {count, nodes: [{node, count, steps}], duplicate_messages}.
 nlohmann::json restarts_json(const std::map<std::string, std::vector<std::uint32_t>>& restarts,

@@ -22,6 +22,7 @@
 #include "cas_dds/node.hpp"
 #include "cas_dds/node_main.hpp"
 #include "cas_dds/presence.hpp"
+#include "cas_dds/run_end.hpp"
 #include "cas_dds/trace.hpp"
 #include "cas_dds/types.hpp"
 #include "cas/validate.hpp"
@@ -164,17 +165,9 @@ int run(const cas_dds::NodeOptions& opt) {
       out += (out.empty() ? "" : ", ") + std::string("base_station");
     return out;
   };
-  const bool matched = cas_dds::wait_until(
-      [&] {
-        presence.throw_if_duplicate();
-        return run_ended.load() || missing().empty();
-      },
-      cas_dds::seconds_ms(opt.discovery_timeout_s));
-  if (!matched) {
-    if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-    spdlog::error("timed out after {} s waiting for: {}", opt.discovery_timeout_s, missing());
-    return cas_dds::kExitFailure;
-  }
+  if (auto rc = cas_dds::await_ready(
+          presence, opt.discovery_timeout_s, [&] { return run_ended.load() || missing().empty(); }, missing))
+    return *rc;
   presence.ensure_unique(cas_dds::kDuplicateWindow);
   presence.set_ready();
 
@@ -187,19 +180,15 @@ int run(const cas_dds::NodeOptions& opt) {
       return cas_dds::kExitFailure;
     }
   }
-  // Test hook point "final": the end of the run is in, nothing recorded.
-  checkpoints.crash_point("final");
-  if (checkpoints.enabled()) checkpoints.save(static_cast<std::uint32_t>(s.steps + 1), std::string());
-  checkpoints.crash_point("finished");
+  // Every outcome is at the base station (it closed the last step): the
+  // goodbye first, then what the writers still owe their readers.
+  cas_dds::say_goodbye(checkpoints, presence, s.steps, "channel_emulator");
   std::lock_guard<std::mutex> lock(handling);
   spdlog::info("run finished: {} maps forwarded, {} dropped by the channel, {} malformed, {} decode failures",
                forwarded, dropped, rejected, cas_dds::decode_failures());
   transmission_writer.wait_for_acknowledgments(std::chrono::seconds(2));
   if (report_writer) report_writer->wait_for_acknowledgments(std::chrono::seconds(2));
   for (auto& w : own_writers) w->wait_for_acknowledgments(std::chrono::seconds(2));
-  if (!presence.set_finished(cas_dds::kGoodbyeTimeout))
-    spdlog::warn("the base station did not acknowledge the emulator's goodbye within {} ms",
-                 cas_dds::kGoodbyeTimeout.count());
   if (cas_dds::middleware_losses() > 0) {
     spdlog::error("Fast DDS refused or lost {} sample(s) during the run", cas_dds::middleware_losses());
     return cas_dds::kExitFailure;

@@ -73,6 +73,7 @@ add_library(cas_dds STATIC
   src/security.cpp
   src/node.cpp
   src/checkpointer.cpp
+  src/run_end.cpp
   src/trace.cpp)
 target_include_directories(cas_dds PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -11,7 +11,6 @@
 
 #include <algorithm>
 #include <atomic>
-#include <deque>
 #include <functional>
 #include <mutex>
 #include <optional>
@@ -27,9 +26,11 @@
 #include "cas_dds/node.hpp"
 #include "cas_dds/node_main.hpp"
 #include "cas_dds/presence.hpp"
+#include "cas_dds/run_end.hpp"
 #include "cas_dds/step_driver.hpp"
 #include "cas_dds/trace.hpp"
 #include "cas_dds/types.hpp"
+#include "recent_maps.hpp"
 #include "robot_agent.hpp"
 
 namespace {
@@ -119,45 +120,34 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   auto run_ended = [&] {
     return std::any_of(arrived.begin(), arrived.end(), [](const cas::StepCommand& c) { return c.final; });
   };
-  const auto discovery = cas_dds::seconds_ms(opt.discovery_timeout_s);
-  const bool have_survey = cas_dds::wait_until(
+  if (auto rc = cas_dds::await_ready(
+          presence, opt.discovery_timeout_s,
       [&] {
-        presence.throw_if_duplicate();
         std::lock_guard<std::mutex> lock(mutex);
         dispatch(inbox.drain(std::chrono::milliseconds(0)));
         return agent.has_survey() || run_ended();
       },
-      discovery);
-  const bool ended_early = have_survey && !agent.has_survey();
-  if (!have_survey) {
-    if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-    spdlog::error("timed out after {} s waiting for the channel survey: is channel_emulator running on domain {} "
-                  "with the same scenario and seed? (channel_emulator: {})",
-                  opt.discovery_timeout_s, domain, cas_dds::to_string(presence.state(emulator)));
-    return cas_dds::kExitFailure;
-  }
-  const bool matched = ended_early || cas_dds::wait_until(
-                                          [&] {
-                                            presence.throw_if_duplicate();
-                                            return map_writer.matched() >= 1 && command_reader.matched() >= 1 &&
-                                                   report_reader.matched() >= 1;
-                                          },
-                                          discovery);
-  if (!matched) {
-    if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
-    spdlog::error("timed out after {} s waiting for: {}{}", opt.discovery_timeout_s,
-                  command_reader.matched() ? "" : "base_station (step commands); ",
-                  map_writer.matched() && report_reader.matched() ? "" : "channel_emulator (maps, reports)");
-    return cas_dds::kExitFailure;
-  }
-  // The maps of the last two steps, for a step announced again (a map sent
-  // to an emulator that died, or fused by a base station that died before
-  // its checkpoint, must go out again).
-  std::deque<cas::DecisionMap> recent;
-  std::uint32_t last_step = restored ? restored->step : 0;
+      [&] {
+        return fmt::format("the channel survey: is channel_emulator running on domain {} with the same scenario "
+                           "and seed? (channel_emulator: {})",
+                           domain, cas_dds::to_string(presence.state(emulator)));
+      }))
+    return *rc;
+  const bool ended_early = !agent.has_survey();
+  if (!ended_early)
+    if (auto rc = cas_dds::await_ready(
+            presence, opt.discovery_timeout_s,
+            [&] { return map_writer.matched() >= 1 && command_reader.matched() >= 1 && report_reader.matched() >= 1; },
+            [&] {
+              return std::string(command_reader.matched() ? "" : "base_station (step commands); ") +
+                     (map_writer.matched() && report_reader.matched() ? "" : "channel_emulator (maps, reports)");
+            }))
+      return *rc;
+  cas::RecentMaps recent;  // with checkpoints: for a step announced again
+  const std::uint32_t last_step = restored ? restored->step : 0;
   if (restored && !ended_early) {
     const auto t_replay = std::chrono::steady_clock::now();
-    for (auto& m : agent.replay(restored->step, journal)) recent.push_back(std::move(m));
+    for (auto& m : agent.replay(restored->step, journal)) recent.push(std::move(m));
     spdlog::info("robot {}: replayed {} steps from the checkpoint in {:.3f} s", id, last_step,
                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t_replay).count());
   }
@@ -181,10 +171,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
     // checkpointing is on: the journal grows with the run.
     if (checkpoints.enabled()) checkpoints.save(step, cas::encode_journal(agent.journal()));
     checkpoints.crash_point("step", step);  // test hook: step done and checkpointed, its map not sent
-    if (opt.resumable()) {
-      recent.push_back(m);
-      if (recent.size() > 2) recent.pop_front();
-    }
+    if (opt.resumable()) recent.push(m);
     publish(m);
     cas_dds::trace::mark("map_tx", step, id);
   };
@@ -194,11 +181,10 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
     try {
       dispatch(inbox.drain(std::chrono::milliseconds(0)));
       for (auto step : driver.receive(std::move(arrived)))
-        for (const auto& m : recent)
-          if (m.step + 1 >= step && m.step <= step) {
-            publish(m);
-            spdlog::info("robot {}: step {} re-announced: map of step {} published again", id, step, m.step);
-          }
+        for (const auto* m : recent.for_step(step)) {
+          publish(*m);
+          spdlog::info("robot {}: step {} re-announced: map of step {} published again", id, step, m->step);
+        }
       arrived.clear();
       bool continued = cas_dds::take_continued();
       for (;;) {
@@ -245,13 +231,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   pump_enabled.store(false);
   std::lock_guard<std::mutex> lock(mutex);
   if (outcome == cas_dds::kExitOk) {
-    checkpoints.crash_point("final");  // test hook: the final command in, nothing recorded
-    // The record that this robot ended the run, then its goodbye.
-    if (checkpoints.enabled()) checkpoints.save(static_cast<std::uint32_t>(s.steps + 1), std::string());
-    checkpoints.crash_point("finished");  // test hook: the record written, no goodbye said
-    if (!presence.set_finished(cas_dds::kGoodbyeTimeout))
-      spdlog::warn("robot {}: the base station did not acknowledge this robot's goodbye within {} ms", id,
-                   cas_dds::kGoodbyeTimeout.count());
+    cas_dds::say_goodbye(checkpoints, presence, s.steps, fmt::format("robot {}", id));
     spdlog::info("robot {}: run finished after step {} ({} decode failures)", id, driver.last_step(),
                  cas_dds::decode_failures());
     if (checkpoints.enabled())

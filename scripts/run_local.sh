@@ -275,8 +275,38 @@ left=${#pids[@]}
 tick_pid=""
 ticks=0
 base_done_at=""
+# ended IDX RC: node IDX exited with RC.
+ended() {
+  local idx=$1 rc=$2
+  unset "index_of[${pids[$idx]}]"
+  status[$idx]=$rc
+  [ "$rc" -gt 128 ] && abnormal=1
+  # --restart-on-crash: a node killed by a signal (not by SIGINT / SIGTERM)
+  # runs again with --resume, even after the base station has ended: one
+  # that had ended the run finds the record of it in its checkpoint and
+  # exits 0 at once, one that had not is what the base station waited for.
+  if [ "$rc" -gt 128 ] && [ "$rc" -ne 130 ] && [ "$rc" -ne 143 ] && [ "$restart_on_crash" -eq 1 ] &&
+     [ "${restarts[$idx]}" -lt "$max_restarts" ]; then
+    restart "$idx"
+    index_of[${pids[$idx]}]=$idx
+    return
+  fi
+  left=$((left - 1))
+}
 on_tick() {
   ticks=$((ticks + 1))
+  # `wait -n` can miss a child that bash reaped while it ran another command
+  # (bash 5.2: a job killed by a signal while the tick ran its pipelines was
+  # reported "Killed" and never returned by `wait -n`; the node then looked
+  # alive to this script). A node that is gone but not ended here is waited
+  # for by its pid, which returns the status bash kept.
+  local idx
+  for idx in "${!pids[@]}"; do
+    if [ -z "${status[$idx]}" ] && ! kill -0 "${pids[$idx]}" 2>/dev/null; then
+      wait "${pids[$idx]}"
+      ended "$idx" $?
+    fi
+  done
   if [ $((ticks % 5)) -eq 1 ]; then snapshot_shm; fi
   if [ -t 2 ] && [ -f "$out/metrics.csv" ] && [ -z "${status[1]}" ]; then
     last=$(tail -n 1 "$out/metrics.csv")
@@ -316,20 +346,7 @@ while [ "$left" -gt 0 ]; do
   fi
   idx=${index_of[$finished]:-}
   [ -n "$idx" ] || continue
-  unset "index_of[$finished]"
-  status[$idx]=$rc
-  [ "$rc" -gt 128 ] && abnormal=1
-  # --restart-on-crash: a node killed by a signal (not by SIGINT / SIGTERM)
-  # runs again with --resume, even after the base station has ended: one
-  # that had ended the run finds the record of it in its checkpoint and
-  # exits 0 at once, one that had not is what the base station waited for.
-  if [ "$rc" -gt 128 ] && [ "$rc" -ne 130 ] && [ "$rc" -ne 143 ] && [ "$restart_on_crash" -eq 1 ] &&
-     [ "${restarts[$idx]}" -lt "$max_restarts" ]; then
-    restart "$idx"
-    index_of[${pids[$idx]}]=$idx
-    continue
-  fi
-  left=$((left - 1))
+  ended "$idx" "$rc"
 done
 [ -n "$tick_pid" ] && { kill "$tick_pid" 2>/dev/null; wait "$tick_pid" 2>/dev/null; }
 [ -t 2 ] && printf '\r\033[K' >&2

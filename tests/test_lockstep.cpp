@@ -266,7 +266,9 @@ TEST_F(Ending, APeerThatNeverSaysGoodbyeGetsTheFinalCommandEachPeriodThenIsGiven
   goodbye(robot(2));
   EXPECT_FALSE(e.poll(peers, 10s).announce);
   clock.advance(1001ms);
-  EXPECT_TRUE(e.poll(peers, 10s).announce);
+  const auto again = e.poll(peers, 10s);
+  EXPECT_TRUE(again.announce);
+  EXPECT_EQ(again.waiting, (std::vector<PeerId>{robot(1)}));  // sent again to robot 1 alone
   EXPECT_FALSE(e.poll(peers, 10s).announce);
   clock.advance(6000ms);  // 7.001 s: the timeout (5 s) + grace (2 s) is past
   const auto a = e.poll(peers, 20s);

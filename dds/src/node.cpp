@@ -244,18 +244,18 @@ bool wait_until(const std::function<bool()>& ready, std::chrono::milliseconds ti
   }
 }
 
-}  // namespace cas_dds
-
-namespace cas_dds {
-
-void say_goodbye_again(Presence& presence, const PeerId& base) {
-  const bool base_there = wait_until(
+std::optional<int> await_ready(const Presence& presence, double timeout_s, const std::function<bool()>& ready,
+                               const std::function<std::string()>& missing) {
+  const bool ok = wait_until(
       [&] {
-        const auto st = presence.state(base);
-        return st == Presence::State::ready || st == Presence::State::starting;
+        presence.throw_if_duplicate();
+        return ready();
       },
-      kGoodbyeTimeout);
-  if (base_there) presence.set_finished(kGoodbyeTimeout);
+      seconds_ms(timeout_s));
+  if (ok) return std::nullopt;
+  if (interrupted()) return kExitInterrupted;
+  spdlog::error("timed out after {} s waiting for: {}", timeout_s, missing());
+  return kExitFailure;
 }
 
 }  // namespace cas_dds

@@ -115,7 +115,8 @@ class RunEnd {
  public:
   struct Actions {
     bool done = false;
-    bool announce = false;  // send the final command again
+    bool announce = false;  // send the final command again, to `waiting` (no one else needs it)
+    std::vector<PeerId> waiting;         // the peers not ended yet
     std::optional<std::string> gave_up;  // done, but these peers never said goodbye
     std::vector<RestartSeen> restarts;
     std::vector<std::string> notes;

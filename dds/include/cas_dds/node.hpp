@@ -39,12 +39,6 @@ inline constexpr std::chrono::milliseconds kDuplicateWindow{100};
 // acknowledge its goodbye (Presence::set_finished) before it exits anyway.
 inline constexpr std::chrono::milliseconds kGoodbyeTimeout{2000};
 
-// A node restarted after it had ended the run (its checkpoint is the record
-// of that): if the base station is there, it may be waiting for this node's
-// goodbye, so say it again; a base station not seen within kGoodbyeTimeout
-// has ended too. Call after Presence::start().
-void say_goodbye_again(Presence& presence, const PeerId& base);
-
 // Flags every node takes.
 struct NodeOptions {
   std::string scenario_path;
@@ -182,6 +176,12 @@ class Inbox {
 // Polls `ready` every 20 ms until it is true (returns true), the deadline
 // passes or a signal arrives (returns false).
 bool wait_until(const std::function<bool()>& ready, std::chrono::milliseconds timeout);
+// A node's start-up wait: wait_until `ready` for `timeout_s`, refusing a
+// duplicate identity meanwhile (throws DuplicateIdentity). nullopt once
+// ready; else logs "timed out after S s waiting for: <missing()>" and
+// returns kExitFailure (kExitInterrupted when interrupted).
+std::optional<int> await_ready(const Presence& presence, double timeout_s, const std::function<bool()>& ready,
+                               const std::function<std::string()>& missing);
 
 inline std::chrono::milliseconds seconds_ms(double s) {
   return std::chrono::milliseconds(static_cast<long long>(s * 1000.0));

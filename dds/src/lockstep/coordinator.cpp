@@ -156,6 +156,7 @@ RunEnd::Actions RunEnd::poll(const PeerTable& peers, std::chrono::milliseconds s
     a.announce = true;
     last_announce_ = now;
   }
+  a.waiting = std::move(waiting);
   return a;
 }
 
