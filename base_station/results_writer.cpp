@@ -68,15 +68,20 @@ void ResultsWriter::write_summary(const Scenario& s, const BaseStation& bs, doub
                                   const std::string& extra_json) {
   metrics_.flush();
   traj_.flush();
+  write_file_atomically(dir_ / "summary.json", summary_json(s, bs, last_, wall_seconds, extra_json));
+}
+
+std::string summary_json(const Scenario& s, const BaseStation& bs, const StepStatus& last, double wall_seconds,
+                         const std::string& extra_json) {
   using nlohmann::json;
   json j;
   j["scenario"] = s.name;
   j["seed"] = s.seed;
-  j["steps"] = last_.step;
+  j["steps"] = last.step;
   j["strategy"] = s.planner.strategy;
   j["robots"] = s.robots.size();
-  j["final_error_bound"] = last_.error_bound;
-  j["final_empirical_error"] = last_.empirical_error;
+  j["final_error_bound"] = last.error_bound;
+  j["final_empirical_error"] = last.empirical_error;
   j["time_averaged_error_bound"] = bs.mean_error_bound();
   j["time_averaged_empirical_error"] = bs.mean_empirical_error();
   std::uint64_t outcomes = 0, connected = 0;
@@ -113,10 +118,14 @@ void ResultsWriter::write_summary(const Scenario& s, const BaseStation& bs, doub
   j["d_max_m"] = s.motion.d_max_m;
   j["wall_seconds"] = wall_seconds;
   j.update(json::parse(extra_json));
-  write_file_atomically(dir_ / "summary.json", j.dump(2) + "\n");
+  return j.dump(2) + "\n";
 }
 
 void ResultsWriter::write_maps(const Scenario& s, const BaseStation& bs) {
+  write_file_atomically(dir_ / "maps.csv", maps_csv(s, bs));
+}
+
+std::string maps_csv(const Scenario& s, const BaseStation& bs) {
   const Grid g(s.workspace);
   const auto bound = bs.error_bound_map();
   std::string text = "x_m,y_m,truth,fused,error_bound\n";
@@ -125,7 +134,7 @@ void ResultsWriter::write_maps(const Scenario& s, const BaseStation& bs) {
     const Point2 p = g.centre(c);
     text += fmt::format("{},{},{},{},{}\n", p[0], p[1], bs.ground_truth()[c], bs.fused_decisions()[c], bound[c]);
   }
-  write_file_atomically(dir_ / "maps.csv", text);
+  return text;
 }
 
 }  // namespace cas

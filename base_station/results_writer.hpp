@@ -15,6 +15,13 @@
 
 namespace cas {
 
+// The summary.json object of a run whose last step was `last` (JSON text);
+// `extra` is merged into it. ResultsWriter::write_summary writes it.
+std::string summary_json(const Scenario& s, const BaseStation& bs, const StepStatus& last, double wall_seconds,
+                         const std::string& extra_json = "{}");
+// maps.csv's text: x_m,y_m,truth,fused,error_bound per cell.
+std::string maps_csv(const Scenario& s, const BaseStation& bs);
+
 class ResultsWriter {
  public:
   // Creates `dir` (and parents). Throws std::runtime_error if it cannot.

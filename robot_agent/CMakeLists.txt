@@ -1,4 +1,4 @@
-add_library(cas_robot STATIC robot_agent.cpp)
+add_library(cas_robot STATIC robot_agent.cpp callback_planner.cpp)
 target_include_directories(cas_robot PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cas_robot PUBLIC cas_common)
 

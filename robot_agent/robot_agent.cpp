@@ -17,7 +17,9 @@ std::optional<ChannelParams> known_params(const Scenario& s) {
 }
 }  // namespace
 
-RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id)
+RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id) : RobotAgent(s, id, nullptr) {}
+
+RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id, std::unique_ptr<Planner> planner)
     : scenario_(s),
       id_(id),
       grid_(s.workspace),
@@ -29,7 +31,7 @@ RobotAgent::RobotAgent(const Scenario& s, std::uint32_t id)
       targets_(make_targets(s, grid_)),
       moves_(grid_.disk(s.motion.d_max_m, /*inclusive=*/true)),
       predictor_(grid_, PathLoss{s.base_station.position_m, s.channel.min_distance_m}, s.assessment, known_params(s)),
-      planner_(make_planner(s.planner.strategy, s, grid_, id)),
+      planner_(planner ? std::move(planner) : make_planner(s.planner.strategy, s, grid_, id)),
       gain_(sensing_, grid_, table_),
       llr_(grid_.size(), 0.0),
       S_(grid_.size(), 0.0),
@@ -225,6 +227,13 @@ void RobotAgent::plan(std::uint32_t step) {
     for (std::size_t i = 0; i < cells.size(); ++i)
       out[i] = log_q((power_threshold_db_ - p[i].mean_db) / p[i].std_db);  // eq. 13
   };
+  in.predictions = [this](std::vector<double>& mean_db, std::vector<double>& std_db) {
+    log_connect(candidates_);  // pred_buf_ holds the predictions for connect_cells_ == candidates_
+    mean_db.resize(pred_buf_.size());
+    std_db.resize(pred_buf_.size());
+    for (std::size_t i = 0; i < pred_buf_.size(); ++i) mean_db[i] = pred_buf_[i].mean_db, std_db[i] = pred_buf_[i].std_db;
+  };
+  in.backlog = info_total_ - info_at_kept_;
   const std::size_t k = planner_->choose(in);
   if (k >= candidates_.size()) throw std::logic_error("planner chose a candidate out of range");
   position_ = candidates_[k];

@@ -35,6 +35,8 @@ struct ObjectiveDump {
 class RobotAgent {
  public:
   RobotAgent(const Scenario& s, std::uint32_t id);
+  // With a planner of the caller's (null: the scenario's planner.strategy).
+  RobotAgent(const Scenario& s, std::uint32_t id, std::unique_ptr<Planner> planner);
   RobotAgent(const RobotAgent&) = delete;
   RobotAgent& operator=(const RobotAgent&) = delete;
 

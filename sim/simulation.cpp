@@ -4,10 +4,13 @@
 
 namespace cas {
 
-Simulation::Simulation(const Scenario& s) : scenario_(s), emulator_(s), base_(s) {
+Simulation::Simulation(const Scenario& s) : Simulation(s, PlannerFactory{}) {}
+
+Simulation::Simulation(const Scenario& s, const PlannerFactory& planners) : scenario_(s), emulator_(s), base_(s) {
   const ChannelSurvey survey = emulator_.survey();
+  const Grid grid(s.workspace);
   for (std::uint32_t i = 0; i < s.robots.size(); ++i) {
-    robots_.push_back(std::make_unique<RobotAgent>(s, i));
+    robots_.push_back(std::make_unique<RobotAgent>(s, i, planners ? planners(s, grid, i) : nullptr));
     robots_.back()->on_survey(survey);
   }
 }

@@ -18,6 +18,9 @@ namespace cas {
 class Simulation {
  public:
   explicit Simulation(const Scenario& s);
+  // With each robot's planner made by `planners` (instead of the registry's
+  // planner.strategy); the Python module's planner=fn.
+  Simulation(const Scenario& s, const PlannerFactory& planners);
   // Runs one step (1-based, in order) and returns its metrics;
   // trajectory rows are in base_station().last_rows().
   StepStatus step();

@@ -46,6 +46,12 @@ struct PlanInput {
   const std::vector<Cell>* undelivered_poses = nullptr;
   std::uint32_t steps_total = 0;
   std::function<void(const std::vector<Cell>&, std::vector<double>&)> log_connect_at;
+  // For planners written outside the library (robot_agent/callback_planner.hpp):
+  // the eq. 13 prediction at each candidate, P^ and delta in dB (the values
+  // log_connect is computed from), and the backlog of eq. 14,
+  // int KL(S_k) - C_k, the part of the sensing bracket every candidate shares.
+  std::function<void(std::vector<double>& mean_db, std::vector<double>& std_db)> predictions;
+  double backlog = 0.0;
 };
 
 // A channel measurement the robot learns of: the a-priori survey (robot =
