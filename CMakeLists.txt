@@ -44,6 +44,15 @@ find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(FFTW3 REQUIRED IMPORTED_TARGET fftw3)
+# The Python module `cas` (python/, docs/python.md): on by default when
+# pybind11 (Debian's pybind11-dev) is there. Debian's /usr/bin/python3 is the
+# interpreter unless -DPython_EXECUTABLE=... names another.
+if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python_EXECUTABLE /usr/bin/python3)
+endif()
+set(PYBIND11_FINDPYTHON ON)
+find_package(pybind11 2.6 CONFIG QUIET)
+option(CAS_BUILD_PYTHON "Build the Python module cas (needs pybind11)" ${pybind11_FOUND})
 
 if(CAS_BUILD_TESTS)
   enable_testing()
@@ -58,6 +67,12 @@ add_subdirectory(channel_emulator)
 add_subdirectory(base_station)
 add_subdirectory(sim)
 add_subdirectory(apps)
+if(CAS_BUILD_PYTHON)
+  if(NOT pybind11_FOUND)
+    message(FATAL_ERROR "CAS_BUILD_PYTHON needs pybind11 (apt-get install pybind11-dev python3-dev)")
+  endif()
+  add_subdirectory(python)
+endif()
 
 if(CAS_BUILD_TESTS)
   find_package(GTest REQUIRED)

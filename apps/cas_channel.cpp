@@ -15,12 +15,10 @@
 
 #include "cas/atomic_file.hpp"
 #include "cas/channel.hpp"
+#include "cas/channel_fit.hpp"
 #include "cas/config.hpp"
 #include "cas/csv.hpp"
 #include "cas/detection.hpp"
-#include "cas/estimator.hpp"
-#include "cas/predictor.hpp"
-#include "cas/rng.hpp"
 #include "channel_inputs.hpp"
 
 namespace {
@@ -32,8 +30,6 @@ double finite(double v, const char* what) {
   if (!std::isfinite(v)) throw std::runtime_error(std::string("the ") + what + " is not a finite number");
   return v;
 }
-
-cas::PathLoss path_loss(const cas::Scenario& s) { return {s.base_station.position_m, s.channel.min_distance_m}; }
 
 int cmd_field(const cas::Scenario& s, const std::string& out) {
   const cas::Grid g(s.workspace);
@@ -50,51 +46,19 @@ int cmd_field(const cas::Scenario& s, const std::string& out) {
   return 0;
 }
 
-cas::ChannelPredictor make_predictor(const cas::Scenario& s, const cas::ChannelSamples& smp, bool true_params) {
-  cas::AssessmentConfig a = s.assessment;
-  a.max_trend_samples = std::max<int>(a.max_trend_samples, static_cast<int>(smp.pos.size()));
-  std::optional<cas::ChannelParams> tp;
-  if (true_params) tp = cas::ChannelParams::from(s.channel);
-  cas::ChannelPredictor p(cas::Grid(s.workspace), path_loss(s), a, tp);
-  for (std::size_t i = 0; i < smp.pos.size(); ++i) p.add_sample_at(smp.pos[i], smp.value[i]);
-  return p;
-}
-
-// The ml fit uses at most this many samples, in a seeded random order (a good
-// Vecchia ordering): memory and time stay bounded (O(n m^2)) whatever the
-// file holds, and beyond ~10^4 samples the covariance parameters are
-// determined far more tightly than they vary between fields.
-constexpr std::size_t kMaxFitSamples = 20000;
-
 int cmd_fit(const cas::Scenario& s, const std::string& samples_path) {
   const cas::ChannelSamples smp = cas::read_channel_samples(samples_path, s);
+  const cas::ChannelFit f = cas::fit_channel(s, smp.pos, smp.value);
+  const cas::ChannelParams& p = f.params;
   nlohmann::json j;
-  cas::ChannelParams p;
-  if (s.assessment.estimator == "ml") {
-    const std::size_t N = smp.pos.size(), n = std::min(N, kMaxFitSamples);
-    std::vector<std::size_t> order(N);
-    for (std::size_t i = 0; i < N; ++i) order[i] = i;
-    cas::Rng rng(s.seed, cas::Purpose::survey, 1);
-    for (std::size_t i = 0; i < n; ++i) std::swap(order[i], order[i + rng.below(N - i)]);  // partial Fisher-Yates
-    const auto pl = path_loss(s);
-    cas::VecchiaReml v(10, s.workspace.cell_m, s.workspace.width_m, s.workspace.height_m);
-    for (std::size_t i = 0; i < n; ++i) v.add(smp.pos[order[i]], smp.value[order[i]], pl.log_term(smp.pos[order[i]]));
-    const cas::CovarianceEstimate e = v.fit();
-    p.K_db = e.K_db, p.n_pl = e.n_pl, p.xi_db = e.xi_db, p.beta_m = e.beta_m, p.omega_db = e.omega_db;
-    j["fit_samples"] = n;
-  } else {
-    cas::AssessmentConfig a = s.assessment;  // the trend from the first max_trend_samples (bounded)
-    cas::ChannelPredictor pred(cas::Grid(s.workspace), path_loss(s), a, std::nullopt);
-    for (std::size_t i = 0; i < smp.pos.size(); ++i) pred.add_sample_at(smp.pos[i], smp.value[i]);
-    p = pred.params();
-  }
+  if (f.estimator == "ml") j["fit_samples"] = f.fit_samples;
   j["K_db"] = finite(p.K_db, "fitted K_db");
   j["n_pl"] = finite(p.n_pl, "fitted n_pl");
   j["xi_db"] = finite(p.xi_db, "fitted xi_db");
   j["beta_m"] = finite(p.beta_m, "fitted beta_m");
   j["omega_db"] = finite(p.omega_db, "fitted omega_db");
-  j["samples"] = smp.pos.size();
-  j["estimator"] = s.assessment.estimator;
+  j["samples"] = f.samples;
+  j["estimator"] = f.estimator;
   std::cout << j.dump(2) << "\n";
   return 0;
 }
@@ -102,18 +66,15 @@ int cmd_fit(const cas::Scenario& s, const std::string& samples_path) {
 int cmd_predict(const cas::Scenario& s, const std::string& samples_path, const std::string& query_path, bool true_params) {
   const cas::ChannelSamples smp = cas::read_channel_samples(samples_path, s);
   const cas::CsvTable q = cas::read_channel_queries(query_path, s);
-  auto pred = make_predictor(s, smp, true_params);
-  const cas::LinkModel link(s.channel);
+  std::vector<cas::Point2> queries;
+  for (const auto& r : q.rows) queries.push_back({r[0], r[1]});
+  const auto pred = cas::predict_channel(s, smp.pos, smp.value, queries, true_params);
   std::ostringstream os;
   os << "x_m,y_m,mean_db,std_db,p_connected\n";
-  std::vector<cas::Prediction> out;
-  for (const auto& r : q.rows) {
-    const cas::Point2 pt{r[0], r[1]};
-    pred.predict(pt, {pt}, out);
-    const double pc = cas::q_function((link.power_threshold_db() - out[0].mean_db) / out[0].std_db);  // eq. 13
-    os << fmt::format("{},{},{},{},{}\n", r[0], r[1], finite(out[0].mean_db, "predicted mean"),
-                      finite(out[0].std_db, "predicted standard deviation"), finite(pc, "connection probability"));
-  }
+  for (std::size_t i = 0; i < pred.size(); ++i)
+    os << fmt::format("{},{},{},{},{}\n", queries[i][0], queries[i][1], finite(pred[i].mean_db, "predicted mean"),
+                      finite(pred[i].std_db, "predicted standard deviation"),
+                      finite(pred[i].p_connected, "connection probability"));
   std::cout << os.str();
   return 0;
 }

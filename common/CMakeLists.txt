@@ -15,6 +15,7 @@ add_library(cas_common STATIC
   src/atomic_file.cpp
   src/checkpoint.cpp
   src/simd.cpp
+  src/channel_fit.cpp
 )
 target_include_directories(cas_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cas_common
