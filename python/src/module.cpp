@@ -153,6 +153,13 @@ py::object grid_copy(const std::vector<T>& v, int nx, int ny) {
   return std::move(a);
 }
 
+// "TypeName: message" of a Python exception (the GIL held).
+std::string exception_text(const py::error_already_set& e) {
+  const std::string type = py::str(e.type().attr("__name__"));
+  const std::string msg = py::str(e.value());
+  return msg.empty() ? type : type + ": " + msg;
+}
+
 cas::PlannerFactory python_planner(std::shared_ptr<py::object> fn, std::weak_ptr<RunState> weak) {
   return [fn, weak](const cas::Scenario& s, const cas::Grid& grid, std::uint32_t) -> std::unique_ptr<cas::Planner> {
     const double p_th = cas::LinkModel(s.channel).power_threshold_db();
@@ -195,7 +202,7 @@ cas::PlannerFactory python_planner(std::shared_ptr<py::object> fn, std::weak_ptr
       } catch (py::error_already_set& e) {
         if (state) {
           state->error_robot = v.robot, state->error_step = v.step;
-          state->error_text = e.what();
+          state->error_text = exception_text(e);
           state->planner_error.emplace(e);
         }
         throw PlannerAborted{};
@@ -204,7 +211,7 @@ cas::PlannerFactory python_planner(std::shared_ptr<py::object> fn, std::weak_ptr
           state->error_robot = v.robot, state->error_step = v.step;
           e.set_error();
           py::error_already_set err;
-          state->error_text = err.what();
+          state->error_text = exception_text(err);
           state->planner_error.emplace(err);
         }
         throw PlannerAborted{};
@@ -683,7 +690,10 @@ PYBIND11_MODULE(_cas, m) {
             std::vector<cas::Prediction> p;
             {
               py::gil_scoped_release release;
-              r.agent().predictor().predict(g.centre(r.agent().position()), q, p);
+              // On a copy: a prediction may fit the covariance parameters, and
+              // the robot's own predictor must fit them when its planner asks.
+              cas::ChannelPredictor copy = r.agent().predictor();
+              copy.predict(g.centre(r.agent().position()), q, p);
             }
             const double p_th = cas::LinkModel(r.st->scenario.channel).power_threshold_db();
             py::array_t<double> mean(p.size()), sd(p.size()), pc(p.size());
