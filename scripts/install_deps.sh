@@ -10,6 +10,7 @@ pkgs=(
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools default-jre-headless
   libssl-dev openssl
   python3 python3-matplotlib python3-numpy
+  python3-dev pybind11-dev python3-pybind11 python3-pytest python3-pandas
   iproute2 procps util-linux docker-compose
 )
 missing=()

@@ -648,22 +648,26 @@ PYBIND11_MODULE(_cas, m) {
                              [](const RobotView& r) {
                                const auto p = r.grid().centre(r.agent().position());
                                return py::make_tuple(p[0], p[1]);
-                             })
+                             },
+                             "the robot's position (x_m, y_m), where it sensed at the latest step")
       .def_property_readonly("cell",
                              [](const RobotView& r) {
                                const auto g = r.grid();
                                return py::make_tuple(g.ix(r.agent().position()), g.iy(r.agent().position()));
-                             })
+                             },
+                             "the robot's cell (ix, iy)")
       .def_property_readonly("information",
                              [](const RobotView& r) {
                                const auto g = r.grid();
                                return grid_view(r.agent().information_sums(), g.nx(), g.ny(), r.st);
-                             })
+                             },
+                             "the information sum S per cell (eqs. 6-7), [iy, ix]: a read-only view that follows the run")
       .def_property_readonly("log_likelihood_ratios",
                              [](const RobotView& r) {
                                const auto g = r.grid();
                                return grid_view(r.agent().log_likelihood_ratios(), g.nx(), g.ny(), r.st);
-                             })
+                             },
+                             "the log-likelihood-ratio sum per cell (eq. 3), [iy, ix]: a read-only view")
       .def_property_readonly("decisions",
                              [](const RobotView& r) {
                                const auto g = r.grid();
@@ -672,9 +676,12 @@ PYBIND11_MODULE(_cas, m) {
                                py::array_t<std::uint8_t> a({g.ny(), g.nx()});
                                for (std::size_t c = 0; c < llr.size(); ++c) a.mutable_data()[c] = llr[c] > t ? 1 : 0;
                                return a;
-                             })
-      .def_property_readonly("last_kept_step", [](const RobotView& r) { return r.agent().last_kept_step(); })
-      .def_property_readonly("samples", [](const RobotView& r) { return r.agent().predictor().size(); })
+                             },
+                             "the robot's binary map (eq. 4: LLR > log((1 - pi0) / pi0)), [iy, ix] (a copy)")
+      .def_property_readonly("last_kept_step", [](const RobotView& r) { return r.agent().last_kept_step(); },
+                             "kappa: the last step whose message the base station kept (0: none yet)")
+      .def_property_readonly("samples", [](const RobotView& r) { return r.agent().predictor().size(); },
+                             "the channel measurements the robot's predictor holds")
       .def(
           "predict",
           [](const RobotView& r, py::array_t<double, py::array::c_style | py::array::forcecast> xy) {
@@ -703,7 +710,10 @@ PYBIND11_MODULE(_cas, m) {
             }
             return py::make_tuple(mean, sd, pc);
           },
-          py::arg("points_m"));
+          py::arg("points_m"),
+          "(mean_db, std_db, p_connected) at (n, 2) points (x_m, y_m): the channel the robot predicts there now, "
+          "from its current cell, and Q((P_TH - mean) / std) (eq. 13). Asked of a copy of its predictor: the "
+          "robot is not changed.");
 
   // ---- studies
   m.def(

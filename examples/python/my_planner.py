@@ -1,0 +1,28 @@
+#!/usr/bin/env python3
+"""A planner of your own, compared with comm_aware and horizon over 20 seeds.
+
+    PYTHONPATH=build/python python3 examples/python/my_planner.py [SCENARIO]
+"""
+import sys
+
+import numpy as np
+import pandas as pd
+
+import cas
+
+
+def my_planner(view: cas.PlannerView) -> int:
+    """Eq. 14's two parts, the link weighted more the more information waits to be delivered."""
+    gain = view.sensing - view.backlog  # what sensing from each candidate would add
+    urgency = 1.0 + 4.0 * view.backlog / (view.backlog + gain.max() + 1e-12)
+    score = urgency * view.log_p_connected + np.log(np.maximum(view.sensing, 1e-300))
+    return int(np.argmax(score))  # ties: the first candidate, as eq. 15's
+
+
+scenario = cas.Scenario.load(sys.argv[1] if len(sys.argv) > 1 else "scenarios/paper.yaml")
+runs = cas.study(scenario, strategies=["comm_aware", "horizon"], runs=20)  # C++ threads
+seeds = range(scenario.seed, scenario.seed + 20)
+mine = pd.DataFrame([cas.run(scenario, seed=s, planner=my_planner).summary for s in seeds])
+table = cas.aggregate(pd.concat([runs, mine.assign(strategy="my_planner")[runs.columns]]))
+print(table[["strategy", "runs", "final_error_bound_mean", "final_error_bound_ci95", "time_averaged_error_bound_mean",
+             "connected_fraction_mean"]].to_string(index=False, float_format="%.4f"))
