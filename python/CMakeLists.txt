@@ -13,12 +13,15 @@ foreach(f IN LISTS CAS_PYTHON_FILES)
 endforeach()
 
 # Where `cmake --install` puts the package: the interpreter's own folder for
-# the default prefix (Debian: /usr/local/lib/python3.X/dist-packages, on its
-# sys.path), else <prefix>/lib/python3.X/site-packages.
+# installed packages (Debian: /usr/local/lib/python3.X/dist-packages, on the
+# sys.path of /usr/bin/python3), relative to the prefix when it lies under it,
+# so that `cmake --install build --prefix DIR` puts it under DIR.
 if(NOT DEFINED CAS_PYTHON_INSTALL_DIR)
-  if(CMAKE_INSTALL_PREFIX STREQUAL "/usr/local")
-    execute_process(COMMAND ${Python_EXECUTABLE} -c "import sysconfig; print(sysconfig.get_path('platlib'))"
-                    OUTPUT_VARIABLE _cas_site OUTPUT_STRIP_TRAILING_WHITESPACE)
+  execute_process(COMMAND ${Python_EXECUTABLE} -c "import sysconfig; print(sysconfig.get_path('platlib'))"
+                  OUTPUT_VARIABLE _cas_site OUTPUT_STRIP_TRAILING_WHITESPACE)
+  string(FIND "${_cas_site}" "${CMAKE_INSTALL_PREFIX}/" _cas_at)
+  if(_cas_at EQUAL 0)
+    file(RELATIVE_PATH _cas_site "${CMAKE_INSTALL_PREFIX}" "${_cas_site}")
   else()
     set(_cas_site lib/python${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}/site-packages)
   endif()
@@ -33,6 +36,7 @@ if(CAS_BUILD_TESTS)
   # pytest (Debian's python3-pytest), label `python`: tests/ beside this file.
   add_test(NAME python_tests
            COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests)
-  set_tests_properties(python_tests PROPERTIES LABELS python TIMEOUT 900
-    ENVIRONMENT "PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR};CAS_SIM=$<TARGET_FILE:cas_sim>;CAS_CHANNEL=$<TARGET_FILE:cas_channel>;CAS_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  # RUN_SERIAL: the GIL test times two threads against one.
+  set_tests_properties(python_tests PROPERTIES LABELS python TIMEOUT 900 RUN_SERIAL TRUE
+    ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;PYTHONPATH=${CMAKE_CURRENT_BINARY_DIR};CAS_SIM=$<TARGET_FILE:cas_sim>;CAS_CHANNEL=$<TARGET_FILE:cas_channel>;CAS_SOURCE_DIR=${PROJECT_SOURCE_DIR};CAS_BUILD_DIR=${CMAKE_BINARY_DIR}")
 endif()
