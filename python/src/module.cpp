@@ -108,7 +108,16 @@ struct RunState {
   std::uint32_t error_robot = 0, error_step = 0;
   std::string error_text;
   bool failed = false;  // a step was cut short: the state is not a step's end
+  // Set while a thread steps it (the GIL released): the others may not step
+  // it or read what a step changes (checked with the GIL held).
+  bool busy = false;
 };
+
+// What reads a run's state refuses while another thread steps it.
+const RunState& idle(const RunState& st) {
+  if (st.busy) throw std::runtime_error("the simulation is in the middle of a step (in another thread, or its planner is running)");
+  return st;
+}
 
 PyObject* planner_error_type = nullptr;  // _cas.PlannerError (made in PYBIND11_MODULE, never freed)
 
@@ -264,9 +273,15 @@ std::shared_ptr<RunState> make_run(const cas::Scenario& s, py::object planner) {
 // Runs up to `count` steps (at most to the end); the GIL is released.
 void run_steps(RunState& st, int count) {
   const int total = st.scenario.steps;
+  idle(st);
   if (st.failed) throw std::runtime_error("the run stopped in the middle of a step (its planner failed or was interrupted)");
   if (static_cast<int>(st.steps.size()) >= total && count > 0)
     throw std::out_of_range("the run is over: all " + std::to_string(total) + " steps are done");
+  st.busy = true;  // the GIL is held: no other thread is between the check and here
+  struct Done {
+    RunState& st;
+    ~Done() { st.busy = false; }  // with the GIL held again (after `release` below)
+  } done{st};
   try {
     py::gil_scoped_release release;
     for (int i = 0; i < count && static_cast<int>(st.steps.size()) < total; ++i) {
@@ -299,6 +314,7 @@ py::dict step_dict(const cas::StepStatus& s) {
 
 // metrics.csv's columns as numpy arrays.
 py::dict metrics_columns(const RunState& st) {
+  idle(st);
   const std::size_t n = st.steps.size();
   py::array_t<std::int64_t> step(n), connected(n);
   py::array_t<double> bound(n), emp(n), ep(n), hw(n);
@@ -316,6 +332,7 @@ py::dict metrics_columns(const RunState& st) {
 
 // trajectories.csv's columns.
 py::dict trajectory_columns(const RunState& st) {
+  idle(st);
   std::size_t n = 0;
   for (const auto& r : st.rows) n += r.size();
   py::array_t<std::int64_t> step(n), robot(n), connected(n);
@@ -333,6 +350,7 @@ py::dict trajectory_columns(const RunState& st) {
 }
 
 std::string summary_text(const RunState& st) {
+  idle(st);
   cas::StepStatus last = st.steps.empty() ? cas::StepStatus{} : st.steps.back();
   cas::Scenario s = st.scenario;
   if (!st.planner_label.empty()) s.planner.strategy = st.planner_label;
@@ -341,6 +359,7 @@ std::string summary_text(const RunState& st) {
 
 // The files cas_sim writes, by its writer.
 void save_run(const RunState& st, const std::string& dir, std::optional<bool> maps) {
+  idle(st);
   py::gil_scoped_release release;
   cas::ResultsWriter w(dir, false);
   for (std::size_t i = 0; i < st.steps.size(); ++i) w.write_step(st.steps[i], st.rows[i]);
@@ -357,6 +376,7 @@ void save_run(const RunState& st, const std::string& dir, std::optional<bool> ma
 
 // The map arrays of the run's current state, [row = iy, column = ix].
 py::dict maps_of(const std::shared_ptr<RunState>& st) {
+  idle(*st);
   const cas::Grid g(st->scenario.workspace);
   const auto& bs = st->sim->base_station();
   py::dict d;
@@ -380,7 +400,7 @@ py::dict maps_of(const std::shared_ptr<RunState>& st) {
 struct RobotView {
   std::shared_ptr<RunState> st;
   std::uint32_t id = 0;
-  cas::RobotAgent& agent() const { return st->sim->robot(id); }
+  cas::RobotAgent& agent() const { return idle(*st), st->sim->robot(id); }
   cas::Grid grid() const { return cas::Grid(st->scenario.workspace); }
 };
 
@@ -602,6 +622,7 @@ PYBIND11_MODULE(_cas, m) {
       .def("maps", &maps_of)
       .def("poses",
            [](const RunState& st) {
+        idle(st);
              const cas::Grid g(st.scenario.workspace);
              py::array_t<double> a({static_cast<py::ssize_t>(st.sim->robot_count()), py::ssize_t{2}});
              for (std::uint32_t i = 0; i < st.sim->robot_count(); ++i) {
@@ -612,6 +633,7 @@ PYBIND11_MODULE(_cas, m) {
            })
       .def("connected",
            [](const RunState& st) {
+        idle(st);
              py::array_t<bool> a(static_cast<py::ssize_t>(st.sim->robot_count()));
              std::fill(a.mutable_data(), a.mutable_data() + a.size(), false);
              if (!st.rows.empty())
@@ -634,10 +656,12 @@ PYBIND11_MODULE(_cas, m) {
         return grid_view(st->sim->base_station().ground_truth(), g.nx(), g.ny(), st);
       })
       .def("error_bound_map", [](const RunState& st) {
+        idle(st);
         const cas::Grid g(st.scenario.workspace);
         return grid_copy(st.sim->base_station().error_bound_map(), g.nx(), g.ny());
       })
       .def("error_probability_map", [](const RunState& st) {
+        idle(st);
         const cas::Grid g(st.scenario.workspace);
         return grid_copy(st.sim->base_station().error_probability_map(), g.nx(), g.ny());
       });

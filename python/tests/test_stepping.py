@@ -88,3 +88,40 @@ def test_robot_index_and_points_checked():
         sim.robot(0).predict([[100.0, 1.0]])
     with pytest.raises(ValueError, match=r"\(n, 2\)"):
         sim.robot(0).predict([1.0, 2.0, 3.0])
+
+
+def test_one_simulation_steps_in_one_thread_at_a_time():
+    import threading
+
+    sim = cas.Simulation(SMALL, steps=3000)
+    errors = []
+
+    def go():
+        try:
+            sim.run()
+        except RuntimeError as e:
+            errors.append(str(e))
+
+    t = threading.Thread(target=go)
+    t.start()
+    while sim.steps_done == 0:
+        pass
+    with pytest.raises(RuntimeError, match="in the middle of a step"):
+        sim.step()
+    with pytest.raises(RuntimeError, match="in the middle of a step"):
+        sim.result.metrics
+    t.join()
+    assert errors == [] and sim.done
+
+
+def test_a_planner_may_not_read_its_simulation_mid_step():
+    holder = {}
+
+    def peek(view):
+        holder["sim"].robot(0).position_m
+        return 0
+
+    holder["sim"] = sim = cas.Simulation(SMALL, planner=peek)
+    sim.step()
+    with pytest.raises(cas.PlannerError, match="in the middle of a step"):
+        sim.step()
