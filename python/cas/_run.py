@@ -36,7 +36,9 @@ def resolve(scenario: Union[Scenario, str, os.PathLike], seed: Optional[int] = N
     """The C++ scenario of a run, as cas_sim --scenario S [--seed] [--steps] [--strategy] makes it."""
     if not isinstance(scenario, Scenario):
         scenario = Scenario.load(scenario)
-    return scenario.with_overrides(run_overrides(seed, strategy, steps))
+    overrides = run_overrides(seed, strategy, steps)
+    # Without overrides the scenario as loaded (no second parse: ~1.5 ms of YAML).
+    return scenario.with_overrides(overrides) if overrides else scenario.resolved
 
 
 class Result:

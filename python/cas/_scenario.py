@@ -94,6 +94,11 @@ class Scenario:
         return self._resolve(self._overrides + list(overrides))
 
     @property
+    def resolved(self) -> _cas.Scenario:
+        """The resolved C++ scenario (what a run uses)."""
+        return self._resolved
+
+    @property
     def overrides(self) -> List[str]:
         """The ``KEY=VALUE`` overrides applied to the source, in order."""
         return list(self._overrides)
