@@ -75,7 +75,7 @@ def test_the_gil_is_released_while_cpp_runs():
 def test_two_runs_in_two_threads_take_about_the_time_of_one():
     """Timed in adjacent triples: one run; two runs in two Python threads; two
     runs in two C++ threads (cas.study, jobs=2: no Python at all), the best of
-    five. On an idle 2-core machine two runs take about the time of one
+    up to eight. On an idle 2-core machine two runs take about the time of one
     (< 1.6x); a machine busy with other work slows the C++ threads as much, so
     the bound is also met within 1.25x of what they take then."""
     if (os.cpu_count() or 1) < 2:
@@ -97,17 +97,16 @@ def test_two_runs_in_two_threads_take_about_the_time_of_one():
         f()
         return time.perf_counter() - t0
 
-    best = None
-    for _ in range(5):
+    py_ratios, cpp_ratios = [], []
+    for _ in range(8):
         t1, t2, tc = timed(one), timed(two), timed(lambda: cas.study(s, runs=2, jobs=2))
         print(f"one run {t1:.3f} s; two in two Python threads {t2:.3f} s ({t2 / t1:.2f}x); "
               f"two in two C++ threads {tc:.3f} s ({tc / t1:.2f}x)")
-        if best is None or t2 / t1 < best[0]:
-            best = (t2 / t1, tc / t1)
+        py_ratios.append(t2 / t1)
+        cpp_ratios.append(tc / t1)
         if t2 / t1 < 1.6:
             break
-    ratio, cpp_ratio = best
-    assert ratio < max(1.6, 1.25 * cpp_ratio)
+    assert min(py_ratios) < max(1.6, 1.25 * min(cpp_ratios))
 
 
 def rss_kib():
