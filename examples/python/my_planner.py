@@ -6,7 +6,6 @@
 import sys
 
 import numpy as np
-import pandas as pd
 
 import cas
 
@@ -20,9 +19,7 @@ def my_planner(view: cas.PlannerView) -> int:
 
 
 scenario = cas.Scenario.load(sys.argv[1] if len(sys.argv) > 1 else "scenarios/paper.yaml")
-runs = cas.study(scenario, strategies=["comm_aware", "horizon"], runs=20)  # C++ threads
-seeds = range(scenario.seed, scenario.seed + 20)
-mine = pd.DataFrame([cas.run(scenario, seed=s, planner=my_planner).summary for s in seeds])
-table = cas.aggregate(pd.concat([runs, mine.assign(strategy="my_planner")[runs.columns]]))
+runs = cas.study(scenario, strategies=["comm_aware", "horizon"], planners={"my_planner": my_planner}, runs=20)
+table = cas.aggregate(runs)
 print(table[["strategy", "runs", "final_error_bound_mean", "final_error_bound_ci95", "time_averaged_error_bound_mean",
              "connected_fraction_mean"]].to_string(index=False, float_format="%.4f"))

@@ -10,7 +10,7 @@ from typing import Any, Dict, Optional, Sequence, Union
 import pandas as pd
 
 from . import _cas
-from ._run import run_overrides
+from ._run import PlannerFn, run_overrides
 from ._scenario import Scenario
 
 COLUMNS = ["strategy", "seed", "final_error_bound", "final_empirical_error", "time_averaged_error_bound",
@@ -19,12 +19,17 @@ COLUMNS = ["strategy", "seed", "final_error_bound", "final_empirical_error", "ti
 
 def study(scenario: Union[Scenario, str, os.PathLike], strategies: Optional[Sequence[str]] = None, runs: int = 20,
           jobs: Optional[int] = None, sweep: Optional[Dict[str, Sequence[Any]]] = None, *, seed: Optional[int] = None,
-          steps: Optional[int] = None) -> pd.DataFrame:
+          steps: Optional[int] = None, planners: Optional[Dict[str, PlannerFn]] = None) -> pd.DataFrame:
     """Runs ``runs`` seeds (the scenario's seed, +1, ...) of every strategy, as
     ``cas_sim --runs N --strategy a,b`` does, in ``jobs`` C++ threads (default:
     the cores), and returns one row per run: strategy, seed, the final and
     time-averaged error bound and empirical error, the connected fraction and
     the run's wall time. The numbers do not depend on ``jobs``.
+
+    ``planners={label: fn, ...}``: also ``runs`` seeds of each planner function
+    (as ``cas.run(..., planner=fn)``), labelled ``label``, after the
+    strategies; without ``strategies`` only these. The functions are called
+    from the C++ threads, taking the GIL in turn.
 
     ``sweep={key: [values], ...}``: the whole study at every point of the grid
     of values (a loop in Python), with a column per key. Ctrl-C stops it within
@@ -47,11 +52,13 @@ def study(scenario: Union[Scenario, str, os.PathLike], strategies: Optional[Sequ
         for k, v in point.items():
             s.set(k, v)
         base = s.with_overrides(run_overrides(seed, None, steps))
-        names = list(strategies) if strategies else [base.strategy]
+        names = list(strategies) if strategies else ([] if planners else [base.strategy])
         for name in names:  # each entry validated with this scenario, as cas_sim does
             s.with_overrides(run_overrides(seed, name, steps))
-        _cas.check_resources(base, False, float(runs * len(names)), float(min(jobs, runs * len(names))))
-        df = pd.DataFrame(_cas.study(base, names, runs, jobs), columns=COLUMNS)
+        total = runs * (len(names) + len(planners or {}))
+        _cas.check_resources(base, scenario._allow_large, float(total), float(min(jobs, total)))
+        rows = _cas.study(base, names, runs, jobs, list((planners or {}).items()))
+        df = pd.DataFrame(rows, columns=COLUMNS)
         for k, v in point.items():
             df.insert(len(df.columns) - 1, k, [v] * len(df))
         frames.append(df)

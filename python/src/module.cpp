@@ -413,22 +413,40 @@ struct StudyRow {
 };
 
 // cas_sim --runs without the files: every (strategy, seed) in C++ threads,
-// the same scenario per run as run_batch makes it. The calling thread waits
-// with the GIL released, waking every 50 ms for Ctrl-C, which cancels the
-// runs within a step.
-std::vector<StudyRow> study(const cas::Scenario& base, const std::vector<std::string>& strategies, int runs, int jobs) {
+// the same scenario per run as run_batch makes it; then every (planner
+// function, seed), the scenario's planner replaced by the function. The
+// calling thread waits with the GIL released, waking every 50 ms for Ctrl-C,
+// which cancels the runs within a step. A planner function's failure stops
+// the study (cas.PlannerError); another failure is raised after the other
+// runs finished, as run_batch does.
+std::vector<StudyRow> study(const cas::Scenario& base, const std::vector<std::string>& strategies, int runs, int jobs,
+                            const std::vector<std::pair<std::string, py::object>>& planners) {
+  struct Variant {
+    std::string label;
+    cas::Scenario scenario;
+    std::shared_ptr<py::object> fn;  // a planner function, or none
+  };
   struct Task {
     std::size_t variant;
     std::uint64_t seed;
   };
-  std::vector<std::pair<std::string, cas::Scenario>> variants;
+  std::vector<Variant> variants;
+  for (const auto& st : strategies) variants.push_back({st, cas::apply_variant(base, cas::parse_variant(st)), nullptr});
+  for (const auto& [label, fn] : planners)
+    variants.push_back({label, base, std::shared_ptr<py::object>(new py::object(fn), [](py::object* o) {
+                          py::gil_scoped_acquire gil;
+                          delete o;
+                        })});
   std::vector<Task> tasks;
-  for (const auto& st : strategies) {
-    variants.emplace_back(st, cas::apply_variant(base, cas::parse_variant(st)));
-    for (int i = 0; i < runs; ++i) tasks.push_back({variants.size() - 1, base.seed + static_cast<std::uint64_t>(i)});
-  }
+  for (std::size_t v = 0; v < variants.size(); ++v)
+    for (int i = 0; i < runs; ++i) tasks.push_back({v, base.seed + static_cast<std::uint64_t>(i)});
   std::vector<StudyRow> out(tasks.size());
   std::vector<std::exception_ptr> errors(tasks.size());
+  // A planner run's state: where its function's error is kept, and what a
+  // view of its map keeps alive.
+  std::vector<std::shared_ptr<RunState>> states(tasks.size());
+  for (std::size_t i = 0; i < tasks.size(); ++i)
+    if (variants[tasks[i].variant].fn) states[i] = std::make_shared<RunState>();
   std::atomic<std::size_t> next{0};
   std::atomic<bool> cancel{false};
   std::mutex mu;
@@ -438,20 +456,36 @@ std::vector<StudyRow> study(const cas::Scenario& base, const std::vector<std::st
     for (;;) {
       const std::size_t i = next.fetch_add(1);
       if (i >= tasks.size() || cancel) break;
+      const Variant& v = variants[tasks[i].variant];
       try {
-        cas::Scenario s = variants[tasks[i].variant].second;
+        cas::Scenario s = v.scenario;
         s.seed = tasks[i].seed;
         const auto t0 = Clock::now();
-        cas::Simulation sim(s);
+        std::unique_ptr<cas::Simulation> owned;
+        cas::Simulation* sim = nullptr;
+        if (v.fn) {
+          states[i]->scenario = s;
+          states[i]->sim = std::make_unique<cas::Simulation>(s, python_planner(v.fn, states[i]));
+          sim = states[i]->sim.get();
+        } else {
+          owned = std::make_unique<cas::Simulation>(s);
+          sim = owned.get();
+        }
         cas::StepStatus st;
-        for (int k = 0; k < s.steps && !cancel; ++k) st = sim.step();
+        for (int k = 0; k < s.steps && !cancel; ++k) st = sim->step();
         const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
-        const auto& bs = sim.base_station();
+        const auto& bs = sim->base_station();
         std::uint64_t outcomes = 0, connected = 0;
         for (const auto& r : bs.records()) outcomes += r.outcomes, connected += r.connected;
-        out[i] = {variants[tasks[i].variant].first, s.seed,
-                  {variants[tasks[i].variant].first, s.seed, st.error_bound, st.empirical_error, bs.mean_error_bound(),
+        out[i] = {v.label, s.seed,
+                  {v.label, s.seed, st.error_bound, st.empirical_error, bs.mean_error_bound(),
                    bs.mean_empirical_error(), outcomes ? double(connected) / outcomes : 0.0, wall}};
+      } catch (const PlannerAborted&) {
+        errors[i] = std::current_exception();
+        cancel = true;
+      } catch (const cas::PlannerChoiceError&) {
+        errors[i] = std::current_exception();
+        cancel = true;
       } catch (...) {
         errors[i] = std::current_exception();
       }
@@ -479,8 +513,14 @@ std::vector<StudyRow> study(const cas::Scenario& base, const std::vector<std::st
     for (auto& t : pool) t.join();
   }
   if (interrupted) throw *interrupted;
-  for (const auto& e : errors)
-    if (e) std::rethrow_exception(e);
+  for (std::size_t i = 0; i < errors.size(); ++i) {
+    if (!errors[i]) continue;
+    try {
+      std::rethrow_exception(errors[i]);
+    } catch (const PlannerAborted&) {
+      raise_planner_error(*states[i]);
+    }
+  }
   return out;
 }
 
@@ -742,8 +782,9 @@ PYBIND11_MODULE(_cas, m) {
   // ---- studies
   m.def(
       "study",
-      [](const cas::Scenario& s, const std::vector<std::string>& strategies, int runs, int jobs) {
-        const auto rows = study(s, strategies, runs, jobs);
+      [](const cas::Scenario& s, const std::vector<std::string>& strategies, int runs, int jobs,
+         const std::vector<std::pair<std::string, py::object>>& planners) {
+        const auto rows = study(s, strategies, runs, jobs, planners);
         py::dict d;
         const std::size_t n = rows.size();
         py::list strategy;
@@ -762,7 +803,8 @@ PYBIND11_MODULE(_cas, m) {
         d["wall_seconds"] = wall;
         return d;
       },
-      py::arg("scenario"), py::arg("strategies"), py::arg("runs"), py::arg("jobs"));
+      py::arg("scenario"), py::arg("strategies"), py::arg("runs"), py::arg("jobs"),
+      py::arg("planners") = std::vector<std::pair<std::string, py::object>>{});
   m.def(
       "aggregate_csv",
       [](const std::vector<std::string>& strategy, const std::vector<double>& fb, const std::vector<double>& fe,

@@ -64,3 +64,27 @@ def test_bad_study_arguments():
         cas.study(SMALL, runs=0)
     with pytest.raises(ValueError, match="unknown key"):
         cas.study(SMALL, runs=1, sweep={"channel.bogus": [1]})
+
+
+def test_planner_functions_in_a_study():
+    def comm_only(view):
+        return int(np.argmax(view.log_p_connected))
+
+    df = cas.study(SMALL, strategies=["comm_only"], planners={"python_comm_only": comm_only}, runs=3, jobs=2,
+                   steps=20)
+    assert list(df.strategy) == ["comm_only"] * 3 + ["python_comm_only"] * 3
+    cols = ["seed", "final_error_bound", "final_empirical_error", "time_averaged_error_bound",
+            "time_averaged_empirical_error", "connected_fraction"]
+    pd.testing.assert_frame_equal(df[cols].iloc[:3].reset_index(drop=True), df[cols].iloc[3:].reset_index(drop=True))
+    only = cas.study(SMALL, planners={"mine": comm_only}, runs=2, steps=10)
+    assert list(only.strategy) == ["mine", "mine"]
+
+
+def test_a_failing_planner_stops_the_study():
+    def bad(view):
+        if view.step == 4:
+            raise ValueError("bad luck")
+        return 0
+
+    with pytest.raises(cas.PlannerError, match=r"robot 0, step 4: ValueError: bad luck"):
+        cas.study(SMALL, planners={"bad": bad}, runs=6, jobs=2, steps=10)
