@@ -295,7 +295,9 @@ void run_steps(RunState& st, int count) {
   } catch (const PlannerAborted&) {
     st.failed = true;
     raise_planner_error(st);
-  } catch (const cas::PlannerChoiceError&) {
+  } catch (const py::error_already_set&) {
+    throw;  // Ctrl-C between two steps: the run can go on
+  } catch (...) {
     st.failed = true;
     throw;
   }
@@ -512,6 +514,15 @@ std::vector<StudyRow> study(const cas::Scenario& base, const std::vector<std::st
     }
     for (auto& t : pool) t.join();
   }
+  // A stored error's traceback holds the planner's view, whose map keeps its
+  // state alive: dropped with the GIL held, the cycle is broken.
+  struct DropErrors {
+    std::vector<std::shared_ptr<RunState>>& states;
+    ~DropErrors() {
+      for (auto& s : states)
+        if (s) s->planner_error.reset();
+    }
+  } drop{states};
   if (interrupted) throw *interrupted;
   for (std::size_t i = 0; i < errors.size(); ++i) {
     if (!errors[i]) continue;
