@@ -52,7 +52,13 @@ if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
 endif()
 set(PYBIND11_FINDPYTHON ON)
 find_package(pybind11 2.6 CONFIG QUIET)
-option(CAS_BUILD_PYTHON "Build the Python module cas (needs pybind11)" ${pybind11_FOUND})
+# Not in a sanitizer or fuzzing tree: an instrumented extension does not load
+# into a plain interpreter (the sanitizer runtime must come first).
+set(_cas_python_default ${pybind11_FOUND})
+if(CAS_SANITIZE OR CAS_FUZZ)
+  set(_cas_python_default OFF)
+endif()
+option(CAS_BUILD_PYTHON "Build the Python module cas (needs pybind11)" ${_cas_python_default})
 
 if(CAS_BUILD_TESTS)
   enable_testing()
