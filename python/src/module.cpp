@@ -656,6 +656,7 @@ PYBIND11_MODULE(_cas, m) {
       .def(py::init(&make_run), py::arg("scenario"), py::arg("planner") = py::none())
       .def("step",
            [](RunState& st, int count) {
+             if (count < 1) throw py::value_error("step(count): count must be at least 1, got " + std::to_string(count));
              run_steps(st, count);
              return step_dict(st.steps.back());
            },

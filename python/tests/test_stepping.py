@@ -125,3 +125,10 @@ def test_a_planner_may_not_read_its_simulation_mid_step():
     sim.step()
     with pytest.raises(cas.PlannerError, match="in the middle of a step"):
         sim.step()
+
+
+def test_step_count_must_be_positive():
+    sim = cas.Simulation(SMALL)
+    with pytest.raises(ValueError, match="at least 1"):
+        sim.step(0)
+    assert sim.step(3)["step"] == 3
