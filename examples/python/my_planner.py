@@ -11,10 +11,13 @@ import cas
 
 
 def my_planner(view: cas.PlannerView) -> int:
-    """Eq. 14's two parts, the link weighted more the more information waits to be delivered."""
+    """comm_aware's log J = log E[lambda] + log(sensing bracket) (eqs. 13-15), with the link's
+    weight w in [0.1, 1]: light right after a delivery (explore), comm_aware's 1 as the
+    information waiting to be delivered grows to dominate what one more step can add."""
     gain = view.sensing - view.backlog  # what sensing from each candidate would add
-    urgency = 1.0 + 4.0 * view.backlog / (view.backlog + gain.max() + 1e-12)
-    score = urgency * view.log_p_connected + np.log(np.maximum(view.sensing, 1e-300))
+    waiting = view.backlog / (view.backlog + gain.max() + 1e-12)
+    w = 0.1 + 0.9 * waiting
+    score = w * view.log_p_connected + np.log(np.maximum(view.sensing, 1e-300))
     return int(np.argmax(score))  # ties: the first candidate, as eq. 15's
 
 
