@@ -11,6 +11,7 @@ set(CAS_PYTHON_FILES cas/__init__.py cas/_scenario.py cas/_run.py cas/_study.py 
 foreach(f IN LISTS CAS_PYTHON_FILES)
   configure_file(${f} ${CMAKE_CURRENT_BINARY_DIR}/${f} COPYONLY)
 endforeach()
+configure_file(cas/_version.py.in ${CMAKE_CURRENT_BINARY_DIR}/cas/_version.py @ONLY)
 
 # Where `cmake --install` puts the package: the interpreter's own folder for
 # installed packages (Debian: /usr/local/lib/python3.X/dist-packages, on the
@@ -31,6 +32,7 @@ install(TARGETS _cas LIBRARY DESTINATION ${CAS_PYTHON_INSTALL_DIR}/cas)
 foreach(f IN LISTS CAS_PYTHON_FILES)
   install(FILES ${f} DESTINATION ${CAS_PYTHON_INSTALL_DIR}/cas)
 endforeach()
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/cas/_version.py DESTINATION ${CAS_PYTHON_INSTALL_DIR}/cas)
 
 if(CAS_BUILD_TESTS)
   # pytest (Debian's python3-pytest), label `python`: tests/ beside this file.

@@ -24,6 +24,7 @@ from ._cas import PlannerError, PlannerView, RobotView
 from ._run import Result, Simulation, run
 from ._scenario import Scenario, known_strategies
 from ._study import aggregate, study
+from ._version import __version__
 
 __all__ = [
     "Scenario",
@@ -37,4 +38,5 @@ __all__ = [
     "study",
     "aggregate",
     "channel",
+    "__version__",
 ]
