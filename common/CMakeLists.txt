@@ -17,6 +17,7 @@ add_library(cas_common STATIC
   src/checkpoint.cpp
   src/simd.cpp
   src/data_files.cpp
+  src/channel_fit.cpp
 )
 target_include_directories(cas_common PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
