@@ -1,7 +1,9 @@
-// cas_sim: the single-process simulator, and Monte Carlo studies.
+// cas_sim: the single-process simulator, and studies (Monte Carlo, sweeps).
 //   cas_sim --scenario FILE [--seed N] [--steps N] [--strategy NAME] [--out DIR]
 //           [--set KEY=VALUE]... [--dump-objective ROBOT:STEP] [--maps]
-//   cas_sim --scenario FILE --runs N [--strategy a,b,...] [--jobs J] [--out DIR]
+//   cas_sim --scenario FILE --runs N [--strategy a,b,...] [--sweep KEY=V1,V2,...]...
+//           [--jobs J] [--shard I/K] [--out DIR]
+//   cas_sim merge --out DIR SHARD_DIR...
 // Exit status: 0 done, 2 bad scenario or arguments (nothing written), 1 failure.
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -10,6 +12,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -18,9 +21,11 @@
 #include <thread>
 
 #include "cas/config.hpp"
+#include "cas/run_id.hpp"
 #include "montecarlo.hpp"
 #include "results_writer.hpp"
 #include "simulation.hpp"
+#include "study.hpp"
 
 namespace {
 
@@ -61,33 +66,57 @@ void write_objective(const std::filesystem::path& path, const cas::ObjectiveDump
   cas::write_file_atomically(path, text);
 }
 
-// A progress line on a terminal, for runs longer than a second.
+// "42 s", "3:07", "1:02:03".
+std::string duration_text(double s) {
+  if (!(s >= 0) || s > 1e9) return "?";
+  const auto t = static_cast<long long>(s + 0.5);
+  if (t < 60) return fmt::format("{} s", t);
+  if (t < 3600) return fmt::format("{}:{:02}", t / 60, t % 60);
+  return fmt::format("{}:{:02}:{:02}", t / 3600, t / 60 % 60, t % 60);
+}
+
+// Progress on stderr. On a terminal: one line, rewritten at most five times a
+// second once the work has taken a second, ended by a newline (finish());
+// otherwise (a log file, a batch system) a line at most every 10 s. Off with
+// --quiet.
 class Progress {
  public:
-  explicit Progress(bool enabled) : enabled_(enabled && ::isatty(STDERR_FILENO)), start_(Clock::now()) {}
+  explicit Progress(bool enabled)
+      : enabled_(enabled), tty_(::isatty(STDERR_FILENO) != 0), start_(Clock::now()), last_(start_) {}
+  double elapsed() const { return std::chrono::duration<double>(Clock::now() - start_).count(); }
   void update(const std::string& line, bool force = false) {
     if (!enabled_) return;
     const auto now = Clock::now();
-    if (now - start_ < std::chrono::seconds(1) || (!force && now - last_ < std::chrono::milliseconds(200))) return;
+    if (tty_) {
+      if (now - start_ < std::chrono::seconds(1) || (!force && shown_ && now - last_ < std::chrono::milliseconds(200)))
+        return;
+      std::fprintf(stderr, "\r\033[K%s", line.c_str());
+      shown_ = true;
+    } else {
+      if (now - last_ < std::chrono::seconds(10)) return;
+      std::fprintf(stderr, "%s\n", line.c_str());
+    }
     last_ = now;
-    std::fprintf(stderr, "\r\033[K%s", line.c_str());
-    shown_ = true;
   }
-  ~Progress() {
+  // Ends the terminal line (before anything else is printed).
+  void finish() {
     if (shown_) std::fprintf(stderr, "\n");
+    shown_ = false;
   }
+  ~Progress() { finish(); }
 
  private:
-  bool enabled_, shown_ = false;
-  Clock::time_point start_, last_{};
+  bool enabled_, tty_, shown_ = false;
+  Clock::time_point start_, last_;
 };
 
 int run_single(const cas::Scenario& s, const std::string& out_dir, const std::optional<DumpRequest>& dump,
-               bool maps, bool quiet) {
+               bool maps, bool quiet, const std::vector<std::string>& argv) {
   const auto t0 = Clock::now();
   cas::Simulation sim(s);
   const cas::Grid g(s.workspace);
   cas::ResultsWriter writer(out_dir, /*flush_each_step=*/false);
+  writer.write_scenario(s, argv);
   Progress progress(!quiet);
   for (int k = 1; k <= s.steps; ++k) {
     const cas::StepStatus st = sim.step();
@@ -108,6 +137,7 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
     }
   }
   const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+  progress.finish();
   if (maps) {
     writer.write_maps(s, sim.base_station());
     cas::write_file_atomically(std::filesystem::path(out_dir) / "field.csv",
@@ -134,55 +164,160 @@ void plot_montecarlo(const std::string& out_dir, bool quiet) {
   if (std::system(cmd.c_str()) != 0) spdlog::warn("the Monte Carlo figure failed ({}); the table is written", cmd);
 }
 
-int run_montecarlo(const cas::Scenario& s, const std::vector<std::string>& strategies, int runs, int jobs,
-                   const std::string& out_dir, bool quiet) {
-  const auto t0 = Clock::now();
-  Progress progress(!quiet);
-  const auto results = cas::run_batch(s, strategies, runs, jobs, out_dir, [&](int done, int total) {
-    const double el = std::chrono::duration<double>(Clock::now() - t0).count();
-    progress.update(fmt::format("run {}/{}  {:.1f} runs/s", done, total, done / std::max(el, 1e-9)), done == total);
-  });
-  const auto rows = cas::aggregate(results);
-  cas::write_file_atomically(std::filesystem::path(out_dir) / "aggregate.csv", cas::aggregate_csv(rows));
-  nlohmann::json j;
-  j["scenario"] = s.name;
-  j["first_seed"] = s.seed;
-  j["runs_per_strategy"] = runs;
-  j["steps"] = s.steps;
-  j["jobs"] = jobs;
-  j["wall_seconds"] = std::chrono::duration<double>(Clock::now() - t0).count();
-  j["command"] = fmt::format("cas_sim --scenario {} --runs {} --strategy {}", s.name, runs, fmt::join(strategies, ","));
-  cas::write_file_atomically(std::filesystem::path(out_dir) / "montecarlo.json", j.dump(2) + "\n");
-  const std::string table = cas::aggregate_markdown(rows);
-  cas::write_file_atomically(std::filesystem::path(out_dir) / "aggregate.md", table);
+// The tables, montecarlo.json and the figure of a whole study in `out_dir`.
+void finish_study(const cas::Study& study, const std::vector<cas::RunRecord>& records, const std::string& out_dir,
+                  double wall, int jobs, const std::vector<std::string>& argv, bool quiet) {
+  cas::write_study_tables(study, records, out_dir);
+  cas::write_file_atomically(std::filesystem::path(out_dir) / "montecarlo.json",
+                             cas::montecarlo_json(study, wall, jobs, argv));
   plot_montecarlo(out_dir, quiet);
+  if (!quiet) {
+    std::ifstream in(std::filesystem::path(out_dir) / "aggregate.md", std::ios::binary);
+    std::cout << in.rdbuf();
+  }
+}
+
+// Roughly the seconds of one inner-loop operation of the loader's work
+// estimate (cas::estimate_resources) on this machine's kind.
+constexpr double kSecondsPerOperation = 1.5e-9;
+
+int run_study(const cas::Study& study, const cas::Shard& shard, int jobs, const std::string& out_dir, bool quiet,
+              const std::vector<std::string>& argv) {
+  const auto t0 = Clock::now();
+  cas::prepare_study_folder(study, out_dir);
+  const auto todo = cas::missing_tasks(study, out_dir, shard);
+  const std::size_t mine = study.shard_tasks(shard).size();
+  if (!quiet) {
+    double work = 0;
+    for (const auto t : todo) work += cas::estimate_resources(study.cell_of(t).scenario).work;
+    const double est = work * kSecondsPerOperation / std::max(1, std::min<int>(jobs, static_cast<int>(todo.size())));
+    const std::size_t points = study.cells().size() / study.spec().strategies.size();
+    std::string size = fmt::format("{} runs ({} point{} x {} strateg{} x {} seed{})", study.tasks(), points,
+                                   points == 1 ? "" : "s", study.spec().strategies.size(),
+                                   study.spec().strategies.size() == 1 ? "y" : "ies", study.spec().runs,
+                                   study.spec().runs == 1 ? "" : "s");
+    if (shard.count > 1) size += fmt::format(", shard {}/{}: {} runs", shard.index, shard.count, mine);
+    if (todo.size() < mine) size += fmt::format(", {} already done", mine - todo.size());
+    if (est > 60)
+      spdlog::info("study of {}: about {} to run on {} threads (estimated from the scenario's work)", size,
+                   duration_text(est), jobs);
+    else if (todo.size() < mine)
+      spdlog::info("study of {}", size);
+  }
+  // Test hook: CAS_TEST_KILL_IN_RUN=N:STEP kills the process (SIGKILL) when the
+  // N-th run it starts (from 0) has written step STEP.
+  std::optional<std::pair<std::size_t, int>> kill_at;
+  if (const char* k = std::getenv("CAS_TEST_KILL_IN_RUN")) {
+    const std::string spec = k;
+    const auto colon = spec.find(':');
+    const auto n = cas::parse_unsigned(spec.substr(0, colon)), step = cas::parse_unsigned(spec.substr(colon + 1));
+    if (colon == std::string::npos || !n || !step) throw cas::ConfigError("CAS_TEST_KILL_IN_RUN=" + spec + ": expected N:STEP");
+    kill_at = {static_cast<std::size_t>(*n), static_cast<int>(*step)};
+  }
+  Progress progress(!quiet);
+  cas::StudyOptions o;
+  o.jobs = jobs;
+  o.shard = shard;
+  o.argv = argv;
+  o.progress = [&](const cas::StudyProgress& p) {
+    const double el = progress.elapsed();
+    const double rate = p.done / std::max(el, 1e-9);
+    progress.update(fmt::format("run {}/{}  {:.1f} runs/s  elapsed {}  ETA {}", p.done, p.total, rate,
+                                duration_text(el), duration_text((p.total - p.done) / std::max(rate, 1e-12))),
+                    p.done == p.total);
+  };
+  if (kill_at)
+    o.step_hook = [&](std::size_t started, int step) {
+      if (started == kill_at->first && step == kill_at->second) std::raise(SIGKILL);
+    };
+  const cas::StudyOutcome outcome = cas::run_study(study, out_dir, o);
+  progress.finish();
+  const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+  if (shard.count > 1) {
+    if (!quiet)
+      std::cout << fmt::format("cas_sim: shard {}/{}: {} runs in {:.1f} s ({} already done); results in {}; merge the "
+                               "shards with cas_sim merge --out DIR SHARD_DIR...\n",
+                               shard.index, shard.count, outcome.ran, wall, outcome.skipped, out_dir);
+    return 0;
+  }
+  finish_study(study, cas::collect_runs(study, {out_dir}), out_dir, wall, jobs, argv, quiet);
   if (!quiet)
-    std::cout << table << fmt::format("cas_sim: {} runs in {:.1f} s on {} threads; results in {}\n", results.size(),
-                                      j["wall_seconds"].get<double>(), jobs, out_dir);
+    std::cout << fmt::format("cas_sim: {} runs in {:.1f} s on {} threads{}; results in {}\n", outcome.ran, wall, jobs,
+                             outcome.skipped ? fmt::format(" ({} already done)", outcome.skipped) : "", out_dir);
+  return 0;
+}
+
+// cas_sim merge --out DIR SHARD_DIR...
+int merge_main(int argc, char** argv, const std::vector<std::string>& all_argv) {
+  CLI::App app{"cas_sim merge: the shards of one study into one study folder"};
+  std::string out_dir;
+  std::vector<std::string> shards;
+  bool quiet = false;
+  app.add_option("--out", out_dir, "the merged study folder")->required();
+  app.add_option("shards", shards, "the shard folders (cas_sim --shard I/K --out SHARD_DIR)")->required();
+  app.add_flag("--quiet", quiet, "no table, no summary line");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;
+  }
+  const auto t0 = Clock::now();
+  try {
+    std::vector<std::filesystem::path> dirs(shards.begin(), shards.end());
+    std::vector<cas::RunRecord> records;
+    const cas::Study study = cas::merge_shards(dirs, out_dir, &records);
+    const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+    finish_study(study, records, out_dir, wall, 0, all_argv, quiet);
+    if (!quiet)
+      std::cout << fmt::format("cas_sim merge: {} runs of {} shard folders in {:.2f} s; results in {}\n",
+                               records.size(), shards.size(), wall, out_dir);
+  } catch (const cas::ConfigError& e) {
+    spdlog::error("{}", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return 1;
+  }
   return 0;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  const std::vector<std::string> all_argv(argv, argv + argc);
+  auto logger = spdlog::stderr_color_mt("cas_sim");
+  logger->set_pattern("[%H:%M:%S.%e] [%n] %l: %v");
+  spdlog::set_default_logger(logger);
+  if (argc > 1 && std::string(argv[1]) == "merge") return merge_main(argc - 1, argv + 1, all_argv);
+
   CLI::App app{"cas_sim: single-process simulator of communication-aware surveillance"};
-  std::string scenario_path, out_dir, strategy, dump_spec, seed;
+  std::string scenario_path, out_dir, strategy, dump_spec, seed, shard_spec;
   std::optional<int> steps;
-  std::vector<std::string> sets;
+  std::vector<std::string> sets, sweeps;
   int runs = 0, jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  bool describe = false, maps = false, no_maps = false, quiet = false, verbose = false, allow_large = false;
+  bool describe = false, describe_json = false, maps = false, no_maps = false, quiet = false, verbose = false,
+       allow_large = false;
   app.add_option("--scenario", scenario_path, "scenario YAML file")->required();
   app.add_option("--seed", seed, "override the scenario seed (the first seed with --runs)");
   app.add_option("--steps", steps, "override the number of steps");
   app.add_option("--strategy", strategy, "override planner.strategy; with --runs a comma-separated list; an entry NAME:KEY=VALUE also sets planner.NAME.KEY");
   app.add_option("--out", out_dir, "results folder (default results/<scenario>-<seed>, or results/<scenario>-mc)");
   app.add_option("--set", sets, "override any scenario key: --set workspace.cell_m=0.25")->take_all();
+  app.add_option("--sweep", sweeps,
+                 "a study over the values of a key: --sweep KEY=V1,V2,... or KEY=[V1, V2, ...] (YAML values; "
+                 "repeated: every combination)");
   app.add_option("--dump-objective", dump_spec, "write objective_<ROBOT>_<STEP>.csv (Fig. 3): ROBOT:STEP");
-  app.add_option("--runs", runs, "Monte Carlo: run N seeds per strategy")->check(CLI::PositiveNumber);
+  app.add_option("--runs", runs, "Monte Carlo: run N seeds per strategy (and point of a sweep)")->check(CLI::PositiveNumber);
   app.add_option("--jobs", jobs, "Monte Carlo: parallel runs (default: the cores)")->check(CLI::PositiveNumber);
+  app.add_option("--shard", shard_spec,
+                 "run the I-th of K slices of the study (0-based), I/K or auto/K (SLURM_ARRAY_TASK_ID, "
+                 "JOB_COMPLETION_INDEX); join them with cas_sim merge");
   app.add_flag("--maps", maps, "always write maps.csv and field.csv (default: up to 400k cells)");
   app.add_flag("--no-maps", no_maps, "never write maps.csv and field.csv");
-  app.add_flag("--describe", describe, "print the scenario (after overrides) as JSON and exit; runs nothing");
+  app.add_flag("--describe", describe, "print the resolved scenario (after overrides) as YAML and exit; runs nothing");
+  app.add_flag("--describe-json", describe_json,
+               "print name, seed, steps, robots, strategy and the results folder as one JSON line and exit");
   app.add_flag("--allow-large", allow_large,
                "raise the resource ceiling (memory, work, output) 64-fold: see README, Bad input and limits");
   app.add_flag("--quiet", quiet, "no progress line, no summary line");
@@ -193,14 +328,13 @@ int main(int argc, char** argv) {
     const int rc = app.exit(e);
     return rc == 0 ? 0 : 2;
   }
-  auto logger = spdlog::stderr_color_mt("cas_sim");
-  logger->set_pattern("[%H:%M:%S.%e] [%n] %l: %v");
   logger->set_level(verbose ? spdlog::level::debug : quiet ? spdlog::level::warn : spdlog::level::info);
-  spdlog::set_default_logger(logger);
 
   cas::Scenario s;
   std::optional<DumpRequest> dump;
   std::vector<std::string> strategies;
+  std::optional<cas::Study> study;
+  cas::Shard shard;
   try {
     const cas::ResourceLimits limits = allow_large ? cas::ResourceLimits::large() : cas::ResourceLimits{};
     std::vector<std::string> overrides = sets;
@@ -210,6 +344,14 @@ int main(int argc, char** argv) {
       overrides.push_back("seed=" + seed);
     }
     if (steps) overrides.push_back("steps=" + std::to_string(*steps));
+    const std::vector<std::string> given = overrides;  // as the study records them
+    std::vector<cas::SweepAxis> axes;
+    for (const auto& sw : sweeps) axes.push_back(cas::parse_sweep(sw));
+    if (!axes.empty() && runs == 0) runs = 1;  // a sweep is a study
+    if (!shard_spec.empty()) {
+      if (runs == 0) throw cas::ConfigError("--shard " + shard_spec + ": a shard is a slice of a study (--runs, --sweep)");
+      shard = cas::parse_shard(shard_spec);
+    }
     strategies = split_list(strategy);
     if (strategies.size() > 1 && runs == 0)
       throw cas::ConfigError("--strategy " + strategy + ": a list of strategies needs --runs N");
@@ -231,9 +373,17 @@ int main(int argc, char** argv) {
       if (jobs > kMaxJobs)
         throw cas::ConfigError("--jobs " + std::to_string(jobs) + ": at most " + std::to_string(kMaxJobs) +
                                " parallel runs");
-      const double total = static_cast<double>(runs) * static_cast<double>(strategies.size());
+      cas::StudySpec spec;
+      spec.base = s;
+      spec.strategies = strategies;
+      spec.axes = axes;
+      spec.runs = runs;
+      spec.overrides = given;
+      spec.limits = limits;
+      study.emplace(spec);  // every point and strategy resolved and validated here
+      const double total = static_cast<double>(study->tasks());
       jobs = static_cast<int>(std::min<double>(jobs, total));  // no idle threads
-      cas::check_resources(s, limits, total, jobs);
+      for (const auto& c : study->cells()) cas::check_resources(c.scenario, limits, total, jobs);
     }
     std::error_code ec;
     if (!out_dir.empty() && std::filesystem::exists(out_dir, ec) && !std::filesystem::is_directory(out_dir, ec))
@@ -243,16 +393,23 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (out_dir.empty()) out_dir = runs ? fmt::format("results/{}-mc", s.name) : fmt::format("results/{}-{}", s.name, s.seed);
-  if (describe) {
+  if (describe_json) {
     std::cout << fmt::format(R"({{"name": "{}", "seed": {}, "steps": {}, "robots": {}, "strategy": "{}", "out": "{}"}})",
                              s.name, s.seed, s.steps, s.robots.size(), s.planner.strategy, out_dir)
               << "\n";
     return 0;
   }
+  if (describe) {
+    std::cout << cas::resolved_yaml(s);
+    return 0;
+  }
   try {
-    if (runs) return run_montecarlo(s, strategies, runs, jobs, out_dir, quiet);
+    if (study) return run_study(*study, shard, jobs, out_dir, quiet, all_argv);
     const bool small = cas::Grid(s.workspace).size() <= 400000;
-    return run_single(s, out_dir, dump, !no_maps && (maps || small), quiet);
+    return run_single(s, out_dir, dump, !no_maps && (maps || small), quiet, all_argv);
+  } catch (const cas::ConfigError& e) {
+    spdlog::error("{}", e.what());
+    return 2;
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
     return 1;

@@ -5,6 +5,9 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "cas/run_id.hpp"
+#include "cas/version.hpp"
+
 namespace cas {
 
 ResultsWriter::ResultsWriter(const std::filesystem::path& dir, bool flush_each_step) : dir_(dir), flush_(flush_each_step) {
@@ -64,6 +67,20 @@ void ResultsWriter::write_step(const StepStatus& st, const std::vector<Trajector
   last_ = st;
 }
 
+std::vector<std::string> process_argv() {
+  std::ifstream in("/proc/self/cmdline", std::ios::binary);
+  std::vector<std::string> out;
+  for (std::string arg; std::getline(in, arg, '\0');) out.push_back(arg);
+  return out;
+}
+
+void ResultsWriter::write_scenario(const Scenario& s, std::vector<std::string> argv) {
+  argv_ = argv.empty() ? process_argv() : std::move(argv);
+  scenario_hash_ = scenario_hash(s);
+  provenance_ = true;
+  write_file_atomically(dir_ / "scenario.yaml", resolved_yaml(s));
+}
+
 void ResultsWriter::write_summary(const Scenario& s, const BaseStation& bs, double wall_seconds,
                                   const std::string& extra_json) {
   metrics_.flush();
@@ -112,6 +129,11 @@ void ResultsWriter::write_summary(const Scenario& s, const BaseStation& bs, doub
   j["cell_m"] = s.workspace.cell_m;
   j["d_max_m"] = s.motion.d_max_m;
   j["wall_seconds"] = wall_seconds;
+  if (provenance_) {
+    j["argv"] = argv_;
+    j["version"] = version();
+    j["scenario_hash"] = scenario_hash_;
+  }
   j.update(json::parse(extra_json));
   write_file_atomically(dir_ / "summary.json", j.dump(2) + "\n");
 }

@@ -32,6 +32,13 @@ class ResultsWriter {
   ResultsWriter(const std::filesystem::path& dir, bool flush_each_step, const Position& at);
   Position position();
   void write_step(const StepStatus& st, const std::vector<TrajectoryRow>& rows);
+  // Writes scenario.yaml, the fully resolved scenario (cas::resolved_yaml:
+  // `cas_sim --scenario DIR/scenario.yaml` runs this run again), and makes
+  // write_summary() record the provenance: `argv` (the command line; by
+  // default this process's, from /proc/self/cmdline), `version` (cas::version())
+  // and `scenario_hash` (cas::scenario_hash(s)). Throws std::runtime_error if
+  // the file cannot be written.
+  void write_scenario(const Scenario& s, std::vector<std::string> argv = {});
   // Writes summary.json; `extra` is merged into the object (JSON text).
   void write_summary(const Scenario& s, const BaseStation& bs, double wall_seconds, const std::string& extra_json = "{}");
   // Writes maps.csv: x_m,y_m,truth,fused,error_bound per cell (atomically).
@@ -45,6 +52,12 @@ class ResultsWriter {
   std::ofstream metrics_, traj_;
   std::uint64_t metrics_bytes_ = 0, traj_bytes_ = 0;
   StepStatus last_{};
+  bool provenance_ = false;  // write_scenario() was called
+  std::vector<std::string> argv_;
+  std::string scenario_hash_;
 };
+
+// This process's command line (/proc/self/cmdline; empty where there is none).
+std::vector<std::string> process_argv();
 
 }  // namespace cas

@@ -22,7 +22,7 @@ sim_args=()
 for ((i = 0; i < ${#args[@]}; i++)); do
   case "${args[$i]}" in --seed|--set) sim_args+=("${args[$i]}" "${args[$((i + 1))]}"); i=$((i + 1)) ;; esac
 done
-desc=$("$build/apps/cas_sim" --scenario "$scenario" "${sim_args[@]+"${sim_args[@]}"}" --describe)
+desc=$("$build/apps/cas_sim" --scenario "$scenario" "${sim_args[@]+"${sim_args[@]}"}" --describe-json)
 [ -n "$out" ] || out="$here/$(sed -E 's/.*"out": "([^"]*)".*/\1/' <<<"$desc")"
 steps=$(sed -E 's/.*"steps": ([0-9]+).*/\1/' <<<"$desc")
 

@@ -93,8 +93,8 @@ done
 
 common=(--scenario "$scenario" "${sets[@]}")
 [ -n "$seed" ] && common+=(--seed "$seed")
-# One JSON line: name, seed, robots, default output folder (validates the scenario too).
-desc=$("$build/apps/cas_sim" "${common[@]}" --describe) || exit 2
+# One JSON line (--describe-json): name, seed, robots, default output folder (validates the scenario too).
+desc=$("$build/apps/cas_sim" "${common[@]}" --describe-json) || exit 2
 field() { sed -E "s/.*\"$1\": \"?([^\",}]*)\"?.*/\1/" <<<"$desc"; }
 robots=$(field robots)
 steps=$(field steps)

@@ -9,8 +9,7 @@
 #include <mutex>
 #include <thread>
 
-#include "results_writer.hpp"
-#include "simulation.hpp"
+#include "study.hpp"
 
 namespace cas {
 
@@ -59,29 +58,53 @@ std::vector<StrategyAggregate> aggregate(const std::vector<RunSummary>& runs) {
   return out;
 }
 
-std::string aggregate_csv(const std::vector<StrategyAggregate>& rows) {
+std::string csv_field(const std::string& text) {
+  if (text.find_first_of(",\"\n\r") == std::string::npos) return text;
+  std::string q = "\"";
+  for (const char c : text) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
+std::string aggregate_csv(const std::vector<StrategyAggregate>& rows, const std::vector<std::string>& keys,
+                          const std::vector<std::vector<std::string>>& values) {
   std::string s =
       "strategy,runs,final_error_bound_mean,final_error_bound_ci95,final_empirical_error_mean,"
       "final_empirical_error_ci95,time_averaged_error_bound_mean,time_averaged_error_bound_ci95,"
       "time_averaged_empirical_error_mean,time_averaged_empirical_error_ci95,connected_fraction_mean,"
-      "connected_fraction_ci95\n";
-  for (const auto& r : rows)
-    s += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}\n", r.strategy, r.runs, r.final_error_bound.mean,
+      "connected_fraction_ci95";
+  for (const auto& k : keys) s += "," + csv_field(k);
+  s += "\n";
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const auto& r = rows[i];
+    s += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{}", csv_field(r.strategy), r.runs, r.final_error_bound.mean,
                      r.final_error_bound.ci95, r.final_empirical_error.mean, r.final_empirical_error.ci95,
                      r.time_averaged_error_bound.mean, r.time_averaged_error_bound.ci95,
                      r.time_averaged_empirical_error.mean, r.time_averaged_empirical_error.ci95,
                      r.connected_fraction.mean, r.connected_fraction.ci95);
+    for (std::size_t k = 0; k < keys.size(); ++k) s += "," + csv_field(values.at(i).at(k));
+    s += "\n";
+  }
   return s;
 }
 
-std::string aggregate_markdown(const std::vector<StrategyAggregate>& rows) {
-  std::string s =
-      "| strategy | runs | final error bound | final empirical error | time-averaged bound | connected fraction |\n"
-      "|---|---|---|---|---|---|\n";
+std::string aggregate_markdown(const std::vector<StrategyAggregate>& rows, const std::vector<std::string>& keys,
+                               const std::vector<std::vector<std::string>>& values) {
+  auto cell = [](std::string t) {
+    for (std::size_t p = 0; (p = t.find('|', p)) != std::string::npos; p += 2) t.insert(p, "\\");
+    return t;
+  };
+  std::string s = "| strategy | runs | final error bound | final empirical error | time-averaged bound | connected fraction |";
+  std::string rule = "|---|---|---|---|---|---|";
+  for (const auto& k : keys) s += " " + cell(k) + " |", rule += "---|";
+  s += "\n" + rule + "\n";
   auto f = [](const MeanCi& m) { return fmt::format("{:.4f} ± {:.4f}", m.mean, m.ci95); };
-  for (const auto& r : rows)
-    s += fmt::format("| {} | {} | {} | {} | {} | {} |\n", r.strategy, r.runs, f(r.final_error_bound),
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const auto& r = rows[i];
+    s += fmt::format("| {} | {} | {} | {} | {} | {} |", r.strategy, r.runs, f(r.final_error_bound),
                      f(r.final_empirical_error), f(r.time_averaged_error_bound), f(r.connected_fraction));
+    for (std::size_t k = 0; k < keys.size(); ++k) s += " " + cell(values.at(i).at(k)) + " |";
+    s += "\n";
+  }
   return s;
 }
 
@@ -113,58 +136,19 @@ Scenario apply_variant(const Scenario& s, const StrategyVariant& v) {
 std::vector<RunSummary> run_batch(const Scenario& base, const std::vector<std::string>& strategies, int runs,
                                   int jobs, const std::filesystem::path& out,
                                   const std::function<void(int, int)>& progress) {
-  struct Task {
-    std::size_t variant;
-    std::uint64_t seed;
-  };
-  std::vector<std::pair<std::string, Scenario>> variants;  // label, scenario
-  std::vector<Task> tasks;
-  for (const auto& st : strategies) {
-    variants.emplace_back(st, apply_variant(base, parse_variant(st)));
-    for (int i = 0; i < runs; ++i) tasks.push_back({variants.size() - 1, base.seed + static_cast<std::uint64_t>(i)});
-  }
-  std::vector<RunSummary> results(tasks.size());
-  std::vector<std::exception_ptr> errors(tasks.size());
-  std::atomic<std::size_t> next{0};
-  std::mutex progress_mutex;
-  int done = 0;
-  auto worker = [&] {
-    for (;;) {
-      const std::size_t i = next.fetch_add(1);
-      if (i >= tasks.size()) return;
-      try {
-        const std::string& label = variants[tasks[i].variant].first;
-        Scenario s = variants[tasks[i].variant].second;
-        s.seed = tasks[i].seed;
-        const auto t0 = std::chrono::steady_clock::now();
-        Simulation sim(s);
-        ResultsWriter w(out / "runs" / label / fmt::format("seed-{}", s.seed), false);
-        StepStatus st;
-        for (int k = 0; k < s.steps; ++k) {
-          st = sim.step();
-          w.write_step(st, sim.base_station().last_rows());
-        }
-        const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        w.write_summary(s, sim.base_station(), wall);
-        const auto& bs = sim.base_station();
-        std::uint64_t outcomes = 0, connected = 0;
-        for (const auto& r : bs.records()) outcomes += r.outcomes, connected += r.connected;
-        results[i] = {label, s.seed, st.error_bound, st.empirical_error, bs.mean_error_bound(),
-                      bs.mean_empirical_error(), outcomes ? double(connected) / outcomes : 0.0, wall};
-      } catch (...) {
-        errors[i] = std::current_exception();
-      }
-      if (progress) {
-        std::lock_guard<std::mutex> lock(progress_mutex);
-        progress(++done, static_cast<int>(tasks.size()));
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int j = 0; j < std::max(1, jobs); ++j) pool.emplace_back(worker);
-  for (auto& t : pool) t.join();
-  for (const auto& e : errors)
-    if (e) std::rethrow_exception(e);
+  StudySpec spec;
+  spec.base = base;
+  spec.strategies = strategies;
+  spec.runs = runs;
+  const Study study(spec);
+  prepare_study_folder(study, out);
+  StudyOptions o;
+  o.jobs = jobs;
+  if (progress)
+    o.progress = [&](const StudyProgress& p) { progress(static_cast<int>(p.done), static_cast<int>(p.total)); };
+  run_study(study, out, o);
+  std::vector<RunSummary> results;
+  for (const auto& r : collect_runs(study, {out})) results.push_back(r.summary);
   return results;
 }
 

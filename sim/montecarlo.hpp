@@ -40,9 +40,14 @@ struct StrategyAggregate {
 // One row per strategy, in the order the strategies first appear.
 std::vector<StrategyAggregate> aggregate(const std::vector<RunSummary>& runs);
 
-// aggregate.csv (the columns are a contract) and a Markdown table.
-std::string aggregate_csv(const std::vector<StrategyAggregate>& rows);
-std::string aggregate_markdown(const std::vector<StrategyAggregate>& rows);
+// aggregate.csv (the columns are a contract) and a Markdown table. A sweep
+// adds a column per swept key at the end (`keys`; `values[row]` one per key).
+std::string aggregate_csv(const std::vector<StrategyAggregate>& rows, const std::vector<std::string>& keys = {},
+                          const std::vector<std::vector<std::string>>& values = {});
+std::string aggregate_markdown(const std::vector<StrategyAggregate>& rows, const std::vector<std::string>& keys = {},
+                               const std::vector<std::vector<std::string>>& values = {});
+// A CSV field: quoted (RFC 4180) when it holds a comma, a quote or a newline.
+std::string csv_field(const std::string& text);
 
 // One entry of a batch's strategy list: a planner name, optionally with
 // settings of its own section, "NAME:KEY=VALUE[:KEY=VALUE]...":

@@ -193,7 +193,7 @@ TEST_F(BadInput, RobotsAboveTheDocumentedMaximum) {
   sim("--scenario " + file("many.yaml", many), {"many.yaml:2", "'robots'", "at most 64"});
   std::string ok = "steps: 2\nrobots:\n";
   for (std::size_t i = 0; i < kMaxRobots; ++i) ok += "  - start_m: [1, 1]\n";
-  const auto r = run_command(kSim + " --quiet --steps 1 --scenario " + file("ok.yaml", ok) + " --describe");
+  const auto r = run_command(kSim + " --quiet --steps 1 --scenario " + file("ok.yaml", ok) + " --describe-json");
   EXPECT_EQ(r.status, 0) << r.output;
   EXPECT_NE(r.output.find("\"robots\": 64"), std::string::npos) << r.output;
 }

@@ -549,8 +549,16 @@ void validate(const Scenario& s, const Origins& o, const ResourceLimits& limits)
 }  // namespace
 
 namespace {
+// A scenario's `name` (the results' default folder is results/<name>-<seed>):
+// a file stem: no '/', no control characters, not "." or "..".
+bool valid_name(const std::string& n) {
+  if (n.empty() || n.size() > 255 || n == "." || n == "..") return false;
+  return std::none_of(n.begin(), n.end(), [](char c) { return c == '/' || static_cast<unsigned char>(c) < 0x20; });
+}
+
+// `named` (if given) tells whether the text (or an override) set `name`.
 Scenario parse(const std::string& yaml_text, const std::string& origin, const std::vector<std::string>& overrides,
-               const ResourceLimits& limits, bool require_keys) {
+               const ResourceLimits& limits, bool require_keys, bool* named = nullptr) {
   Origins o;
   o.file = origin;
   YAML::Node root = load_one_document(yaml_text, origin, true);
@@ -565,6 +573,17 @@ Scenario parse(const std::string& yaml_text, const std::string& origin, const st
   Scenario s;
   try {
     for (const auto& spec : overrides) apply_override(root, spec, o);
+    // `name` is not a field of the visit() lists (to_yaml and the run id
+    // leave it out): the loader takes it here, before the fields are read.
+    const YAML::Node& croot = root;
+    if (const YAML::Node n = croot["name"]) {
+      if (n.Mark().line >= 0) o.line["name"] = n.Mark().line + 1;
+      if (!n.IsScalar() || !valid_name(n.Scalar()))
+        o.fail("name", "expected a file name (no '/', no control characters): it names the results folder");
+      s.name = n.Scalar();
+      root.remove("name");
+      if (named) *named = true;
+    }
     Reader r(o);
     r.read(root, "", s);
   } catch (const YAML::Exception& e) {  // a safety net: every case above is checked first
@@ -594,8 +613,9 @@ Scenario load_scenario(const std::string& path, const std::vector<std::string>& 
     throw ConfigError(path + ": larger than " + std::to_string(kMaxScenarioBytes >> 20) + " MiB: not a scenario file");
   if (text.empty()) throw ConfigError(path + ": empty file (0 bytes)");
   if (text.find('\0') != std::string::npos) throw ConfigError(path + ": not a text file (holds NUL bytes)");
-  Scenario s = parse(text, path, overrides, limits, true);
-  s.name = std::filesystem::path(path).stem().string();
+  bool named = false;
+  Scenario s = parse(text, path, overrides, limits, true, &named);
+  if (!named) s.name = std::filesystem::path(path).stem().string();
   return s;
 }
 
@@ -650,6 +670,79 @@ std::string to_yaml(const Scenario& s) {
   Writer w(e);
   w.write(s);
   return std::string(e.c_str()) + "\n";
+}
+
+namespace {
+// The commas of `text` outside brackets, braces and quotes.
+std::vector<std::string> split_top_level(const std::string& text) {
+  std::vector<std::string> out;
+  std::string cur;
+  int depth = 0;
+  char quote = 0;
+  for (const char c : text) {
+    if (quote) {
+      if (c == quote) quote = 0;
+    } else if (c == '\'' || c == '"') {
+      quote = c;
+    } else if (c == '[' || c == '{') {
+      ++depth;
+    } else if ((c == ']' || c == '}') && depth > 0) {
+      --depth;
+    } else if (c == ',' && depth == 0) {
+      out.push_back(cur);
+      cur.clear();
+      continue;
+    }
+    cur += c;
+  }
+  out.push_back(cur);
+  return out;
+}
+
+std::string trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t");
+  if (b == std::string::npos) return "";
+  return s.substr(b, s.find_last_not_of(" \t") - b + 1);
+}
+
+std::string flow_text(const YAML::Node& n) {
+  YAML::Emitter e;
+  e.SetDoublePrecision(17);
+  e << YAML::Flow << n;
+  return e.c_str();
+}
+}  // namespace
+
+std::vector<std::string> parse_sweep_values(const std::string& key, const std::string& text) {
+  const std::string where = "--sweep " + key + "=" + text;
+  std::vector<std::string> raw;
+  const std::string t = trim(text);
+  bool list = false;
+  if (!t.empty() && t.front() == '[') {
+    try {
+      const YAML::Node n = load_one_document(t, where, false);
+      if (n.IsSequence()) {
+        list = true;
+        for (const auto& item : n) raw.push_back(flow_text(item));
+      }
+    } catch (const ConfigError&) {  // not one flow list: "[1,1],[2,2]"
+    }
+  }
+  if (!list)
+    for (const auto& part : split_top_level(text)) raw.push_back(trim(part));
+  if (raw.empty()) throw ConfigError(where + ": no values");
+  std::vector<std::string> out;
+  for (const auto& r : raw) {
+    if (r.empty()) throw ConfigError(where + ": an empty value (values are separated by commas)");
+    const YAML::Node n = load_one_document(r, where + ": value '" + r + "'", false);
+    if (!n || n.IsNull()) throw ConfigError(where + ": value '" + r + "' is empty (null)");
+    const std::string v = n.IsScalar() ? r : flow_text(n);
+    if (std::find(out.begin(), out.end(), v) != out.end())
+      throw ConfigError(where + ": value '" + v + "' is given twice" +
+                        (list ? " (a flow list [A, B] lists the values; one list value is [[1, 1]])" : ""));
+    out.push_back(v);
+  }
+  return out;
 }
 
 }  // namespace cas

@@ -207,8 +207,8 @@ add_host() {
   ip -n "$ns" link set eth0 up
 }
 
-desc=$("$build/apps/cas_sim" --scenario "$scenario" --seed "$seed" --set "steps=$steps" --describe) ||
-  fail "cas_sim --describe failed"
+desc=$("$build/apps/cas_sim" --scenario "$scenario" --seed "$seed" --set "steps=$steps" --describe-json) ||
+  fail "cas_sim --describe-json failed"
 robots=$(sed -E 's/.*"robots": ([0-9]+).*/\1/' <<<"$desc")
 [[ "$robots" =~ ^[0-9]+$ ]] || fail "cannot read the robot count from: $desc"
 add_host ds "$subnet.1"

@@ -142,7 +142,9 @@ struct PlannerConfig {
 };
 
 struct Scenario {
-  std::string name = "scenario";  // file stem; not a YAML key
+  // The YAML key `name` when given (results/scenario.yaml carries it), else
+  // the file stem; not in visit(), so to_yaml() and run_id() leave it out.
+  std::string name = "scenario";
   std::uint64_t seed = 1;
   int steps = 150;
   WorkspaceConfig workspace;
@@ -220,6 +222,13 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& origin,
 std::optional<std::uint64_t> parse_unsigned(const std::string& text);
 // The scenario as YAML, every key written (defaults included).
 std::string to_yaml(const Scenario& s);
+
+// The values of `--sweep KEY=TEXT`, each as YAML text for a KEY=VALUE override:
+// TEXT a YAML flow list ("[16, 18, 20]", "[[1, 1], [2, 2]]") gives its items;
+// any other TEXT is split at the commas outside brackets, braces and quotes
+// ("16,18,20", "[1,1],[2,2]"). Throws ConfigError naming the flag for no value,
+// an empty or non-YAML value, or a value given twice.
+std::vector<std::string> parse_sweep_values(const std::string& key, const std::string& text);
 
 // Names of the planner strategies known to the registry (for validation).
 std::vector<std::string> known_strategies();

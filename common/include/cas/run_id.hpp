@@ -29,4 +29,16 @@ inline constexpr std::uint32_t kProtocolVersion = 4;
 // does not authenticate them (that is DDS-Security's job).
 std::string run_id(const Scenario& s);
 
+// The fully resolved scenario as a results folder records it (scenario.yaml):
+// `name: <s.name>` and then to_yaml(s), every key with its value. `cas_sim
+// --scenario` on this text runs the same run (the same name, seed and keys).
+std::string resolved_yaml(const Scenario& s);
+// 16 lowercase hex digits: FNV-1a (64 bit) of resolved_yaml(s). summary.json
+// and montecarlo.json record it; a resumed study compares it to tell a finished
+// run of the same scenario from one of another.
+std::string scenario_hash(const Scenario& s);
+// FNV-1a, 64 bit, of `text` continuing from `h`; as 16 lowercase hex digits.
+std::uint64_t fnv1a64(const std::string& text, std::uint64_t h = 0xcbf29ce484222325ULL);
+std::string hex64(std::uint64_t h);
+
 }  // namespace cas
