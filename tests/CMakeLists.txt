@@ -170,3 +170,6 @@ set_tests_properties(docker_cleanup PROPERTIES FIXTURES_CLEANUP docker LABELS do
 # CHANGELOG.md, dds/README.md and docs/*.md resolves (tests/tools/check_links.py).
 add_test(NAME docs_links COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/check_links.py --root ${PROJECT_SOURCE_DIR})
 set_tests_properties(docs_links PROPERTIES LABELS docs TIMEOUT 60)
+
+# Studies: sweeps, resume, shards and merge (sim/study.hpp).
+cas_test(test_study)

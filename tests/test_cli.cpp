@@ -6,6 +6,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "cas/run_id.hpp"
 #include "test_util.hpp"
 
 namespace cas {
@@ -35,7 +36,8 @@ TEST(CasSim, WritesTheThreeFilesAndIsDeterministic) {
   EXPECT_EQ(ja["steps"], 40);
   EXPECT_EQ(ja["strategy"], "comm_aware");
   EXPECT_GE(ja["wall_seconds"].get<double>(), 0.0);
-  ja.erase("wall_seconds"), jb.erase("wall_seconds");  // the one field that may differ
+  // The fields that may differ: the time, and argv (here --out differs).
+  ja.erase("wall_seconds"), jb.erase("wall_seconds"), ja.erase("argv"), jb.erase("argv");
   EXPECT_EQ(ja, jb);
   auto c = run_command(kSim + " --scenario " + kPaper + " --steps 40 --seed 4 --out " + (dir / "c").string());
   ASSERT_EQ(c.status, 0) << c.output;
@@ -198,6 +200,127 @@ TEST(CasChannel, BadInputsExitTwo) {
   EXPECT_EQ(r.status, 2);
   r = run_command(kChannel + " field --scenario " + kPaper);
   EXPECT_EQ(r.status, 2);  // --out is required
+  std::filesystem::remove_all(dir);
+}
+
+// --- provenance and studies (issue 21) -------------------------------------------
+
+nlohmann::json read_json(const std::filesystem::path& p) { return nlohmann::json::parse(test::read_file(p)); }
+
+// summary.json of two runs of one scenario: equal but for how they were run.
+void expect_same_summary(const std::filesystem::path& a, const std::filesystem::path& b) {
+  auto ja = read_json(a), jb = read_json(b);
+  for (auto* j : {&ja, &jb}) j->erase("wall_seconds"), j->erase("argv");
+  EXPECT_EQ(ja, jb) << a << " vs " << b;
+}
+
+TEST(CasSim, EveryResultsFolderRecordsItsScenarioAndARunFromItRepeatsTheRun) {
+  const auto dir = test::temp_dir("cli_provenance");
+  const std::string args = " --steps 12 --seed 3 --strategy lawnmower --set channel.snr_threshold_db=16";
+  auto r = run_command(kSim + " --scenario " + kPaper + args + " --quiet --out " + (dir / "a").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto j = read_json(dir / "a" / "summary.json");
+  EXPECT_EQ(j["argv"].back(), (dir / "a").string());
+  EXPECT_NE(std::find(j["argv"].begin(), j["argv"].end(), "channel.snr_threshold_db=16"), j["argv"].end());
+  EXPECT_TRUE(j["version"].is_string() && !j["version"].get<std::string>().empty());
+  const std::string yaml = test::read_file(dir / "a" / "scenario.yaml");
+  EXPECT_EQ(yaml.substr(0, 12), "name: paper\n");
+  EXPECT_NE(yaml.find("snr_threshold_db: 16"), std::string::npos);
+  EXPECT_NE(yaml.find("strategy: lawnmower"), std::string::npos);
+  EXPECT_EQ(j["scenario_hash"], hex64(fnv1a64(yaml)));
+  // --describe prints the same YAML.
+  r = run_command(kSim + " --scenario " + kPaper + args + " --describe 2>/dev/null");
+  ASSERT_EQ(r.status, 0);
+  EXPECT_EQ(r.output, yaml);
+  r = run_command(kSim + " --scenario " + (dir / "a" / "scenario.yaml").string() + " --quiet --out " +
+                  (dir / "b").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* f : {"metrics.csv", "trajectories.csv", "maps.csv", "field.csv", "scenario.yaml"})
+    EXPECT_EQ(test::read_file(dir / "a" / f), test::read_file(dir / "b" / f)) << f;
+  expect_same_summary(dir / "a" / "summary.json", dir / "b" / "summary.json");
+  std::filesystem::remove_all(dir);
+}
+
+// A Monte Carlo entry with planner keys: its run folder's scenario.yaml holds
+// them, and a single run from it gives the same files.
+TEST(CasSim, AMonteCarloEntryWithPlannerKeysRerunsFromItsScenarioYaml) {
+  const auto dir = test::temp_dir("cli_mc_rerun");
+  auto r = run_command(kSim + " --scenario " + kPaper + " --runs 2 --steps 6 --set channel.snr_threshold_db=18" +
+                       " --strategy comm_aware,horizon:connect_weight=30:steps=2 --quiet --out " + (dir / "mc").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto run = dir / "mc" / "runs" / "horizon:connect_weight=30:steps=2" / "seed-2";
+  const std::string yaml = test::read_file(run / "scenario.yaml");
+  EXPECT_NE(yaml.find("connect_weight: 30"), std::string::npos) << yaml;
+  EXPECT_NE(yaml.find("seed: 2"), std::string::npos);
+  r = run_command(kSim + " --scenario " + (run / "scenario.yaml").string() + " --quiet --out " + (dir / "one").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* f : {"metrics.csv", "trajectories.csv", "scenario.yaml"})
+    EXPECT_EQ(test::read_file(run / f), test::read_file(dir / "one" / f)) << f;
+  expect_same_summary(run / "summary.json", dir / "one" / "summary.json");
+  // montecarlo.json: the command with the override (once dropped), argv, version, hash.
+  const auto mc = read_json(dir / "mc" / "montecarlo.json");
+  EXPECT_NE(mc["command"].get<std::string>().find("--set channel.snr_threshold_db=18"), std::string::npos) << mc;
+  EXPECT_TRUE(mc["argv"].is_array());
+  EXPECT_TRUE(mc["version"].is_string());
+  EXPECT_EQ(mc["scenario_hash"], hex64(fnv1a64(test::read_file(dir / "mc" / "scenario.yaml"))));
+  std::filesystem::remove_all(dir);
+}
+
+TEST(CasSim, ASweepWithABadKeyOrValueFailsBeforeAnyRun) {
+  const auto dir = test::temp_dir("cli_sweep_bad");
+  for (const std::string sweep : {"channel.snr_treshold_db=16,22", "channel.snr_threshold_db=16,x",
+                                   "robots.0.start_m=[1,1],[1]", "seed=1,2"}) {
+    const auto r = run_command(kSim + " --scenario " + kPaper + " --runs 2 --sweep '" + sweep + "' --out " +
+                               (dir / "out").string());
+    EXPECT_EQ(r.status, 2) << sweep << ": " << r.output;
+    EXPECT_NE(r.output.find(sweep.substr(0, sweep.find('='))), std::string::npos) << r.output;
+    EXPECT_FALSE(std::filesystem::exists(dir / "out")) << sweep;
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// Killed (SIGKILL) in the middle of its fourth run, the study started again
+// runs what is missing and ends with the same tables as an uninterrupted one.
+TEST(CasSim, AStudyKilledMidRunResumesToTheSameTables) {
+  const auto dir = test::temp_dir("cli_kill");
+  const std::string study = kSim + " --scenario " + kPaper + " --runs 3 --steps 8 --strategy comm_aware,random" +
+                            " --sweep 'robots.0.start_m=[[1, 1], [2, 2]]' --jobs 2 --quiet --out ";
+  auto r = run_command(study + (dir / "whole").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  r = run_command("CAS_TEST_KILL_IN_RUN=3:4 " + study + (dir / "killed").string());
+  EXPECT_NE(r.status, 0) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(dir / "killed" / "aggregate.csv"));
+  r = run_command(study + (dir / "killed").string() + " 2>&1 | cat");
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* f : {"aggregate.csv", "aggregate.md", "study.json", "scenario.yaml"})
+    EXPECT_EQ(test::read_file(dir / "whole" / f), test::read_file(dir / "killed" / f)) << f;
+  r = run_command("cut -d, -f1-20 " + (dir / "whole" / "runs.csv").string() + " | sed 's/,[^,]*$//'");
+  const std::string whole = r.output;
+  r = run_command("cut -d, -f1-20 " + (dir / "killed" / "runs.csv").string() + " | sed 's/,[^,]*$//'");
+  EXPECT_EQ(whole, r.output);
+  // Another study into that folder is refused, naming the difference.
+  r = run_command(kSim + " --scenario " + kPaper + " --runs 4 --steps 8 --strategy comm_aware,random" +
+                  " --sweep 'robots.0.start_m=[[1, 1], [2, 2]]' --out " + (dir / "killed").string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("runs: 3 there, 4 here"), std::string::npos) << r.output;
+  std::filesystem::remove_all(dir);
+}
+
+TEST(CasSim, MergeRefusesAMissingShard) {
+  const auto dir = test::temp_dir("cli_merge");
+  const std::string study = kSim + " --scenario " + kPaper + " --runs 2 --steps 4 --strategy comm_aware,random --quiet";
+  for (int i = 0; i < 2; ++i) {
+    const auto r = run_command(study + " --shard " + std::to_string(i) + "/2 --out " + (dir / std::to_string(i)).string());
+    ASSERT_EQ(r.status, 0) << r.output;
+  }
+  auto r = run_command(kSim + " merge --out " + (dir / "m").string() + " " + (dir / "0").string());
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.output.find("2 of 4 runs missing"), std::string::npos) << r.output;
+  r = run_command(kSim + " merge --quiet --out " + (dir / "m").string() + " " + (dir / "0").string() + " " +
+                  (dir / "1").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_TRUE(std::filesystem::exists(dir / "m" / "aggregate.csv"));
+  EXPECT_EQ(read_json(dir / "m" / "montecarlo.json")["runs"], 4);
   std::filesystem::remove_all(dir);
 }
 

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "cas/config.hpp"
+#include "cas/run_id.hpp"
 #include "test_util.hpp"
 
 namespace cas {
@@ -214,6 +215,24 @@ TEST(ConfigErrors, MissingFile) {
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/x.yaml"), std::string::npos);
   }
+}
+
+// `name` (a results folder's scenario.yaml carries it) names the scenario
+// instead of the file stem, and stays out of to_yaml() and the run id.
+TEST(Config, TheNameKeyNamesTheScenario) {
+  const Scenario p = test::paper_scenario();
+  const Scenario named = parse_scenario("name: my-study\nseed: 4\n", "text");
+  EXPECT_EQ(named.name, "my-study");
+  EXPECT_EQ(named.seed, 4u);
+  EXPECT_EQ(parse_scenario("seed: 4\n", "text").name, "scenario");
+  EXPECT_EQ(to_yaml(named).find("name"), std::string::npos);
+  EXPECT_EQ(parse_scenario(resolved_yaml(p), "text").name, "paper");
+  EXPECT_EQ(to_yaml(parse_scenario(resolved_yaml(p), "text")), to_yaml(p));
+  Scenario odd = p;
+  odd.name = "null";  // a stem YAML would read as null is quoted
+  EXPECT_EQ(parse_scenario(resolved_yaml(odd), "text").name, "null");
+  for (const char* bad : {"name: [a]\n", "name: a/b\n", "name: ..\n", "name: ~\n"})
+    EXPECT_THROW(parse_scenario(bad, "text"), ConfigError) << bad;
 }
 
 }  // namespace
