@@ -11,6 +11,7 @@ pkgs=(
   libssl-dev openssl
   python3 python3-matplotlib python3-numpy
   iproute2 procps util-linux docker-compose
+  slurm-wlm munge
 )
 missing=()
 for p in "${pkgs[@]}"; do

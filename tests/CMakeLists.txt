@@ -173,3 +173,10 @@ set_tests_properties(docs_links PROPERTIES LABELS docs TIMEOUT 60)
 
 # Studies: sweeps, resume, shards and merge (sim/study.hpp).
 cas_test(test_study)
+
+# A study on a real Slurm (tests/tools/slurm_study.sh): a one-node cluster on
+# localhost started and stopped by the test, the array and merge jobs of
+# scripts/slurm/study.sbatch, the merge compared with one machine (skipped,
+# exit 77, without slurm-wlm and munge).
+add_test(NAME slurm_study COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/slurm_study.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(slurm_study PROPERTIES LABELS slurm SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE)
