@@ -180,3 +180,8 @@ cas_test(test_study)
 # exit 77, without slurm-wlm and munge).
 add_test(NAME slurm_study COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/slurm_study.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(slurm_study PROPERTIES LABELS slurm SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE)
+
+# The Kubernetes recipe of a sharded study (docker/k8s/study-job.yaml): its
+# Jobs checked, and its pods' commands run without Kubernetes.
+add_test(NAME k8s_study_manifest COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/k8s_manifest.py ${PROJECT_BINARY_DIR})
+set_tests_properties(k8s_study_manifest PROPERTIES LABELS deploy SKIP_RETURN_CODE 77 TIMEOUT 120)
