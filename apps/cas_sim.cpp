@@ -177,9 +177,19 @@ void finish_study(const cas::Study& study, const std::vector<cas::RunRecord>& re
   }
 }
 
-// Roughly the seconds of one inner-loop operation of the loader's work
-// estimate (cas::estimate_resources) on this machine's kind.
-constexpr double kSecondsPerOperation = 1.5e-9;
+// A rough time of one run, from the loader's work estimate
+// (cas::estimate_resources, which leaves the planner out): 3.5 ns an operation
+// and, for the horizon planner, 30 times that at its default depth, beam and
+// branching (both measured with scenarios/paper.yaml on this project's 2-core
+// machine: comm_aware 0.089 s a run, horizon 2.7 s).
+double estimated_run_seconds(const cas::Scenario& s) {
+  double seconds = cas::estimate_resources(s).work * 3.5e-9;
+  if (s.planner.strategy == "horizon") {
+    const auto& h = s.planner.horizon;
+    seconds *= 30.0 * (h.steps * h.beam_width * h.branching) / (6.0 * 8 * 12);
+  }
+  return seconds;
+}
 
 int run_study(const cas::Study& study, const cas::Shard& shard, int jobs, const std::string& out_dir, bool quiet,
               const std::vector<std::string>& argv) {
@@ -188,9 +198,12 @@ int run_study(const cas::Study& study, const cas::Shard& shard, int jobs, const 
   const auto todo = cas::missing_tasks(study, out_dir, shard);
   const std::size_t mine = study.shard_tasks(shard).size();
   if (!quiet) {
-    double work = 0;
-    for (const auto t : todo) work += cas::estimate_resources(study.cell_of(t).scenario).work;
-    const double est = work * kSecondsPerOperation / std::max(1, std::min<int>(jobs, static_cast<int>(todo.size())));
+    std::vector<std::size_t> per_cell(study.cells().size(), 0);
+    for (const auto t : todo) ++per_cell[t / static_cast<std::size_t>(study.spec().runs)];
+    double seconds = 0;
+    for (std::size_t c = 0; c < per_cell.size(); ++c)
+      if (per_cell[c]) seconds += per_cell[c] * estimated_run_seconds(study.cells()[c].scenario);
+    const double est = seconds / std::max(1, std::min<int>(jobs, static_cast<int>(todo.size())));
     const std::size_t points = study.cells().size() / study.spec().strategies.size();
     std::string size = fmt::format("{} runs ({} point{} x {} strateg{} x {} seed{})", study.tasks(), points,
                                    points == 1 ? "" : "s", study.spec().strategies.size(),

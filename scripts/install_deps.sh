@@ -9,7 +9,7 @@ pkgs=(
   clang-14 libclang-rt-14-dev
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools default-jre-headless
   libssl-dev openssl
-  python3 python3-matplotlib python3-numpy
+  python3 python3-matplotlib python3-numpy python3-yaml
   iproute2 procps util-linux docker-compose
   slurm-wlm munge
 )

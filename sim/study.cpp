@@ -154,6 +154,7 @@ void Study::resolve() {
       c.strategy = spec_.strategies[v];
       c.label = c.strategy + suffix;
       c.values = values;
+      c.point = p;
       try {
         c.scenario = apply_variant(point, variants[v]);
       } catch (const ConfigError& e) {
@@ -164,6 +165,13 @@ void Study::resolve() {
         throw ConfigError("--sweep/--strategy: two points are both labelled '" + c.label + "'");
       cells_.push_back(std::move(c));
     }
+  }
+  for (const auto& c : cells_) {
+    const std::string y = resolved_yaml(c.scenario);
+    const std::string key = "\nseed: ";  // to_yaml writes the seed first, after the name
+    const std::size_t at = y.find(key), end = at == std::string::npos ? at : y.find('\n', at + key.size());
+    if (end == std::string::npos) throw std::logic_error("resolved_yaml without a seed line");
+    yaml_around_seed_.emplace_back(y.substr(0, at + key.size()), y.substr(end));
   }
   const json def = definition(spec_);
   hash_ = hex64(fnv1a64(def.dump()));
@@ -221,6 +229,11 @@ Scenario Study::scenario_of(std::size_t task) const {
 
 fs::path Study::run_dir(std::size_t task) const {
   return fs::path("runs") / cell_of(task).label / fmt::format("seed-{}", seed_of(task));
+}
+
+std::string Study::run_hash(std::size_t task) const {
+  const auto& [before, after] = yaml_around_seed_[task / static_cast<std::size_t>(spec_.runs)];
+  return hex64(fnv1a64(after, fnv1a64(std::to_string(seed_of(task)), fnv1a64(before))));
 }
 
 std::vector<std::size_t> Study::shard_tasks(const Shard& shard) const {
@@ -322,7 +335,7 @@ void prepare_study_folder(const Study& study, const fs::path& out) {
 std::vector<std::size_t> missing_tasks(const Study& study, const fs::path& out, const Shard& shard) {
   std::vector<std::size_t> todo;
   for (const auto t : study.shard_tasks(shard))
-    if (!read_complete_run(out / study.run_dir(t), scenario_hash(study.scenario_of(t)))) todo.push_back(t);
+    if (!read_complete_run(out / study.run_dir(t), study.run_hash(t))) todo.push_back(t);
   return todo;
 }
 
@@ -376,7 +389,7 @@ std::vector<RunRecord> collect_runs(const Study& study, const std::vector<fs::pa
   std::vector<std::string> duplicated;
   std::vector<std::size_t> per_dir(dirs.size(), 0);
   for (std::size_t t = 0; t < study.tasks(); ++t) {
-    const std::string hash = scenario_hash(study.scenario_of(t));
+    const std::string hash = study.run_hash(t);
     for (std::size_t d = 0; d < dirs.size(); ++d) {
       auto r = read_complete_run(dirs[d] / study.run_dir(t), hash);
       if (!r) continue;

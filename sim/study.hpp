@@ -47,6 +47,7 @@ struct StudyCell {
   std::string strategy;             // the --strategy entry
   std::vector<std::string> values;  // the point: one value per axis
   Scenario scenario;                // resolved, seed = the first seed
+  std::size_t point = 0;            // its point's index (0 without a sweep)
 };
 
 // The shard I of K (`--shard I/K`, 0-based).
@@ -72,6 +73,8 @@ class Study {
   std::uint64_t seed_of(std::size_t task) const;
   Scenario scenario_of(std::size_t task) const;  // the run's scenario (its seed set)
   std::filesystem::path run_dir(std::size_t task) const;  // runs/<label>/seed-<N>, relative
+  // scenario_hash(scenario_of(task)), without writing the YAML again.
+  std::string run_hash(std::size_t task) const;
   // The tasks of a shard, in order.
   std::vector<std::size_t> shard_tasks(const Shard& shard) const;
 
@@ -91,6 +94,8 @@ class Study {
   StudySpec spec_;
   std::vector<StudyCell> cells_;
   std::string hash_, command_;
+  // Per cell, resolved_yaml(cell.scenario) before and after the seed's digits.
+  std::vector<std::pair<std::string, std::string>> yaml_around_seed_;
 };
 
 // What one run records, read back from its summary.json.

@@ -324,5 +324,40 @@ TEST(CasSim, MergeRefusesAMissingShard) {
   std::filesystem::remove_all(dir);
 }
 
+// Progress: on a terminal one line rewritten in place and ended by a newline
+// before the table; redirected, nothing for a short study and a line at most
+// every 10 s for a long one, with the size and estimated time first.
+TEST(CasSim, StudyProgressOnATerminalAndInALog) {
+  const auto dir = test::temp_dir("cli_progress");
+  const std::string study = kSim + " --scenario " + kPaper + " --runs 30 --jobs 2";
+  if (run_command("command -v script").status == 0) {
+    const auto r = run_command("CAS_TOOLS_DIR=/nonexistent script -qfec \"" + study + " --out " +
+                               (dir / "tty").string() + "\" /dev/null");
+    ASSERT_EQ(r.status, 0) << r.output;
+    const auto last = r.output.find("run 30/30 ");
+    ASSERT_NE(last, std::string::npos) << r.output;
+    EXPECT_NE(r.output.rfind("\r\033[K", last), std::string::npos);
+    const std::string line = r.output.substr(last, r.output.find('\n', last) - last);
+    EXPECT_NE(line.find("runs/s  elapsed "), std::string::npos) << line;
+    EXPECT_NE(line.find("ETA 0 s"), std::string::npos) << line;
+    EXPECT_GT(r.output.find("| strategy |"), last);  // the table after the line's newline
+  }
+  auto r = run_command(study + " --out " + (dir / "log").string() + " 2>&1 >/dev/null | grep -c '^run ' || true");
+  EXPECT_EQ(r.output, "0\n");  // a short study: no line
+  r = run_command(study + " --quiet --out " + (dir / "quiet").string() + " | wc -c");
+  EXPECT_EQ(r.output, "0\n");
+  // A long study (4000 runs, about 3 min on 2 cores; killed after 12 s):
+  // its size and estimate first, then one line at 10 s.
+  r = run_command("timeout -s KILL 12 " + kSim + " --scenario " + kPaper + " --runs 4000 --jobs 1 --out " +
+                  (dir / "long").string() + " 2>&1 | cat");
+  EXPECT_NE(r.output.find("study of 4000 runs (1 point x 1 strategy x 4000 seeds): about "), std::string::npos)
+      << r.output;
+  std::size_t lines = 0;
+  for (std::size_t p = 0; (p = r.output.find("\nrun ", p)) != std::string::npos; ++p) ++lines;
+  EXPECT_EQ(lines, 1u) << r.output;
+  EXPECT_NE(r.output.find("/4000 "), std::string::npos) << r.output;
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace cas

@@ -101,6 +101,7 @@ TEST(Study, TwoKeysWithAListValueAreTheCartesianProduct) {
   EXPECT_EQ(s.name, "paper");
   for (std::size_t c = 0; c < st.cells().size(); ++c)  // common random numbers
     for (int i = 0; i < 3; ++i) EXPECT_EQ(st.seed_of(c * 3 + i), 1u + i);
+  for (std::size_t t = 0; t < st.tasks(); ++t) EXPECT_EQ(st.run_hash(t), scenario_hash(st.scenario_of(t))) << t;
   EXPECT_EQ(st.run_dir(23), fs::path("runs/lawnmower@channel.snr_threshold_db=22@robots.0.start_m=[5.5,2]/seed-3"));
   // The same study, written again, has the same hash; any change another.
   EXPECT_EQ(Study(spec).hash(), st.hash());
