@@ -260,10 +260,51 @@ if run tradeoff_two 0 "$py" "$plot_tr" "$tr/a" "$tr/b"; then
   grep -q tradeoff.png "$tmp/tradeoff_two.out" || fail "tradeoff_two: path not printed"
 fi
 grep -v horizon "$tr/b/aggregate.csv" >"$tr/b/x" && mv "$tr/b/x" "$tr/b/aggregate.csv"
-expect_error tradeoff_no_curve "b/aggregate.csv" "$py" "$plot_tr" "$tr/b" --out "$tmp/tr_bad.png"
+# Any set of strategies: without horizon rows the default draws points; a
+# --curve NAME with no rows is an error.
+run tradeoff_points 0 "$py" "$plot_tr" "$tr/b" --out "$tmp/tr_points.png" && check_png "$tmp/tr_points.png"
+expect_error tradeoff_no_curve "b/aggregate.csv" "$py" "$plot_tr" "$tr/b" --curve horizon --out "$tmp/tr_bad.png"
 expect_error tradeoff_missing "nowhere" "$py" "$plot_tr" "$tr/nowhere" --out "$tmp/tr_bad.png"
 echo 'strategy,runs' >"$tr/b/aggregate.csv"
 expect_error tradeoff_bad_aggregate "b/aggregate.csv" "$py" "$plot_tr" "$tr/b" --out "$tmp/tr_bad.png"
+
+# ---------------------------------------------------------------------------
+# One palette: every strategy's colour defined once (tools/strategy_style.py),
+# six distinct colours, no colour literal left in the Monte Carlo figures.
+if (cd "$root/tools" && "$py" - <<'PY'
+import plot_montecarlo as pm, plot_tradeoff as pt, strategy_style as ss
+assert pm.STRATEGY_COLOURS is ss.STRATEGY_COLOURS
+known = ["comm_aware", "sensing_only", "comm_only", "lawnmower", "random", "horizon"]
+assert len({ss.colour(s) for s in known}) == len(known), "two strategies share a colour"
+assert ss.colour("horizon:connect_weight=30") == ss.colour("horizon@channel.xi_db=4") == ss.colour("horizon")
+assert ss.colour("new_planner") == ss.colour("new_planner:k=1")
+PY
+); then pass "one palette"; else fail "one palette"; fi
+for f in plot_montecarlo.py plot_tradeoff.py; do
+  if grep -n "#[0-9A-Fa-f]\{6\}" "$root/tools/$f"; then fail "$f: a colour literal (use strategy_style)"; fi
+done
+
+# A sweep (cas_sim --sweep, if built): its figure, two sweeps overlaid, and a
+# study without a sweep refused in an overlay.
+sim="$build/apps/cas_sim"
+if [ -x "$sim" ] && "$sim" --help 2>/dev/null | grep -- --sweep >/dev/null; then
+  sw="$tmp/sweep"
+  if run sweep_study 0 "$sim" --scenario "$root/scenarios/paper.yaml" --runs 2 --steps 4 --quiet \
+       --strategy comm_aware,lawnmower --sweep channel.snr_threshold_db=16,19,22 --sweep 'robots.0.start_m=[1,1],[3,3]' \
+       --out "$sw/a"; then
+    check_png "$sw/a/sweep.png"
+  fi
+  run sweep_b 0 "$sim" --scenario "$root/scenarios/paper.yaml" --runs 3 --steps 4 --quiet \
+    --strategy comm_aware --sweep channel.snr_threshold_db=16,22 --out "$sw/b" || true
+  if run sweep_overlay 0 "$py" "$plot_mc" "$sw/a" "$sw/b" --out "$tmp/overlay.png"; then check_png "$tmp/overlay.png"; fi
+  if run sweep_x 0 "$py" "$plot_mc" "$sw/a" --x robots.0.start_m --out "$tmp/sweep_x.png"; then check_png "$tmp/sweep_x.png"; fi
+  expect_error sweep_x_bad "channel.xi_db" "$py" "$plot_mc" "$sw/a" --x channel.xi_db --out "$tmp/bad.png"
+  "$sim" --scenario "$root/scenarios/paper.yaml" --runs 2 --steps 4 --quiet --out "$sw/plain" >/dev/null 2>&1
+  expect_error sweep_overlay_plain "plain/aggregate.csv" "$py" "$plot_mc" "$sw/a" "$sw/plain" --out "$tmp/bad.png"
+  if run tradeoff_sweep 0 "$py" "$plot_tr" "$sw/a" --curve comm_aware --out "$tmp/tr_sweep.png"; then
+    check_png "$tmp/tr_sweep.png"
+  fi
+fi
 
 # ---------------------------------------------------------------------------
 # A short real run, if the simulator is built and can dump the objective.
