@@ -74,11 +74,12 @@ std::vector<std::string> process_argv() {
   return out;
 }
 
-void ResultsWriter::write_scenario(const Scenario& s, std::vector<std::string> argv) {
+void ResultsWriter::write_scenario(const Scenario& s, std::vector<std::string> argv, Durability durability) {
   argv_ = argv.empty() ? process_argv() : std::move(argv);
-  scenario_hash_ = scenario_hash(s);
+  const std::string yaml = resolved_yaml(s);  // once: scenario_hash(s) is its hash
+  scenario_hash_ = hex64(fnv1a64(yaml));
   provenance_ = true;
-  write_file_atomically(dir_ / "scenario.yaml", resolved_yaml(s));
+  write_file_atomically(dir_ / "scenario.yaml", yaml, durability);
 }
 
 void ResultsWriter::write_summary(const Scenario& s, const BaseStation& bs, double wall_seconds,

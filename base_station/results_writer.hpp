@@ -37,8 +37,10 @@ class ResultsWriter {
   // write_summary() record the provenance: `argv` (the command line; by
   // default this process's, from /proc/self/cmdline), `version` (cas::version())
   // and `scenario_hash` (cas::scenario_hash(s)). Throws std::runtime_error if
-  // the file cannot be written.
-  void write_scenario(const Scenario& s, std::vector<std::string> argv = {});
+  // the file cannot be written. `durability`: see cas/atomic_file.hpp (a
+  // study's runs use kProcessCrash: their completeness check hashes the file).
+  void write_scenario(const Scenario& s, std::vector<std::string> argv = {},
+                      Durability durability = Durability::kPowerLoss);
   // Writes summary.json; `extra` is merged into the object (JSON text).
   void write_summary(const Scenario& s, const BaseStation& bs, double wall_seconds, const std::string& extra_json = "{}");
   // Writes maps.csv: x_m,y_m,truth,fused,error_bound per cell (atomically).

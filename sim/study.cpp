@@ -291,6 +291,9 @@ std::optional<RunRecord> read_complete_run(const fs::path& dir, const std::strin
   if (!fs::is_regular_file(dir / "summary.json", ec) || !fs::is_regular_file(dir / "metrics.csv", ec) ||
       !fs::is_regular_file(dir / "trajectories.csv", ec))
     return std::nullopt;
+  // scenario.yaml is written without fsync (Durability::kProcessCrash): a
+  // power loss may have lost it, which its hash tells.
+  if (hex64(fnv1a64(read_text(dir / "scenario.yaml"))) != scenario_hash) return std::nullopt;
   json j;
   try {
     j = json::parse(read_text(dir / "summary.json"));
@@ -354,10 +357,10 @@ StudyOutcome run_study(const Study& study, const fs::path& out, const StudyOptio
       if (i >= todo.size()) return;
       try {
         const Scenario s = study.scenario_of(todo[i]);
-        const auto t0 = std::chrono::steady_clock::now();
-        Simulation sim(s);
         ResultsWriter w(out / study.run_dir(todo[i]), false);
-        w.write_scenario(s, options.argv);
+        w.write_scenario(s, options.argv, Durability::kProcessCrash);  // checked by read_complete_run
+        const auto t0 = std::chrono::steady_clock::now();  // the run's own time (wall_seconds) from here
+        Simulation sim(s);
         for (int k = 1; k <= s.steps; ++k) {
           w.write_step(sim.step(), sim.base_station().last_rows());
           if (options.step_hook) options.step_hook(i, k);

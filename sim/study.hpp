@@ -107,7 +107,8 @@ struct RunRecord {
 };
 
 // A run folder is complete when summary.json (written last) records
-// `scenario_hash` and metrics.csv and trajectories.csv are there.
+// `scenario_hash`, scenario.yaml has that hash, and metrics.csv and
+// trajectories.csv are there.
 std::optional<RunRecord> read_complete_run(const std::filesystem::path& dir, const std::string& scenario_hash);
 
 // Prepares `out` for the study: writes study.json and scenario.yaml, or, when

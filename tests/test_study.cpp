@@ -141,15 +141,18 @@ TEST(Study, ResumesOnlyWhatIsMissingAndRefusesAnotherStudy) {
   const std::string runs_csv = test::read_file(dir / "runs.csv");
   const std::string aggregate = test::read_file(dir / "aggregate.csv");
   EXPECT_EQ(run_study(st, dir, o).ran, 0u);
-  // A run with a torn summary, and one of another scenario, run again.
+  // A run with a torn summary, one of another scenario and one whose
+  // scenario.yaml is torn run again.
   fs::remove(dir / st.run_dir(1) / "summary.json");
   std::string other = test::read_file(dir / st.run_dir(4) / "summary.json");
   other.replace(other.find(scenario_hash(st.scenario_of(4))), 16, "0123456789abcdef");
   std::ofstream(dir / st.run_dir(4) / "summary.json", std::ios::binary) << other;
-  EXPECT_EQ(missing_tasks(st, dir, {}), (std::vector<std::size_t>{1, 4}));
+  // A run's scenario.yaml (written without fsync) lost to a power failure.
+  std::ofstream(dir / st.run_dir(5) / "scenario.yaml", std::ios::binary | std::ios::trunc) << "name: pap";
+  EXPECT_EQ(missing_tasks(st, dir, {}), (std::vector<std::size_t>{1, 4, 5}));
   const StudyOutcome again = run_study(st, dir, o);
-  EXPECT_EQ(again.ran, 2u);
-  EXPECT_EQ(again.skipped, 4u);
+  EXPECT_EQ(again.ran, 3u);
+  EXPECT_EQ(again.skipped, 3u);
   write_study_tables(st, collect_runs(st, {dir}), dir);
   EXPECT_EQ(test::read_file(dir / "aggregate.csv"), aggregate);
   EXPECT_EQ(without_last_column(test::read_file(dir / "runs.csv")), without_last_column(runs_csv));

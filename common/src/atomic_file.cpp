@@ -25,7 +25,8 @@ struct Fd {
 
 }  // namespace
 
-void write_file_atomically(const std::filesystem::path& path, std::string_view text) {
+void write_file_atomically(const std::filesystem::path& path, std::string_view text, Durability durability) {
+  const bool sync = durability == Durability::kPowerLoss;
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec)) fail("cannot write", path, EISDIR);
   const std::filesystem::path dir = path.has_parent_path() ? path.parent_path() : std::filesystem::path(".");
@@ -46,7 +47,7 @@ void write_file_atomically(const std::filesystem::path& path, std::string_view t
       }
       done += static_cast<std::size_t>(n);
     }
-    if (::fsync(f.fd) != 0) {
+    if (sync && ::fsync(f.fd) != 0) {
       const int err = errno;
       std::filesystem::remove(tmp, ec);
       fail("cannot sync", tmp, err);
@@ -57,6 +58,7 @@ void write_file_atomically(const std::filesystem::path& path, std::string_view t
     std::filesystem::remove(tmp, ec);
     fail("cannot rename onto", path, err);
   }
+  if (!sync) return;
   Fd d;
   d.fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
   if (d.fd >= 0) ::fsync(d.fd);  // best effort: some file systems refuse a folder fsync

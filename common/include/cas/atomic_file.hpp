@@ -10,9 +10,18 @@
 
 namespace cas {
 
+// What a write survives. kPowerLoss: the file and the rename are synced (two
+// fsyncs, about 8 ms on this project's VM disk). kProcessCrash: the same
+// temporary file and rename, no fsync: a killed process (SIGKILL) never leaves
+// it half-written, since the kernel keeps what was written, but a power loss
+// may lose it; only for a file whose loss a reader detects (a study's run
+// scenario.yaml, checked against the scenario_hash of the fsync'd summary.json).
+enum class Durability { kPowerLoss, kProcessCrash };
+
 // Writes `text` to `path` atomically. On failure the target is untouched, the
 // temporary file is removed, and std::runtime_error names the path and the
 // reason (a target that is a folder is refused before anything is written).
-void write_file_atomically(const std::filesystem::path& path, std::string_view text);
+void write_file_atomically(const std::filesystem::path& path, std::string_view text,
+                           Durability durability = Durability::kPowerLoss);
 
 }  // namespace cas
