@@ -65,7 +65,8 @@ Scenario apply_variant(const Scenario& s, const StrategyVariant& v);
 
 // Runs `runs` seeds (s.seed, s.seed + 1, ...) of every strategy (a variant) with `jobs`
 // threads; run (strategy, seed) writes into out/runs/<strategy>/seed-<seed>/.
-// Results do not depend on `jobs`. `progress(done, total)` is called from the
+// `out` becomes a study folder (study.hpp): runs it already holds complete
+// are not run again. Results do not depend on `jobs`. `progress(done, total)` is called from the
 // worker threads (serialised). Throws on the first failed run, after the
 // others finished.
 std::vector<RunSummary> run_batch(const Scenario& s, const std::vector<std::string>& strategies, int runs, int jobs,

@@ -327,6 +327,7 @@ void prepare_study_folder(const Study& study, const fs::path& out) {
     if (!diff.empty())
       throw ConfigError("--out " + out.string() + " holds another study (" + diff +
                         "): give another --out, or remove the folder to start again");
+    if (!fs::exists(out / "scenario.yaml", ec)) write_file_atomically(out / "scenario.yaml", resolved_yaml(study.spec().base));
     return;
   }
   fs::create_directories(out, ec);

@@ -185,3 +185,16 @@ set_tests_properties(slurm_study PROPERTIES LABELS slurm SKIP_RETURN_CODE 77 TIM
 # Jobs checked, and its pods' commands run without Kubernetes.
 add_test(NAME k8s_study_manifest COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/k8s_manifest.py ${PROJECT_BINARY_DIR})
 set_tests_properties(k8s_study_manifest PROPERTIES LABELS deploy SKIP_RETURN_CODE 77 TIMEOUT 120)
+
+# A study killed from outside (kill -9) at several moments and started again
+# ends with the tables of an uninterrupted one (tests/tools/study_kill.sh).
+add_test(NAME study_kill COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/study_kill.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(study_kill PROPERTIES LABELS study TIMEOUT 120)
+
+# A distributed run repeated by cas_sim from the base station's scenario.yaml
+# (tests/tools/distributed_rerun.sh; skipped, 77, while the base station does
+# not write it).
+if(CAS_BUILD_DDS)
+  add_test(NAME distributed_rerun COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/distributed_rerun.sh ${PROJECT_BINARY_DIR})
+  set_tests_properties(distributed_rerun PROPERTIES LABELS "dds;e2e;study" SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE)
+endif()
