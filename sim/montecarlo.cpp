@@ -2,12 +2,8 @@
 
 #include <fmt/format.h>
 
-#include <atomic>
-#include <chrono>
+#include <algorithm>
 #include <cmath>
-#include <exception>
-#include <mutex>
-#include <thread>
 
 #include "study.hpp"
 

@@ -8,7 +8,6 @@
 #include <cstdlib>
 #include <exception>
 #include <fstream>
-#include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -154,7 +153,6 @@ void Study::resolve() {
       c.strategy = spec_.strategies[v];
       c.label = c.strategy + suffix;
       c.values = values;
-      c.point = p;
       try {
         c.scenario = apply_variant(point, variants[v]);
       } catch (const ConfigError& e) {

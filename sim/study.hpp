@@ -47,7 +47,6 @@ struct StudyCell {
   std::string strategy;             // the --strategy entry
   std::vector<std::string> values;  // the point: one value per axis
   Scenario scenario;                // resolved, seed = the first seed
-  std::size_t point = 0;            // its point's index (0 without a sweep)
 };
 
 // The shard I of K (`--shard I/K`, 0-based).
