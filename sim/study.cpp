@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <exception>
 #include <fstream>
@@ -342,6 +343,11 @@ std::vector<std::size_t> missing_tasks(const Study& study, const fs::path& out, 
 }
 
 StudyOutcome run_study(const Study& study, const fs::path& out, const StudyOptions& options) {
+  if (options.shard.count > 1) {  // which shard the folder holds, for merge's messages
+    fs::create_directories(out / "shards");
+    write_file_atomically(out / "shards" / fmt::format("{}-of-{}", options.shard.index, options.shard.count), "",
+                          Durability::kProcessCrash);
+  }
   const std::vector<std::size_t> todo = missing_tasks(study, out, options.shard);
   StudyOutcome outcome;
   outcome.ran = todo.size();
@@ -424,8 +430,27 @@ std::vector<RunRecord> collect_runs(const Study& study, const std::vector<fs::pa
     std::string empty;
     for (std::size_t d = 0; d < dirs.size(); ++d)
       if (per_dir[d] == 0) empty += (empty.empty() ? "" : ", ") + dirs[d].string();
-    throw ConfigError(fmt::format("{} of {} runs missing (not in any folder given, or not complete): {}{}",
-                                  missing.size(), study.tasks(), listing(missing),
+    // The shards the folders say they ran (shards/<I>-of-<K>), to name the
+    // missing ones.
+    std::set<std::pair<int, int>> given;
+    std::error_code ec;
+    for (const auto& d : dirs)
+      for (fs::directory_iterator it(d / "shards", ec), end; !ec && it != end; it.increment(ec)) {
+        int i = 0, k = 0;
+        if (std::sscanf(it->path().filename().c_str(), "%d-of-%d", &i, &k) == 2) given.insert({i, k});
+      }
+    std::string shards;
+    if (!given.empty() && std::all_of(given.begin(), given.end(), [&](auto& g) { return g.second == given.begin()->second; })) {
+      const int k = given.begin()->second;
+      std::set<int> short_of;
+      for (std::size_t t = 0; t < study.tasks(); ++t)
+        if (!found[t]) short_of.insert(static_cast<int>(t % static_cast<std::size_t>(k)));
+      for (const int i : short_of)
+        shards += fmt::format("{}shard {}/{} {}", shards.empty() ? "; " : ", ", i, k,
+                              given.count({i, k}) ? "incomplete (run it again: it resumes)" : "not given");
+    }
+    throw ConfigError(fmt::format("{} of {} runs missing (not in any folder given, or not complete): {}{}{}",
+                                  missing.size(), study.tasks(), listing(missing), shards,
                                   empty.empty() ? "" : "; no complete run in " + empty));
   }
   std::vector<RunRecord> out;

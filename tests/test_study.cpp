@@ -216,6 +216,11 @@ TEST(Study, ShardsMergeIntoTheTablesOfOneMachineAndAMissingOrDuplicatedShardIsRe
   // Shard 1 missing: its 4 runs (tasks 1, 4, 7, 10) are named.
   refused({shards[0], shards[2]}, "4 of 12 runs missing");
   refused({shards[0], shards[2]}, st.run_dir(1).string());
+  refused({shards[0], shards[2]}, "shard 1/3 not given");
+  fs::remove_all(shards[2] / st.run_dir(2));  // a shard cut short
+  refused({shards[0], shards[1], shards[2]}, "shard 2/3 incomplete (run it again: it resumes)");
+  o.shard = {2, 3};
+  EXPECT_EQ(run_study(st, shards[2], o).ran, 1u);
   // Shard 1 given twice, or a shard with the whole study.
   refused({shards[0], shards[1], shards[2], shards[1]}, "4 runs found twice: " + st.run_dir(1).string());
   refused({shards[0], shards[1], shards[2], dir / "whole"}, "12 runs found twice");
