@@ -305,6 +305,7 @@ int main(int argc, char** argv) {
   if (argc > 1 && std::string(argv[1]) == "merge") return merge_main(argc - 1, argv + 1, all_argv);
 
   CLI::App app{"cas_sim: single-process simulator of communication-aware surveillance"};
+  app.footer("The shards of a study (--shard) are joined by: cas_sim merge --out DIR SHARD_DIR... (see cas_sim merge --help)");
   std::string scenario_path, out_dir, strategy, dump_spec, seed, shard_spec;
   std::optional<int> steps;
   std::vector<std::string> sets, sweeps;
