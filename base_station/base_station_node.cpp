@@ -154,6 +154,7 @@ int run(const cas_dds::NodeOptions& opt, const std::string& out_dir, double step
 
   cas::ResultsWriter writer = restored ? cas::ResultsWriter(out_dir, /*flush_each_step=*/true, node.files)
                                        : cas::ResultsWriter(out_dir, /*flush_each_step=*/true);
+  writer.write_scenario(s);  // provenance: cas_sim --scenario DIR/scenario.yaml repeats the run
   const auto run_start = Clock::now();
   auto elapsed_s = [&] { return std::chrono::duration<double>(Clock::now() - t0).count(); };
   auto extra_json = [&](nlohmann::json extra) {

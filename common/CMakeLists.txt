@@ -31,3 +31,16 @@ target_link_libraries(cas_common
   PRIVATE yaml-cpp PkgConfig::FFTW3 fmt::fmt nlohmann_json::nlohmann_json)
 set_target_properties(cas_common PROPERTIES EXPORT_NAME core)
 add_library(cas::core ALIAS cas_common)
+
+# cas::version() (cas/version.hpp): `git describe` at every build, in a library
+# of its own so that a new version rebuilds one file and relinks the programs.
+set(CAS_VERSION_CPP ${CMAKE_CURRENT_BINARY_DIR}/generated/cas_version.cpp)
+set(CAS_VERSION_CMD ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DOUT=${CAS_VERSION_CPP}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/version.cmake)
+execute_process(COMMAND ${CAS_VERSION_CMD})
+add_custom_target(cas_version_gen COMMAND ${CAS_VERSION_CMD} BYPRODUCTS ${CAS_VERSION_CPP} VERBATIM)
+add_library(cas_version STATIC ${CAS_VERSION_CPP})
+target_include_directories(cas_version PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+set_target_properties(cas_version PROPERTIES EXPORT_NAME version)
+add_dependencies(cas_version cas_version_gen)

@@ -113,13 +113,14 @@ done
 
 common=(--scenario "$scenario" "${sets[@]}")
 [ -n "$seed" ] && common+=(--seed "$seed")
-# One JSON line: name, seed, robots, default output folder (validates the
-# scenario and the flags too). cas_sim's messages name the flag the user
-# typed (--seed, --strategy, --set KEY); they are shown as this script's own.
+# One JSON line (--describe-json): name, seed, robots, default output folder
+# (validates the scenario and the flags too). cas_sim's messages name the
+# flag the user typed (--seed, --strategy, --set KEY); they are shown as this
+# script's own.
 describe=("$build/apps/cas_sim" "${common[@]}")
 [ -z "$strategy" ] || describe+=(--strategy "$strategy")
 desc_err=$(mktemp "${TMPDIR:-/tmp}/cas_describe_XXXXXX")
-desc=$("${describe[@]}" --describe 2>"$desc_err")
+desc=$("${describe[@]}" --describe-json 2>"$desc_err")
 desc_rc=$?
 sed -E 's/^\[[0-9:.]+\] \[cas_sim\] [a-z]+: //; s/^/run_local.sh: /' "$desc_err" >&2
 rm -f "$desc_err"

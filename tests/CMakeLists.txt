@@ -211,3 +211,31 @@ set_tests_properties(docs_links PROPERTIES LABELS docs TIMEOUT 60)
 
 # The planner hook of the Python module (robot_agent/callback_planner.hpp).
 cas_test(test_callback_planner)
+
+# Studies: sweeps, resume, shards and merge (sim/study.hpp).
+cas_test(test_study)
+
+# A study on a real Slurm (tests/tools/slurm_study.sh): a one-node cluster on
+# localhost started and stopped by the test, the array and merge jobs of
+# scripts/slurm/study.sbatch, the merge compared with one machine (skipped,
+# exit 77, without slurm-wlm and munge).
+add_test(NAME slurm_study COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/slurm_study.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(slurm_study PROPERTIES LABELS slurm SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE)
+
+# The Kubernetes recipe of a sharded study (docker/k8s/study-job.yaml): its
+# Jobs checked, and its pods' commands run without Kubernetes.
+add_test(NAME k8s_study_manifest COMMAND python3 ${CMAKE_CURRENT_SOURCE_DIR}/tools/k8s_manifest.py ${PROJECT_BINARY_DIR})
+set_tests_properties(k8s_study_manifest PROPERTIES LABELS deploy SKIP_RETURN_CODE 77 TIMEOUT 120)
+
+# A study killed from outside (kill -9) at several moments and started again
+# ends with the tables of an uninterrupted one (tests/tools/study_kill.sh).
+add_test(NAME study_kill COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/study_kill.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(study_kill PROPERTIES LABELS study TIMEOUT 120)
+
+# A distributed run repeated by cas_sim from the base station's scenario.yaml
+# (tests/tools/distributed_rerun.sh; skipped, 77, while the base station does
+# not write it).
+if(CAS_BUILD_DDS)
+  add_test(NAME distributed_rerun COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/distributed_rerun.sh ${PROJECT_BINARY_DIR})
+  set_tests_properties(distributed_rerun PROPERTIES LABELS "dds;e2e;study" SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE)
+endif()
