@@ -78,7 +78,7 @@ finish() {  # finish DOMAIN NODE...: the run ends well, results identical, nothi
   python3 - "$work/sim/summary.json" "$out/summary.json" "$@" <<'PY' || fail "summary.json differs from cas_sim's or the restarts record is wrong"
 import json, sys
 sim, dds, nodes = json.load(open(sys.argv[1])), json.load(open(sys.argv[2])), sys.argv[3:]
-wall = {"wall_seconds", "discovery_seconds", "steps_per_second", "step_seconds_median", "domain", "run_id",
+wall = {"wall_seconds", "argv", "discovery_seconds", "steps_per_second", "step_seconds_median", "domain", "run_id",
         "restarts", "checkpoints", "decode_failures"}
 if dds.get("decode_failures", 0) != 0:
     print("decode failures:", dds["decode_failures"], file=sys.stderr)
