@@ -90,7 +90,9 @@ class Progress {
     if (!enabled_) return;
     const auto now = Clock::now();
     if (tty_) {
-      if (now - start_ < std::chrono::seconds(1) || (!force && shown_ && now - last_ < std::chrono::milliseconds(200)))
+      // Nothing in the first second, then at most five times a second; the
+      // last update (force) always, so that a study ends with its line.
+      if (!force && (now - start_ < std::chrono::seconds(1) || (shown_ && now - last_ < std::chrono::milliseconds(200))))
         return;
       std::fprintf(stderr, "\r\033[K%s", line.c_str());
       shown_ = true;

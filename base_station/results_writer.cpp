@@ -86,7 +86,15 @@ void ResultsWriter::write_summary(const Scenario& s, const BaseStation& bs, doub
                                   const std::string& extra_json) {
   metrics_.flush();
   traj_.flush();
-  write_file_atomically(dir_ / "summary.json", summary_json(s, bs, last_, wall_seconds, extra_json));
+  std::string extra = extra_json;
+  if (provenance_) {  // what ran (write_scenario)
+    nlohmann::json e = nlohmann::json::parse(extra_json);
+    e["argv"] = argv_;
+    e["version"] = version();
+    e["scenario_hash"] = scenario_hash_;
+    extra = e.dump();
+  }
+  write_file_atomically(dir_ / "summary.json", summary_json(s, bs, last_, wall_seconds, extra));
 }
 
 std::string summary_json(const Scenario& s, const BaseStation& bs, const StepStatus& last, double wall_seconds,
@@ -135,11 +143,6 @@ std::string summary_json(const Scenario& s, const BaseStation& bs, const StepSta
   j["cell_m"] = s.workspace.cell_m;
   j["d_max_m"] = s.motion.d_max_m;
   j["wall_seconds"] = wall_seconds;
-  if (provenance_) {
-    j["argv"] = argv_;
-    j["version"] = version();
-    j["scenario_hash"] = scenario_hash_;
-  }
   j.update(json::parse(extra_json));
   return j.dump(2) + "\n";
 }

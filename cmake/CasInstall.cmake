@@ -18,7 +18,7 @@ set(CAS_INSTALL_CMAKEDIR "${CMAKE_INSTALL_LIBDIR}/cmake/cas" CACHE STRING
 set(CAS_INSTALL_DATADIR "${CMAKE_INSTALL_DATADIR}/cas")
 
 # --- libraries and headers --------------------------------------------------------
-set(cas_libraries cas_common cas_robot cas_emulator cas_base cas_simulation)
+set(cas_libraries cas_common cas_version cas_robot cas_emulator cas_base cas_simulation)
 if(CAS_BUILD_DDS)
   list(APPEND cas_libraries cas_lockstep cas_idl cas_dds)
 endif()

@@ -3,7 +3,7 @@
 # so that PYTHONPATH=build/python imports it, and installed into the
 # interpreter's site-packages by `cmake --install`.
 pybind11_add_module(_cas MODULE NO_EXTRAS src/module.cpp src/channel.cpp)
-target_link_libraries(_cas PRIVATE cas_simulation cas_common)
+target_link_libraries(_cas PRIVATE cas_simulation cas_common cas_version nlohmann_json::nlohmann_json)
 set_target_properties(_cas PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/cas)
 
 set(CAS_PYTHON_FILES cas/__init__.py cas/_scenario.py cas/_run.py cas/_study.py cas/channel.py cas/_cas.pyi

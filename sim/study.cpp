@@ -201,7 +201,8 @@ Study Study::from_manifest(const std::string& json_text, const std::string& orig
       throw ConfigError(origin + ": not a study manifest of format " + std::to_string(kManifestFormat));
     StudySpec spec;
     spec.limits = ResourceLimits::large();  // it ran: do not refuse it now
-    spec.base = parse_scenario(j.at("scenario_yaml").get<std::string>(), origin + " (scenario_yaml)", {}, spec.limits);
+    spec.base = parse_scenario(j.at("scenario_yaml").get<std::string>(), origin + " (scenario_yaml)",
+                               std::vector<std::string>{}, spec.limits);
     spec.strategies = j.at("strategies").get<std::vector<std::string>>();
     for (const auto& a : j.at("sweep")) spec.axes.push_back({a.at("key").get<std::string>(), a.at("values").get<std::vector<std::string>>()});
     spec.runs = j.at("runs").get<int>();

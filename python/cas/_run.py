@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-from typing import Any, Callable, Dict, List, Optional, Union
+from typing import Tuple, Any, Callable, Dict, List, Optional, Union
 
 import numpy as np
 import pandas as pd
@@ -15,19 +15,20 @@ from ._scenario import Scenario
 PlannerFn = Callable[[_cas.PlannerView], int]
 
 
-def run_overrides(seed: Optional[int], strategy: Optional[str], steps: Optional[int]) -> List[str]:
-    """The overrides cas_sim adds for --seed, --steps and --strategy, in its order."""
-    out: List[str] = []
+def run_overrides(seed: Optional[int], strategy: Optional[str], steps: Optional[int]) -> List[Tuple[str, str]]:
+    """The overrides cas_sim adds for --seed, --steps and --strategy, in its order, each with the
+    flag its messages name."""
+    out: List[Tuple[str, str]] = []
     if seed is not None:
         if isinstance(seed, bool) or int(seed) != seed or seed < 0:
             raise ValueError(f"seed {seed!r}: expected an integer in 0..18446744073709551615")
-        out.append(f"seed={int(seed)}")
+        out.append((f"seed={int(seed)}", f"--seed {int(seed)}"))
     if steps is not None:
-        out.append(f"steps={int(steps)}")
+        out.append((f"steps={int(steps)}", f"--steps {int(steps)}"))
     if strategy is not None:
         if "," in strategy:
             raise ValueError(f"strategy {strategy!r}: one strategy per run (cas.study runs a list)")
-        out.extend(_cas.variant_overrides(strategy))
+        out.extend((o, f"--strategy {strategy}") for o in _cas.variant_overrides(strategy))
     return out
 
 

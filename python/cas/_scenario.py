@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from typing import Any, List, Optional, Sequence
+from typing import Any, List, Optional, Sequence, Tuple, Union
 
 from . import _cas
 
@@ -89,7 +89,7 @@ class Scenario:
         c._overrides = list(self._overrides)
         return c
 
-    def with_overrides(self, overrides: Sequence[str]) -> _cas.Scenario:
+    def with_overrides(self, overrides: Sequence[Union[str, Tuple[str, str]]]) -> _cas.Scenario:
         """The resolved C++ scenario with more ``KEY=VALUE`` overrides (self unchanged)."""
         return self._resolve(self._overrides + list(overrides))
 

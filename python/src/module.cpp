@@ -22,12 +22,16 @@
 #include <thread>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "callback_planner.hpp"
 #include "cas/config.hpp"
 #include "cas/grid.hpp"
 #include "cas/atomic_file.hpp"
 #include "cas/detection.hpp"
 #include "cas/channel.hpp"
+#include "cas/run_id.hpp"
+#include "cas/version.hpp"
 #include "montecarlo.hpp"
 #include "results_writer.hpp"
 #include "simulation.hpp"
@@ -351,12 +355,28 @@ py::dict trajectory_columns(const RunState& st) {
   return d;
 }
 
+// Python overrides: "KEY=VALUE", or ("KEY=VALUE", FLAG).
+std::vector<cas::Override> overrides_of(const std::vector<py::object>& items) {
+  std::vector<cas::Override> out;
+  for (const auto& o : items) {
+    if (py::isinstance<py::str>(o))
+      out.push_back({o.cast<std::string>(), ""});
+    else
+      out.push_back({o.cast<py::tuple>()[0].cast<std::string>(), o.cast<py::tuple>()[1].cast<std::string>()});
+  }
+  return out;
+}
+
 std::string summary_text(const RunState& st) {
   idle(st);
   cas::StepStatus last = st.steps.empty() ? cas::StepStatus{} : st.steps.back();
   cas::Scenario s = st.scenario;
   if (!st.planner_label.empty()) s.planner.strategy = st.planner_label;
-  return cas::summary_json(s, st.sim->base_station(), last, st.wall_seconds);
+  // The provenance cas_sim records (ResultsWriter::write_scenario): this
+  // process's command line, the version and the resolved scenario's hash.
+  const nlohmann::json provenance{
+      {"argv", cas::process_argv()}, {"version", cas::version()}, {"scenario_hash", cas::scenario_hash(s)}};
+  return cas::summary_json(s, st.sim->base_station(), last, st.wall_seconds, provenance.dump());
 }
 
 // The files cas_sim writes, by its writer.
@@ -373,6 +393,7 @@ void save_run(const RunState& st, const std::string& dir, std::optional<bool> ma
   }
   cas::Scenario s = st.scenario;
   if (!st.planner_label.empty()) s.planner.strategy = st.planner_label;
+  if (st.planner_label.empty()) w.write_scenario(s);  // a Python planner is not in a scenario file
   w.write_summary(s, st.sim->base_station(), st.wall_seconds);
 }
 
@@ -563,19 +584,24 @@ PYBIND11_MODULE(_cas, m) {
       .def_property_readonly("robot_count", [](const cas::Scenario& s) { return s.robots.size(); })
       .def("to_yaml", [](const cas::Scenario& s) { return cas::to_yaml(s); })
       .def("to_dict", &scenario_dict);
+  // Each override is "KEY=VALUE" (named --set KEY in messages) or a pair
+  // ("KEY=VALUE", FLAG): the flag a message names, as cas_sim's --seed,
+  // --steps and --strategy are named.
   m.def(
       "load_scenario",
-      [](const std::string& path, const std::vector<std::string>& overrides, bool allow_large) {
+      [](const std::string& path, const std::vector<py::object>& overrides, bool allow_large) {
+        const auto ov = overrides_of(overrides);
         py::gil_scoped_release release;
-        return cas::load_scenario(path, overrides, limits_of(allow_large));
+        return cas::load_scenario(path, ov, limits_of(allow_large));
       },
       py::arg("path"), py::arg("overrides"), py::arg("allow_large") = false);
   m.def(
       "parse_scenario",
-      [](const std::string& text, const std::string& origin, const std::vector<std::string>& overrides,
+      [](const std::string& text, const std::string& origin, const std::vector<py::object>& overrides,
          bool allow_large) {
+        const auto ov = overrides_of(overrides);
         py::gil_scoped_release release;
-        return cas::parse_scenario(text, origin, overrides, limits_of(allow_large));
+        return cas::parse_scenario(text, origin, ov, limits_of(allow_large));
       },
       py::arg("text"), py::arg("origin"), py::arg("overrides"), py::arg("allow_large") = false);
   m.def(

@@ -50,6 +50,7 @@ def read_csv(path: Path) -> pd.DataFrame:
 def read_summary(path: Path) -> dict:
     s = json.loads(Path(path).read_text())
     s.pop("wall_seconds")
+    s.pop("argv", None)  # the command line: cas_sim's, or this Python process's
     return s
 
 

@@ -33,6 +33,7 @@ def test_tables_equal_cas_sim(scenario, strategy, reference, runs):
     assert_same_table(r.trajectories, read_csv(ref / "trajectories.csv"))
     summary = r.summary
     assert summary.pop("wall_seconds") > 0
+    assert summary.pop("argv")  # this process's command line; the rest is cas_sim's
     assert summary == read_summary(ref / "summary.json")
 
 

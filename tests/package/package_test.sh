@@ -74,9 +74,9 @@ mkdir "$tmp/run"
 cd "$tmp/run"
 clean_env=(env -u FASTRTPS_DEFAULT_PROFILES_FILE -u CAS_TOOLS_DIR -u CAS_DOMAIN)
 scenario=$prefix/share/cas/scenarios/paper.yaml
-"${clean_env[@]}" "$prefix/bin/cas_sim" --scenario "$scenario" --describe >describe.json || fail "cas_sim --describe failed"
+"${clean_env[@]}" "$prefix/bin/cas_sim" --scenario "$scenario" --describe-json >describe.json || fail "cas_sim --describe-json failed"
 python3 -c "import json,sys; d=json.load(open(sys.argv[1])); assert d['name']=='paper', d['name']" describe.json ||
-  fail "cas_sim --describe: not the paper scenario"
+  fail "cas_sim --describe-json: not the paper scenario"
 "${clean_env[@]}" "$prefix/bin/cas_sim" --scenario "$scenario" --steps 30 --seed 4 --out installed --quiet || fail "installed cas_sim failed"
 "$build/apps/cas_sim" --scenario "$src/scenarios/paper.yaml" --steps 30 --seed 4 --out built --quiet || fail "cas_sim failed"
 for f in metrics.csv trajectories.csv; do cmp installed/$f built/$f || fail "$f: installed and built cas_sim differ"; done

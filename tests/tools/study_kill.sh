@@ -14,14 +14,19 @@ cleanup() { [ -n "$pid" ] && kill -9 "$pid" 2>/dev/null; rm -rf "$tmp"; }
 trap cleanup EXIT
 fail() { echo "study_kill: FAIL: $*" >&2; exit 1; }
 export CAS_TOOLS_DIR=/nonexistent
-study=(--scenario "$here/scenarios/paper.yaml" --runs 6 --steps 40 --strategy comm_aware,lawnmower
+study=(--scenario "$here/scenarios/paper.yaml" --runs 10 --steps 60 --strategy comm_aware,lawnmower
        --sweep 'robots.0.start_m=[1,1],[4, 4]' --jobs 2 --quiet)
 "$sim" "${study[@]}" --out "$tmp/whole" 2>/dev/null || fail "the uninterrupted study failed"
-kills=0
-for delay in 0.2 0.5 0.8 1.1; do
+# Each kill lands once a few more runs are complete than at the last one (a
+# run's summary.json is its last file): mid-study whatever the machine's
+# speed, never a race against the clock.
+done_runs() { find "$tmp/killed/runs" -name summary.json 2>/dev/null | wc -l; }
+kills=0 target=0
+for _ in 1 2 3 4; do
+  target=$((target + 6))
   "$sim" "${study[@]}" --out "$tmp/killed" 2>/dev/null &
   pid=$!
-  sleep "$delay"
+  for _ in $(seq 3000); do [ "$(done_runs)" -ge "$target" ] && break; kill -0 "$pid" 2>/dev/null || break; sleep 0.005; done
   if kill -9 "$pid" 2>/dev/null; then kills=$((kills + 1)); fi
   wait "$pid" 2>/dev/null
   pid=""
@@ -32,5 +37,6 @@ for f in aggregate.csv aggregate.md study.json scenario.yaml; do
 done
 cmp <(sed 's/,[^,]*$//' "$tmp/whole/runs.csv") <(sed 's/,[^,]*$//' "$tmp/killed/runs.csv") ||
   fail "runs.csv differs (wall_seconds aside) after $kills kills"
-[ "$kills" -ge 1 ] || fail "the study ended before any kill: make it longer"
+[ "$kills" -ge 3 ] || fail "only $kills of 4 kills landed before the study ended"
+[ "$(done_runs)" -eq 40 ] || fail "$(done_runs) of 40 runs in the resumed study"
 echo "study_kill: PASS ($kills kills, then the same tables)"
