@@ -24,6 +24,7 @@
 # --- sources: exactly what the build needs (tests and benchmarks are off) -----
 FROM scratch AS sources
 COPY CMakeLists.txt /opt/cas/
+COPY cmake/ /opt/cas/cmake/
 COPY idl/ /opt/cas/idl/
 COPY common/ /opt/cas/common/
 COPY dds/ /opt/cas/dds/

@@ -8,6 +8,6 @@
 set -eu
 src=${1:-/opt/cas}
 cmake -S "$src" -B "$src/build" -DCMAKE_BUILD_TYPE=Release \
-  -DCAS_BUILD_TESTS=OFF -DCAS_BUILD_BENCH=OFF -DCAS_BUILD_DDS=ON
+  -DCAS_BUILD_TESTS=OFF -DCAS_BUILD_BENCH=OFF -DCAS_BUILD_DDS=ON -DCAS_BUILD_PYTHON=OFF
 cmake --build "$src/build" -j"${CAS_JOBS:-$(nproc)}" \
   --target cas_sim cas_channel robot_agent channel_emulator base_station
