@@ -10,7 +10,8 @@
 
 namespace cas {
 
-ResultsWriter::ResultsWriter(const std::filesystem::path& dir, bool flush_each_step) : dir_(dir), flush_(flush_each_step) {
+ResultsWriter::ResultsWriter(const std::filesystem::path& dir, bool flush_each_step)
+    : dir_(dir), flush_(flush_each_step), created_(true) {
   std::error_code ec;
   std::filesystem::create_directories(dir_, ec);
   if (ec) throw std::runtime_error("cannot create the results folder " + dir_.string() + ": " + ec.message());
@@ -39,6 +40,16 @@ ResultsWriter::ResultsWriter(const std::filesystem::path& dir, bool flush_each_s
   reopen(traj_, "trajectories.csv", at.trajectories_bytes);
   metrics_bytes_ = at.metrics_bytes;
   traj_bytes_ = at.trajectories_bytes;
+}
+
+void ResultsWriter::discard() {
+  if (!created_) return;
+  metrics_.close();
+  traj_.close();
+  std::error_code ec;  // best effort: the run is refused either way
+  std::filesystem::remove(dir_ / "metrics.csv", ec);
+  std::filesystem::remove(dir_ / "trajectories.csv", ec);
+  if (provenance_) std::filesystem::remove(dir_ / "scenario.yaml", ec);
 }
 
 void ResultsWriter::put(std::ofstream& f, std::uint64_t& bytes, const std::string& text) {

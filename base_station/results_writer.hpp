@@ -53,10 +53,16 @@ class ResultsWriter {
   // Writes maps.csv: x_m,y_m,truth,fused,error_bound per cell (atomically).
   void write_maps(const Scenario& s, const BaseStation& bs);
   const std::filesystem::path& dir() const { return dir_; }
+  // A run refused after its files were opened (a duplicate identity found
+  // late): closes and removes the files this writer created. Only a writer
+  // that started the files (the first constructor) removes them; one that
+  // continues a run's files (a restart) leaves them as they are.
+  void discard();
 
  private:
   std::filesystem::path dir_;
   bool flush_;
+  bool created_ = false;  // the first constructor: these files are this writer's
   static void put(std::ofstream& f, std::uint64_t& bytes, const std::string& text);
   std::ofstream metrics_, traj_;
   std::uint64_t metrics_bytes_ = 0, traj_bytes_ = 0;

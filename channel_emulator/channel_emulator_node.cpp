@@ -189,11 +189,7 @@ int run(const cas_dds::NodeOptions& opt) {
   transmission_writer.wait_for_acknowledgments(std::chrono::seconds(2));
   if (report_writer) report_writer->wait_for_acknowledgments(std::chrono::seconds(2));
   for (auto& w : own_writers) w->wait_for_acknowledgments(std::chrono::seconds(2));
-  if (cas_dds::middleware_losses() > 0) {
-    spdlog::error("Fast DDS refused or lost {} sample(s) during the run", cas_dds::middleware_losses());
-    return cas_dds::kExitFailure;
-  }
-  return cas_dds::kExitOk;
+  return cas_dds::exit_code_after_losses();
 }
 
 }  // namespace

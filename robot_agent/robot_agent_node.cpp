@@ -15,14 +15,10 @@
 #include <mutex>
 #include <optional>
 #include <thread>
-#include <variant>
 
 #include "cas/checkpoint.hpp"
 #include "cas/run_id.hpp"
-#include "cas/validate.hpp"
 #include "cas_dds/checkpointer.hpp"
-#include "cas_dds/convert.hpp"
-#include "cas_dds/endpoint.hpp"
 #include "cas_dds/node.hpp"
 #include "cas_dds/node_main.hpp"
 #include "cas_dds/presence.hpp"
@@ -30,8 +26,7 @@
 #include "cas_dds/step_driver.hpp"
 #include "cas_dds/trace.hpp"
 #include "cas_dds/types.hpp"
-#include "recent_maps.hpp"
-#include "robot_agent.hpp"
+#include "node_links.hpp"
 
 namespace {
 
@@ -60,33 +55,15 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   // without a hand-over to another thread; the main thread pumps too, for
   // timeouts. `mutex` makes the robot single-threaded. Liveliness does not
   // depend on this: Presence asserts it from a thread of its own.
-  using Event = std::variant<cas::ChannelSurvey, cas::StepCommand, cas::LinkReport>;
-  cas_dds::Inbox<Event> inbox;
+  cas_dds::Inbox<cas::RobotEvent> inbox;
   std::mutex mutex;  // declared before the readers, so it outlives every callback
   std::atomic<int> outcome{-1};  // -1 while running, else the exit code
   std::function<void()> pump_fn;
   std::atomic<bool> pump_enabled{false};
-  auto pump_from_callback = [&] {
-    if (pump_enabled.load(std::memory_order_acquire)) pump_fn();
-  };
-  cas_dds::Reader<cas_idl::ChannelSurvey> survey_reader(
-      p, cas_dds::topics::kChannelSurvey, [&](const cas_idl::ChannelSurvey& w) { inbox.push(cas_dds::from_wire(w)); });
-  cas_dds::Reader<cas_idl::StepCommand> command_reader(p, cas_dds::topics::kStepCommand, [&](const cas_idl::StepCommand& w) {
-    cas_dds::trace::mark("cmd_rx", w.step(), id);
-    inbox.push(cas_dds::from_wire(w));
-    pump_from_callback();
+  cas::RobotLinks links(p, s, id, [&](cas::RobotEvent ev, bool pump) {
+    inbox.push(std::move(ev));
+    if (pump && pump_enabled.load(std::memory_order_acquire)) pump_fn();
   });
-  // Every robot's reports when measurements are shared, else only its own.
-  const std::string report_topic = s.assessment.share_measurements ? std::string(cas_dds::topics::kLinkReport.name)
-                                                                   : cas_dds::topics::own_link_report_topic(id);
-  cas_dds::Reader<cas_idl::LinkReport> report_reader(p, report_topic, cas_dds::topics::kLinkReport.profile,
-                                                     [&](const cas_idl::LinkReport& w) {
-                                                       cas_dds::trace::mark("rep_rx", w.step(), id);
-                                                       inbox.push(cas_dds::from_wire(w));
-                                                       pump_from_callback();
-                                                     });
-  cas_dds::Writer<cas_idl::DecisionMap> map_writer(p, cas_dds::topics::decision_map_topic(id),
-                                                   cas_dds::topics::kDecisionMap.profile);
   p.enable();
   presence.start();
   if (ended_before) {  // restarted after it had ended the run: nothing to do but say goodbye
@@ -95,37 +72,17 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
     return cas_dds::kExitOk;
   }
   spdlog::info("robot {} on domain {}: waiting for the channel survey and the base station", id, domain);
-  std::vector<cas::StepCommand> arrived;  // valid commands not handed to the driver yet
   cas_dds::RateLimitedLog junk;
-  const cas::MessageBounds bounds = cas::MessageBounds::of(s);
-  auto dispatch = [&](std::vector<Event> events) {  // the role logic validates what it is given
-    for (auto& ev : events) {
-      if (auto* c = std::get_if<cas::StepCommand>(&ev)) {
-        try {
-          cas::validate(*c, bounds);
-          arrived.push_back(std::move(*c));
-        } catch (const cas::InvalidMessage& e) {
-          junk.warn(std::string("dropped a malformed step command: ") + e.what());
-        }
-      } else if (auto* v = std::get_if<cas::ChannelSurvey>(&ev); v && !agent.on_survey(*v)) {
-        junk.warn("dropped a malformed channel survey: " + agent.last_rejection());
-      } else if (auto* r = std::get_if<cas::LinkReport>(&ev); r && !agent.on_link_report(*r)) {
-        junk.warn("dropped a malformed link report: " + agent.last_rejection());
-      }
-    }
-  };
+  cas::RobotIntake intake(agent, s, [&](const std::string& why) { junk.warn(why); });
   // The final command may come first: a robot restarted after its last step,
   // when the emulator has ended the run and is gone (the base station sends
   // the final command again to peers that have not said goodbye).
-  auto run_ended = [&] {
-    return std::any_of(arrived.begin(), arrived.end(), [](const cas::StepCommand& c) { return c.final; });
-  };
   if (auto rc = cas_dds::await_ready(
           presence, opt.discovery_timeout_s,
       [&] {
         std::lock_guard<std::mutex> lock(mutex);
-        dispatch(inbox.drain(std::chrono::milliseconds(0)));
-        return agent.has_survey() || run_ended();
+        intake.dispatch(inbox.drain(std::chrono::milliseconds(0)));
+        return agent.has_survey() || intake.run_ended();
       },
       [&] {
         return fmt::format("the channel survey: is channel_emulator running on domain {} with the same scenario "
@@ -137,30 +94,17 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
   if (!ended_early)
     if (auto rc = cas_dds::await_ready(
             presence, opt.discovery_timeout_s,
-            [&] { return map_writer.matched() >= 1 && command_reader.matched() >= 1 && report_reader.matched() >= 1; },
-            [&] {
-              return std::string(command_reader.matched() ? "" : "base_station (step commands); ") +
-                     (map_writer.matched() && report_reader.matched() ? "" : "channel_emulator (maps, reports)");
-            }))
+            [&] { return links.missing().empty(); }, [&] { return links.missing(); }))
       return *rc;
-  cas::RecentMaps recent;  // with checkpoints: for a step announced again
   const std::uint32_t last_step = restored ? restored->step : 0;
-  if (restored && !ended_early) {
-    const auto t_replay = std::chrono::steady_clock::now();
-    for (auto& m : agent.replay(restored->step, journal)) recent.push(std::move(m));
-    spdlog::info("robot {}: replayed {} steps from the checkpoint in {:.3f} s", id, last_step,
-                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t_replay).count());
-  }
+  // With checkpoints: the last maps, for a step announced again.
+  cas::RecentMaps recent = restored && !ended_early ? cas::replay(agent, last_step, journal) : cas::RecentMaps{};
   presence.ensure_unique(cas_dds::kDuplicateWindow);
   presence.set_ready();
 
   cas_dds::StepDriver driver({id, opt.resumable(), opt.resume, step_timeout_s, opt.discovery_timeout_s, opt.peer_grace_s},
                              cas_dds::SteadyClock::instance(), last_step, restored && restored->step > 0);
   std::string failure;  // why outcome is a failure (logged once)
-  auto publish = [&](const cas::DecisionMap& m) {
-    if (!map_writer.write(cas_dds::to_wire(m)))
-      throw std::runtime_error(fmt::format("could not publish the map of step {}", m.step));
-  };
   auto act = [&](std::uint32_t step) {
     cas_dds::trace::mark("act0", step, id);
     const cas::DecisionMap m = agent.act(step);
@@ -172,20 +116,19 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
     if (checkpoints.enabled()) checkpoints.save(step, cas::encode_journal(agent.journal()));
     checkpoints.crash_point("step", step);  // test hook: step done and checkpointed, its map not sent
     if (opt.resumable()) recent.push(m);
-    publish(m);
+    links.publish(m);
     cas_dds::trace::mark("map_tx", step, id);
   };
   auto pump = [&] {  // applies what arrived and acts every step that can run now
     std::lock_guard<std::mutex> lock(mutex);
     if (outcome >= 0) return;
     try {
-      dispatch(inbox.drain(std::chrono::milliseconds(0)));
-      for (auto step : driver.receive(std::move(arrived)))
+      intake.dispatch(inbox.drain(std::chrono::milliseconds(0)));
+      for (auto step : driver.receive(intake.take_commands()))
         for (const auto* m : recent.for_step(step)) {
-          publish(*m);
+          links.publish(*m);
           spdlog::info("robot {}: step {} re-announced: map of step {} published again", id, step, m->step);
         }
-      arrived.clear();
       bool continued = cas_dds::take_continued();
       for (;;) {
         const auto gap = std::max(presence.longest_assert_gap(), presence.since_last_assert());
@@ -198,9 +141,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
           driver.acted(a.step);
           continue;
         }
-        if (a.kind == cas_dds::StepDriver::Action::finish) outcome = cas_dds::kExitOk;
-        if (a.kind == cas_dds::StepDriver::Action::fail) failure = a.message, outcome = cas_dds::kExitFailure;
-        if (a.kind == cas_dds::StepDriver::Action::duplicate) failure = a.message, outcome = cas_dds::kExitDuplicate;
+        if (a.kind != cas_dds::StepDriver::Action::idle) failure = a.message, outcome = a.exit_code();
         return;
       }
     } catch (const std::exception& e) {
@@ -237,10 +178,7 @@ int run(const cas_dds::NodeOptions& opt, std::uint32_t id, double step_timeout_s
     if (checkpoints.enabled())
       spdlog::info("robot {}: a checkpoint took {:.2f} ms (median), {:.2f} ms at most", id,
                    1e3 * checkpoints.median_save_seconds(), 1e3 * checkpoints.max_save_seconds());
-    if (cas_dds::middleware_losses() > 0) {
-      spdlog::error("Fast DDS refused or lost {} sample(s) during the run", cas_dds::middleware_losses());
-      return cas_dds::kExitFailure;
-    }
+    return cas_dds::exit_code_after_losses();
   } else if (outcome != cas_dds::kExitInterrupted) {
     spdlog::error("{}", failure);
   }

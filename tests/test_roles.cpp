@@ -10,6 +10,7 @@
 #include "cas/world.hpp"
 #include "channel_emulator.hpp"
 #include "robot_agent.hpp"
+#include "robot_intake.hpp"
 #include "simulation.hpp"
 #include "step_intake.hpp"
 #include "test_util.hpp"
@@ -303,6 +304,36 @@ TEST(Robot, MapsCarryOnlySensedCellsAndPosesSinceLastKept) {
   EXPECT_EQ(m.poses.size(), 1u);
   EXPECT_EQ(r.last_kept_step(), 2u);
   EXPECT_THROW(r.act(5), std::logic_error);
+}
+
+// What the robot node is given: valid commands kept in order for the step
+// driver, malformed ones (and surveys and reports the robot refuses) dropped
+// with a reason; a final command among them ends the run.
+TEST(RobotIntake, KeepsValidCommandsAndNamesWhatItDrops) {
+  const Scenario s = test::paper_scenario();
+  RobotAgent r(s, 0);
+  std::vector<std::string> dropped;
+  RobotIntake intake(r, s, [&](const std::string& why) { dropped.push_back(why); });
+  ChannelSurvey bad_survey = ChannelEmulator(s).survey();
+  bad_survey.cells.push_back(bad_survey.cells.front());  // a cell twice, or more cells than powers
+  intake.dispatch({StepCommand{1, {}, false, {}}, StepCommand{0, {}, false, {}}, bad_survey,
+                   ChannelEmulator(s).survey(), StepCommand{2, {0}, false, {}}});
+  ASSERT_EQ(dropped.size(), 2u);
+  EXPECT_NE(dropped[0].find("dropped a malformed step command"), std::string::npos) << dropped[0];
+  EXPECT_NE(dropped[1].find("dropped a malformed channel survey"), std::string::npos) << dropped[1];
+  EXPECT_TRUE(r.has_survey());
+  EXPECT_FALSE(intake.run_ended());
+  const auto first = intake.take_commands();
+  ASSERT_EQ(first.size(), 2u);
+  EXPECT_EQ(first[0].step, 1u);
+  EXPECT_EQ(first[1].step, 2u);
+  EXPECT_TRUE(intake.take_commands().empty());
+  intake.dispatch({LinkReport{0, 1, 1u << 30, -50.0, true}, StepCommand{151, {0, 1, 2}, true, {}}});
+  ASSERT_EQ(dropped.size(), 3u);
+  EXPECT_NE(dropped[2].find("dropped a malformed link report"), std::string::npos) << dropped[2];
+  EXPECT_TRUE(intake.run_ended());
+  EXPECT_TRUE(intake.take_commands().front().final);
+  EXPECT_FALSE(intake.run_ended());
 }
 
 TEST(Robot, UnknownIdIsRejected) {

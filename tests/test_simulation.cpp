@@ -34,6 +34,32 @@ RunOutput run_to_files(const Scenario& s, const std::string& tag) {
   return out;
 }
 
+// A run refused after its files were opened (a duplicate identity found
+// late) leaves no results; a restarted writer never removes a run's files.
+TEST(ResultsWriter, DiscardRemovesOnlyWhatItCreated) {
+  Scenario s = test::paper_scenario();
+  s.steps = 3;
+  const auto dir = test::temp_dir("discard");
+  Simulation sim(s);
+  ResultsWriter::Position at;
+  {
+    ResultsWriter w(dir, true);
+    w.write_scenario(s);
+    w.write_step(sim.step(), sim.base_station().last_rows());
+    at = w.position();
+    ResultsWriter again(dir, true, at);  // a restart continues the same files
+    again.discard();
+    EXPECT_TRUE(std::filesystem::exists(dir / "metrics.csv"));
+    EXPECT_TRUE(std::filesystem::exists(dir / "scenario.yaml"));
+    w.discard();
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "metrics.csv"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "trajectories.csv"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "scenario.yaml"));
+  EXPECT_TRUE(std::filesystem::is_directory(dir));  // the folder may hold the logs
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Simulation, SameSeedSameBytesOtherSeedDifferent) {
   Scenario s = test::paper_scenario();
   s.steps = 60;

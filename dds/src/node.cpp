@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "cas/run_id.hpp"
+#include "cas_dds/endpoint.hpp"
 
 namespace cas_dds {
 namespace {
@@ -255,6 +256,12 @@ std::optional<int> await_ready(const Presence& presence, double timeout_s, const
   if (ok) return std::nullopt;
   if (interrupted()) return kExitInterrupted;
   spdlog::error("timed out after {} s waiting for: {}", timeout_s, missing());
+  return kExitFailure;
+}
+
+int exit_code_after_losses() {
+  if (middleware_losses() == 0) return kExitOk;
+  spdlog::error("Fast DDS refused or lost {} sample(s) during the run (see the errors above)", middleware_losses());
   return kExitFailure;
 }
 

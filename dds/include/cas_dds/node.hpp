@@ -16,17 +16,12 @@
 #include <CLI/CLI.hpp>
 
 #include "cas/config.hpp"
+#include "cas_dds/exit_codes.hpp"
 #include "cas_dds/participant.hpp"
 #include "cas_dds/presence.hpp"
 
 namespace cas_dds {
 
-// Exit codes of the node programs (documented in the README).
-inline constexpr int kExitOk = 0;
-inline constexpr int kExitFailure = 1;     // runtime failure (peer lost, timeout, I/O)
-inline constexpr int kExitBadInput = 2;    // bad scenario, flags or id
-inline constexpr int kExitDuplicate = 3;   // another process already has this identity
-inline constexpr int kExitInterrupted = 130;
 
 // How long after its presence started a node listens for a duplicate of its
 // identity before it announces itself ready (Presence::ensure_unique; longer
@@ -182,6 +177,11 @@ bool wait_until(const std::function<bool()>& ready, std::chrono::milliseconds ti
 // returns kExitFailure (kExitInterrupted when interrupted).
 std::optional<int> await_ready(const Presence& presence, double timeout_s, const std::function<bool()>& ready,
                                const std::function<std::string()>& missing);
+
+// A node's last check before it exits 0: kExitOk, or, if Fast DDS refused
+// or lost any sample during the run (middleware_losses()), an error line
+// and kExitFailure.
+int exit_code_after_losses();
 
 inline std::chrono::milliseconds seconds_ms(double s) {
   return std::chrono::milliseconds(static_cast<long long>(s * 1000.0));

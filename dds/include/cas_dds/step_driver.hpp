@@ -31,6 +31,7 @@
 
 #include "cas/messages.hpp"
 #include "cas_dds/clock.hpp"
+#include "cas_dds/exit_codes.hpp"
 #include "cas_dds/peer.hpp"
 
 namespace cas_dds {
@@ -56,6 +57,8 @@ class StepDriver {
     std::uint32_t step = 0;
     std::string message;
     std::string warning;  // a line to log first (a pause noticed)
+    // The node's exit code for finish, fail and duplicate (cas_dds/node.hpp).
+    int exit_code() const { return kind == finish ? kExitOk : kind == duplicate ? kExitDuplicate : kExitFailure; }
   };
 
   // `last_step`: the step this robot had done (a replayed checkpoint's, else
