@@ -26,6 +26,7 @@
 #include "cas/run_id.hpp"
 #include "montecarlo.hpp"
 #include "results_writer.hpp"
+#include "run_recorder.hpp"
 #include "simulation.hpp"
 #include "study.hpp"
 
@@ -115,16 +116,19 @@ class Progress {
 };
 
 int run_single(const cas::Scenario& s, const std::string& out_dir, const std::optional<DumpRequest>& dump,
-               bool maps, bool quiet, const std::vector<std::string>& argv) {
+               bool maps, bool record, bool quiet, const std::vector<std::string>& argv) {
   const auto t0 = Clock::now();
   cas::Simulation sim(s);
   const cas::Grid g(s.workspace);
   cas::ResultsWriter writer(out_dir, /*flush_each_step=*/false);
   writer.write_scenario(s, argv);
+  std::optional<cas::RunRecorder> recorder;  // run.mcap (docs/watching.md)
+  if (record) recorder.emplace(out_dir, s, sim.emulator().field(), sim.base_station());
   Progress progress(!quiet);
   for (int k = 1; k <= s.steps; ++k) {
     const cas::StepStatus st = sim.step();
     writer.write_step(st, sim.base_station().last_rows());
+    if (recorder) recorder->record_step(st, sim.base_station());
     spdlog::debug("step {}: bound {:.5f}, error {:.5f}, {} of {} connected", k, st.error_bound, st.empirical_error,
                   st.robots_connected, s.robots.size());
     const double el = std::chrono::duration<double>(Clock::now() - t0).count();
@@ -144,9 +148,9 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
   progress.finish();
   if (maps) {
     writer.write_maps(s, sim.base_station());
-    cas::write_file_atomically(std::filesystem::path(out_dir) / "field.csv",
-                               cas::channel_field_csv(g, sim.emulator().field()));
+    writer.write_field(s, sim.emulator().field());
   }
+  if (recorder) recorder->finish();
   writer.write_summary(s, sim.base_station(), wall);
   if (!quiet)
     std::cout << fmt::format("cas_sim: {} steps of {} (seed {}, {}) in {:.3f} s; results in {}\n", s.steps, s.name,
@@ -195,8 +199,8 @@ double estimated_run_seconds(const cas::Scenario& s) {
   return seconds;
 }
 
-int run_study(const cas::Study& study, const cas::Shard& shard, int jobs, const std::string& out_dir, bool quiet,
-              const std::vector<std::string>& argv) {
+int run_study(const cas::Study& study, const cas::Shard& shard, int jobs, const std::string& out_dir, bool record,
+              bool quiet, const std::vector<std::string>& argv) {
   const auto t0 = Clock::now();
   cas::prepare_study_folder(study, out_dir);
   const auto todo = cas::missing_tasks(study, out_dir, shard);
@@ -236,6 +240,7 @@ int run_study(const cas::Study& study, const cas::Shard& shard, int jobs, const 
   o.jobs = jobs;
   o.shard = shard;
   o.argv = argv;
+  o.record = record;
   o.progress = [&](const cas::StudyProgress& p) {
     const double el = progress.elapsed();
     const double rate = p.done / std::max(el, 1e-9);
@@ -315,7 +320,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> sets, sweeps;
   int runs = 0, jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   bool describe = false, describe_json = false, maps = false, no_maps = false, quiet = false, verbose = false,
-       allow_large = false;
+       allow_large = false, no_record = false, record_runs = false;
   app.add_option("--scenario", scenario_path, "scenario YAML file")->required();
   app.add_option("--seed", seed, "override the scenario seed (the first seed with --runs)");
   app.add_option("--steps", steps, "override the number of steps");
@@ -333,6 +338,8 @@ int main(int argc, char** argv) {
                  "JOB_COMPLETION_INDEX); join them with cas_sim merge");
   app.add_flag("--maps", maps, "always write maps.csv and field.csv (default: up to 400k cells)");
   app.add_flag("--no-maps", no_maps, "never write maps.csv and field.csv");
+  app.add_flag("--no-record", no_record, "do not write run.mcap (the run's MCAP recording)");
+  app.add_flag("--record-runs", record_runs, "Monte Carlo: write each run's run.mcap too (off by default)");
   app.add_flag("--describe", describe, "print the resolved scenario (after overrides) as YAML and exit; runs nothing");
   app.add_flag("--describe-json", describe_json,
                "print name, seed, steps, robots, strategy and the results folder as one JSON line and exit");
@@ -430,8 +437,8 @@ int main(int argc, char** argv) {
     return 0;
   }
   try {
-    if (study) return run_study(*study, shard, jobs, out_dir, quiet, all_argv);
-    return run_single(s, out_dir, dump, !no_maps && (maps || cas::maps_by_default(s)), quiet, all_argv);
+    if (study) return run_study(*study, shard, jobs, out_dir, record_runs && !no_record, quiet, all_argv);
+    return run_single(s, out_dir, dump, !no_maps && (maps || cas::maps_by_default(s)), !no_record, quiet, all_argv);
   } catch (const cas::ConfigError& e) {
     spdlog::error("{}", e.what());
     return 2;

@@ -1,4 +1,4 @@
-add_library(cas_base STATIC base_station.cpp results_writer.cpp node_checkpoint.cpp step_intake.cpp)
+add_library(cas_base STATIC base_station.cpp results_writer.cpp run_recorder.cpp node_checkpoint.cpp step_intake.cpp)
 target_include_directories(cas_base PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
                                           $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/cas>)
 target_link_libraries(cas_base PUBLIC cas_common nlohmann_json::nlohmann_json PRIVATE cas_version fmt::fmt)

@@ -8,6 +8,7 @@
 // and Fast DDS. Checkpoints (--checkpoint-dir, --resume): docs/faults.md.
 #include <spdlog/spdlog.h>
 
+#include "cas/maps_output.hpp"
 #include "cas/run_id.hpp"
 #include "cas_dds/node_main.hpp"
 #include "cas_dds/run_end.hpp"
@@ -15,11 +16,12 @@
 
 namespace cas {
 
-BaseStationNode::BaseStationNode(const cas_dds::NodeOptions& opt, double step_timeout_s)
+BaseStationNode::BaseStationNode(const cas_dds::NodeOptions& opt, double step_timeout_s, bool record)
     : opt_(opt),
       s_(opt.load()),
       n_(static_cast<std::uint32_t>(s_.robots.size())),
       steps_(static_cast<std::uint32_t>(s_.steps)),
+      record_run_(record),
       bs_(s_),
       checkpoints_(opt, "base_station", run_id(s_)),
       restored_(checkpoints_.load()),
@@ -51,19 +53,41 @@ int BaseStationNode::run(const std::string& out_dir) {
                record_.discovery_s, steps_);
   ResultsWriter writer = restored_ ? ResultsWriter(out_dir, /*flush_each_step=*/true, node_.files)
                                    : ResultsWriter(out_dir, /*flush_each_step=*/true);
+  // The true channel (the emulator's, from the same scenario and seed): for
+  // the recording's static channels and field.csv, as cas_sim writes them.
+  std::optional<ChannelField> field;
+  auto the_field = [&]() -> const ChannelField& {
+    if (!field) field.emplace(s_, Grid(s_.workspace));
+    return *field;
+  };
+  std::optional<RunRecorder> recorder;
   try {
     writer.write_scenario(s_);  // provenance: cas_sim --scenario DIR/scenario.yaml repeats the run
+    // A restarted base station continues the recording after its
+    // checkpoint's step, as it continues the CSV files.
+    if (record_run_) {
+      if (restored_)
+        recorder.emplace(out_dir, s_, node_.files.last.step);
+      else
+        recorder.emplace(out_dir, s_, the_field(), bs_);
+    }
     const auto run_start = Clock::now();
-    if (const int rc = run_steps(writer, after_last_step); rc != cas_dds::kExitOk) return rc;
+    if (const int rc = run_steps(writer, recorder ? &*recorder : nullptr, after_last_step); rc != cas_dds::kExitOk)
+      return rc;
     record_.run_s = seconds_since(run_start);
   } catch (const cas_dds::DuplicateIdentity&) {
     // Found after the files were opened: a fresh run leaves nothing, so
     // the twin's results are the only ones.
-    if (!restored_) writer.discard();
+    if (!restored_) {
+      writer.discard();
+      if (recorder) recorder->discard();
+    }
     throw;
   }
   if (!start_.ended)
     if (const int rc = end_run(); rc != cas_dds::kExitOk) return rc;
+  if (recorder) recorder->finish();
+  if (maps_by_default(s_)) writer.write_field(s_, the_field());
   return finish_results(writer, s_, bs_, checkpoints_, node_.restarts, record_, seconds_since(t0_));
 }
 
@@ -117,10 +141,12 @@ int main(int argc, char** argv) {
   opt.add_to(app);
   std::string out_dir;
   double step_timeout_s = 5.0;
+  bool no_record = false;
   app.add_option("--out", out_dir, "results folder")->required();
+  app.add_flag("--no-record", no_record, "do not write run.mcap (the run's MCAP recording)");
   app.add_option("--step-timeout", step_timeout_s, "seconds a step may wait for a robot before it counts as lost")
       ->check(CLI::PositiveNumber);
   return cas_dds::node_main(
       app, argc, argv, opt, [&] { return std::string("base_station"); },
-      [&] { return cas::BaseStationNode(opt, step_timeout_s).run(out_dir); });
+      [&] { return cas::BaseStationNode(opt, step_timeout_s, !no_record).run(out_dir); });
 }

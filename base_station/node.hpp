@@ -28,13 +28,15 @@
 #include "node_checkpoint.hpp"
 #include "node_io.hpp"
 #include "results_writer.hpp"
+#include "run_recorder.hpp"
 #include "step_intake.hpp"
 
 namespace cas {
 
 class BaseStationNode {
  public:
-  BaseStationNode(const cas_dds::NodeOptions& opt, double step_timeout_s);
+  // `record`: write run.mcap (RunRecorder) beside the other results.
+  BaseStationNode(const cas_dds::NodeOptions& opt, double step_timeout_s, bool record = true);
   // The whole run; returns the exit code (cas_dds/node.hpp). Throws
   // cas_dds::DuplicateIdentity when another process has this identity
   // (a fresh run then removes the result files it created).
@@ -55,7 +57,7 @@ class BaseStationNode {
   // Waits for the open step k's outcomes, watching the peers meanwhile;
   // kExitOk once it is complete.
   int await_step(std::uint32_t k, ResultsWriter& writer, std::unique_lock<std::mutex>& lock);
-  int run_steps(ResultsWriter& writer, bool after_last_step);
+  int run_steps(ResultsWriter& writer, RunRecorder* recorder, bool after_last_step);
   // The final command out, every goodbye in (or its peer gone), the record
   // of the end in the checkpoint.
   int end_run();
@@ -65,6 +67,7 @@ class BaseStationNode {
   const cas_dds::NodeOptions& opt_;
   const Scenario s_;
   const std::uint32_t n_, steps_;
+  const bool record_run_;
   BaseStation bs_;
   cas_dds::Checkpointer checkpoints_;
   const std::optional<Checkpoint> restored_;

@@ -89,7 +89,7 @@ int BaseStationNode::await_step(std::uint32_t k, ResultsWriter& writer, std::uni
   return cas_dds::kExitOk;
 }
 
-int BaseStationNode::run_steps(ResultsWriter& writer, bool after_last_step) {
+int BaseStationNode::run_steps(ResultsWriter& writer, RunRecorder* recorder, bool after_last_step) {
   std::unique_lock<std::mutex> lock(mutex_);
   coordinator_.start(presence_.table());
   if (!after_last_step) {
@@ -103,6 +103,7 @@ int BaseStationNode::run_steps(ResultsWriter& writer, bool after_last_step) {
     // Every outcome is in and step k + 1 announced: fuse step k and write it.
     const StepStatus st = bs_.close_step();
     writer.write_step(st, bs_.last_rows());
+    if (recorder) recorder->record_step(st, bs_, /*flush=*/true);  // before the checkpoint that follows
     cas_dds::trace::mark("written", k, 0);
     checkpoints_.crash_point("step", k);  // test hook: step k in the files, not in a checkpoint
     if (checkpoints_.enabled()) {

@@ -162,6 +162,10 @@ void ResultsWriter::write_maps(const Scenario& s, const BaseStation& bs) {
   write_file_atomically(dir_ / "maps.csv", maps_csv(s, bs));
 }
 
+void ResultsWriter::write_field(const Scenario& s, const ChannelField& field) {
+  write_file_atomically(dir_ / "field.csv", channel_field_csv(Grid(s.workspace), field));
+}
+
 std::string maps_csv(const Scenario& s, const BaseStation& bs) {
   const Grid g(s.workspace);
   const auto bound = bs.error_bound_map();

@@ -11,6 +11,7 @@
 
 #include "base_station.hpp"
 #include "cas/atomic_file.hpp"
+#include "cas/channel.hpp"
 #include "cas/config.hpp"
 
 namespace cas {
@@ -52,6 +53,8 @@ class ResultsWriter {
   void write_summary(const Scenario& s, const BaseStation& bs, double wall_seconds, const std::string& extra_json = "{}");
   // Writes maps.csv: x_m,y_m,truth,fused,error_bound per cell (atomically).
   void write_maps(const Scenario& s, const BaseStation& bs);
+  // Writes field.csv: the true channel, as `cas_channel field` writes it (atomically).
+  void write_field(const Scenario& s, const ChannelField& field);
   const std::filesystem::path& dir() const { return dir_; }
   // A run refused after its files were opened (a duplicate identity found
   // late): closes and removes the files this writer created. Only a writer

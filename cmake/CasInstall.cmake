@@ -29,7 +29,7 @@ install(DIRECTORY common/include/cas DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FIL
 # The role headers include each other by their bare names ("base_station.hpp"):
 # one folder keeps that working.
 install(FILES robot_agent/robot_agent.hpp robot_agent/callback_planner.hpp robot_agent/recent_maps.hpp robot_agent/robot_intake.hpp channel_emulator/channel_emulator.hpp base_station/base_station.hpp
-              base_station/results_writer.hpp base_station/node_checkpoint.hpp base_station/step_intake.hpp
+              base_station/results_writer.hpp base_station/run_recorder.hpp base_station/node_checkpoint.hpp base_station/step_intake.hpp
               sim/simulation.hpp sim/montecarlo.hpp
         DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/cas)
 if(CAS_BUILD_DDS)

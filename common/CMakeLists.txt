@@ -18,6 +18,7 @@ add_library(cas_common STATIC
   src/simd.cpp
   src/data_files.cpp
   src/channel_fit.cpp
+  src/mcap_writer.cpp
 )
 target_include_directories(cas_common PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
@@ -28,7 +29,7 @@ set_property(SOURCE src/data_files.cpp APPEND PROPERTY COMPILE_DEFINITIONS
              CAS_BINDIR_TO_DATADIR="${CAS_BINDIR_TO_DATADIR}")
 target_link_libraries(cas_common
   PUBLIC Eigen3::Eigen
-  PRIVATE yaml-cpp PkgConfig::FFTW3 fmt::fmt nlohmann_json::nlohmann_json)
+  PRIVATE yaml-cpp PkgConfig::FFTW3 fmt::fmt nlohmann_json::nlohmann_json ZLIB::ZLIB)
 set_target_properties(cas_common PROPERTIES EXPORT_NAME core)
 add_library(cas::core ALIAS cas_common)
 

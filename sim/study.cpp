@@ -10,6 +10,7 @@
 #include <exception>
 #include <fstream>
 #include <mutex>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
@@ -19,6 +20,7 @@
 #include "cas/run_id.hpp"
 #include "cas/version.hpp"
 #include "results_writer.hpp"
+#include "run_recorder.hpp"
 #include "simulation.hpp"
 
 namespace cas {
@@ -367,11 +369,16 @@ StudyOutcome run_study(const Study& study, const fs::path& out, const StudyOptio
         w.write_scenario(s, options.argv, Durability::kProcessCrash);  // checked by read_complete_run
         const auto t0 = std::chrono::steady_clock::now();  // the run's own time (wall_seconds) from here
         Simulation sim(s);
+        std::optional<RunRecorder> recorder;
+        if (options.record) recorder.emplace(out / study.run_dir(todo[i]), s, sim.emulator().field(), sim.base_station());
         for (int k = 1; k <= s.steps; ++k) {
-          w.write_step(sim.step(), sim.base_station().last_rows());
+          const StepStatus st = sim.step();
+          w.write_step(st, sim.base_station().last_rows());
+          if (recorder) recorder->record_step(st, sim.base_station());
           if (options.step_hook) options.step_hook(i, k);
         }
         const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (recorder) recorder->finish();
         w.write_summary(s, sim.base_station(), wall);
       } catch (...) {
         errors[i] = std::current_exception();

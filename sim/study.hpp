@@ -122,6 +122,7 @@ struct StudyOptions {
   int jobs = 1;
   Shard shard;
   std::vector<std::string> argv;  // recorded in every summary.json
+  bool record = false;             // each run's run.mcap (cas_sim --record-runs)
   std::function<void(const StudyProgress&)> progress;  // serialised
   // Called after every step of a run (test hook: `started` counts the runs
   // this call started, from 0).

@@ -33,6 +33,8 @@ cas_test(test_montecarlo)
 cas_test(test_bad_input)
 cas_test(test_validate)
 cas_test(test_checkpoint)
+cas_test(test_mcap_writer)
+cas_test(test_run_recorder)
 
 # End-to-end tests of the distributed system (one DDS domain per case):
 # cas_e2e_cases(SCRIPT PREFIX LABELS TIMEOUT CASE...) registers PREFIX_CASE

@@ -1,0 +1,108 @@
+// RunRecorder (run.mcap): a function of the scenario and seed, the same bytes
+// when continued after a restart, and the channels and counts documented in
+// docs/watching.md. The reference reader checks the files in
+// tests/tools/test_mcap.sh.
+#include "run_recorder.hpp"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "cas/config.hpp"
+#include "simulation.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+cas::Scenario paper(int steps) {
+  return cas::load_scenario(std::string(CAS_SOURCE_DIR) + "/scenarios/paper.yaml", {"steps=" + std::to_string(steps)});
+}
+
+fs::path fresh(const std::string& name) {
+  const auto dir = fs::temp_directory_path() / ("cas_recorder_test_" + std::to_string(::getpid())) / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+// A whole run's recording in `dir`.
+std::string record_run(const cas::Scenario& s, const fs::path& dir) {
+  cas::Simulation sim(s);
+  cas::RunRecorder rec(dir, s, sim.emulator().field(), sim.base_station());
+  for (int k = 1; k <= s.steps; ++k) rec.record_step(sim.step(), sim.base_station());
+  rec.finish();
+  EXPECT_FALSE(fs::exists(dir / "run.mcap.part"));
+  return slurp(dir / "run.mcap");
+}
+
+}  // namespace
+
+TEST(RunRecorder, SameRunSameBytesOtherSeedOtherBytes) {
+  const auto s = paper(12);
+  const std::string a = record_run(s, fresh("a"));
+  EXPECT_EQ(a, record_run(s, fresh("b")));
+  auto other = s;
+  other.seed = 2;
+  EXPECT_NE(a, record_run(other, fresh("c")));
+}
+
+// A base station restarted from its checkpoint of step 5 continues the
+// recording: with step 6 already in the file, with step 6 torn, and after
+// the run was over and the file renamed.
+TEST(RunRecorder, ContinuedAfterARestartIsTheSameFile) {
+  const auto s = paper(10);
+  const std::string expected = record_run(s, fresh("whole"));
+  for (const std::string how : {"written", "torn", "finished"}) {
+    const auto dir = fresh(how);
+    cas::Simulation sim(s);
+    std::optional<cas::RunRecorder> rec;
+    rec.emplace(dir, s, sim.emulator().field(), sim.base_station());
+    cas::StepStatus st6;
+    for (int k = 1; k <= (how == "finished" ? s.steps : 6); ++k) {
+      const auto st = sim.step();
+      rec->record_step(st, sim.base_station(), true);
+      if (k == 6) st6 = st;
+    }
+    if (how == "finished") {
+      rec->finish();
+      rec.reset();
+      cas::RunRecorder again(dir, s, s.steps);  // the base station's record of the end: results written again
+      again.finish();
+    } else {
+      rec.reset();  // killed
+      if (how == "torn") fs::resize_file(dir / "run.mcap.part", fs::file_size(dir / "run.mcap.part") - 100);
+      cas::RunRecorder again(dir, s, 5);
+      again.record_step(st6, sim.base_station(), true);  // the base station is at step 6 again
+      for (int k = 7; k <= s.steps; ++k) again.record_step(sim.step(), sim.base_station(), true);
+      again.finish();
+    }
+    EXPECT_EQ(slurp(dir / "run.mcap"), expected) << how;
+  }
+}
+
+TEST(RunRecorder, ResumeRefusesARecordingShorterThanTheCheckpoint) {
+  const auto s = paper(10);
+  const auto dir = fresh("short");
+  cas::Simulation sim(s);
+  {
+    cas::RunRecorder rec(dir, s, sim.emulator().field(), sim.base_station());
+    for (int k = 1; k <= 3; ++k) rec.record_step(sim.step(), sim.base_station(), true);
+  }
+  EXPECT_THROW(cas::RunRecorder(dir, s, 5), std::runtime_error);
+  EXPECT_THROW(cas::RunRecorder(fresh("none"), s, 5), std::runtime_error);
+}
+
+TEST(RunRecorder, GridStrideKeepsLargeGridsWithinTheBudget) {
+  EXPECT_EQ(cas::RunRecorder::grid_stride(paper(150)), 1u);  // 3600 cells x 150 steps
+  auto large = cas::load_scenario(std::string(CAS_SOURCE_DIR) + "/scenarios/large.yaml", {});
+  // 10^6 cells x 150 steps / 2^22 = 35.8: every 36th step.
+  EXPECT_EQ(cas::RunRecorder::grid_stride(large), 36u);
+}

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The reference MCAP reader for the tests (sourced): @mcap/core from npm,
+# installed once into BUILD/npm (kept there; nothing is installed when it is
+# present), and check_mcap.js run with it.
+#   mcap_reader_install BUILD_DIR   # 0 once the reader is there; 1 without node/npm or when npm fails
+#   mcap_check FILE [ARGS...]       # tests/tools/check_mcap.js FILE ARGS (after mcap_reader_install)
+# The version is pinned so that every machine checks against the same reader.
+mcap_reader_version=2.2.2
+mcap_reader_install() {
+  mcap_reader_dir="$1/npm"
+  command -v node >/dev/null || { echo "mcap reader: no node (apt-get install nodejs npm)" >&2; return 1; }
+  if [ ! -f "$mcap_reader_dir/node_modules/@mcap/core/package.json" ] ||
+     ! grep -q "\"version\": \"$mcap_reader_version\"" "$mcap_reader_dir/node_modules/@mcap/core/package.json"; then
+    command -v npm >/dev/null || { echo "mcap reader: no npm (apt-get install npm)" >&2; return 1; }
+    mkdir -p "$mcap_reader_dir"
+    # A lock, for test cases that install at the same time.
+    ( flock 9
+      [ -f "$mcap_reader_dir/node_modules/@mcap/core/package.json" ] &&
+        grep -q "\"version\": \"$mcap_reader_version\"" "$mcap_reader_dir/node_modules/@mcap/core/package.json" ||
+        npm install --prefix "$mcap_reader_dir" --no-audit --no-fund --silent "@mcap/core@$mcap_reader_version" >&2
+    ) 9>"$mcap_reader_dir/.lock" || { echo "mcap reader: npm install @mcap/core failed" >&2; return 1; }
+  fi
+  export NODE_PATH="$mcap_reader_dir/node_modules"
+}
+mcap_check() {
+  node "$(dirname "${BASH_SOURCE[0]}")/check_mcap.js" "$@"
+}
