@@ -122,8 +122,10 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
   const cas::Grid g(s.workspace);
   cas::ResultsWriter writer(out_dir, /*flush_each_step=*/false);
   writer.write_scenario(s, argv);
-  std::optional<cas::RunRecorder> recorder;  // run.mcap (docs/watching.md)
-  if (record) recorder.emplace(out_dir, s, sim.emulator().field(), sim.base_station());
+  // run.mcap (docs/watching.md), written after summary.json: its fsync then
+  // never waits for the recording's data.
+  std::optional<cas::RunRecorder> recorder;
+  if (record) recorder.emplace(out_dir, s, sim.emulator().field(), sim.base_station(), /*streamed=*/false);
   Progress progress(!quiet);
   for (int k = 1; k <= s.steps; ++k) {
     const cas::StepStatus st = sim.step();
@@ -150,8 +152,8 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
     writer.write_maps(s, sim.base_station());
     writer.write_field(s, sim.emulator().field());
   }
-  if (recorder) recorder->finish();
   writer.write_summary(s, sim.base_station(), wall);
+  if (recorder) recorder->finish();
   if (!quiet)
     std::cout << fmt::format("cas_sim: {} steps of {} (seed {}, {}) in {:.3f} s; results in {}\n", s.steps, s.name,
                              s.seed, s.planner.strategy, wall, out_dir);

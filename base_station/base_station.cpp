@@ -15,7 +15,6 @@
 
 namespace cas {
 namespace {
-constexpr double kFixedScale = 1099511627776.0;  // 2^40
 bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 }
 

@@ -102,6 +102,12 @@ class BaseStation {
   const std::vector<std::uint8_t>& fused_decisions() const { return decision_; }
   const std::vector<std::uint8_t>& ground_truth() const { return truth_; }
   std::vector<double> error_bound_map() const;
+  // The same two maps as the base station keeps them, in fixed point
+  // (kFixedScale units: the maps' values are entry / kFixedScale): a cell's
+  // value changed iff its entry did (the recording's changes, RunRecorder).
+  static constexpr double kFixedScale = 1099511627776.0;  // 2^40
+  const std::vector<std::int64_t>& error_bound_fixed() const { return bound_q_; }
+  const std::vector<std::int64_t>& error_probability_fixed() const { return perr_q_; }
   double fused_log_lr(Cell c) const;
   // S of robot `robot`'s last kept map at cell c (0 if never sensed).
   double information_sum(std::uint32_t robot, Cell c) const;

@@ -67,7 +67,7 @@ int BaseStationNode::run(const std::string& out_dir) {
     // checkpoint's step, as it continues the CSV files.
     if (record_run_) {
       if (restored_)
-        recorder.emplace(out_dir, s_, node_.files.last.step);
+        recorder.emplace(out_dir, s_, bs_, node_.files.last.step);
       else
         recorder.emplace(out_dir, s_, the_field(), bs_);
     }

@@ -1,8 +1,10 @@
 #include "run_recorder.hpp"
 
+#include <fmt/compile.h>
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
@@ -14,20 +16,27 @@ namespace cas {
 
 namespace {
 
+// Base64 (RFC 4648, padded), a 12-bit table: two lookups per three bytes.
 std::string base64(const std::string& in) {
   static constexpr char kAlphabet[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  static const auto kPairs = [] {
+    std::array<std::array<char, 2>, 4096> p{};
+    for (int v = 0; v < 4096; ++v) p[v] = {kAlphabet[v >> 6], kAlphabet[v & 63]};
+    return p;
+  }();
   std::string out((in.size() + 2) / 3 * 4, '=');
   const auto* p = reinterpret_cast<const unsigned char*>(in.data());
-  std::size_t i = 0, o = 0;
+  char* o = out.data();
+  std::size_t i = 0;
   for (; i + 3 <= in.size(); i += 3, o += 4) {
     const std::uint32_t v = (p[i] << 16) | (p[i + 1] << 8) | p[i + 2];
-    out[o] = kAlphabet[v >> 18], out[o + 1] = kAlphabet[(v >> 12) & 63];
-    out[o + 2] = kAlphabet[(v >> 6) & 63], out[o + 3] = kAlphabet[v & 63];
+    std::memcpy(o, kPairs[v >> 12].data(), 2);
+    std::memcpy(o + 2, kPairs[v & 4095].data(), 2);
   }
   if (i < in.size()) {
     const std::uint32_t v = (p[i] << 16) | (i + 1 < in.size() ? p[i + 1] << 8 : 0);
-    out[o] = kAlphabet[v >> 18], out[o + 1] = kAlphabet[(v >> 12) & 63];
-    if (i + 1 < in.size()) out[o + 2] = kAlphabet[(v >> 6) & 63];
+    o[0] = kAlphabet[v >> 18], o[1] = kAlphabet[(v >> 12) & 63];
+    if (i + 1 < in.size()) o[2] = kAlphabet[(v >> 6) & 63];
   }
   return out;
 }
@@ -42,6 +51,8 @@ std::string num(double v) { return std::isfinite(v) ? fmt::format("{}", v) : "nu
 std::string stamp(std::uint64_t t_ns) {
   return fmt::format(R"({{"sec":{},"nsec":{}}})", t_ns / 1'000'000'000, t_ns % 1'000'000'000);
 }
+
+constexpr const char* kIdentity = R"("orientation":{"x":0,"y":0,"z":0,"w":1})";
 
 std::string pose(double x, double y, double z = 0) {
   return fmt::format(R"({{"position":{{"x":{},"y":{},"z":{}}},"orientation":{{"x":0,"y":0,"z":0,"w":1}}}})", num(x),
@@ -132,29 +143,47 @@ void put_le(std::string& out, T v) {
   out.append(b, sizeof(T));
 }
 
-std::string floats(const std::vector<double>& v) {
-  std::string out;
-  out.reserve(v.size() * 4);
-  for (double x : v) put_le(out, static_cast<float>(x));
+std::vector<float> as_floats(const std::vector<double>& v) { return std::vector<float>(v.begin(), v.end()); }
+
+std::string floats(const std::vector<float>& v) {
+  std::string out(v.size() * sizeof(float), '\0');
+  std::memcpy(out.data(), v.data(), out.size());  // little-endian hosts, as put_le
   return out;
+}
+
+std::string changes_schema() {
+  return R"({"title":"cas.GridChanges","description":"The cells of the fused map whose decision, error bound or error probability changed at a step, with their new values; applied to the last whole maps they give the maps of the step","type":"object","properties":{"timestamp":)" +
+         kTime + R"(,"step":{"type":"integer"},"count":{"type":"integer","description":"cells changed"},)"
+         R"("cells":{"type":"string","contentEncoding":"base64","description":"uint32 little-endian cell indices, row-major as foxglove.Grid's"},)"
+         R"("fused":{"type":"string","contentEncoding":"base64","description":"uint8 decision per changed cell"},)"
+         R"("error_bound":{"type":"string","contentEncoding":"base64","description":"float32 little-endian per changed cell"},)"
+         R"("error_probability":{"type":"string","contentEncoding":"base64","description":"float32 little-endian per changed cell"}}})";
 }
 
 std::string bytes(const std::vector<std::uint8_t>& v) { return std::string(v.begin(), v.end()); }
 
 }  // namespace
 
-std::uint32_t RunRecorder::grid_stride(const Scenario& s) {
+std::uint32_t RunRecorder::keyframe_period(const Scenario& s) {
   const double cells = static_cast<double>(Grid(s.workspace).size());
-  return static_cast<std::uint32_t>(std::max(1.0, std::ceil(cells * s.steps / kGridCellBudget)));
+  return static_cast<std::uint32_t>(std::max<double>(kKeyframePeriod, std::ceil(cells * s.steps / kGridCellBudget)));
 }
 
-RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, mcap::Writer w)
-    : dir_(dir), s_(s), grid_(s.workspace), stride_(grid_stride(s)), writer_(std::move(w)) {
+RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, mcap::Writer w)
+    : dir_(dir),
+      s_(s),
+      grid_(s.workspace),
+      period_(keyframe_period(s)),
+      writer_(std::move(w)),
+      fused_(bs.fused_decisions()),
+      bound_(bs.error_bound_fixed()),
+      perr_(bs.error_probability_fixed()) {
   auto& m = writer_;
   const auto grid = m.add_schema("foxglove.Grid", "jsonschema", grid_schema());
   const auto scene = m.add_schema("foxglove.SceneUpdate", "jsonschema", scene_schema());
   const auto metrics = m.add_schema("cas.Metrics", "jsonschema", metrics_schema());
   const auto log = m.add_schema("foxglove.Log", "jsonschema", log_schema());
+  const auto changes = m.add_schema("cas.GridChanges", "jsonschema", changes_schema());
   ch_.power = m.add_channel(grid, "/channel/power_db", "json");
   ch_.connected = m.add_channel(grid, "/channel/connected", "json");
   ch_.truth = m.add_channel(grid, "/map/truth", "json");
@@ -162,6 +191,7 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, mc
   ch_.fused = m.add_channel(grid, "/map/fused", "json");
   ch_.bound = m.add_channel(grid, "/map/error_bound", "json");
   ch_.perr = m.add_channel(grid, "/map/error_probability", "json");
+  ch_.changes = m.add_channel(changes, "/map/changes", "json");
   ch_.robots = m.add_channel(scene, "/robots", "json");
   ch_.metrics = m.add_channel(metrics, "/metrics", "json");
   ch_.log = m.add_channel(log, "/log", "json");
@@ -169,14 +199,14 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, mc
 }
 
 RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const ChannelField& field,
-                         const BaseStation& bs)
-    : RunRecorder(dir, s,
+                         const BaseStation& bs, bool streamed)
+    : RunRecorder(dir, s, bs,
                   [&] {
                     std::error_code ec;
                     std::filesystem::create_directories(dir, ec);
                     // No version in the file: it is a function of the scenario and seed
                     // alone (summary.json records the version).
-                    return mcap::Writer(dir / (std::string(kFileName) + ".part"), "", "cas");
+                    return mcap::Writer(dir / (std::string(kFileName) + ".part"), "", "cas", streamed);
                   }()) {
   const double pth = s.channel.noise_db + s.channel.snr_threshold_db;
   std::vector<double> power(grid_.size());
@@ -185,7 +215,7 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
     power[c] = field.power_db(c);
     connected[c] = power[c] > pth ? 1 : 0;  // the emulator's rule: kept iff P > P_TH
   }
-  writer_.write(ch_.power, 0, grid_json(0, floats(power), 4, kFloat32, "power_db"));
+  writer_.write(ch_.power, 0, grid_json(0, floats(as_floats(power)), 4, kFloat32, "power_db"));
   writer_.write(ch_.connected, 0, grid_json(0, bytes(connected), 1, kUint8, "connected"));
   writer_.write(ch_.truth, 0, grid_json(0, bytes(bs.ground_truth()), 1, kUint8, "target"));
   const auto& b = s.base_station.position_m;
@@ -201,8 +231,9 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
   writer_.close_chunk();
 }
 
-RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, std::uint32_t last_step)
-    : RunRecorder(dir, s, [&] {
+RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs,
+                         std::uint32_t last_step)
+    : RunRecorder(dir, s, bs, [&] {
         const auto part = dir / (std::string(kFileName) + ".part");
         const auto done = dir / kFileName;
         std::error_code ec;
@@ -237,20 +268,45 @@ void RunRecorder::log(std::uint64_t t_ns, const std::string& line) {
 void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool flush) {
   const std::uint32_t k = st.step;
   const std::uint64_t t = k * kStepPeriodNs;
-  // The dynamic grids: at step 1, then at the steps the stride allows (every
-  // step but for very large grids, and the last) if a kept map arrived
-  // since the one before. Decided from the base station's state alone
-  // (each robot's last kept step), so that a resumed run decides the same.
+  // The maps: what changed since the last step (as float32), and the whole
+  // maps at step 1, every period_ steps and the last.
   const std::uint32_t steps = static_cast<std::uint32_t>(s_.steps);
-  if (k == 1 || k == steps || k % stride_ == 0) {
-    const std::uint32_t prev = std::max<std::uint32_t>(1, (k - 1) / stride_ * stride_);
-    bool changed = k == 1;
-    for (const auto& r : bs.records()) changed = changed || r.kept_step > prev;
-    if (changed) {
-      writer_.write(ch_.fused, t, grid_json(t, bytes(bs.fused_decisions()), 1, kUint8, "target"));
-      writer_.write(ch_.bound, t, grid_json(t, floats(bs.error_bound_map()), 4, kFloat32, "error_bound"));
-      writer_.write(ch_.perr, t, grid_json(t, floats(bs.error_probability_map()), 4, kFloat32, "error_probability"));
-    }
+  const auto& fused = bs.fused_decisions();
+  const auto& bound_q = bs.error_bound_fixed();
+  const auto& perr_q = bs.error_probability_fixed();
+  std::vector<std::uint32_t> changed;
+  // Most cells do not change in a step: blocks equal in all three maps are
+  // skipped by memcmp.
+  constexpr Cell kBlock = 64;
+  for (Cell b0 = 0; b0 < grid_.size(); b0 += kBlock) {
+    const Cell n = std::min<Cell>(kBlock, grid_.size() - b0);
+    if (std::memcmp(&fused[b0], &fused_[b0], n) == 0 && std::memcmp(&bound_q[b0], &bound_[b0], n * 8) == 0 &&
+        std::memcmp(&perr_q[b0], &perr_[b0], n * 8) == 0)
+      continue;
+    for (Cell c = b0; c < b0 + n; ++c)
+      if (fused[c] != fused_[c] || bound_q[c] != bound_[c] || perr_q[c] != perr_[c]) changed.push_back(c);
+  }
+  const std::uint32_t count = static_cast<std::uint32_t>(changed.size());
+  std::string cells(count * 4, '\0'), fused_c(count, '\0'), bound_c(count * 4, '\0'), perr_c(count * 4, '\0');
+  for (std::uint32_t i = 0; i < count; ++i) {
+    // The values as error_bound_map() and error_probability_map() give them, as float32.
+    const Cell c = changed[i];
+    const auto b = static_cast<float>(static_cast<double>(bound_q[c]) / BaseStation::kFixedScale);
+    const auto p = static_cast<float>(static_cast<double>(perr_q[c]) / BaseStation::kFixedScale);
+    std::memcpy(&cells[4 * i], &changed[i], 4);
+    fused_c[i] = static_cast<char>(fused[c]);
+    std::memcpy(&bound_c[4 * i], &b, 4);
+    std::memcpy(&perr_c[4 * i], &p, 4);
+    fused_[c] = fused[c], bound_[c] = bound_q[c], perr_[c] = perr_q[c];
+  }
+  writer_.write(ch_.changes, t,
+                fmt::format(R"({{"timestamp":{},"step":{},"count":{},"cells":"{}","fused":"{}","error_bound":"{}","error_probability":"{}"}})",
+                            stamp(t), k, count, base64(cells), base64(fused_c), base64(bound_c), base64(perr_c)));
+  if (k == 1 || k == steps || k % period_ == 0) {
+    writer_.write(ch_.fused, t, grid_json(t, bytes(fused), 1, kUint8, "target"));
+    writer_.write(ch_.bound, t, grid_json(t, floats(as_floats(bs.error_bound_map())), 4, kFloat32, "error_bound"));
+    writer_.write(ch_.perr, t,
+                  grid_json(t, floats(as_floats(bs.error_probability_map())), 4, kFloat32, "error_probability"));
   }
   // The robots: where each sensed and transmitted, connected or not, its
   // sensing disk, and its link to the base station coloured by the power
@@ -258,26 +314,39 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
   const double pth = s_.channel.noise_db + s_.channel.snr_threshold_db;
   const auto& b = s_.base_station.position_m;
   const double r = s_.sensing.range_m;
-  std::string entities;
+  // One compiled format per robot (this is most of a step's recording): the
+  // body (a sphere, green if connected, red if not), the sensing disk (a flat
+  // cylinder), the link (a line); metadata connected, power_db. No label (the
+  // entity's id, robot/<i>, shows on hover): it would add a quarter.
+  const std::string disk_size = fmt::format(R"("x":{},"y":{})", 2 * r, 2 * r);
+  const std::string base_xy = fmt::format(R"("x":{},"y":{})", b[0], b[1]);
+  fmt::memory_buffer out;
+  fmt::format_to(fmt::appender(out), R"({{"deletions":[],"entities":[)");
+  bool first = true;
   for (const auto& row : bs.last_rows()) {
     const double q = std::clamp((row.power_db - pth + 10) / 20, 0.0, 1.0);
-    const std::string meta = fmt::format(R"({{"key":"connected","value":"{}"}},{{"key":"power_db","value":"{}"}})",
-                                         row.connected ? 1 : 0, num(row.power_db));
-    const std::string body = fmt::format(R"({{"pose":{},"size":{{"x":0.6,"y":0.6,"z":0.6}},"color":{}}})",
-                                         pose(row.x_m, row.y_m, 0.3),
-                                         row.connected ? colour(0.1, 0.75, 0.2, 1) : colour(0.9, 0.2, 0.1, 1));
-    const std::string disk = fmt::format(R"({{"pose":{},"size":{{"x":{},"y":{},"z":0.02}},"bottom_scale":1,"top_scale":1,"color":{}}})",
-                                         pose(row.x_m, row.y_m, 0.01), num(2 * r), num(2 * r), colour(0.3, 0.5, 1, 0.25));
-    const std::string link = fmt::format(
-        R"({{"type":0,"pose":{},"thickness":0.08,"scale_invariant":false,"points":[{{"x":{},"y":{},"z":0.3}},{{"x":{},"y":{},"z":0.4}}],)"
-        R"("color":{},"colors":[],"indices":[]}})",
-        pose(0, 0), num(row.x_m), num(row.y_m), num(b[0]), num(b[1]),
-        colour(std::min(1.0, 2 * (1 - q)), std::min(1.0, 2 * q), 0, row.connected ? 1 : 0.35));
-    if (!entities.empty()) entities += ",";
-    entities += entity(t, fmt::format("robot/{}", row.robot), meta, body, disk, link,
-                       text(row.x_m, row.y_m, 1.0, fmt::format("robot {}", row.robot)));
+    // Each number formatted once (the position is used three times).
+    char xy_buf[64];
+    const auto xy_end = fmt::format_to(xy_buf, FMT_COMPILE(R"("x":{},"y":{})"), row.x_m, row.y_m);
+    const std::string_view xy(xy_buf, static_cast<std::size_t>(xy_end - xy_buf));
+    fmt::format_to(
+        fmt::appender(out),
+        FMT_COMPILE(R"({}{{"timestamp":{{"sec":{},"nsec":0}},"frame_id":"map","id":"robot/{}","lifetime":{{"sec":0,"nsec":0}},"frame_locked":false,)"
+        R"("metadata":[{{"key":"connected","value":"{}"}},{{"key":"power_db","value":"{}"}}],"arrows":[],"cubes":[],)"
+        R"("spheres":[{{"pose":{{"position":{{{},"z":0.3}},{}}},"size":{{"x":0.6,"y":0.6,"z":0.6}},"color":{}}}],)"
+        R"("cylinders":[{{"pose":{{"position":{{{},"z":0.01}},{}}},"size":{{{},"z":0.02}},"bottom_scale":1,"top_scale":1,)"
+        R"("color":{{"r":0.3,"g":0.5,"b":1,"a":0.25}}}}],)"
+        R"("lines":[{{"type":0,"pose":{{"position":{{"x":0,"y":0,"z":0}},{}}},"thickness":0.08,"scale_invariant":false,)"
+        R"("points":[{{{},"z":0.3}},{{{},"z":0.4}}],"color":{{"r":{:.3f},"g":{:.3f},"b":0,"a":{}}},"colors":[],"indices":[]}}],)"
+        R"("triangles":[],"texts":[],"models":[]}})"),
+        first ? "" : ",", t / 1'000'000'000, row.robot, row.connected ? 1 : 0, row.power_db, xy, kIdentity,
+        row.connected ? R"({"r":0.1,"g":0.75,"b":0.2,"a":1})" : R"({"r":0.9,"g":0.2,"b":0.1,"a":1})", xy, kIdentity,
+        disk_size, kIdentity, xy, base_xy, std::min(1.0, 2 * (1 - q)), std::min(1.0, 2 * q),
+        row.connected ? "1" : "0.35");
+    first = false;
   }
-  writer_.write(ch_.robots, t, R"({"deletions":[],"entities":[)" + entities + "]}");
+  fmt::format_to(fmt::appender(out), "]}}");
+  writer_.write(ch_.robots, t, std::string_view(out.data(), out.size()));
   writer_.write(ch_.metrics, t,
                 fmt::format(R"({{"step":{},"error_bound":{},"empirical_error":{},"robots_connected":{},)"
                             R"("error_probability":{},"error_probability_halfwidth":{}}})",

@@ -6,9 +6,13 @@
 //
 //   /channel/power_db, /channel/connected, /map/truth   foxglove.Grid, once (t = 0)
 //   /base_station                                       foxglove.SceneUpdate, once
-//   /map/fused, /map/error_bound, /map/error_probability  foxglove.Grid, at step 1
-//       and then at every step where a kept map changed them (fewer for very
-//       large grids: grid_stride)
+//   /map/fused, /map/error_bound, /map/error_probability  foxglove.Grid, whole
+//       maps at step 1, every keyframe_period steps (25; more for very large
+//       grids) and the last step
+//   /map/changes                                        cas.GridChanges, each step: the
+//       cells whose fused decision, bound or error probability (as float32)
+//       changed in the step, with their new values: the maps at any step are
+//       the last whole ones with the changes since applied
 //   /robots                                             foxglove.SceneUpdate, each step
 //   /metrics                                            cas.Metrics (metrics.csv's row), each step
 //   /log                                                foxglove.Log: the run's own events
@@ -27,6 +31,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "base_station.hpp"
 #include "cas/channel.hpp"
@@ -40,18 +45,23 @@ class RunRecorder {
  public:
   static constexpr std::uint64_t kStepPeriodNs = 1'000'000'000;  // step k at k seconds
   static constexpr const char* kFileName = "run.mcap";
-  // The dynamic grids of a run get at most this many cells per channel in
-  // all (a stride in steps for larger ones; none below it).
-  static constexpr double kGridCellBudget = 4194304;  // 2^22 cells: 16 MB of float32 per grid channel
+  // Whole maps every this many steps, and at most kGridCellBudget cells per
+  // map channel in a run (a longer period for larger grids).
+  static constexpr std::uint32_t kKeyframePeriod = 25;
+  static constexpr double kGridCellBudget = 4194304;  // 2^22 cells: 16 MB of float32 per map channel
 
   // A new recording in `dir`: the schemas, channels, the scenario (as
   // metadata "scenario": resolved_yaml) and, at time 0, the static
   // channels and the run's first log line. Throws std::runtime_error if it
-  // cannot write.
-  RunRecorder(const std::filesystem::path& dir, const Scenario& s, const ChannelField& field, const BaseStation& bs);
+  // cannot write. `streamed` (the base station): each step reaches the
+  // .part file as it is recorded, so that a restart continues it; otherwise
+  // (cas_sim, studies) the file is written by finish() (mcap::Writer).
+  RunRecorder(const std::filesystem::path& dir, const Scenario& s, const ChannelField& field, const BaseStation& bs,
+              bool streamed = true);
   // Continues the recording in `dir` whose steps 1..last_step are written
-  // (what follows is cut). Throws std::runtime_error if there is none.
-  RunRecorder(const std::filesystem::path& dir, const Scenario& s, std::uint32_t last_step);
+  // (what follows is cut), `bs` restored at the end of step last_step.
+  // Throws std::runtime_error if there is none or it ends earlier.
+  RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, std::uint32_t last_step);
 
   // Step st.step, just closed by `bs`. With `flush` the bytes reach the
   // operating system before it returns (a checkpoint may follow).
@@ -61,16 +71,16 @@ class RunRecorder {
   // A refused run: removes the .part file.
   void discard();
 
-  // Every how many steps the dynamic grids may be written (1 for grids up
-  // to kGridCellBudget / steps cells, e.g. every paper-sized run).
-  static std::uint32_t grid_stride(const Scenario& s);
+  // Every how many steps the whole maps are written: kKeyframePeriod, or
+  // more when the grid's cells times the run's keyframes exceed kGridCellBudget.
+  static std::uint32_t keyframe_period(const Scenario& s);
   std::uint64_t bytes_written() const { return writer_.bytes_written(); }
 
  private:
   struct Channels {
-    std::uint16_t power, connected, truth, base, fused, bound, perr, robots, metrics, log;
+    std::uint16_t power, connected, truth, base, fused, bound, perr, changes, robots, metrics, log;
   };
-  RunRecorder(const std::filesystem::path& dir, const Scenario& s, mcap::Writer w);
+  RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, mcap::Writer w);
   void log(std::uint64_t t_ns, const std::string& line);
   std::string grid_json(std::uint64_t t_ns, const std::string& data, int cell_bytes, int type,
                         const char* field) const;
@@ -78,9 +88,13 @@ class RunRecorder {
   std::filesystem::path dir_;
   Scenario s_;
   Grid grid_;
-  std::uint32_t stride_;
+  std::uint32_t period_;
   mcap::Writer writer_;
   Channels ch_{};
+  // The maps as the recording last gave them (the changes are against
+  // these), the bound and error probability in the base station's fixed point.
+  std::vector<std::uint8_t> fused_;
+  std::vector<std::int64_t> bound_, perr_;
 };
 
 }  // namespace cas

@@ -2,7 +2,9 @@
 //   build/bench/bench_core --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
+#include <chrono>
 #include <cstdint>
+#include <filesystem>
 #include <vector>
 
 #include "cas/channel.hpp"
@@ -12,6 +14,7 @@
 #include "cas/estimator.hpp"
 #include "cas/predictor.hpp"
 #include "cas/rng.hpp"
+#include "run_recorder.hpp"
 #include "simulation.hpp"
 
 namespace {
@@ -146,6 +149,38 @@ void BM_PaperRun(benchmark::State& state) {
   run_whole(state, s);
 }
 BENCHMARK(BM_PaperRun)->Unit(benchmark::kMillisecond);
+
+// BM_PaperRun recorded (run.mcap, RunRecorder, into a temporary folder):
+// the difference is the recording's cost; `recorder_ms` is the time spent
+// in the recorder itself (start, every step, finish), `per_step_us` that
+// over the steps, `bytes` the file's size.
+void BM_PaperRunRecorded(benchmark::State& state) {
+  const cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  const auto dir = std::filesystem::temp_directory_path() / "cas_bench_record";
+  using Clock = std::chrono::steady_clock;
+  Clock::duration in_recorder{};
+  for (auto _ : state) {
+    cas::Simulation sim(s);
+    auto t0 = Clock::now();
+    cas::RunRecorder rec(dir, s, sim.emulator().field(), sim.base_station(), /*streamed=*/false);  // as cas_sim
+    in_recorder += Clock::now() - t0;
+    for (int k = 0; k < s.steps; ++k) {
+      const cas::StepStatus st = sim.step();
+      t0 = Clock::now();
+      rec.record_step(st, sim.base_station());
+      in_recorder += Clock::now() - t0;
+    }
+    t0 = Clock::now();
+    rec.finish();
+    in_recorder += Clock::now() - t0;
+  }
+  const double ms = std::chrono::duration<double, std::milli>(in_recorder).count() / state.iterations();
+  state.counters["recorder_ms"] = ms;
+  state.counters["per_step_us"] = 1000 * ms / s.steps;
+  state.counters["bytes"] = static_cast<double>(std::filesystem::file_size(dir / "run.mcap"));
+  std::filesystem::remove_all(dir);
+}
+BENCHMARK(BM_PaperRunRecorded)->Unit(benchmark::kMillisecond);
 
 // The look-ahead planner (strategy horizon, default settings but a
 // connectivity weight of 10): a whole paper step (sense, transmit, fuse, and

@@ -370,7 +370,7 @@ StudyOutcome run_study(const Study& study, const fs::path& out, const StudyOptio
         const auto t0 = std::chrono::steady_clock::now();  // the run's own time (wall_seconds) from here
         Simulation sim(s);
         std::optional<RunRecorder> recorder;
-        if (options.record) recorder.emplace(out / study.run_dir(todo[i]), s, sim.emulator().field(), sim.base_station());
+        if (options.record) recorder.emplace(out / study.run_dir(todo[i]), s, sim.emulator().field(), sim.base_station(), false);
         for (int k = 1; k <= s.steps; ++k) {
           const StepStatus st = sim.step();
           w.write_step(st, sim.base_station().last_rows());

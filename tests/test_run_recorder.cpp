@@ -34,9 +34,9 @@ fs::path fresh(const std::string& name) {
 }
 
 // A whole run's recording in `dir`.
-std::string record_run(const cas::Scenario& s, const fs::path& dir) {
+std::string record_run(const cas::Scenario& s, const fs::path& dir, bool streamed = true) {
   cas::Simulation sim(s);
-  cas::RunRecorder rec(dir, s, sim.emulator().field(), sim.base_station());
+  cas::RunRecorder rec(dir, s, sim.emulator().field(), sim.base_station(), streamed);
   for (int k = 1; k <= s.steps; ++k) rec.record_step(sim.step(), sim.base_station());
   rec.finish();
   EXPECT_FALSE(fs::exists(dir / "run.mcap.part"));
@@ -49,6 +49,7 @@ TEST(RunRecorder, SameRunSameBytesOtherSeedOtherBytes) {
   const auto s = paper(12);
   const std::string a = record_run(s, fresh("a"));
   EXPECT_EQ(a, record_run(s, fresh("b")));
+  EXPECT_EQ(a, record_run(s, fresh("held"), /*streamed=*/false));  // cas_sim's way: written at the end
   auto other = s;
   other.seed = 2;
   EXPECT_NE(a, record_run(other, fresh("c")));
@@ -74,13 +75,17 @@ TEST(RunRecorder, ContinuedAfterARestartIsTheSameFile) {
     if (how == "finished") {
       rec->finish();
       rec.reset();
-      cas::RunRecorder again(dir, s, s.steps);  // the base station's record of the end: results written again
+      cas::RunRecorder again(dir, s, sim.base_station(), s.steps);  // the base station's record of the end: results written again
       again.finish();
     } else {
       rec.reset();  // killed
       if (how == "torn") fs::resize_file(dir / "run.mcap.part", fs::file_size(dir / "run.mcap.part") - 100);
-      cas::RunRecorder again(dir, s, 5);
-      again.record_step(st6, sim.base_station(), true);  // the base station is at step 6 again
+      // The base station restored from its checkpoint of step 5 (a twin run
+      // to step 5), then at step 6 again.
+      cas::Simulation twin(s);
+      for (int k = 1; k <= 5; ++k) twin.step();
+      cas::RunRecorder again(dir, s, twin.base_station(), 5);
+      again.record_step(st6, sim.base_station(), true);
       for (int k = 7; k <= s.steps; ++k) again.record_step(sim.step(), sim.base_station(), true);
       again.finish();
     }
@@ -96,13 +101,13 @@ TEST(RunRecorder, ResumeRefusesARecordingShorterThanTheCheckpoint) {
     cas::RunRecorder rec(dir, s, sim.emulator().field(), sim.base_station());
     for (int k = 1; k <= 3; ++k) rec.record_step(sim.step(), sim.base_station(), true);
   }
-  EXPECT_THROW(cas::RunRecorder(dir, s, 5), std::runtime_error);
-  EXPECT_THROW(cas::RunRecorder(fresh("none"), s, 5), std::runtime_error);
+  EXPECT_THROW(cas::RunRecorder(dir, s, sim.base_station(), 5), std::runtime_error);
+  EXPECT_THROW(cas::RunRecorder(fresh("none"), s, sim.base_station(), 5), std::runtime_error);
 }
 
-TEST(RunRecorder, GridStrideKeepsLargeGridsWithinTheBudget) {
-  EXPECT_EQ(cas::RunRecorder::grid_stride(paper(150)), 1u);  // 3600 cells x 150 steps
+TEST(RunRecorder, KeyframePeriodKeepsLargeGridsWithinTheBudget) {
+  EXPECT_EQ(cas::RunRecorder::keyframe_period(paper(150)), 25u);  // 3600 cells x 150 steps: the default
   auto large = cas::load_scenario(std::string(CAS_SOURCE_DIR) + "/scenarios/large.yaml", {});
   // 10^6 cells x 150 steps / 2^22 = 35.8: every 36th step.
-  EXPECT_EQ(cas::RunRecorder::grid_stride(large), 36u);
+  EXPECT_EQ(cas::RunRecorder::keyframe_period(large), 36u);
 }

@@ -107,15 +107,23 @@ std::uint32_t crc32(std::string_view bytes, std::uint32_t crc) {
   return crc;
 }
 
-Writer::Writer(const std::filesystem::path& path, std::string_view profile, std::string_view library) : path_(path) {
-  out_.open(path_, std::ios::binary | std::ios::trunc);
+Writer::Writer(const std::filesystem::path& path, std::string_view profile, std::string_view library, bool streamed)
+    : path_(path), streamed_(streamed) {
+  out_.open(path_, std::ios::binary | std::ios::trunc);  // created now: a folder that cannot hold it fails early
   if (!out_) throw std::runtime_error("cannot write " + path_.string());
   put(kMagic);
   put_record(kHeader, Bytes{}.str(profile).str(library).s);
 }
 
+void Writer::emit(std::string_view bytes) {
+  if (streamed_)
+    out_.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  else
+    held_.append(bytes);
+}
+
 void Writer::put(std::string_view bytes) {
-  out_.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  emit(bytes);
   data_crc_ = crc32(bytes, data_crc_);
   offset_ += bytes.size();
 }
@@ -189,9 +197,10 @@ void Writer::close_chunk() {
   const std::uint32_t records_crc = crc32(chunk_);
   head.num(kChunk).num(body_size).num(chunk_start_).num(chunk_end_).num(static_cast<std::uint64_t>(chunk_.size()));
   head.num(records_crc).str("").num(static_cast<std::uint64_t>(chunk_.size()));
-  out_.write(head.s.data(), static_cast<std::streamsize>(head.s.size()));
-  out_.write(chunk_.data(), static_cast<std::streamsize>(chunk_.size()));
-  // The records are CRC'd once: the data section's CRC continues by combination.
+  emit(head.s);
+  emit(chunk_);
+  // The records are CRC'd once: the data section's CRC continues by
+  // combination (zlib's crc32_combine: O(log n), a few hundred operations).
   data_crc_ = static_cast<std::uint32_t>(
       ::crc32_combine(crc32(head.s, data_crc_), records_crc, static_cast<z_off_t>(chunk_.size())));
   offset_ += head.s.size() + chunk_.size();
@@ -263,6 +272,7 @@ void Writer::finish() {
   put(summary);
   put(footer.s);
   put(kMagic);
+  if (!streamed_) out_.write(held_.data(), static_cast<std::streamsize>(held_.size()));
   out_.close();
   if (!out_) throw std::runtime_error("error writing " + path_.string());
   finished_ = true;

@@ -1,6 +1,6 @@
 #!/usr/bin/env node
 // Reads a run.mcap with the reference reader (@mcap/core) and checks it:
-//   node check_mcap.js FILE [--metrics METRICS_CSV] [--stride N] [--robots N]
+//   node check_mcap.js FILE [--metrics METRICS_CSV] [--period N] [--robots N]
 // - McapIndexedReader over a file readable: the footer, the summary (its CRC),
 //   the statistics, schemas, channels and chunk indexes, and every message
 //   read through the index with the chunks' CRCs validated;
@@ -10,7 +10,8 @@
 //   data sizes against their strides); the message counts per channel
 //   against the statistics and, with --metrics, against metrics.csv: one
 //   /metrics message per row with the same numbers, one /robots per step,
-//   the grids at the steps the recorder's rule gives (docs/watching.md).
+//   the whole maps at the steps the recorder's rule gives and the changes in
+//   between adding up to them (docs/watching.md).
 // Prints {"topic": count, ...} on success; exits 1 with a message otherwise.
 // NODE_PATH must reach node_modules/@mcap/core (tests/tools/test_mcap.sh).
 "use strict";
@@ -143,20 +144,36 @@ async function main() {
       if (metrics[i].t !== m.step) fail(`/metrics step ${m.step} logged at ${metrics[i].t} s`);
     });
     if ((counts["/robots"] || 0) !== rows.length) fail("not one /robots message per step");
-    // The dynamic grids' rule: at step 1, and at each step allowed by the
-    // stride (and the last) if a robot was connected since the one before.
-    const stride = Number(opt("--stride") || 1);
+    // The whole maps at step 1, every PERIOD steps and the last; the changes
+    // at every step, which applied to one whole map give the next, bit for bit.
+    const period = Number(opt("--period") || 25);
     const steps = rows.length;
-    const connected = rows.map((r) => Number(r[header.indexOf("robots_connected")]));
     const expected = [];
-    for (let k = 1; k <= steps; k++) {
-      if (!(k === 1 || k === steps || k % stride === 0)) continue;
-      const prev = Math.max(1, Math.floor((k - 1) / stride) * stride);
-      if (k === 1 || connected.slice(prev, k).some((n) => n > 0)) expected.push(k);
-    }
-    for (const t of ["/map/fused", "/map/error_bound", "/map/error_probability"]) {
-      const got = (byTopic[t] || []).map((m) => m.t);
-      if (got.join(",") !== expected.join(",")) fail(`${t} at steps ${got.slice(0, 10)}..., expected ${expected.slice(0, 10)}...`);
+    for (let k = 1; k <= steps; k++) if (k === 1 || k === steps || k % period === 0) expected.push(k);
+    const maps = { "/map/fused": "fused", "/map/error_bound": "error_bound", "/map/error_probability": "error_probability" };
+    const changes = byTopic["/map/changes"] || [];
+    if (changes.length !== steps || changes.some((m, i) => m.j.step !== i + 1 || m.t !== i + 1))
+      fail("not one /map/changes message per step");
+    for (const [t, key] of Object.entries(maps)) {
+      const got = byTopic[t] || [];
+      if (got.map((m) => m.t).join(",") !== expected.join(",")) fail(`${t} at steps ${got.map((m) => m.t)}, expected ${expected}`);
+      const width = key === "fused" ? 1 : 4;
+      let state = null;
+      let next = 0;
+      for (const c of changes) {
+        if (state) {
+          const cells = Buffer.from(c.j.cells, "base64");
+          const values = Buffer.from(c.j[key], "base64");
+          if (cells.length !== 4 * c.j.count || values.length !== width * c.j.count) fail(`${t}: changes of step ${c.j.step} have the wrong sizes`);
+          for (let i = 0; i < c.j.count; i++) values.copy(state, cells.readUInt32LE(4 * i) * width, width * i, width * (i + 1));
+        }
+        if (next < got.length && got[next].t === c.j.step) {
+          const whole = Buffer.from(got[next].j.data, "base64");
+          if (state && !whole.equals(state)) fail(`${t}: the changes up to step ${c.j.step} do not give its whole map`);
+          state = whole;
+          next++;
+        }
+      }
     }
     const robots = opt("--robots");
     if (robots && byTopic["/robots"].some((m) => m.j.entities.length !== Number(robots)))

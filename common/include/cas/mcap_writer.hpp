@@ -31,8 +31,12 @@ std::uint32_t crc32(std::string_view bytes, std::uint32_t crc = 0);
 class Writer {
  public:
   // Starts `path` (truncated): the magic and the Header. Throws
-  // std::runtime_error if it cannot be written.
-  Writer(const std::filesystem::path& path, std::string_view profile, std::string_view library);
+  // std::runtime_error if it cannot be written. `streamed`: every closed
+  // chunk goes to the file (what resume() continues); otherwise the bytes
+  // stay in memory and the file is written by finish() alone, so that a
+  // process that fsyncs other files meanwhile does not wait for this one's
+  // data too (ext4's ordered journal writes it out with theirs).
+  Writer(const std::filesystem::path& path, std::string_view profile, std::string_view library, bool streamed = true);
   // Continues the data section of a file an earlier Writer wrote, finished
   // or not: keeps its records up to the last whole chunk whose messages all
   // have log times <= `until_log_time` (with its message indexes), cuts the
@@ -94,13 +98,16 @@ class Writer {
     std::uint64_t offset, length;
     std::string name;
   };
-  void put(std::string_view bytes);             // to the file, CRC'd into the data section's
+  void emit(std::string_view bytes);            // to the file (or held_)
+  void put(std::string_view bytes);             // emit, CRC'd into the data section's
   void put_record(std::uint8_t op, std::string_view body);
   static std::string schema_body(const Schema& s);
   static std::string channel_body(const Channel& c);
 
   std::filesystem::path path_;
   std::ofstream out_;
+  bool streamed_ = true;
+  std::string held_;  // not streamed: the file so far
   std::uint64_t offset_ = 0;
   std::uint32_t data_crc_ = 0;
   std::vector<Schema> schemas_;
