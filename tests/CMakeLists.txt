@@ -59,7 +59,8 @@ if(CAS_BUILD_DDS)
   set_tests_properties(dds_shm_clean PROPERTIES LABELS dds TIMEOUT 60)
   cas_e2e_cases(dds_e2e.sh dds_e2e "dds;e2e" 180
     paper shared horizon corner order_base_first order_robots_first order_emulator_last kill_robot interrupt two_runs
-    malformed undecodable duplicate_id discovery_timeout bad_input)
+    malformed undecodable duplicate_id discovery_timeout bad_input mcap)
+  set_tests_properties(dds_e2e_mcap PROPERTIES LABELS "dds;e2e;mcap")
 endif()
 
 # Team sizes other than the shipped three (tests/e2e/team_e2e.sh): 1, 4, 8
@@ -107,6 +108,10 @@ set_tests_properties(plot_tools PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 LABEL
 # scripts/run_local.sh's command line: SCENARIO and flags in any order,
 # --strategy, and messages naming the flag (stand-in nodes, no DDS; a few
 # seconds).
+# The MCAP recordings read by the reference reader, @mcap/core from npm
+# (installed once into the build tree; skipped, 77, without node and npm).
+add_test(NAME mcap_reader COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_mcap.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(mcap_reader PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS mcap)
 add_test(NAME run_local_flags COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_run_local.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(run_local_flags PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120 LABELS tools)
 

@@ -67,6 +67,16 @@ void write_sample(Writer& w, int from_chunk = 0, int to_chunk = 3) {
   }
 }
 
+// The sample written whole (and finished) at `path`; its bytes.
+std::string whole_sample(const fs::path& path) {
+  {
+    Writer w(path, "", "cas");
+    write_sample(w);
+    w.finish();
+  }
+  return slurp(path);
+}
+
 }  // namespace
 
 // The check value of CRC-32/ISO-HDLC (zlib's), and its continuation.
@@ -77,13 +87,7 @@ TEST(McapCrc, CheckValueAndContinuation) {
 }
 
 TEST(McapWriter, LayoutIndexesAndCrcsFollowTheSpec) {
-  const auto path = temp("layout.mcap");
-  {
-    Writer w(path, "", "cas");
-    write_sample(w);
-    w.finish();
-  }
-  const std::string f = slurp(path);
+  const std::string f = whole_sample(temp("layout.mcap"));
   const std::string magic("\x89MCAP0\r\n", 8);
   ASSERT_GE(f.size(), 16u + 29u);
   EXPECT_EQ(f.substr(0, 8), magic);
@@ -164,25 +168,13 @@ TEST(McapWriter, LayoutIndexesAndCrcsFollowTheSpec) {
 }
 
 TEST(McapWriter, SameCallsSameBytes) {
-  const auto a = temp("a.mcap"), b = temp("b.mcap");
-  for (const auto& p : {a, b}) {
-    Writer w(p, "", "cas");
-    write_sample(w);
-    w.finish();
-  }
-  EXPECT_EQ(slurp(a), slurp(b));
+  EXPECT_EQ(whole_sample(temp("a.mcap")), whole_sample(temp("b.mcap")));
 }
 
 // A writer continued after its second chunk (unfinished, torn, or finished
 // and its summary cut) ends with the bytes of one never interrupted.
 TEST(McapWriter, ResumeEndsWithTheUninterruptedBytes) {
-  const auto whole = temp("whole.mcap");
-  {
-    Writer w(whole, "", "cas");
-    write_sample(w);
-    w.finish();
-  }
-  const std::string expected = slurp(whole);
+  const std::string expected = whole_sample(temp("whole.mcap"));
   for (const std::string how : {"unfinished", "torn", "finished"}) {
     const auto p = temp(how + ".mcap");
     {

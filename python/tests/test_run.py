@@ -57,7 +57,8 @@ def test_maps_equal_cas_sim(scenario, strategy, reference, runs):
 def test_save_writes_the_same_files(scenario, strategy, reference, runs, tmp_path):
     ref = reference(scenario, strategy)
     runs(scenario, strategy).save(tmp_path / "out")
-    names = sorted(p.name for p in ref.iterdir())
+    # Run.save writes no run.mcap (the recording is made as a run steps: docs/watching.md).
+    names = sorted(p.name for p in ref.iterdir() if p.name != "run.mcap")
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == names
     for name in names:
         if name == "summary.json":

@@ -4,7 +4,7 @@
 # Every case runs on its own DDS domain, with the loopback-only profiles, and
 # leaves no process behind. Cases: paper, corner, order_base_first,
 # order_robots_first, order_emulator_last, kill_robot, interrupt, two_runs, malformed,
-# undecodable, duplicate_id, discovery_timeout, bad_input.
+# undecodable, duplicate_id, discovery_timeout, bad_input, mcap.
 . "$(dirname "$0")/lib.sh"
 
 paper=$src/scenarios/paper.yaml
@@ -227,6 +227,28 @@ case "$case_name" in
     [ "$rc" -eq 2 ] || fail "run_local.sh --discovery multicast: exit $rc"
     grep -q "discovery must be 'server' or 'simple'" "$work/err.log" || fail "run_local.sh: $(cat "$work/err.log")"
     [ ! -e "$work/o" ] || fail "run_local.sh wrote results for a bad flag"
+    ;;
+  mcap)  # the recording: the distributed run's run.mcap is cas_sim's, both read by @mcap/core; --no-record
+    sim --scenario "$paper" --seed 4 --out "$work/sim"
+    "$src/scripts/run_local.sh" "$paper" --seed 4 --domain 176 --out "$work/dds" --build-dir "$build" \
+      >"$work/run.log" 2>&1 || { cat "$work/run.log" >&2; fail "run_local failed"; }
+    same "$work/sim" "$work/dds"  # run.mcap and field.csv too
+    . "$src/tests/tools/mcap_reader.sh"
+    if mcap_reader_install "$build"; then
+      for d in sim dds; do
+        mcap_check "$work/$d/run.mcap" --metrics "$work/$d/metrics.csv" --robots 3 >/dev/null || fail "$d/run.mcap: @mcap/core"
+      done
+    else
+      echo "e2e mcap: no @mcap/core (npm): the reader check is skipped, the cmp was done" >&2
+    fi
+    # The nodes by hand: the base station with --no-record writes no recording.
+    d=177
+    emu "$paper" $d --set steps=5; base "$paper" $d "$work/none" --set steps=5 --no-record
+    for i in 0 1 2; do robot "$paper" $d $i --set steps=5; done
+    all_ok base emulator robot_0 robot_1 robot_2
+    [ -s "$work/none/metrics.csv" ] || fail "--no-record: no metrics.csv"
+    [ -z "$(find "$work/none" -name 'run.mcap*')" ] || fail "--no-record: a recording was written"
+    no_leftovers 176 177
     ;;
   *) fail "unknown case" ;;
 esac

@@ -24,9 +24,14 @@ trap cleanup EXIT
 
 fail() { echo "e2e $case_name: $*" >&2; exit 1; }
 sim() { "$build/apps/cas_sim" "$@" >/dev/null; }
-same() {  # same DIR_A DIR_B: metrics.csv and trajectories.csv byte-identical
+same() {  # same DIR_A DIR_B: metrics.csv, trajectories.csv and, where either has one, run.mcap and field.csv byte-identical
   cmp "$1/metrics.csv" "$2/metrics.csv" || fail "metrics.csv differs: $1 vs $2"
   cmp "$1/trajectories.csv" "$2/trajectories.csv" || fail "trajectories.csv differs: $1 vs $2"
+  local f
+  for f in run.mcap field.csv; do
+    if [ -e "$1/$f" ] || [ -e "$2/$f" ]; then cmp "$1/$f" "$2/$f" || fail "$f differs: $1 vs $2"; fi
+  done
+  [ ! -e "$2/run.mcap.part" ] || fail "run.mcap.part left in $2"
 }
 json() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))$2)" "$1"; }
 start() {  # start NAME CMD...: background process, log in $work/NAME.log

@@ -18,7 +18,7 @@ fail() { echo "distributed_rerun: FAIL: $*" >&2; exit 1; }
 [ -f "$tmp/dds/scenario.yaml" ] || { echo "distributed_rerun: the base station wrote no scenario.yaml: skipped"; exit 77; }
 grep -q "snr_threshold_db: 20" "$tmp/dds/scenario.yaml" || fail "scenario.yaml lacks the --set override"
 "$build/apps/cas_sim" --scenario "$tmp/dds/scenario.yaml" --quiet --out "$tmp/sim" || fail "cas_sim on scenario.yaml failed"
-for f in metrics.csv trajectories.csv maps.csv scenario.yaml; do
+for f in metrics.csv trajectories.csv maps.csv scenario.yaml run.mcap field.csv; do
   cmp "$tmp/dds/$f" "$tmp/sim/$f" || fail "$f differs between the distributed run and cas_sim on its scenario.yaml"
 done
 python3 - "$tmp/dds/summary.json" "$tmp/sim/summary.json" <<'PY' || fail "summary.json: the scenario_hash or version differs"
