@@ -8,6 +8,8 @@
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
+#include <tuple>
+#include <utility>
 
 #include "cas/run_id.hpp"
 
@@ -229,6 +231,9 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
   log(0, fmt::format("scenario {}, seed {}, strategy {}, {} robots, {} steps, P_TH {} dB", s.name, s.seed,
                      s.planner.strategy, s.robots.size(), s.steps, num(pth)));
   writer_.close_chunk();
+  // Held (cas_sim, studies): the steps' messages are made on a thread of
+  // their own, in order, while the run goes on.
+  if (!streamed) worker_ = std::thread([this] { work(); });
 }
 
 RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs,
@@ -266,11 +271,12 @@ void RunRecorder::log(std::uint64_t t_ns, const std::string& line) {
 }
 
 void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool flush) {
-  const std::uint32_t k = st.step;
-  const std::uint64_t t = k * kStepPeriodNs;
+  // What the step's messages need, taken from the base station now; the
+  // messages are made here (streamed) or by the worker thread (held).
+  Step step{st, bs.last_rows(), bs.records(), bs.mean_error_bound(), bs.mean_empirical_error(), {}, {}, {}, {}, {}};
   // The maps: what changed since the last step (as float32), and the whole
   // maps at step 1, every period_ steps and the last.
-  const std::uint32_t steps = static_cast<std::uint32_t>(s_.steps);
+  const std::uint32_t k = st.step;
   const auto& fused = bs.fused_decisions();
   const auto& bound_q = bs.error_bound_fixed();
   const auto& perr_q = bs.error_probability_fixed();
@@ -287,26 +293,81 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
       if (fused[c] != fused_[c] || bound_q[c] != bound_[c] || perr_q[c] != perr_[c]) changed.push_back(c);
   }
   const std::uint32_t count = static_cast<std::uint32_t>(changed.size());
-  std::string cells(count * 4, '\0'), fused_c(count, '\0'), bound_c(count * 4, '\0'), perr_c(count * 4, '\0');
+  step.cells.assign(count * 4, '\0');
+  step.fused.assign(count, '\0');
+  step.bound.assign(count * 4, '\0');
+  step.perr.assign(count * 4, '\0');
   for (std::uint32_t i = 0; i < count; ++i) {
     // The values as error_bound_map() and error_probability_map() give them, as float32.
     const Cell c = changed[i];
     const auto b = static_cast<float>(static_cast<double>(bound_q[c]) / BaseStation::kFixedScale);
     const auto p = static_cast<float>(static_cast<double>(perr_q[c]) / BaseStation::kFixedScale);
-    std::memcpy(&cells[4 * i], &changed[i], 4);
-    fused_c[i] = static_cast<char>(fused[c]);
-    std::memcpy(&bound_c[4 * i], &b, 4);
-    std::memcpy(&perr_c[4 * i], &p, 4);
+    std::memcpy(&step.cells[4 * i], &changed[i], 4);
+    step.fused[i] = static_cast<char>(fused[c]);
+    std::memcpy(&step.bound[4 * i], &b, 4);
+    std::memcpy(&step.perr[4 * i], &p, 4);
     fused_[c] = fused[c], bound_[c] = bound_q[c], perr_[c] = perr_q[c];
   }
+  if (k == 1 || k == static_cast<std::uint32_t>(s_.steps) || k % period_ == 0)
+    step.whole = {bytes(fused), floats(as_floats(bs.error_bound_map())), floats(as_floats(bs.error_probability_map()))};
+  if (!worker_.joinable()) {
+    write_step(step);
+    if (flush) writer_.flush();
+    return;
+  }
+  std::lock_guard<std::mutex> lock(queue_mutex_);
+  if (worker_error_) std::rethrow_exception(worker_error_);
+  queue_.push_back(std::move(step));
+  queue_cv_.notify_one();
+}
+
+void RunRecorder::work() {
+  for (;;) {
+    Step step;
+    {
+      std::unique_lock<std::mutex> lock(queue_mutex_);
+      queue_cv_.wait(lock, [&] { return !queue_.empty() || done_; });
+      if (queue_.empty()) return;
+      step = std::move(queue_.front());
+      queue_.pop_front();
+    }
+    try {
+      write_step(step);
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(queue_mutex_);
+      worker_error_ = std::current_exception();
+      queue_.clear();
+      return;
+    }
+  }
+}
+
+void RunRecorder::stop_worker() {
+  if (!worker_.joinable()) return;
+  {
+    std::lock_guard<std::mutex> lock(queue_mutex_);
+    done_ = true;
+  }
+  queue_cv_.notify_one();
+  worker_.join();
+}
+
+RunRecorder::~RunRecorder() { stop_worker(); }
+
+void RunRecorder::write_step(const Step& step) {
+  const StepStatus& st = step.status;
+  const std::uint32_t k = st.step;
+  const std::uint64_t t = k * kStepPeriodNs;
+  const std::uint32_t steps = static_cast<std::uint32_t>(s_.steps);
+  const std::uint32_t count = static_cast<std::uint32_t>(step.fused.size());
   writer_.write(ch_.changes, t,
                 fmt::format(R"({{"timestamp":{},"step":{},"count":{},"cells":"{}","fused":"{}","error_bound":"{}","error_probability":"{}"}})",
-                            stamp(t), k, count, base64(cells), base64(fused_c), base64(bound_c), base64(perr_c)));
-  if (k == 1 || k == steps || k % period_ == 0) {
-    writer_.write(ch_.fused, t, grid_json(t, bytes(fused), 1, kUint8, "target"));
-    writer_.write(ch_.bound, t, grid_json(t, floats(as_floats(bs.error_bound_map())), 4, kFloat32, "error_bound"));
-    writer_.write(ch_.perr, t,
-                  grid_json(t, floats(as_floats(bs.error_probability_map())), 4, kFloat32, "error_probability"));
+                            stamp(t), k, count, base64(step.cells), base64(step.fused), base64(step.bound),
+                            base64(step.perr)));
+  if (step.whole) {
+    writer_.write(ch_.fused, t, grid_json(t, std::get<0>(*step.whole), 1, kUint8, "target"));
+    writer_.write(ch_.bound, t, grid_json(t, std::get<1>(*step.whole), 4, kFloat32, "error_bound"));
+    writer_.write(ch_.perr, t, grid_json(t, std::get<2>(*step.whole), 4, kFloat32, "error_probability"));
   }
   // The robots: where each sensed and transmitted, connected or not, its
   // sensing disk, and its link to the base station coloured by the power
@@ -323,7 +384,7 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
   fmt::memory_buffer out;
   fmt::format_to(fmt::appender(out), R"({{"deletions":[],"entities":[)");
   bool first = true;
-  for (const auto& row : bs.last_rows()) {
+  for (const auto& row : step.rows) {
     const double q = std::clamp((row.power_db - pth + 10) / 20, 0.0, 1.0);
     // Each number formatted once (the position is used three times).
     char xy_buf[64];
@@ -353,21 +414,22 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
                             k, num(st.error_bound), num(st.empirical_error), st.robots_connected,
                             num(st.error_probability), num(st.error_probability_halfwidth)));
   log(t, fmt::format("step {}: bound {:.5f}, error {:.5f}, {} of {} connected", k, st.error_bound, st.empirical_error,
-                     st.robots_connected, bs.records().size()));
-  for (std::size_t i = 0; i < bs.records().size(); ++i) {
-    const auto& rec = bs.records()[i];
+                     st.robots_connected, step.records.size()));
+  for (std::size_t i = 0; i < step.records.size(); ++i) {
+    const auto& rec = step.records[i];
     if (rec.first_connected_step && *rec.first_connected_step == k)
       log(t, fmt::format("robot {} connected for the first time", i));
     if (rec.lost_at_step && *rec.lost_at_step == k) log(t, fmt::format("robot {} lost", i));
   }
   if (k == steps)
-    log(t, fmt::format("last step: time-averaged bound {:.5f}, time-averaged error {:.5f}", bs.mean_error_bound(),
-                       bs.mean_empirical_error()));
+    log(t, fmt::format("last step: time-averaged bound {:.5f}, time-averaged error {:.5f}", step.mean_bound,
+                       step.mean_error));
   writer_.close_chunk();
-  if (flush) writer_.flush();
 }
 
 void RunRecorder::finish() {
+  stop_worker();
+  if (worker_error_) std::rethrow_exception(worker_error_);
   writer_.finish();
   const auto part = dir_ / (std::string(kFileName) + ".part");
   std::error_code ec;
@@ -376,6 +438,7 @@ void RunRecorder::finish() {
 }
 
 void RunRecorder::discard() {
+  stop_worker();
   std::error_code ec;
   std::filesystem::remove(dir_ / (std::string(kFileName) + ".part"), ec);
 }

@@ -28,9 +28,16 @@
 // the .part file after its checkpoint's step (the second constructor).
 #pragma once
 
+#include <condition_variable>
 #include <cstdint>
+#include <deque>
+#include <exception>
 #include <filesystem>
+#include <mutex>
+#include <optional>
 #include <string>
+#include <thread>
+#include <tuple>
 #include <vector>
 
 #include "base_station.hpp"
@@ -63,8 +70,14 @@ class RunRecorder {
   // Throws std::runtime_error if there is none or it ends earlier.
   RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, std::uint32_t last_step);
 
-  // Step st.step, just closed by `bs`. With `flush` the bytes reach the
-  // operating system before it returns (a checkpoint may follow).
+  RunRecorder(const RunRecorder&) = delete;
+  RunRecorder& operator=(const RunRecorder&) = delete;
+  ~RunRecorder();  // an unfinished recording stays as run.mcap.part (resume continues it)
+
+  // Step st.step, just closed by `bs`. With `flush` (streamed) the bytes
+  // reach the operating system before it returns (a checkpoint may follow).
+  // Held, the step's messages are made by a worker thread in order; a
+  // failure there is thrown by the next record_step or by finish().
   void record_step(const StepStatus& st, const BaseStation& bs, bool flush = false);
   // The summary, the rename to run.mcap.
   void finish();
@@ -81,6 +94,18 @@ class RunRecorder {
     std::uint16_t power, connected, truth, base, fused, bound, perr, changes, robots, metrics, log;
   };
   RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, mcap::Writer w);
+  // A step's inputs, taken from the base station by record_step.
+  struct Step {
+    StepStatus status;
+    std::vector<TrajectoryRow> rows;
+    std::vector<RobotRecord> records;
+    double mean_bound = 0, mean_error = 0;
+    std::string cells, fused, bound, perr;  // the changes: uint32 cells, uint8, float32, float32
+    std::optional<std::tuple<std::string, std::string, std::string>> whole;  // the whole maps, when due
+  };
+  void write_step(const Step& step);  // the step's messages and its chunk
+  void work();                        // the worker thread
+  void stop_worker();
   void log(std::uint64_t t_ns, const std::string& line);
   std::string grid_json(std::uint64_t t_ns, const std::string& data, int cell_bytes, int type,
                         const char* field) const;
@@ -95,6 +120,13 @@ class RunRecorder {
   // these), the bound and error probability in the base station's fixed point.
   std::vector<std::uint8_t> fused_;
   std::vector<std::int64_t> bound_, perr_;
+  // Held recordings: the steps waiting for the worker.
+  std::thread worker_;
+  std::mutex queue_mutex_;
+  std::condition_variable queue_cv_;
+  std::deque<Step> queue_;
+  bool done_ = false;
+  std::exception_ptr worker_error_;
 };
 
 }  // namespace cas
