@@ -106,6 +106,12 @@ class BaseStation {
   // (kFixedScale units: the maps' values are entry / kFixedScale): a cell's
   // value changed iff its entry did (the recording's changes, RunRecorder).
   static constexpr double kFixedScale = 1099511627776.0;  // 2^40
+  // The cells whose fused decision, bound or error probability the last
+  // close_step() can have changed (where a map was fused, and where a robot's
+  // S changed): a superset of those that did, in no order, with repeats.
+  // Valid until the next close_step() or restore_state().
+  const std::vector<Cell>& cells_fused_last_step() const { return touched_list_; }
+  const std::vector<Cell>& cells_with_new_sums_last_step() const { return changed_list_; }
   const std::vector<std::int64_t>& error_bound_fixed() const { return bound_q_; }
   const std::vector<std::int64_t>& error_probability_fixed() const { return perr_q_; }
   double fused_log_lr(Cell c) const;

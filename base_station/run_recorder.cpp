@@ -167,8 +167,11 @@ std::string bytes(const std::vector<std::uint8_t>& v) { return std::string(v.beg
 }  // namespace
 
 std::uint32_t RunRecorder::keyframe_period(const Scenario& s) {
+  // At most kGridCellBudget / cells whole maps per channel (at least two:
+  // step 1 and the last), one every `period` steps from step 1.
   const double cells = static_cast<double>(Grid(s.workspace).size());
-  return static_cast<std::uint32_t>(std::max<double>(kKeyframePeriod, std::ceil(cells * s.steps / kGridCellBudget)));
+  const double frames = std::max(2.0, std::floor(kGridCellBudget / cells));
+  return static_cast<std::uint32_t>(std::max<double>(kKeyframePeriod, std::ceil(s.steps / (frames - 1))));
 }
 
 RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, mcap::Writer w)
@@ -280,18 +283,17 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
   const auto& fused = bs.fused_decisions();
   const auto& bound_q = bs.error_bound_fixed();
   const auto& perr_q = bs.error_probability_fixed();
+  // Only the cells the step can have changed (the base station's lists),
+  // each compared with what the recording last gave: the changed ones in
+  // cell order.
+  std::vector<std::uint32_t> candidates(bs.cells_fused_last_step().begin(), bs.cells_fused_last_step().end());
+  candidates.insert(candidates.end(), bs.cells_with_new_sums_last_step().begin(),
+                    bs.cells_with_new_sums_last_step().end());
+  std::sort(candidates.begin(), candidates.end());
+  candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
   std::vector<std::uint32_t> changed;
-  // Most cells do not change in a step: blocks equal in all three maps are
-  // skipped by memcmp.
-  constexpr Cell kBlock = 64;
-  for (Cell b0 = 0; b0 < grid_.size(); b0 += kBlock) {
-    const Cell n = std::min<Cell>(kBlock, grid_.size() - b0);
-    if (std::memcmp(&fused[b0], &fused_[b0], n) == 0 && std::memcmp(&bound_q[b0], &bound_[b0], n * 8) == 0 &&
-        std::memcmp(&perr_q[b0], &perr_[b0], n * 8) == 0)
-      continue;
-    for (Cell c = b0; c < b0 + n; ++c)
-      if (fused[c] != fused_[c] || bound_q[c] != bound_[c] || perr_q[c] != perr_[c]) changed.push_back(c);
-  }
+  for (const Cell c : candidates)
+    if (fused[c] != fused_[c] || bound_q[c] != bound_[c] || perr_q[c] != perr_[c]) changed.push_back(c);
   const std::uint32_t count = static_cast<std::uint32_t>(changed.size());
   step.cells.assign(count * 4, '\0');
   step.fused.assign(count, '\0');

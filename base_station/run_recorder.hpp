@@ -53,9 +53,10 @@ class RunRecorder {
   static constexpr std::uint64_t kStepPeriodNs = 1'000'000'000;  // step k at k seconds
   static constexpr const char* kFileName = "run.mcap";
   // Whole maps every this many steps, and at most kGridCellBudget cells per
-  // map channel in a run (a longer period for larger grids).
+  // map channel in a run (a longer period for larger grids; at least the
+  // first and last steps' maps).
   static constexpr std::uint32_t kKeyframePeriod = 25;
-  static constexpr double kGridCellBudget = 4194304;  // 2^22 cells: 16 MB of float32 per map channel
+  static constexpr double kGridCellBudget = 2097152;  // 2^21 cells: 8 MB of float32 per map channel
 
   // A new recording in `dir`: the schemas, channels, the scenario (as
   // metadata "scenario": resolved_yaml) and, at time 0, the static
@@ -85,7 +86,8 @@ class RunRecorder {
   void discard();
 
   // Every how many steps the whole maps are written: kKeyframePeriod, or
-  // more when the grid's cells times the run's keyframes exceed kGridCellBudget.
+  // more when the grid's cells times the run's whole maps would exceed
+  // kGridCellBudget (then as many as fit, at least two).
   static std::uint32_t keyframe_period(const Scenario& s);
   std::uint64_t bytes_written() const { return writer_.bytes_written(); }
 

@@ -108,6 +108,11 @@ TEST(RunRecorder, ResumeRefusesARecordingShorterThanTheCheckpoint) {
 TEST(RunRecorder, KeyframePeriodKeepsLargeGridsWithinTheBudget) {
   EXPECT_EQ(cas::RunRecorder::keyframe_period(paper(150)), 25u);  // 3600 cells x 150 steps: the default
   auto large = cas::load_scenario(std::string(CAS_SOURCE_DIR) + "/scenarios/large.yaml", {});
-  // 10^6 cells x 150 steps / 2^22 = 35.8: every 36th step.
-  EXPECT_EQ(cas::RunRecorder::keyframe_period(large), 36u);
+  // 10^6 cells: 2^21 / 10^6 = 2 whole maps fit, steps 1 and 150.
+  EXPECT_EQ(cas::RunRecorder::keyframe_period(large), 150u);
+  large.steps = 40;  // team_e2e's large case: steps 1 and 40
+  EXPECT_EQ(cas::RunRecorder::keyframe_period(large), 40u);
+  auto mid = paper(150);
+  mid.workspace.width_m = mid.workspace.height_m = 200;  // 400 x 400 = 160 000 cells: 13 whole maps would fit, 7 are due
+  EXPECT_EQ(cas::RunRecorder::keyframe_period(mid), 25u);
 }
