@@ -138,18 +138,12 @@ std::string metrics_schema() {
          R"("robots_connected":{"type":"integer"},"error_probability":{"type":"number"},"error_probability_halfwidth":{"type":"number"}}})";
 }
 
-template <typename T>
-void put_le(std::string& out, T v) {
-  char b[sizeof(T)];
-  std::memcpy(b, &v, sizeof(T));  // x86-64 and aarch64 are little-endian, as foxglove.Grid's data is
-  out.append(b, sizeof(T));
-}
-
 std::vector<float> as_floats(const std::vector<double>& v) { return std::vector<float>(v.begin(), v.end()); }
 
 std::string floats(const std::vector<float>& v) {
   std::string out(v.size() * sizeof(float), '\0');
-  std::memcpy(out.data(), v.data(), out.size());  // little-endian hosts, as put_le
+  // foxglove.Grid's data is little-endian, as x86-64 and aarch64 are.
+  std::memcpy(out.data(), v.data(), out.size());
   return out;
 }
 
