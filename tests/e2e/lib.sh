@@ -57,10 +57,19 @@ all_ok() {
 # (eProsima/Fast-DDS#6206); real overflows show up as "overflows_count" at
 # segment close, and lost or refused samples as node errors. Nor is
 # "INCOMPATIBLE QOS ... Different Partitions": that is two runs on one
-# domain not matching each other, as they must not.
+# domain not matching each other, as they must not. Nor are "No Reader
+# accepts this message" and "Data received when NO readers are listening"
+# in a node's log after the node logged that it ended the run: samples or
+# heartbeats (a final command sent again, a writer's repair) that reach its
+# readers as it shuts them down; nothing it still needed can be in them.
 clean_logs() {
-  local bad
-  bad=$(sed 's/\x1b\[[0-9;]*m//g' "$@" | grep -E '(Warning|Error)\]| error: ' |
+  local bad f
+  bad=$(for f in "$@"; do
+          sed 's/\x1b\[[0-9;]*m//g' "$f" |
+            awk '/run finished|steps in .* results in|the run is over/ { ended = 1 }
+                 ended && /No Reader accepts this message|Data received when NO readers are listening/ { next }
+                 { print }'
+        done | grep -E '(Warning|Error)\]| error: ' |
         grep -v -e 'Buffer is being invalidated, segment_size may be insufficient' \
                 -e 'INCOMPATIBLE QOS (topic: [a-z0-9_]*): Different Partitions' || true)
   [ -z "$bad" ] || fail "warnings or errors in the logs: $(head -n 5 <<<"$bad")"

@@ -105,16 +105,13 @@ PY
   # ports: until the peers drop the dead one's readers (its lease), their
   # writers' samples and heartbeats to those readers reach the new process,
   # which has no such reader and says so. Allowed in a restarted node's log
-  # after its restart only. The same two, about samples that reach a node's
-  # readers as it shuts down, are allowed after the node has ended the run
-  # (it logged so): nothing it still needed can be in them.
+  # after its restart only (clean_logs allows them after a node ended).
   local f
   mkdir -p "$work/filtered"
   for f in "$out"/logs/*.log; do
     grep -v -E 'SHM Port [0-9]+ failure: the port is marked as not ok!|Existing Port [0-9]+ \([0-9a-f]+\) NOT Healthy|Port [0-9]+ \([0-9a-f]+\) Removed' "$f" |
       awk '/^run_local.sh: restarted with --resume/ { restarted = 1 }
-           /run finished|steps in .* results in/ { ended = 1 }
-           (restarted || ended) && /No Reader accepts this message|Data received when NO readers are listening/ { next }
+           restarted && /No Reader accepts this message|Data received when NO readers are listening/ { next }
            { print }' >"$work/filtered/$(basename "$f")" || true
   done
   clean_logs "$work"/filtered/*.log
