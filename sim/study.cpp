@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -286,6 +287,90 @@ const std::vector<std::string>& run_metric_columns() {
   return cols;
 }
 
+namespace {
+
+std::vector<std::string> metric_fields(const json& summary) {
+  std::vector<std::string> out;
+  for (const auto& c : run_metric_columns()) {
+    const auto it = summary.find(c);
+    out.push_back(it == summary.end() || it->is_null() ? std::string() : csv_field(it->dump()));
+  }
+  return out;
+}
+
+}  // namespace
+
+std::vector<std::string> run_metric_fields(const std::string& summary_json) {
+  return metric_fields(json::parse(summary_json));
+}
+
+std::string runs_csv(const std::vector<std::string>& keys, const std::vector<RunRow>& rows) {
+  std::string text = "label,strategy";
+  for (const auto& k : keys) text += "," + csv_field(k);
+  text += ",seed";
+  for (const auto& c : run_metric_columns()) text += "," + c;
+  text += "\n";
+  for (const auto& r : rows) {
+    text += csv_field(r.label) + "," + csv_field(r.strategy);
+    for (const auto& v : r.values) text += "," + csv_field(v);
+    text += "," + std::to_string(r.seed);
+    for (const auto& m : r.metrics) text += "," + m;
+    text += "\n";
+  }
+  return text;
+}
+
+void simulate_run(const Scenario& s, const PlannerFactory& planners, SimulatedRun& run,
+                  const std::function<void(Simulation&, const StepStatus&)>& after_step) {
+  const auto t0 = std::chrono::steady_clock::now();  // the run's own time (wall_seconds) from here
+  run.sim = std::make_unique<Simulation>(s, planners);
+  for (int k = 1; k <= s.steps; ++k) {
+    run.last = run.sim->step();
+    if (after_step) after_step(*run.sim, run.last);
+  }
+  run.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+std::vector<std::exception_ptr> run_parallel(std::size_t count, int jobs, const std::function<void(std::size_t)>& body,
+                                             const std::function<void(std::size_t)>& finished,
+                                             const std::function<void()>& poll) {
+  std::vector<std::exception_ptr> errors(count);
+  std::atomic<std::size_t> next{0};
+  std::mutex mu;
+  std::condition_variable cv;
+  int returned = 0;
+  auto worker = [&] {
+    for (;;) {
+      const std::size_t i = next.fetch_add(1);
+      if (i >= count) break;
+      try {
+        body(i);
+      } catch (...) {
+        errors[i] = std::current_exception();
+      }
+      if (finished) {
+        std::lock_guard<std::mutex> lock(mu);
+        finished(i);
+      }
+    }
+    std::lock_guard<std::mutex> lock(mu);
+    ++returned;
+    cv.notify_all();
+  };
+  const int threads = static_cast<int>(std::min<std::size_t>(std::max(1, jobs), std::max<std::size_t>(1, count)));
+  std::vector<std::thread> pool;
+  for (int j = 0; j < threads; ++j) pool.emplace_back(worker);
+  if (poll)
+    for (;;) {
+      std::unique_lock<std::mutex> lock(mu);
+      if (cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return returned == threads; })) break;
+      lock.unlock();
+      poll();
+    }
+  for (auto& t : pool) t.join();
+  return errors;
+}
+
 std::optional<RunRecord> read_complete_run(const fs::path& dir, const std::string& scenario_hash) {
   std::error_code ec;
   if (!fs::is_regular_file(dir / "summary.json", ec) || !fs::is_regular_file(dir / "metrics.csv", ec) ||
@@ -308,10 +393,7 @@ std::optional<RunRecord> read_complete_run(const fs::path& dir, const std::strin
     s.time_averaged_empirical_error = j.at("time_averaged_empirical_error").get<double>();
     s.connected_fraction = j.at("connected_fraction").get<double>();
     s.wall_seconds = j.at("wall_seconds").get<double>();
-    for (const auto& c : run_metric_columns()) {
-      const auto it = j.find(c);
-      r.metrics.push_back(it == j.end() || it->is_null() ? std::string() : csv_field(it->dump()));
-    }
+    r.metrics = metric_fields(j);
     return r;
   } catch (const json::exception&) {
     return std::nullopt;  // torn or foreign: run it again
@@ -353,40 +435,24 @@ StudyOutcome run_study(const Study& study, const fs::path& out, const StudyOptio
   StudyOutcome outcome;
   outcome.ran = todo.size();
   outcome.skipped = study.shard_tasks(options.shard).size() - todo.size();
-  std::vector<std::exception_ptr> errors(todo.size());
-  std::atomic<std::size_t> next{0};
-  std::mutex progress_mutex;
   StudyProgress progress{0, todo.size()};
-  auto worker = [&] {
-    for (;;) {
-      const std::size_t i = next.fetch_add(1);
-      if (i >= todo.size()) return;
-      try {
+  const auto errors = run_parallel(
+      todo.size(), options.jobs,
+      [&](std::size_t i) {
         const Scenario s = study.scenario_of(todo[i]);
         ResultsWriter w(out / study.run_dir(todo[i]), false);
         w.write_scenario(s, options.argv, Durability::kProcessCrash);  // checked by read_complete_run
-        const auto t0 = std::chrono::steady_clock::now();  // the run's own time (wall_seconds) from here
-        Simulation sim(s);
-        for (int k = 1; k <= s.steps; ++k) {
-          w.write_step(sim.step(), sim.base_station().last_rows());
-          if (options.step_hook) options.step_hook(i, k);
-        }
-        const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        w.write_summary(s, sim.base_station(), wall);
-      } catch (...) {
-        errors[i] = std::current_exception();
-      }
-      if (options.progress) {
-        std::lock_guard<std::mutex> lock(progress_mutex);
+        SimulatedRun r;
+        simulate_run(s, {}, r, [&](Simulation& sim, const StepStatus& st) {
+          w.write_step(st, sim.base_station().last_rows());
+          if (options.step_hook) options.step_hook(i, static_cast<int>(st.step));
+        });
+        w.write_summary(s, r.sim->base_station(), r.wall_seconds);
+      },
+      [&](std::size_t) {
         ++progress.done;
-        options.progress(progress);
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  const int jobs = static_cast<int>(std::min<std::size_t>(std::max(1, options.jobs), std::max<std::size_t>(1, todo.size())));
-  for (int j = 0; j < jobs; ++j) pool.emplace_back(worker);
-  for (auto& t : pool) t.join();
+        if (options.progress) options.progress(progress);
+      });
   for (const auto& e : errors)
     if (e) std::rethrow_exception(e);
   return outcome;
@@ -464,19 +530,11 @@ void write_study_tables(const Study& study, const std::vector<RunRecord>& record
   std::vector<std::string> keys;
   for (const auto& a : study.spec().axes) keys.push_back(a.key);
   // runs.csv: one row per run, in the study's order.
-  std::string runs = "label,strategy";
-  for (const auto& k : keys) runs += "," + csv_field(k);
-  runs += ",seed";
-  for (const auto& c : run_metric_columns()) runs += "," + c;
-  runs += "\n";
+  std::vector<RunRow> runs;
   std::vector<RunSummary> by_cell;
   for (const auto& r : records) {
     const StudyCell& c = study.cell_of(r.task);
-    runs += csv_field(c.label) + "," + csv_field(c.strategy);
-    for (const auto& v : c.values) runs += "," + csv_field(v);
-    runs += "," + std::to_string(r.summary.seed);
-    for (const auto& m : r.metrics) runs += "," + m;
-    runs += "\n";
+    runs.push_back({c.label, c.strategy, c.values, r.summary.seed, r.metrics});
     RunSummary s = r.summary;
     s.strategy = c.label;  // grouped by cell
     by_cell.push_back(s);
@@ -489,7 +547,7 @@ void write_study_tables(const Study& study, const std::vector<RunRecord>& record
     row.strategy = it->strategy;
     values.push_back(it->values);
   }
-  write_file_atomically(out / "runs.csv", runs);
+  write_file_atomically(out / "runs.csv", runs_csv(keys, runs));
   write_file_atomically(out / "aggregate.csv", aggregate_csv(rows, keys, values));
   write_file_atomically(out / "aggregate.md", aggregate_markdown(rows, keys, values));
 }

@@ -11,14 +11,17 @@
 #pragma once
 
 #include <cstdint>
+#include <exception>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "cas/config.hpp"
 #include "montecarlo.hpp"
+#include "simulation.hpp"
 
 namespace cas {
 
@@ -156,5 +159,41 @@ Study merge_shards(const std::vector<std::filesystem::path>& shards, const std::
 
 // The columns of runs.csv after label, strategy, the swept keys and seed.
 const std::vector<std::string>& run_metric_columns();
+// runs.csv's metric fields (run_metric_columns()) of a run's summary.json
+// object (its text): each value as JSON writes it (the shortest form that
+// reads back to the same double), empty where it is missing or null.
+// Throws nlohmann::json::exception for text that is not JSON.
+std::vector<std::string> run_metric_fields(const std::string& summary_json);
+
+// One row of runs.csv.
+struct RunRow {
+  std::string label, strategy;
+  std::vector<std::string> values;   // one per swept key
+  std::uint64_t seed = 0;
+  std::vector<std::string> metrics;  // run_metric_fields
+};
+// runs.csv's text: label,strategy,<keys>,seed,<run_metric_columns()>, a line per row.
+std::string runs_csv(const std::vector<std::string>& keys, const std::vector<RunRow>& rows);
+
+// A run as run_study runs each of its tasks: the simulation of `s` (its
+// robots' planners made by `planners` when given) to the last step, and
+// `after_step(sim, status)` after each step (it may throw to stop the run).
+// `run` is the caller's, so that its simulation outlives a run that throws.
+struct SimulatedRun {
+  std::unique_ptr<Simulation> sim;
+  StepStatus last;
+  double wall_seconds = 0;  // from the simulation's construction to its last step
+};
+void simulate_run(const Scenario& s, const PlannerFactory& planners, SimulatedRun& run,
+                  const std::function<void(Simulation&, const StepStatus&)>& after_step = {});
+
+// Calls body(i) for i = 0..count-1 on min(jobs, count) threads (at least
+// one), in order of i; returns the exception of each call (null for none).
+// `finished(i)` (serialised) follows each call, failed or not. `poll`, when
+// given, is called by the calling thread about every 50 ms until every call
+// returned (the Python module checks for Ctrl-C there).
+std::vector<std::exception_ptr> run_parallel(std::size_t count, int jobs, const std::function<void(std::size_t)>& body,
+                                             const std::function<void(std::size_t)>& finished = {},
+                                             const std::function<void()>& poll = {});
 
 }  // namespace cas

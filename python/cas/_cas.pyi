@@ -146,10 +146,14 @@ class Run:
 def study(
     scenario: Scenario,
     strategies: List[str],
+    sweeps: List[str],
     runs: int,
     jobs: int,
     planners: List[Tuple[str, Callable[[PlannerView], int]]] = ...,
-) -> Dict[str, Any]: ...
+    allow_large: bool = ...,
+) -> str:
+    """runs.csv's text of cas_sim --runs RUNS --strategy STRATEGIES --sweep SWEEPS... (each 'KEY=VALUES')."""
+    ...
 def aggregate_csv(
     strategy: List[str], fb: List[float], fe: List[float], tb: List[float], te: List[float], cf: List[float]
 ) -> str: ...

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import io
-import itertools
 import os
 from typing import Any, Dict, Optional, Sequence, Union
 
@@ -11,29 +10,54 @@ import pandas as pd
 
 from . import _cas
 from ._run import PlannerFn, run_overrides
-from ._scenario import Scenario
+from ._scenario import Scenario, yaml_value
 
-COLUMNS = ["strategy", "seed", "final_error_bound", "final_empirical_error", "time_averaged_error_bound",
-           "time_averaged_empirical_error", "connected_fraction", "wall_seconds"]
+
+def sweep_spec(key: str, values: Union[str, Sequence[Any]]) -> str:
+    """``cas_sim --sweep``'s ``KEY=VALUES`` of one entry of ``sweep=``: a str is
+    the flag's text as it is (``"16,22"``, ``"[16, 22]"``); a sequence is
+    written as a YAML flow list of its items (each as ``Scenario.set`` writes
+    a value: a str item is YAML text, ``"[1, 2]"`` a list)."""
+    if isinstance(values, str):
+        return f"{key}={values}"
+    if hasattr(values, "tolist"):  # a numpy array
+        values = values.tolist()
+    return f"{key}=[" + ", ".join(yaml_value(v) for v in values) + "]"
 
 
 def study(scenario: Union[Scenario, str, os.PathLike], strategies: Optional[Sequence[str]] = None, runs: int = 20,
-          jobs: Optional[int] = None, sweep: Optional[Dict[str, Sequence[Any]]] = None, *, seed: Optional[int] = None,
-          steps: Optional[int] = None, planners: Optional[Dict[str, PlannerFn]] = None) -> pd.DataFrame:
-    """Runs ``runs`` seeds (the scenario's seed, +1, ...) of every strategy, as
-    ``cas_sim --runs N --strategy a,b`` does, in ``jobs`` C++ threads (default:
-    the cores), and returns one row per run: strategy, seed, the final and
-    time-averaged error bound and empirical error, the connected fraction and
-    the run's wall time. The numbers do not depend on ``jobs``.
+          jobs: Optional[int] = None, sweep: Optional[Dict[str, Union[str, Sequence[Any]]]] = None, *,
+          seed: Optional[int] = None, steps: Optional[int] = None,
+          planners: Optional[Dict[str, PlannerFn]] = None) -> pd.DataFrame:
+    """Runs the study ``cas_sim --runs N --strategy a,b --sweep KEY=VALUES ...``
+    runs, by its C++ code, in ``jobs`` C++ threads (default: the cores), and
+    returns its ``runs.csv`` as a DataFrame: one row per run, the same columns
+    in the same order and the same values (but ``wall_seconds``, each run's
+    own time), typed as ``pandas.read_csv`` reads the file::
 
-    ``planners={label: fn, ...}``: also ``runs`` seeds of each planner function
-    (as ``cas.run(..., planner=fn)``), labelled ``label``, after the
-    strategies; without ``strategies`` only these. The functions are called
-    from the C++ threads, taking the GIL in turn.
+        label, strategy, <one column per swept key>, seed, steps, robots,
+        final_error_bound, final_empirical_error, time_averaged_error_bound,
+        time_averaged_empirical_error, connected_fraction,
+        connected_after_first_fraction (NaN: no robot ever connected),
+        lost_robots, rejected_messages, late_messages, power_threshold_db,
+        wall_seconds
 
-    ``sweep={key: [values], ...}``: the whole study at every point of the grid
-    of values (a loop in Python), with a column per key. Ctrl-C stops it within
-    a step of every run.
+    ``runs`` seeds (the scenario's seed or ``seed``, +1, ...) of every
+    strategy entry (variants ``NAME:KEY=VALUE`` included) at every point of
+    the sweep. The numbers do not depend on ``jobs``; no files are written.
+
+    ``sweep={key: [values], ...}``: every combination of the values (the first
+    key outermost), as repeated ``--sweep`` flags; a str value is the flag's
+    text (``"16,22"``). A bad key or value raises ValueError with cas_sim's
+    message. The label is the strategy, then ``@KEY=VALUE`` per swept key.
+
+    ``planners={label: fn, ...}``: also ``runs`` seeds of each planner
+    function (as ``cas.run(..., planner=fn)``) at every point, labelled
+    ``label``, after that point's strategies; without ``strategies`` only
+    these. The functions are called from the C++ threads, taking the GIL in
+    turn. A failing one stops the study with ``cas.PlannerError``.
+
+    Ctrl-C (KeyboardInterrupt) stops it within a step of every run.
     """
     if not isinstance(scenario, Scenario):
         scenario = Scenario.load(scenario)
@@ -42,27 +66,16 @@ def study(scenario: Union[Scenario, str, os.PathLike], strategies: Optional[Sequ
     jobs = jobs or os.cpu_count() or 1
     if jobs < 1 or jobs > 1024:
         raise ValueError(f"jobs {jobs}: expected 1..1024")
-    points = [{}]
-    if sweep:
-        keys = list(sweep)
-        points = [dict(zip(keys, combo)) for combo in itertools.product(*(list(sweep[k]) for k in keys))]
-    frames = []
-    for point in points:
-        s = scenario.copy()
-        for k, v in point.items():
-            s.set(k, v)
-        base = s.with_overrides(run_overrides(seed, None, steps))
-        names = list(strategies) if strategies else ([] if planners else [base.strategy])
-        for name in names:  # each entry validated with this scenario, as cas_sim does
-            s.with_overrides(run_overrides(seed, name, steps))
-        total = runs * (len(names) + len(planners or {}))
-        _cas.check_resources(base, scenario._allow_large, float(total), float(min(jobs, total)))
-        rows = _cas.study(base, names, runs, jobs, list((planners or {}).items()))
-        df = pd.DataFrame(rows, columns=COLUMNS)
-        for k, v in point.items():
-            df.insert(len(df.columns) - 1, k, [v] * len(df))
-        frames.append(df)
-    return pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
+    names = list(strategies or [])
+    # As cas_sim: the base has a single strategy entry applied; each entry is
+    # validated with this scenario.
+    base = scenario.with_overrides(run_overrides(seed, names[0] if len(names) == 1 else None, steps))
+    if len(names) > 1:
+        for name in names:
+            scenario.with_overrides(run_overrides(seed, name, steps))
+    specs = [sweep_spec(k, v) for k, v in (sweep or {}).items()]
+    text = _cas.study(base, names, specs, runs, jobs, list((planners or {}).items()), scenario._allow_large)
+    return pd.read_csv(io.StringIO(text), float_precision="round_trip")
 
 
 def aggregate(runs: pd.DataFrame) -> pd.DataFrame:

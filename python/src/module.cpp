@@ -35,6 +35,7 @@
 #include "montecarlo.hpp"
 #include "results_writer.hpp"
 #include "simulation.hpp"
+#include "study.hpp"
 
 namespace py = pybind11;
 
@@ -429,111 +430,119 @@ struct RobotView {
 
 // ---------------------------------------------------------------- studies
 
-struct StudyRow {
-  std::string strategy;
-  std::uint64_t seed = 0;
-  cas::RunSummary summary;
+// A (point, strategy) or (point, planner function) of a study.
+struct StudyCell {
+  cas::StudyCell cell;             // label, strategy, the point's values, the scenario
+  std::shared_ptr<py::object> fn;  // a planner function, or none
 };
+struct Cancelled {};  // a run stopped by Ctrl-C or by another run's planner failure
 
-// cas_sim --runs without the files: every (strategy, seed) in C++ threads,
-// the same scenario per run as run_batch makes it; then every (planner
-// function, seed), the scenario's planner replaced by the function. The
-// calling thread waits with the GIL released, waking every 50 ms for Ctrl-C,
-// which cancels the runs within a step. A planner function's failure stops
-// the study (cas.PlannerError); another failure is raised after the other
-// runs finished, as run_batch does.
-std::vector<StudyRow> study(const cas::Scenario& base, const std::vector<std::string>& strategies, int runs, int jobs,
-                            const std::vector<std::pair<std::string, py::object>>& planners) {
-  struct Variant {
-    std::string label;
-    cas::Scenario scenario;
-    std::shared_ptr<py::object> fn;  // a planner function, or none
-  };
-  struct Task {
-    std::size_t variant;
-    std::uint64_t seed;
-  };
-  std::vector<Variant> variants;
-  for (const auto& st : strategies) variants.push_back({st, cas::apply_variant(base, cas::parse_variant(st)), nullptr});
-  for (const auto& [label, fn] : planners)
-    variants.push_back({label, base, std::shared_ptr<py::object>(new py::object(fn), [](py::object* o) {
-                          py::gil_scoped_acquire gil;
-                          delete o;
-                        })});
-  std::vector<Task> tasks;
-  for (std::size_t v = 0; v < variants.size(); ++v)
-    for (int i = 0; i < runs; ++i) tasks.push_back({v, base.seed + static_cast<std::uint64_t>(i)});
-  std::vector<StudyRow> out(tasks.size());
-  std::vector<std::exception_ptr> errors(tasks.size());
-  // A planner run's state: where its function's error is kept, and what a
-  // view of its map keeps alive.
-  std::vector<std::shared_ptr<RunState>> states(tasks.size());
-  for (std::size_t i = 0; i < tasks.size(); ++i)
-    if (variants[tasks[i].variant].fn) states[i] = std::make_shared<RunState>();
-  std::atomic<std::size_t> next{0};
-  std::atomic<bool> cancel{false};
-  std::mutex mu;
-  std::condition_variable cv;
-  int finished_workers = 0;
-  auto worker = [&] {
-    for (;;) {
-      const std::size_t i = next.fetch_add(1);
-      if (i >= tasks.size() || cancel) break;
-      const Variant& v = variants[tasks[i].variant];
-      try {
-        cas::Scenario s = v.scenario;
-        s.seed = tasks[i].seed;
-        const auto t0 = Clock::now();
-        std::unique_ptr<cas::Simulation> owned;
-        cas::Simulation* sim = nullptr;
-        if (v.fn) {
-          states[i]->scenario = s;
-          states[i]->sim = std::make_unique<cas::Simulation>(s, python_planner(v.fn, states[i]));
-          sim = states[i]->sim.get();
-        } else {
-          owned = std::make_unique<cas::Simulation>(s);
-          sim = owned.get();
-        }
-        cas::StepStatus st;
-        for (int k = 0; k < s.steps && !cancel; ++k) st = sim->step();
-        const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
-        const auto& bs = sim->base_station();
-        std::uint64_t outcomes = 0, connected = 0;
-        for (const auto& r : bs.records()) outcomes += r.outcomes, connected += r.connected;
-        out[i] = {v.label, s.seed,
-                  {v.label, s.seed, st.error_bound, st.empirical_error, bs.mean_error_bound(),
-                   bs.mean_empirical_error(), outcomes ? double(connected) / outcomes : 0.0, wall}};
-      } catch (const PlannerAborted&) {
-        errors[i] = std::current_exception();
-        cancel = true;
-      } catch (const cas::PlannerChoiceError&) {
-        errors[i] = std::current_exception();
-        cancel = true;
-      } catch (...) {
-        errors[i] = std::current_exception();
+// cas_sim --runs N --strategy ... --sweep ... without the files, by cas_sim's
+// own study code: the cells of a cas::Study (every point of the sweep x
+// strategy, with their scenarios, labels, seeds and validation), each run by
+// simulate_run in run_parallel's threads, its summary.json read into a row of
+// runs.csv (runs_csv's text is returned). After each point's strategies, the
+// planner functions at that point: the point's scenario (as the scenario's
+// own strategy), its planner replaced by the function, labelled by `label`
+// (with the point's @KEY=VALUE). The calling thread waits with the GIL
+// released, checking for Ctrl-C every 50 ms, which cancels the runs within a
+// step. A planner function's failure stops the study (cas.PlannerError);
+// another failure is raised after the other runs finished, as run_study does.
+std::string study(const cas::Scenario& base, const std::vector<std::string>& strategies,
+                  const std::vector<std::string>& sweeps, int runs, int jobs,
+                  const std::vector<std::pair<std::string, py::object>>& planners, bool allow_large) {
+  cas::StudySpec spec;
+  spec.base = base;
+  spec.strategies = strategies;
+  for (const auto& sw : sweeps) spec.axes.push_back(cas::parse_sweep(sw));
+  spec.runs = runs;
+  spec.limits = limits_of(allow_large);
+  std::vector<std::shared_ptr<py::object>> fns;
+  for (const auto& p : planners)
+    fns.emplace_back(new py::object(p.second), [](py::object* o) {
+      py::gil_scoped_acquire gil;
+      delete o;
+    });
+  std::vector<StudyCell> cells;
+  {
+    py::gil_scoped_release release;  // every cell's scenario is parsed and validated
+    std::optional<cas::Study> built_in, points;
+    if (!strategies.empty() || planners.empty()) built_in.emplace(spec);
+    if (!planners.empty()) {
+      cas::StudySpec at_points = spec;
+      at_points.strategies = {base.planner.strategy};
+      points.emplace(at_points);
+    }
+    const std::size_t per_point = built_in ? built_in->spec().strategies.size() : 0;
+    const std::size_t n = points ? points->cells().size() : built_in->cells().size() / per_point;
+    for (std::size_t p = 0; p < n; ++p) {
+      for (std::size_t k = 0; k < per_point; ++k) cells.push_back({built_in->cells()[p * per_point + k], nullptr});
+      for (std::size_t f = 0; f < planners.size(); ++f) {
+        cas::StudyCell c = points->cells()[p];
+        c.label = planners[f].first + c.label.substr(c.strategy.size());
+        c.strategy = planners[f].first;
+        cells.push_back({std::move(c), fns[f]});
       }
     }
-    std::lock_guard<std::mutex> lock(mu);
-    ++finished_workers;
-    cv.notify_all();
-  };
-  jobs = std::max(1, std::min<int>(jobs, static_cast<int>(tasks.size())));
-  std::vector<std::thread> pool;
+  }
+  const std::size_t tasks = cells.size() * static_cast<std::size_t>(runs);
+  jobs = static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(std::max(1, jobs)), tasks));
+  for (const auto& c : cells) cas::check_resources(c.cell.scenario, spec.limits, static_cast<double>(tasks), jobs);
+  std::vector<std::string> keys;
+  for (const auto& a : spec.axes) keys.push_back(a.key);
+  std::vector<cas::RunRow> rows(tasks);
+  // A planner run's state: where its function's error is kept, and what a
+  // view of its map keeps alive (its simulation).
+  std::vector<std::shared_ptr<RunState>> states(tasks);
+  for (std::size_t i = 0; i < tasks; ++i)
+    if (cells[i / static_cast<std::size_t>(runs)].fn) states[i] = std::make_shared<RunState>();
+  std::atomic<bool> cancel{false};
   std::optional<py::error_already_set> interrupted;
+  std::vector<std::exception_ptr> errors;
   {
     py::gil_scoped_release release;
-    for (int j = 0; j < jobs; ++j) pool.emplace_back(worker);
-    for (;;) {
-      std::unique_lock<std::mutex> lock(mu);
-      if (cv.wait_for(lock, std::chrono::milliseconds(50), [&] { return finished_workers == jobs; })) break;
-      lock.unlock();
-      py::gil_scoped_acquire gil;
-      if (!interrupted && PyErr_CheckSignals() != 0) {
-        interrupted.emplace();
-        cancel = true;
-      }
-    }
-    for (auto& t : pool) t.join();
+    errors = cas::run_parallel(
+        tasks, jobs,
+        [&](std::size_t i) {
+          if (cancel) throw Cancelled{};
+          const StudyCell& c = cells[i / static_cast<std::size_t>(runs)];
+          cas::Scenario s = c.cell.scenario;
+          s.seed = base.seed + i % static_cast<std::size_t>(runs);
+          cas::SimulatedRun r;
+          struct Keep {  // a planner run's simulation, kept by its state (a failed one too)
+            cas::SimulatedRun& r;
+            RunState* st;
+            ~Keep() {
+              if (st) st->sim = std::move(r.sim);
+            }
+          } keep{r, states[i].get()};
+          cas::PlannerFactory factory;
+          if (c.fn) {
+            states[i]->scenario = s;
+            factory = python_planner(c.fn, states[i]);
+          }
+          try {
+            cas::simulate_run(s, factory, r, [&](cas::Simulation&, const cas::StepStatus&) {
+              if (cancel) throw Cancelled{};
+            });
+          } catch (const PlannerAborted&) {
+            cancel = true;
+            throw;
+          } catch (const cas::PlannerChoiceError&) {
+            cancel = true;
+            throw;
+          }
+          rows[i] = {c.cell.label, c.cell.strategy, c.cell.values, s.seed,
+                     cas::run_metric_fields(cas::summary_json(s, r.sim->base_station(), r.last, r.wall_seconds))};
+        },
+        {},
+        [&] {
+          py::gil_scoped_acquire gil;
+          if (!interrupted && PyErr_CheckSignals() != 0) {
+            interrupted.emplace();
+            cancel = true;
+          }
+        });
   }
   // A stored error's traceback holds the planner's view, whose map keeps its
   // state alive: dropped with the GIL held, the cycle is broken.
@@ -549,11 +558,12 @@ std::vector<StudyRow> study(const cas::Scenario& base, const std::vector<std::st
     if (!errors[i]) continue;
     try {
       std::rethrow_exception(errors[i]);
+    } catch (const Cancelled&) {
     } catch (const PlannerAborted&) {
       raise_planner_error(*states[i]);
     }
   }
-  return out;
+  return cas::runs_csv(keys, rows);
 }
 
 }  // namespace
@@ -818,31 +828,11 @@ PYBIND11_MODULE(_cas, m) {
           "robot is not changed.");
 
   // ---- studies
-  m.def(
-      "study",
-      [](const cas::Scenario& s, const std::vector<std::string>& strategies, int runs, int jobs,
-         const std::vector<std::pair<std::string, py::object>>& planners) {
-        const auto rows = study(s, strategies, runs, jobs, planners);
-        py::dict d;
-        const std::size_t n = rows.size();
-        py::list strategy;
-        py::array_t<std::uint64_t> seed(n);
-        py::array_t<double> fb(n), fe(n), tb(n), te(n), cf(n), wall(n);
-        for (std::size_t i = 0; i < n; ++i) {
-          const auto& r = rows[i].summary;
-          strategy.append(r.strategy);
-          seed.mutable_at(i) = r.seed;
-          fb.mutable_at(i) = r.final_error_bound, fe.mutable_at(i) = r.final_empirical_error;
-          tb.mutable_at(i) = r.time_averaged_error_bound, te.mutable_at(i) = r.time_averaged_empirical_error;
-          cf.mutable_at(i) = r.connected_fraction, wall.mutable_at(i) = r.wall_seconds;
-        }
-        d["strategy"] = strategy, d["seed"] = seed, d["final_error_bound"] = fb, d["final_empirical_error"] = fe;
-        d["time_averaged_error_bound"] = tb, d["time_averaged_empirical_error"] = te, d["connected_fraction"] = cf;
-        d["wall_seconds"] = wall;
-        return d;
-      },
-      py::arg("scenario"), py::arg("strategies"), py::arg("runs"), py::arg("jobs"),
-      py::arg("planners") = std::vector<std::pair<std::string, py::object>>{});
+  m.def("study", &study, py::arg("scenario"), py::arg("strategies"), py::arg("sweeps"), py::arg("runs"),
+        py::arg("jobs"), py::arg("planners") = std::vector<std::pair<std::string, py::object>>{},
+        py::arg("allow_large") = false,
+        "runs.csv's text of cas_sim --runs RUNS --strategy STRATEGIES --sweep SWEEPS... (each sweep "
+        "'KEY=VALUES') with JOBS threads, and of each (label, planner function) at every point; no files.");
   m.def(
       "aggregate_csv",
       [](const std::vector<std::string>& strategy, const std::vector<double>& fb, const std::vector<double>& fe,
