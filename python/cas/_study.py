@@ -79,9 +79,20 @@ def study(scenario: Union[Scenario, str, os.PathLike], strategies: Optional[Sequ
 
 
 def aggregate(runs: pd.DataFrame) -> pd.DataFrame:
-    """aggregate.csv of per-run rows (study()'s): per strategy the mean and 95 %
-    half-width of each number, computed by cas_sim's code."""
-    text = _cas.aggregate_csv(list(runs["strategy"]), list(runs["final_error_bound"]),
+    """aggregate.csv of per-run rows (study()'s), computed by cas_sim's code:
+    per label (a strategy entry at a point of the sweep) the mean and 95 %
+    half-width of each number, labelled by its strategy, with the swept
+    columns at the end. Rows without a label column are grouped by strategy."""
+    labelled = "label" in runs.columns
+    text = _cas.aggregate_csv(list(runs["label" if labelled else "strategy"]), list(runs["final_error_bound"]),
                               list(runs["final_empirical_error"]), list(runs["time_averaged_error_bound"]),
                               list(runs["time_averaged_empirical_error"]), list(runs["connected_fraction"]))
-    return pd.read_csv(io.StringIO(text), float_precision="round_trip")
+    table = pd.read_csv(io.StringIO(text), float_precision="round_trip")
+    if labelled:
+        columns = list(runs.columns)
+        keys = columns[columns.index("strategy") + 1:columns.index("seed")]
+        cell = runs.drop_duplicates("label").set_index("label").loc[table["strategy"]]
+        table["strategy"] = cell["strategy"].to_numpy()
+        for k in keys:
+            table[k] = cell[k].to_numpy()
+    return table

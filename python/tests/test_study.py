@@ -1,6 +1,7 @@
 """cas.study against cas_sim --runs: the same per-run numbers and aggregate."""
 
 import json
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -19,12 +20,11 @@ def mc(tmp_path_factory):
     return out
 
 
-def runs_csv_of(*args: str):
-    """cas_sim's runs.csv of the study `args` (--out a fresh folder)."""
-    import tempfile
+def tables_of(*args: str):
+    """cas_sim's runs.csv and aggregate.csv of the study `args` (--out a fresh folder)."""
     with tempfile.TemporaryDirectory() as out:
         cas_sim(*args, "--out", out)
-        return read_csv(Path(out) / "runs.csv")
+        return read_csv(Path(out) / "runs.csv"), read_csv(Path(out) / "aggregate.csv")
 
 
 def assert_same_runs(df: pd.DataFrame, runs: pd.DataFrame) -> None:
@@ -59,7 +59,7 @@ def test_per_run_rows_equal_cas_sim_runs_csv(mc):
 
 
 def test_a_sweep_equals_cas_sim_runs_csv():
-    runs = runs_csv_of("--scenario", str(SMALL), "--runs", "2", "--steps", "12", "--strategy",
+    runs, agg = tables_of("--scenario", str(SMALL), "--runs", "2", "--steps", "12", "--strategy",
                        "comm_aware,horizon:connect_weight=30", "--sweep", "channel.snr_threshold_db=20,26",
                        "--sweep", "motion.d_max_m=[1.0, 2]", "--jobs", "2")
     df = cas.study(SMALL, strategies=["comm_aware", "horizon:connect_weight=30"], runs=2, steps=12, jobs=2,
@@ -68,6 +68,9 @@ def test_a_sweep_equals_cas_sim_runs_csv():
     assert len(df) == 2 * 2 * 2 * 2
     assert df.label[0] == "comm_aware@channel.snr_threshold_db=20@motion.d_max_m=1.0"
     assert_same_runs(df, runs)
+    mine = cas.aggregate(df)
+    assert list(mine.columns) == list(agg.columns)
+    pd.testing.assert_frame_equal(mine, agg.astype(mine.dtypes.to_dict()), check_exact=True)
     # The flag's own text gives the same study.
     text = cas.study(SMALL, strategies=["comm_aware", "horizon:connect_weight=30"], runs=2, steps=12, jobs=2,
                      sweep={"channel.snr_threshold_db": "20,26", "motion.d_max_m": "[1.0, 2]"})
@@ -75,7 +78,7 @@ def test_a_sweep_equals_cas_sim_runs_csv():
 
 
 def test_a_single_strategy_sweep_equals_cas_sim_runs_csv():
-    runs = runs_csv_of("--scenario", str(SMALL), "--runs", "3", "--steps", "10", "--seed", "11",
+    runs, _ = tables_of("--scenario", str(SMALL), "--runs", "3", "--steps", "10", "--seed", "11",
                        "--sweep", "planner.horizon.connect_weight=[10, 30]", "--strategy", "horizon:steps=2")
     df = cas.study(SMALL, strategies=["horizon:steps=2"], runs=3, steps=10, seed=11,
                    sweep={"planner.horizon.connect_weight": [10, 30]})
