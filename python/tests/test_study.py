@@ -86,6 +86,15 @@ def test_a_single_strategy_sweep_equals_cas_sim_runs_csv():
     assert list(df.seed) == [11, 12, 13] * 2
 
 
+def test_a_point_never_connected_reads_as_cas_sim_runs_csv():
+    runs, _ = tables_of("--scenario", str(SMALL), "--runs", "1", "--steps", "5",
+                        "--sweep", "channel.snr_threshold_db=20,200")
+    df = cas.study(SMALL, runs=1, steps=5, sweep={"channel.snr_threshold_db": [20, 200]})
+    assert_same_runs(df, runs)
+    assert df.connected_fraction[1] == 0 and np.isnan(df.connected_after_first_fraction[1])  # null in summary.json
+    assert list(df.lost_robots) == ["[]", "[]"]  # runs.csv's JSON text of the list
+
+
 def test_bad_sweep_key_raises_cas_sim_message():
     msg = cas_sim_error("--scenario", str(SMALL), "--runs", "1", "--sweep", "channel.bogus=1,2")
     with pytest.raises(ValueError) as e:
