@@ -6,6 +6,6 @@ set_target_properties(cas_base PROPERTIES EXPORT_NAME base_station)
 add_library(cas::base_station ALIAS cas_base)
 
 if(CAS_BUILD_DDS)
-  add_executable(base_station base_station_node.cpp node_steps.cpp node_io.cpp)
+  add_executable(base_station base_station_node.cpp base_station_steps.cpp node_io.cpp)
   target_link_libraries(base_station PRIVATE cas_base cas_dds nlohmann_json::nlohmann_json)
 endif()

@@ -11,7 +11,7 @@
 #include "cas/run_id.hpp"
 #include "cas_dds/node_main.hpp"
 #include "cas_dds/run_end.hpp"
-#include "node.hpp"
+#include "base_station_node.hpp"
 
 namespace cas {
 

@@ -6,6 +6,6 @@ set_target_properties(cas_emulator PROPERTIES EXPORT_NAME emulator)
 add_library(cas::emulator ALIAS cas_emulator)
 
 if(CAS_BUILD_DDS)
-  add_executable(channel_emulator channel_emulator_node.cpp)
+  add_executable(channel_emulator channel_emulator_node.cpp emulator_links.cpp)
   target_link_libraries(channel_emulator PRIVATE cas_emulator cas_dds)
 endif()

@@ -27,6 +27,7 @@
 #include "cas_dds/types.hpp"
 #include "cas/validate.hpp"
 #include "channel_emulator.hpp"
+#include "emulator_links.hpp"
 
 namespace {
 
@@ -34,7 +35,6 @@ using cas_dds::PeerId;
 
 int run(const cas_dds::NodeOptions& opt) {
   const cas::Scenario s = opt.load();
-  const std::size_t n = s.robots.size();
   // Stateless by construction: every outcome is a pure function of the map
   // and of draws keyed by (seed, purpose, robot, step), so a restarted
   // emulator needs no checkpoint; --resume only checks the flags.
@@ -61,19 +61,6 @@ int run(const cas_dds::NodeOptions& opt) {
   // again to peers that have not said goodbye).
   std::atomic<bool> run_ended{false};
   cas_dds::Inbox<bool> finals;  // the same, to wake the main loop at once
-  cas_dds::Writer<cas_idl::ChannelSurvey> survey_writer(p, cas_dds::topics::kChannelSurvey);
-  cas_dds::Writer<cas_idl::Transmission> transmission_writer(p, cas_dds::topics::kTransmission);
-  // Reports go to every robot on the common topic when they share
-  // measurements, else to each robot on its own topic.
-  const bool shared = s.assessment.share_measurements;
-  std::optional<cas_dds::Writer<cas_idl::LinkReport>> report_writer;
-  std::vector<std::unique_ptr<cas_dds::Writer<cas_idl::LinkReport>>> own_writers;
-  if (shared)
-    report_writer.emplace(p, cas_dds::topics::kLinkReport);
-  else
-    for (std::uint32_t i = 0; i < n; ++i)
-      own_writers.push_back(std::make_unique<cas_dds::Writer<cas_idl::LinkReport>>(
-          p, cas_dds::topics::own_link_report_topic(i), cas_dds::topics::kLinkReport.profile));
   // Each map is handled in the reader's callback, on the Fast DDS thread
   // that received it: the channel's verdict goes out without a hand-over to
   // another thread (one wake-up less per step on the critical path). The
@@ -81,6 +68,8 @@ int run(const cas_dds::NodeOptions& opt) {
   std::mutex handling;
   std::uint64_t rejected = 0, forwarded = 0, dropped = 0;
   cas_dds::RateLimitedLog junk;
+  const cas::MessageBounds bounds = cas::MessageBounds::of(s);
+  std::unique_ptr<cas::EmulatorLinks> links;  // set before any callback can run (the participant is disabled)
   // Robot i's maps arrive on robot i's own topic: a map there that claims
   // another robot is refused, whatever else it holds.
   auto handle = [&](std::uint32_t topic_robot, const cas_idl::DecisionMap& w) {
@@ -95,35 +84,14 @@ int run(const cas_dds::NodeOptions& opt) {
       if (!emulator_state) throw cas::InvalidMessage("a map before the channel survey was published");
       auto out = emulator_state->transmit(cas_dds::from_wire(w));
       ++(out.delivered ? forwarded : dropped);
-      // The base station first: it closes the step once every outcome is
-      // in, while a robot needs its report only with the next command.
-      const auto wire_report = cas_dds::to_wire(out.report);
-      transmission_writer.write(cas_dds::to_wire(std::move(out)));
-      cas_dds::trace::mark("tx_tx", w.step(), topic_robot);
-      // A robot uses a step's report when it plans the next step: the last
-      // step's would serve nothing, and could reach a robot that already
-      // quit on the final command (written as soon as this transmission is
-      // in), after its reader is gone.
-      if (wire_report.step() < static_cast<std::uint32_t>(s.steps)) {
-        if (shared)
-          report_writer->write(wire_report);
-        else
-          own_writers[wire_report.robot()]->write(wire_report);
-        cas_dds::trace::mark("own_tx", w.step(), topic_robot);
-      }
+      links->send(std::move(out));
     } catch (const cas::InvalidMessage& e) {
       ++rejected;
       junk.warn(fmt::format("dropped a malformed decision map (robot {}, step {}): {}", w.robot(), w.step(), e.what()));
     }
   };
-  std::vector<std::unique_ptr<cas_dds::Reader<cas_idl::DecisionMap>>> map_readers;
-  for (std::uint32_t i = 0; i < n; ++i)
-    map_readers.push_back(std::make_unique<cas_dds::Reader<cas_idl::DecisionMap>>(
-        p, cas_dds::topics::decision_map_topic(i), cas_dds::topics::kDecisionMap.profile,
-        [&handle, i](const cas_idl::DecisionMap& w) { handle(i, w); }));
   // Only a well-formed final command (step = steps + 1) ends the emulator.
-  const cas::MessageBounds bounds = cas::MessageBounds::of(s);
-  cas_dds::Reader<cas_idl::StepCommand> end_reader(p, cas_dds::topics::kRunEnd, [&](const cas_idl::StepCommand& w) {
+  links = std::make_unique<cas::EmulatorLinks>(p, s, handle, [&](const cas_idl::StepCommand& w) {
     if (!w.final()) return;
     try {
       cas::validate(cas_dds::from_wire(w), bounds);
@@ -148,23 +116,9 @@ int run(const cas_dds::NodeOptions& opt) {
   if (emulator_state->field().shadowing_stats().clipped_fraction > 0)
     spdlog::warn("circulant embedding clipped {:.3g} of the eigenvalue mass",
                  emulator_state->field().shadowing_stats().clipped_fraction);
-  if (!survey_writer.write(cas_dds::to_wire(emulator_state->survey())))
-    throw std::runtime_error("could not publish the channel survey");
-
-  spdlog::info("on domain {}: waiting for {} robots and the base station", domain, n);
-  // The robots (by id) and the base station whose endpoints are not matched yet.
-  auto missing = [&] {
-    std::string out;
-    for (std::uint32_t i = 0; i < n; ++i) {
-      const bool ok = map_readers[i]->matched() >= 1 && (shared || own_writers[i]->matched() >= 1);
-      if (!ok) out += (out.empty() ? "robot " : ", robot ") + std::to_string(i);
-    }
-    if (shared && report_writer->matched() < n)
-      out += (out.empty() ? "" : ", ") + fmt::format("link reports reach {} of {} robots", report_writer->matched(), n);
-    if (transmission_writer.matched() < 1 || end_reader.matched() < 1)
-      out += (out.empty() ? "" : ", ") + std::string("base_station");
-    return out;
-  };
+  links->publish_survey(emulator_state->survey());
+  spdlog::info("on domain {}: waiting for {} robots and the base station", domain, s.robots.size());
+  auto missing = [&] { return links->missing(); };
   if (auto rc = cas_dds::await_ready(
           presence, opt.discovery_timeout_s, [&] { return run_ended.load() || missing().empty(); }, missing))
     return *rc;
@@ -186,9 +140,7 @@ int run(const cas_dds::NodeOptions& opt) {
   std::lock_guard<std::mutex> lock(handling);
   spdlog::info("run finished: {} maps forwarded, {} dropped by the channel, {} malformed, {} decode failures",
                forwarded, dropped, rejected, cas_dds::decode_failures());
-  transmission_writer.wait_for_acknowledgments(std::chrono::seconds(2));
-  if (report_writer) report_writer->wait_for_acknowledgments(std::chrono::seconds(2));
-  for (auto& w : own_writers) w->wait_for_acknowledgments(std::chrono::seconds(2));
+  links->flush();
   return cas_dds::exit_code_after_losses();
 }
 

@@ -6,6 +6,6 @@ set_target_properties(cas_robot PROPERTIES EXPORT_NAME robot)
 add_library(cas::robot ALIAS cas_robot)
 
 if(CAS_BUILD_DDS)
-  add_executable(robot_agent robot_agent_node.cpp node_links.cpp)
+  add_executable(robot_agent robot_agent_node.cpp robot_agent_steps.cpp node_links.cpp)
   target_link_libraries(robot_agent PRIVATE cas_robot cas_dds)
 endif()

@@ -5,7 +5,7 @@
 
 #include "cas_dds/convert.hpp"
 #include "cas_dds/trace.hpp"
-#include "node.hpp"
+#include "base_station_node.hpp"
 
 namespace cas {
 

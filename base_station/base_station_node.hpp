@@ -1,12 +1,12 @@
-// The base station node (base_station_node.cpp): one run of it, as a class
-// whose parts read one at a time. Its start-up waits, the end of the run
-// and main() are in base_station_node.cpp; the steps (the transmissions'
-// callback, the announcements, the wait for a step and its close) in
-// node_steps.cpp. Each transmission is applied in the reader's callback, on
-// the Fast DDS thread that received it (StepIntake), and the one that
-// completes the step announces the next at once; the node's thread then
-// fuses the step, writes it and watches the peers. The two share the
-// members below `mutex_` under it.
+// The base station node: one run of it, as a class whose parts read one
+// at a time. Its start-up waits, the end of the run and main() are in
+// base_station_node.cpp; the steps (the transmissions' callback, the
+// announcements, the wait for a step and its close) in
+// base_station_steps.cpp. Each transmission is applied in the reader's
+// callback, on the Fast DDS thread that received it (StepIntake), and the
+// one that completes the step announces the next at once; the node's
+// thread then fuses the step, writes it and watches the peers. The two
+// share the members below `mutex_` under it.
 #pragma once
 
 #include <chrono>
