@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <random>
@@ -516,6 +517,83 @@ TEST(HorizonPlanner, WholeRunsAreDeterministic) {
   s.seed = 2;
   EXPECT_NE(run_trajectories(s, 40), c);
 }
+
+// The fast gains (patches of the parent's information, the memo of e) are
+// the reference's arithmetic in the reference's order: a planner pair fed the
+// same observations and plan inputs makes the same plans, bit for bit (the
+// chosen candidate, every cell of the path, the value), at every plan of whole
+// runs. Registered as a strategy so that the simulation drives both.
+struct PlanCounts {
+  long plans = 0, deep = 0;  // plans compared; of them, plans of more than one step
+};
+PlanCounts g_counts;
+
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+class CheckedHorizon final : public Planner {
+ public:
+  CheckedHorizon(const Scenario& s, const Grid& g, std::uint32_t r) : fast_(s, g, r), reference_(s, g, r) {
+    reference_.use_reference_gains(true);
+  }
+  std::size_t choose(const PlanInput& in) override {
+    const std::size_t k = fast_.choose(in), k_ref = reference_.choose(in);
+    EXPECT_EQ(k, k_ref) << "robot " << in.robot << " step " << in.step;
+    EXPECT_EQ(fast_.last_path(), reference_.last_path()) << "robot " << in.robot << " step " << in.step;
+    EXPECT_TRUE(same_bits(fast_.last_value(), reference_.last_value()))
+        << "robot " << in.robot << " step " << in.step << ": " << fast_.last_value() << " against "
+        << reference_.last_value();
+    ++g_counts.plans;
+    g_counts.deep += fast_.last_path().size() > 1;
+    return k;
+  }
+  void observe(const ChannelObservation& o) override {
+    fast_.observe(o);
+    reference_.observe(o);
+  }
+
+ private:
+  HorizonPlanner fast_, reference_;
+};
+
+struct Variant {
+  const char* scenario;
+  std::uint64_t seed;
+  int steps;
+  const char* overrides;  // YAML merged over the scenario's planner and assessment
+};
+
+class HorizonFastPath : public ::testing::TestWithParam<Variant> {};
+
+TEST_P(HorizonFastPath, PlansAreTheReferencesBitForBit) {
+  const Variant v = GetParam();
+  register_planner("horizon_checked", [](const Scenario& s, const Grid& g, std::uint32_t r) {
+    return std::make_unique<CheckedHorizon>(s, g, r);
+  });
+  Scenario s = load_scenario(test::source_path(v.scenario));
+  s.seed = v.seed;
+  s.steps = v.steps;
+  const Scenario o = parse_scenario(v.overrides, "test");
+  s.planner.horizon = o.planner.horizon;
+  s.assessment.share_measurements = o.assessment.share_measurements;
+  s.planner.strategy = "horizon_checked";
+  g_counts = {};
+  Simulation sim(s);
+  for (int k = 0; k < s.steps; ++k) sim.step();
+  EXPECT_GE(g_counts.plans, static_cast<long>(s.robots.size()) * (s.steps - 1));
+  EXPECT_GT(g_counts.deep, g_counts.plans / 2);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Scenarios, HorizonFastPath,
+    ::testing::Values(Variant{"scenarios/paper.yaml", 1, 150, "planner: {strategy: horizon}"},
+                      Variant{"scenarios/paper.yaml", 5, 100,
+                              "planner: {strategy: horizon, horizon: {connect_weight: 10, final_weight: 0.5, "
+                              "objective: error_probability}}\nassessment: {share_measurements: true}"},
+                      Variant{"scenarios/corner8.yaml", 3, 60,
+                              "planner: {strategy: horizon, horizon: {steps: 8, beam_width: 12}}\n"
+                              "assessment: {share_measurements: true}"},
+                      Variant{"scenarios/corner_base.yaml", 11, 80,
+                              "planner: {strategy: horizon, horizon: {connect_weight: 10, territory_weight: 1}}"}));
 
 }  // namespace
 }  // namespace cas

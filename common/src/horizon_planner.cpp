@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -80,6 +81,15 @@ HorizonPlanner::HorizonPlanner(const Scenario& s, const Grid& g, std::uint32_t r
   });
   const std::size_t b = std::min<std::size_t>(static_cast<std::size_t>(cfg_.branching), ring.size());
   for (std::size_t k = 0; k < b; ++k) moves_.push_back(ring[k * ring.size() / b]);
+  for (const auto& m : moves_) move_r_ = std::max({move_r_, std::abs(m.dx), std::abs(m.dy)});
+
+  // Every slot starts as the entry of S = +0 (a true one).
+  const std::size_t slots = std::size_t{1} << ErrorMemo::kBits;
+  const double zero = 0.0, e0 = (*error_)(zero);
+  std::uint64_t zero_bits;
+  std::memcpy(&zero_bits, &zero, sizeof zero_bits);
+  memo_.key.assign(slots, zero_bits);
+  memo_.value.assign(slots, e0);
 
   // Territories: the cells whose nearest start (ties to the lower id) is ours.
   if (robots_ > 1 && cfg_.territory_weight < 1.0) {
@@ -141,6 +151,70 @@ long long HorizonPlanner::return_steps(Cell c) const {
     best = std::min(best, (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]));
   }
   return steps_to(std::sqrt(best));
+}
+
+double HorizonPlanner::e_of(double S) const {
+  std::uint64_t bits;
+  std::memcpy(&bits, &S, sizeof bits);
+  const std::size_t i = static_cast<std::size_t>((bits * 0x9E3779B97F4A7C15ull) >> (64 - ErrorMemo::kBits));
+  if (memo_.key[i] == bits) return memo_.value[i];
+  const double v = (*error_)(S);
+  memo_.key[i] = bits;
+  memo_.value[i] = v;
+  return v;
+}
+
+// The parent's s_P on the square its children's disks can reach: S plus the
+// stencil of every pose whose square covers the cell, in path order (zeros
+// included, as path_gain adds them), so that s_P(x) is path_gain's s bit for bit.
+void HorizonPlanner::build_patch(const Node& parent) {
+  const int R = move_r_ + disk_r_, side = 2 * R + 1, st = 2 * disk_r_ + 1;
+  const Cell last = parent.path[parent.depth - 1];
+  Patch& p = patch_;
+  p.x0 = grid_.ix(last) - R, p.y0 = grid_.iy(last) - R, p.side = side;
+  const std::size_t n = static_cast<std::size_t>(side) * side;
+  p.s.assign(n, 0.0);
+  p.e.assign(n, std::numeric_limits<double>::quiet_NaN());
+  p.touched.assign(n, 0);
+  const auto& S = *S_;
+  for (int y = 0; y < side; ++y)
+    for (int x = 0; x < side; ++x)
+      if (grid_.contains(p.x0 + x, p.y0 + y)) p.s[y * side + x] = S[grid_.index(p.x0 + x, p.y0 + y)];
+  for (int k = 0; k < parent.depth; ++k) {
+    const int px = grid_.ix(parent.path[k]) - p.x0, py = grid_.iy(parent.path[k]) - p.y0;
+    for (int y = std::max(0, py - disk_r_); y <= std::min(side - 1, py + disk_r_); ++y)
+      for (int x = std::max(0, px - disk_r_); x <= std::min(side - 1, px + disk_r_); ++x) {
+        const std::size_t i = static_cast<std::size_t>(y) * side + x;
+        p.s[i] += stencil_[(y - py + disk_r_) * st + (x - px + disk_r_)];
+        p.touched[i] = 1;
+      }
+  }
+}
+
+// path_gain from the parent's patch (built by build_patch; none at the root)
+// and the memo of e: the same terms, summed in the same order.
+double HorizonPlanner::path_gain_fast(const Node& parent, Cell c) const {
+  const int cx = grid_.ix(c), cy = grid_.iy(c);
+  const auto& S = *S_;
+  const Patch& p = patch_;
+  double gain = 0.0;
+  for (const auto& d : disk_) {
+    const int x = cx + d.dx, y = cy + d.dy;
+    if (!grid_.contains(x, y)) continue;
+    const Cell cell = grid_.index(x, y);
+    double s, es;
+    const std::size_t i = static_cast<std::size_t>(y - p.y0) * p.side + (x - p.x0);
+    if (parent.depth == 0 || !p.touched[i]) {
+      s = S[cell];
+      es = e_of(s);
+    } else {
+      s = p.s[i];
+      es = p.e[i];
+      if (std::isnan(es)) es = patch_.e[i] = e_of(s);
+    }
+    gain += others_factor(cell) * (es - e_of(s + d.weight));
+  }
+  return gain;
 }
 
 // G_h of the path that extends `parent` by c: the error the disk around c
@@ -259,6 +333,7 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
     next_.clear();
     cells.clear();
     for (const Node& parent : level_) {
+      if (!reference_ && d > 1) build_patch(parent);
       const Cell from = d == 1 ? in.current : parent.path[d - 2];
       const int fx = grid_.ix(from), fy = grid_.iy(from);
       const std::size_t n_moves = d == 1 ? in.candidates->size() : moves_.size();
@@ -272,7 +347,7 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
         }
         Node child = parent;
         child.path[d - 1] = c;
-        child.gain[d - 1] = path_gain(parent, c);
+        child.gain[d - 1] = reference_ ? path_gain(parent, c) : path_gain_fast(parent, c);
         child.depth = d;
         if (d == 1) child.first = m;
         next_.push_back(child);

@@ -118,6 +118,12 @@ class HorizonPlanner final : public Planner {
   std::size_t choose(const PlanInput& in) override;
   void observe(const ChannelObservation& o) override;
 
+  // Recompute every G_h from its definition (the loop over the path's poses
+  // at each cell of each disk) instead of from the memoised patches below:
+  // the same arithmetic in the same order, so the same plans bit for bit;
+  // for the tests that guard the fast path.
+  void use_reference_gains(bool on) { reference_ = on; }
+
   // The last plan: its cells c_1..c_d and its value V (for tests and tools).
   const std::vector<Cell>& last_path() const { return last_path_; }
   double last_value() const { return last_value_; }
@@ -140,6 +146,24 @@ class HorizonPlanner final : public Planner {
     std::size_t first = 0;  // candidate index of the first step
     double score = 0.0;
   };
+  // What a parent's poses c_1..c_{h-1} put around its last pose, for its
+  // children: the information sums s_P(x) = S(x) + their disks' weights (added
+  // in path order, as the reference does), and e(s_P(x)) once computed.
+  struct Patch {
+    int x0 = 0, y0 = 0, side = 0;  // the square of cells its children's disks can reach
+    std::vector<double> s, e;      // e: NaN until computed
+    std::vector<std::uint8_t> touched;  // 1 where a pose added weight: s != S
+  };
+  // e(S), memoised by the bits of S (e is a pure function: the value is the
+  // one e computes). Direct-mapped: a collision only recomputes.
+  struct ErrorMemo {
+    static constexpr int kBits = 14;
+    std::vector<std::uint64_t> key;
+    std::vector<double> value;
+  };
+  double e_of(double S) const;
+  void build_patch(const Node& parent);
+  double path_gain_fast(const Node& parent, Cell c) const;
   double path_gain(const Node& parent, Cell c) const;
   double score(const Node& n) const;
   void predict_lambdas(const PlanInput& in, const std::vector<Cell>& cells);
@@ -162,6 +186,10 @@ class HorizonPlanner final : public Planner {
   std::vector<double> peer_S_, peer_e_;  // the others' pooled S and e(S) (shared measurements)
   std::vector<std::int8_t> measured_;    // -1 unknown, 0 disconnected, 1 connected
   std::vector<Cell> connected_;          // cells measured connected, in order of discovery
+  bool reference_ = false;
+  int move_r_ = 0;                       // the expansion moves' reach in cells (Chebyshev)
+  mutable ErrorMemo memo_;
+  mutable Patch patch_;
 
   // Per choose().
   const std::vector<double>* S_ = nullptr;
