@@ -83,13 +83,11 @@ HorizonPlanner::HorizonPlanner(const Scenario& s, const Grid& g, std::uint32_t r
   for (std::size_t k = 0; k < b; ++k) moves_.push_back(ring[k * ring.size() / b]);
   for (const auto& m : moves_) move_r_ = std::max({move_r_, std::abs(m.dx), std::abs(m.dy)});
 
-  // Every slot starts as the entry of S = +0 (a true one).
-  const std::size_t slots = std::size_t{1} << ErrorMemo::kBits;
-  const double zero = 0.0, e0 = (*error_)(zero);
+  // Every memo slot starts as the entry of S = +0 (a true one).
+  const double zero = 0.0;
   std::uint64_t zero_bits;
   std::memcpy(&zero_bits, &zero, sizeof zero_bits);
-  memo_.key.assign(slots, zero_bits);
-  memo_.value.assign(slots, e0);
+  memo_.slot.assign(std::size_t{1} << ErrorMemo::kBits, {zero_bits, (*error_)(zero)});
 
   // Territories: the cells whose nearest start (ties to the lower id) is ours.
   if (robots_ > 1 && cfg_.territory_weight < 1.0) {
@@ -153,66 +151,88 @@ long long HorizonPlanner::return_steps(Cell c) const {
   return steps_to(std::sqrt(best));
 }
 
-double HorizonPlanner::e_of(double S) const {
-  std::uint64_t bits;
-  std::memcpy(&bits, &S, sizeof bits);
-  const std::size_t i = static_cast<std::size_t>((bits * 0x9E3779B97F4A7C15ull) >> (64 - ErrorMemo::kBits));
-  if (memo_.key[i] == bits) return memo_.value[i];
-  const double v = (*error_)(S);
-  memo_.key[i] = bits;
-  memo_.value[i] = v;
-  return v;
+namespace {
+std::uint64_t bits_of(double v) {
+  std::uint64_t b;
+  std::memcpy(&b, &v, sizeof b);
+  return b;
+}
+}  // namespace
+
+// The miss path of e_of, kept out of line so that the hit inlines.
+__attribute__((noinline)) double HorizonPlanner::e_fill(std::pair<std::uint64_t, double>& slot, std::uint64_t bits,
+                                                        double S) const {
+  slot = {bits, (*error_)(S)};
+  return slot.second;
 }
 
-// The parent's s_P on the square its children's disks can reach: S plus the
-// stencil of every pose whose square covers the cell, in path order (zeros
-// included, as path_gain adds them), so that s_P(x) is path_gain's s bit for bit.
-void HorizonPlanner::build_patch(const Node& parent) {
-  const int R = move_r_ + disk_r_, side = 2 * R + 1, st = 2 * disk_r_ + 1;
-  const Cell last = parent.path[parent.depth - 1];
+inline double HorizonPlanner::e_of(double S) const {
+  const std::uint64_t bits = bits_of(S);
+  auto& slot = memo_.slot[memo_index(bits)];
+  return slot.first == bits ? slot.second : e_fill(slot, bits, S);
+}
+
+// The parent's s_P on the square of cells within reach + disk_r of `centre`
+// (its last pose; the current cell at the root): S plus the stencil of every
+// pose whose square covers the cell, in path order (zeros included, as
+// path_gain adds them), so that s_P(x) is path_gain's s bit for bit.
+void HorizonPlanner::build_patch(const Node& parent, Cell centre, int reach) {
+  const int R = reach + disk_r_, side = 2 * R + 1, st = 2 * disk_r_ + 1;
   Patch& p = patch_;
-  p.x0 = grid_.ix(last) - R, p.y0 = grid_.iy(last) - R, p.side = side;
+  p.x0 = grid_.ix(centre) - R, p.y0 = grid_.iy(centre) - R;
+  if (side != p.side) {
+    p.side = side;
+    p.offset.clear();
+    for (const auto& d : disk_) p.offset.push_back(static_cast<std::ptrdiff_t>(d.dy) * side + d.dx);
+  }
   const std::size_t n = static_cast<std::size_t>(side) * side;
   p.s.assign(n, 0.0);
   p.e.assign(n, std::numeric_limits<double>::quiet_NaN());
-  p.touched.assign(n, 0);
+  p.F.resize(n);
   const auto& S = *S_;
-  for (int y = 0; y < side; ++y)
-    for (int x = 0; x < side; ++x)
-      if (grid_.contains(p.x0 + x, p.y0 + y)) p.s[y * side + x] = S[grid_.index(p.x0 + x, p.y0 + y)];
+  for (int y = std::max(0, -p.y0); y < std::min(side, grid_.ny() - p.y0); ++y)
+    for (int x = std::max(0, -p.x0); x < std::min(side, grid_.nx() - p.x0); ++x)
+      p.s[static_cast<std::size_t>(y) * side + x] = S[grid_.index(p.x0 + x, p.y0 + y)];
   for (int k = 0; k < parent.depth; ++k) {
     const int px = grid_.ix(parent.path[k]) - p.x0, py = grid_.iy(parent.path[k]) - p.y0;
     for (int y = std::max(0, py - disk_r_); y <= std::min(side - 1, py + disk_r_); ++y)
-      for (int x = std::max(0, px - disk_r_); x <= std::min(side - 1, px + disk_r_); ++x) {
-        const std::size_t i = static_cast<std::size_t>(y) * side + x;
-        p.s[i] += stencil_[(y - py + disk_r_) * st + (x - px + disk_r_)];
-        p.touched[i] = 1;
-      }
+      for (int x = std::max(0, px - disk_r_); x <= std::min(side - 1, px + disk_r_); ++x)
+        p.s[static_cast<std::size_t>(y) * side + x] += stencil_[(y - py + disk_r_) * st + (x - px + disk_r_)];
   }
 }
 
-// path_gain from the parent's patch (built by build_patch; none at the root)
-// and the memo of e: the same terms, summed in the same order.
-double HorizonPlanner::path_gain_fast(const Node& parent, Cell c) const {
+// path_gain from the patch of the parent (build_patch): the same terms,
+// F(x) (e(s) - e(s + w)), summed in the same order. The memo's slots of a
+// disk's arguments are fetched first, together: the lookups are what costs.
+double HorizonPlanner::path_gain_fast(Cell c) {
   const int cx = grid_.ix(c), cy = grid_.iy(c);
-  const auto& S = *S_;
-  const Patch& p = patch_;
-  double gain = 0.0;
-  for (const auto& d : disk_) {
-    const int x = cx + d.dx, y = cy + d.dy;
-    if (!grid_.contains(x, y)) continue;
-    const Cell cell = grid_.index(x, y);
-    double s, es;
-    const std::size_t i = static_cast<std::size_t>(y - p.y0) * p.side + (x - p.x0);
-    if (parent.depth == 0 || !p.touched[i]) {
-      s = S[cell];
-      es = e_of(s);
-    } else {
-      s = p.s[i];
-      es = p.e[i];
-      if (std::isnan(es)) es = patch_.e[i] = e_of(s);
+  const bool inside = cx >= disk_r_ && cy >= disk_r_ && cx + disk_r_ < grid_.nx() && cy + disk_r_ < grid_.ny();
+  Patch& p = patch_;
+  const std::ptrdiff_t base = static_cast<std::ptrdiff_t>(cy - p.y0) * p.side + (cx - p.x0);
+  const std::size_t n = disk_.size();
+  args_.resize(n);
+  slots_.resize(n);
+  for (std::size_t j = 0; j < n; ++j) {
+    const DiskCell& d = disk_[j];
+    if (!inside && !grid_.contains(cx + d.dx, cy + d.dy)) {
+      slots_[j] = nullptr;
+      continue;
     }
-    gain += others_factor(cell) * (es - e_of(s + d.weight));
+    const double a = args_[j] = p.s[static_cast<std::size_t>(base + p.offset[j])] + d.weight;
+    slots_[j] = &memo_.slot[memo_index(bits_of(a))];
+    __builtin_prefetch(slots_[j]);
+  }
+  double gain = 0.0;
+  for (std::size_t j = 0; j < n; ++j) {
+    if (!slots_[j]) continue;
+    const auto i = static_cast<std::size_t>(base + p.offset[j]);
+    if (std::isnan(p.e[i])) {
+      p.e[i] = e_of(p.s[i]);
+      p.F[i] = others_factor(grid_.index(cx + disk_[j].dx, cy + disk_[j].dy));
+    }
+    const std::uint64_t bits = bits_of(args_[j]);
+    const double e_next = slots_[j]->first == bits ? slots_[j]->second : e_fill(*slots_[j], bits, args_[j]);
+    gain += p.F[i] * (p.e[i] - e_next);
   }
   return gain;
 }
@@ -325,6 +345,10 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
     const auto known = known_connection(c);
     return known ? *known : lambda_cache_.at(c);
   };
+  int root_reach = 0;  // of the candidates from the current cell (Chebyshev)
+  for (Cell c : *in.candidates)
+    root_reach = std::max({root_reach, std::abs(grid_.ix(c) - grid_.ix(in.current)),
+                           std::abs(grid_.iy(c) - grid_.iy(in.current))});
   const std::size_t width = static_cast<std::size_t>(cfg_.beam_width);
   std::vector<Cell> cells;
   Node root;
@@ -333,7 +357,7 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
     next_.clear();
     cells.clear();
     for (const Node& parent : level_) {
-      if (!reference_ && d > 1) build_patch(parent);
+      if (!reference_) build_patch(parent, d == 1 ? in.current : parent.path[d - 2], d == 1 ? root_reach : move_r_);
       const Cell from = d == 1 ? in.current : parent.path[d - 2];
       const int fx = grid_.ix(from), fy = grid_.iy(from);
       const std::size_t n_moves = d == 1 ? in.candidates->size() : moves_.size();
@@ -347,7 +371,7 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
         }
         Node child = parent;
         child.path[d - 1] = c;
-        child.gain[d - 1] = reference_ ? path_gain(parent, c) : path_gain_fast(parent, c);
+        child.gain[d - 1] = reference_ ? path_gain(parent, c) : path_gain_fast(c);
         child.depth = d;
         if (d == 1) child.first = m;
         next_.push_back(child);

@@ -42,6 +42,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <unordered_map>
@@ -146,24 +147,27 @@ class HorizonPlanner final : public Planner {
     std::size_t first = 0;  // candidate index of the first step
     double score = 0.0;
   };
-  // What a parent's poses c_1..c_{h-1} put around its last pose, for its
-  // children: the information sums s_P(x) = S(x) + their disks' weights (added
-  // in path order, as the reference does), and e(s_P(x)) once computed.
+  // What a parent's poses c_1..c_{h-1} (none at the root) put on the square
+  // its children's disks can reach: s_P(x) = S(x) plus their stencils added
+  // in path order, as path_gain adds them; e(s_P(x)) and F(x) once needed.
   struct Patch {
-    int x0 = 0, y0 = 0, side = 0;  // the square of cells its children's disks can reach
-    std::vector<double> s, e;      // e: NaN until computed
-    std::vector<std::uint8_t> touched;  // 1 where a pose added weight: s != S
+    int x0 = 0, y0 = 0, side = 0;
+    std::vector<double> s, e, F;         // e: NaN until computed (F with it)
+    std::vector<std::ptrdiff_t> offset;  // disk entry -> offset in the square (for `side`)
   };
-  // e(S), memoised by the bits of S (e is a pure function: the value is the
-  // one e computes). Direct-mapped: a collision only recomputes.
+  // e(S), memoised by the bits of S (e is pure: the value is the one e
+  // computes). Direct-mapped: a collision only recomputes.
   struct ErrorMemo {
-    static constexpr int kBits = 14;
-    std::vector<std::uint64_t> key;
-    std::vector<double> value;
+    static constexpr int kBits = 16;
+    std::vector<std::pair<std::uint64_t, double>> slot;
   };
+  static std::size_t memo_index(std::uint64_t bits) {
+    return static_cast<std::size_t>((bits * 0x9E3779B97F4A7C15ull) >> (64 - ErrorMemo::kBits));
+  }
   double e_of(double S) const;
-  void build_patch(const Node& parent);
-  double path_gain_fast(const Node& parent, Cell c) const;
+  double e_fill(std::pair<std::uint64_t, double>& slot, std::uint64_t bits, double S) const;
+  void build_patch(const Node& parent, Cell centre, int reach);
+  double path_gain_fast(Cell c);
   double path_gain(const Node& parent, Cell c) const;
   double score(const Node& n) const;
   void predict_lambdas(const PlanInput& in, const std::vector<Cell>& cells);
@@ -189,7 +193,9 @@ class HorizonPlanner final : public Planner {
   bool reference_ = false;
   int move_r_ = 0;                       // the expansion moves' reach in cells (Chebyshev)
   mutable ErrorMemo memo_;
-  mutable Patch patch_;
+  Patch patch_;
+  std::vector<double> args_;  // path_gain_fast's s + w per disk entry, and their memo slots
+  std::vector<std::pair<std::uint64_t, double>*> slots_;
 
   // Per choose().
   const std::vector<double>* S_ = nullptr;
