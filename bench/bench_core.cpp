@@ -2,7 +2,9 @@
 //   build/bench/bench_core --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
+#include <cmath>
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "cas/channel.hpp"
@@ -10,6 +12,7 @@
 #include "cas/detection.hpp"
 #include "cas/error_probability.hpp"
 #include "cas/estimator.hpp"
+#include "cas/horizon_planner.hpp"
 #include "cas/predictor.hpp"
 #include "cas/rng.hpp"
 #include "simulation.hpp"
@@ -175,6 +178,70 @@ void BM_HorizonPaperRun(benchmark::State& state) {
   run_whole(state, s);
 }
 BENCHMARK(BM_HorizonPaperRun)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+// The horizon planner with its gains recomputed from their definition (the
+// loop over the path's poses at every cell of every disk, the planner before
+// its patches and memo): the same plans, bit for bit; the "before" of the
+// cases below in the same program.
+void register_horizon_reference() {
+  cas::register_planner("horizon_reference", [](const cas::Scenario& s, const cas::Grid& g, std::uint32_t r) {
+    auto p = std::make_unique<cas::HorizonPlanner>(s, g, r);
+    p->use_reference_gains(true);
+    return p;
+  });
+}
+void horizon_run(benchmark::State& state, const char* scenario) {
+  register_horizon_reference();
+  cas::Scenario s = cas::load_scenario(source(scenario));
+  s.planner.strategy = state.range(0) ? "horizon_reference" : "horizon";
+  run_whole(state, s);
+}
+// Arg 0: the planner; 1: its reference gains.
+void BM_HorizonPaperRunVsReference(benchmark::State& state) { horizon_run(state, "scenarios/paper.yaml"); }
+BENCHMARK(BM_HorizonPaperRunVsReference)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(2);
+// 8 robots, 50 x 40 m, 200 steps, the base station at a corner.
+void BM_HorizonCorner8Run(benchmark::State& state) { horizon_run(state, "scenarios/corner8.yaml"); }
+BENCHMARK(BM_HorizonCorner8Run)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+// One robot's horizon plan per iteration, alone (no simulation around it):
+// the paper's grid, sensing and planner settings; the robot moves to the cell
+// it chose and senses there, so consecutive plans share what a run's do; the
+// connection probabilities are a fixed pattern. Arg 0: the planner; 1: its
+// reference gains.
+void BM_HorizonPlan(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  const cas::Grid g(s.workspace);
+  cas::HorizonPlanner planner(s, g, 0);
+  planner.use_reference_gains(state.range(0) != 0);
+  const cas::SensingModel sensing(s.sensing, g);
+  std::vector<double> S(g.size(), 0.0);
+  std::vector<cas::Cell> pending, candidates;
+  cas::Cell current = *g.cell_at(s.robots[0].start_m);
+  cas::PlanInput in;
+  in.grid = &g;
+  in.information = &S;
+  in.undelivered_poses = &pending;
+  in.candidates = &candidates;
+  in.steps_total = 100000;  // the search keeps its full depth
+  in.log_connect_at = [](const std::vector<cas::Cell>& cells, std::vector<double>& out) {
+    out.clear();
+    for (cas::Cell c : cells) out.push_back(std::log(0.05 + 0.9 * ((c * 37u) % 101u) / 101.0));
+  };
+  std::uint32_t step = 0;
+  for (auto _ : state) {
+    sensing.for_each(g, current, [&](cas::Cell c, const cas::DiskCell& d) { S[c] += d.weight; });
+    pending.push_back(current);
+    if (pending.size() > 8) pending.erase(pending.begin());
+    candidates.clear();
+    for (const auto& o : g.disk(s.motion.d_max_m, /*inclusive=*/true))
+      if (g.contains(g.ix(current) + o.dx, g.iy(current) + o.dy))
+        candidates.push_back(g.index(g.ix(current) + o.dx, g.iy(current) + o.dy));
+    in.current = current;
+    in.step = ++step;
+    current = candidates[planner.choose(in)];
+  }
+}
+BENCHMARK(BM_HorizonPlan)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond)->Iterations(300);
 
 // The same with assessment.estimator = variogram (the earlier fit): the
 // estimator's share of BM_PaperRun (the robots' paths differ too).
