@@ -556,11 +556,14 @@ class CheckedHorizon final : public Planner {
 };
 
 struct Variant {
+  const char* name;
   const char* scenario;
   std::uint64_t seed;
   int steps;
   const char* overrides;  // YAML merged over the scenario's planner and assessment
 };
+
+void PrintTo(const Variant& v, std::ostream* os) { *os << v.name; }
 
 class HorizonFastPath : public ::testing::TestWithParam<Variant> {};
 
@@ -585,15 +588,16 @@ TEST_P(HorizonFastPath, PlansAreTheReferencesBitForBit) {
 
 INSTANTIATE_TEST_SUITE_P(
     Scenarios, HorizonFastPath,
-    ::testing::Values(Variant{"scenarios/paper.yaml", 1, 150, "planner: {strategy: horizon}"},
-                      Variant{"scenarios/paper.yaml", 5, 100,
+    ::testing::Values(Variant{"Paper", "scenarios/paper.yaml", 1, 150, "planner: {strategy: horizon}"},
+                      Variant{"PaperSeed5SharedExactError", "scenarios/paper.yaml", 5, 100,
                               "planner: {strategy: horizon, horizon: {connect_weight: 10, final_weight: 0.5, "
                               "objective: error_probability}}\nassessment: {share_measurements: true}"},
-                      Variant{"scenarios/corner8.yaml", 3, 60,
+                      Variant{"Corner8DeeperWiderShared", "scenarios/corner8.yaml", 3, 60,
                               "planner: {strategy: horizon, horizon: {steps: 8, beam_width: 12}}\n"
                               "assessment: {share_measurements: true}"},
-                      Variant{"scenarios/corner_base.yaml", 11, 80,
-                              "planner: {strategy: horizon, horizon: {connect_weight: 10, territory_weight: 1}}"}));
+                      Variant{"CornerBaseSeed11NoTerritories", "scenarios/corner_base.yaml", 11, 80,
+                              "planner: {strategy: horizon, horizon: {connect_weight: 10, territory_weight: 1}}"}),
+    [](const ::testing::TestParamInfo<Variant>& info) { return std::string(info.param.name); });
 
 }  // namespace
 }  // namespace cas

@@ -292,7 +292,8 @@ double HorizonPlanner::backlog(const PlanInput& in) const {
     const Cell c = added[i].first;
     double w = 0.0;
     for (; i < added.size() && added[i].first == c; ++i) w += added[i].second;
-    total += others_factor(c) * ((*error_)(std::max(0.0, S[c] - w)) - (*error_)(S[c]));
+    const double kept = std::max(0.0, S[c] - w), now = S[c];
+    total += others_factor(c) * ((reference_ ? (*error_)(kept) : e_of(kept)) - (reference_ ? (*error_)(now) : e_of(now)));
   }
   return total;
 }
