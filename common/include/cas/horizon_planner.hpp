@@ -44,8 +44,8 @@
 // patch of s_P around its last pose for all its children, and e is memoised by
 // the bits of its argument across plans (consecutive plans, and the paths of a
 // plan, meet the same sums again: some 94% of the lookups hit on the paper
-// run). The definition stays
-// as use_reference_gains(); a test compares the two bit for bit on whole runs.
+// run). The definition stays as use_reference_gains(); a test compares the
+// two bit for bit on whole runs.
 #pragma once
 
 #include <array>
