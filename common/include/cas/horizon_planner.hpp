@@ -37,6 +37,15 @@
 // staying; a level with more than beam_width paths keeps the best path per end
 // cell, then the beam_width best (ties to the first generated). With a beam
 // wider than the tree the search is exhaustive (tested against brute force).
+//
+// Cost: a plan scores some 570 paths of a 113-cell disk each (the paper's
+// settings), two e() a cell by the definition. The planner computes the same
+// numbers in the same order, cheaper: each parent's poses are added into one
+// patch of s_P around its last pose for all its children, and e is memoised by
+// the bits of its argument across plans (consecutive plans, and the paths of a
+// plan, meet the same sums again: some 94% of the lookups hit on the paper
+// run). The definition stays as use_reference_gains(); a test compares the
+// two bit for bit on whole runs.
 #pragma once
 
 #include <array>
@@ -118,6 +127,12 @@ class HorizonPlanner final : public Planner {
   std::size_t choose(const PlanInput& in) override;
   void observe(const ChannelObservation& o) override;
 
+  // Recompute every G_h from its definition (the loop over the path's poses
+  // at each cell of each disk) instead of from the memoised patches below:
+  // the same arithmetic in the same order, so the same plans bit for bit;
+  // for the tests that guard the fast path.
+  void use_reference_gains(bool on) { reference_ = on; }
+
   // The last plan: its cells c_1..c_d and its value V (for tests and tools).
   const std::vector<Cell>& last_path() const { return last_path_; }
   double last_value() const { return last_value_; }
@@ -140,6 +155,27 @@ class HorizonPlanner final : public Planner {
     std::size_t first = 0;  // candidate index of the first step
     double score = 0.0;
   };
+  // What a parent's poses c_1..c_{h-1} (none at the root) put on the square
+  // its children's disks can reach: s_P(x) = S(x) plus their stencils added
+  // in path order, as path_gain adds them; e(s_P(x)) and F(x) once needed.
+  struct Patch {
+    int x0 = 0, y0 = 0, side = 0;
+    std::vector<double> s, e, F;         // e: NaN until computed (F with it)
+    std::vector<std::ptrdiff_t> offset;  // disk entry -> offset in the square (for `side`)
+  };
+  // e(S), memoised by the bits of S (e is pure: the value is the one e
+  // computes). Direct-mapped: a collision only recomputes.
+  struct ErrorMemo {
+    static constexpr int kBits = 16;
+    std::vector<std::pair<std::uint64_t, double>> slot;
+  };
+  static std::size_t memo_index(std::uint64_t bits) {
+    return static_cast<std::size_t>((bits * 0x9E3779B97F4A7C15ull) >> (64 - ErrorMemo::kBits));
+  }
+  double e_of(double S) const;
+  double e_fill(std::pair<std::uint64_t, double>& slot, std::uint64_t bits, double S) const;
+  void build_patch(const Node& parent, Cell centre, int reach);
+  double path_gain_fast(Cell c);
   double path_gain(const Node& parent, Cell c) const;
   double score(const Node& n) const;
   void predict_lambdas(const PlanInput& in, const std::vector<Cell>& cells);
@@ -162,6 +198,12 @@ class HorizonPlanner final : public Planner {
   std::vector<double> peer_S_, peer_e_;  // the others' pooled S and e(S) (shared measurements)
   std::vector<std::int8_t> measured_;    // -1 unknown, 0 disconnected, 1 connected
   std::vector<Cell> connected_;          // cells measured connected, in order of discovery
+  bool reference_ = false;
+  int move_r_ = 0;                       // the expansion moves' reach in cells (Chebyshev)
+  mutable ErrorMemo memo_;
+  Patch patch_;
+  std::vector<double> args_;  // path_gain_fast's s + w per disk entry, and their memo slots
+  std::vector<std::pair<std::uint64_t, double>*> slots_;
 
   // Per choose().
   const std::vector<double>* S_ = nullptr;
