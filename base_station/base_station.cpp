@@ -282,7 +282,7 @@ void BaseStation::update_error_probability(Cell c) {
       const auto s = static_cast<std::size_t>(r.slot[c]);
       terms.push_back({{r.logs[s], robot_snr_[i]}, bounds(r, s)});
     }
-    e = prepared_error_probability(terms, prior_, t_);
+    e = ep_memo_(terms, prior_, t_);
   }
   snr_dependent_[c] = !e.snr_free;
   const auto q = static_cast<std::int64_t>(std::llround(e.p * kFixedScale));

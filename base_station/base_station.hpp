@@ -159,6 +159,7 @@ class BaseStation {
   std::int64_t mismatches_ = 0;
   std::vector<std::uint32_t> changed_stamp_, touched_stamp_, scratch_stamp_;
   std::vector<PreparedTerm> ep_terms_;  // scratch of update_error_probability
+  ErrorProbabilityMemo ep_memo_;        // the soft cells' results by term set
   std::vector<Cell> changed_list_, touched_list_;
   std::uint32_t stamp_ = 0;
   std::vector<TrajectoryRow> rows_;

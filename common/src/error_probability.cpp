@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include "cas/fusion.hpp"
@@ -551,6 +552,71 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
   if (soft) return grid_error_probability(terms, prior, t);
   out.p = std::clamp(err, 0.0, 1.0);
   return out;
+}
+
+namespace {
+// Only the soft cells are worth keeping: one map (a closed form) and
+// patterns all decided by the bounds cost less than the look-up.
+bool worth_keeping(const std::vector<PreparedTerm>& terms, const CellErrorProbability& e) {
+  return terms.size() > 1 && (!e.snr_free || !e.exact);
+}
+std::uint64_t hash_doubles(const double* x, std::size_t n) {
+  std::uint64_t h = 0x9e3779b97f4a7c15ULL ^ n;
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint64_t v;
+    std::memcpy(&v, &x[i], sizeof v);
+    h ^= v + 0x9e3779b97f4a7c15ULL + (h << 6) + (h >> 2);
+    h *= 0xff51afd7ed558ccdULL;
+  }
+  return h ^ (h >> 33);
+}
+}  // namespace
+
+ErrorProbabilityMemo::ErrorProbabilityMemo(std::size_t capacity) : capacity_(std::max<std::size_t>(capacity, 1)) {
+  std::size_t n = 2;
+  while (n < 2 * capacity_) n *= 2;
+  slots_.resize(n);
+}
+
+void ErrorProbabilityMemo::clear() {
+  std::fill(slots_.begin(), slots_.end(), Slot{});
+  keys_.clear();
+  used_ = 0;
+}
+
+CellErrorProbability ErrorProbabilityMemo::operator()(const std::vector<PreparedTerm>& terms, double prior, double t) {
+  if (terms.size() < 2) return prepared_error_probability(terms, prior, t);
+  if (std::memcmp(&prior, &prior_, sizeof prior) != 0 || std::memcmp(&t, &t_, sizeof t) != 0) {
+    clear();
+    prior_ = prior, t_ = t;
+  }
+  // The key: each term's four logs and its SNR (the bounds follow from them).
+  scratch_.clear();
+  for (const PreparedTerm& pt : terms) {
+    const DetectionLogs& d = pt.term.logs;
+    scratch_.insert(scratch_.end(), {d.log_pd, d.log_1m_pd, d.log_pf, d.log_1m_pf, pt.term.snr});
+  }
+  const std::size_t n = scratch_.size();
+  const std::uint64_t h = hash_doubles(scratch_.data(), n);
+  const std::size_t mask = slots_.size() - 1;
+  std::size_t i = static_cast<std::size_t>(h) & mask;
+  for (; slots_[i].size != 0; i = (i + 1) & mask) {
+    const Slot& s = slots_[i];
+    if (s.hash == h && s.size == n && std::memcmp(&keys_[s.key], scratch_.data(), n * sizeof(double)) == 0) {
+      ++hits_;
+      return s.value;
+    }
+  }
+  const CellErrorProbability e = prepared_error_probability(terms, prior, t);
+  if (!worth_keeping(terms, e)) return e;
+  if (used_ == capacity_) {
+    clear();
+    i = static_cast<std::size_t>(h) & mask;
+  }
+  slots_[i] = Slot{h, static_cast<std::uint32_t>(keys_.size()), static_cast<std::uint32_t>(n), e};
+  keys_.insert(keys_.end(), scratch_.begin(), scratch_.end());
+  ++used_;
+  return e;
 }
 
 }  // namespace cas

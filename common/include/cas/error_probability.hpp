@@ -45,6 +45,8 @@
 #pragma once
 
 #include <algorithm>
+#include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "cas/detection.hpp"
@@ -103,5 +105,38 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
 // maps (any number of them), exposed for the tests: p is the middle of a
 // rigorous bracket of the exact value, halfwidth its half-width.
 CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& terms, double prior, double t);
+
+// prepared_error_probability is a pure function of its terms (each map's
+// pi_d, pi_f and its link's SNR, in the fusion's order; the bounds follow
+// from pi_d, pi_f and snr_min) for a given prior and t, and cells whose terms
+// are equal bit for bit recur: cells sensed from the same offsets of the same
+// robots' paths carry the same S, and a step's links share one SNR per robot.
+// The memo keeps the results of the costly cells (the soft ones: quadrature
+// or grid) by their term set and returns them bit for bit; it holds at most
+// `capacity` term sets and starts afresh when full (a cache: the results do
+// not depend on what it holds).
+class ErrorProbabilityMemo {
+ public:
+  explicit ErrorProbabilityMemo(std::size_t capacity = std::size_t{1} << 15);
+  // prepared_error_probability(terms, prior, t), from the memo when the same
+  // terms were computed before with the same prior and t.
+  CellErrorProbability operator()(const std::vector<PreparedTerm>& terms, double prior, double t);
+  void clear();
+  std::uint64_t hits() const { return hits_; }
+
+ private:
+  struct Slot {
+    std::uint64_t hash = 0;
+    std::uint32_t key = 0, size = 0;  // the key's doubles in keys_[key, key + size); size 0: empty
+    CellErrorProbability value;
+  };
+  std::size_t capacity_;
+  double prior_ = 0, t_ = 0;
+  std::vector<Slot> slots_;    // open addressing, a power of two >= 2 capacity
+  std::vector<double> keys_;   // the term sets' doubles, back to back
+  std::vector<double> scratch_;
+  std::size_t used_ = 0;
+  std::uint64_t hits_ = 0;
+};
 
 }  // namespace cas
