@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "cas/fusion.hpp"
+#include "cas/simd.hpp"
 
 namespace cas {
 namespace {
@@ -229,6 +230,51 @@ struct GridTerm {
   double width = 0;           // SNR-free: the widest range of one bit's value
 };
 
+// The live bins of the convolution, one array per field: a term's entry
+// meets four consecutive bins in one AVX2 register of each.
+struct GridBins {
+  std::vector<double> m1, m0, lo, hi;
+  void assign_empty(std::size_t n) {
+    m1.assign(n, 0.0), m0.assign(n, 0.0), lo.assign(n, std::numeric_limits<double>::infinity()),
+        hi.assign(n, -std::numeric_limits<double>::infinity());
+  }
+  GridBin at(std::size_t j) const { return {m1[j], m0[j], lo[j], hi[j]}; }
+  void swap(GridBins& o) { m1.swap(o.m1), m0.swap(o.m0), lo.swap(o.lo), hi.swap(o.hi); }
+};
+
+// Bins y[j] (j < width, from y0) meet entry e times bins x[j] (from x0): the
+// masses' products added, the ranges' sums' least and greatest kept. The
+// AVX2 lanes compute the scalar loop's operations bin by bin (min_pd(v, y)
+// is std::min(y, v), max_pd(v, y) is std::max(y, v)), so the same doubles.
+void convolve_scalar(const GridBin& e, const GridBins& x, std::size_t x0, GridBins& y, std::size_t y0, std::size_t width) {
+  const double *xm1 = x.m1.data() + x0, *xm0 = x.m0.data() + x0, *xlo = x.lo.data() + x0, *xhi = x.hi.data() + x0;
+  double *ym1 = y.m1.data() + y0, *ym0 = y.m0.data() + y0, *ylo = y.lo.data() + y0, *yhi = y.hi.data() + y0;
+  for (std::size_t j = 0; j < width; ++j) {
+    ym1[j] += e.m1 * xm1[j], ym0[j] += e.m0 * xm0[j];
+    ylo[j] = std::min(ylo[j], xlo[j] + e.lo), yhi[j] = std::max(yhi[j], xhi[j] + e.hi);
+  }
+}
+#ifdef CAS_AVX2_PATH
+__attribute__((target("avx2"))) void convolve_avx2(const GridBin& e, const GridBins& x, std::size_t x0, GridBins& y,
+                                                   std::size_t y0, std::size_t width) {
+  const double *xm1 = x.m1.data() + x0, *xm0 = x.m0.data() + x0, *xlo = x.lo.data() + x0, *xhi = x.hi.data() + x0;
+  double *ym1 = y.m1.data() + y0, *ym0 = y.m0.data() + y0, *ylo = y.lo.data() + y0, *yhi = y.hi.data() + y0;
+  const __m256d em1 = _mm256_set1_pd(e.m1), em0 = _mm256_set1_pd(e.m0), elo = _mm256_set1_pd(e.lo),
+                ehi = _mm256_set1_pd(e.hi);
+  std::size_t j = 0;
+  for (; j + 4 <= width; j += 4) {
+    _mm256_storeu_pd(ym1 + j, _mm256_add_pd(_mm256_loadu_pd(ym1 + j), _mm256_mul_pd(em1, _mm256_loadu_pd(xm1 + j))));
+    _mm256_storeu_pd(ym0 + j, _mm256_add_pd(_mm256_loadu_pd(ym0 + j), _mm256_mul_pd(em0, _mm256_loadu_pd(xm0 + j))));
+    _mm256_storeu_pd(ylo + j, _mm256_min_pd(_mm256_add_pd(_mm256_loadu_pd(xlo + j), elo), _mm256_loadu_pd(ylo + j)));
+    _mm256_storeu_pd(yhi + j, _mm256_max_pd(_mm256_add_pd(_mm256_loadu_pd(xhi + j), ehi), _mm256_loadu_pd(yhi + j)));
+  }
+  for (; j < width; ++j) {
+    ym1[j] += e.m1 * xm1[j], ym0[j] += e.m0 * xm0[j];
+    ylo[j] = std::min(ylo[j], xlo[j] + e.lo), yhi[j] = std::max(yhi[j], xhi[j] + e.hi);
+  }
+}
+#endif
+
 constexpr double kGridDrop = 1e-24;
 constexpr double kGridFirstBins = 32, kGridMaxBins = 1 << 20;  // bins over the terms' extent
 constexpr double kGridTolerance = 1e-8;                        // the half-width sought
@@ -310,24 +356,23 @@ GridResult grid_bracket(const std::vector<PreparedTerm>& terms, double prior, do
 
   Bracket br;
   GridResult out;
-  thread_local std::vector<GridBin> cur, next;
-  cur.assign(1, GridBin{1, 1, 0, 0});
+  thread_local GridBins cur, next;
+  cur.assign_empty(1);
+  cur.m1[0] = cur.m0[0] = 1, cur.lo[0] = cur.hi[0] = 0;
   std::ptrdiff_t first = 0, last = 0;  // the live bins, none when first > last
   double dropped = 0;
+#ifdef CAS_AVX2_PATH
+  const auto convolve = avx2_paths() ? convolve_avx2 : convolve_scalar;
+#else
+  const auto convolve = convolve_scalar;
+#endif
   for (std::size_t i = 0; i < n && first <= last; ++i) {
     const GridTerm& g = gt[i];
     const std::ptrdiff_t width = last - first + 1, grow = static_cast<std::ptrdiff_t>(g.kmax - g.kmin);
-    next.assign(static_cast<std::size_t>(width + grow), GridBin{0, 0, kInf, -kInf});
-    const GridBin* src = cur.data() + first;
-    for (const GridEntry& e : g.entries) {
-      GridBin* dst = next.data() + (e.k - g.kmin);
-      for (std::ptrdiff_t j = 0; j < width; ++j) {
-        const GridBin& x = src[j];
-        GridBin& y = dst[j];
-        y.m1 += e.v.m1 * x.m1, y.m0 += e.v.m0 * x.m0;
-        y.lo = std::min(y.lo, x.lo + e.v.lo), y.hi = std::max(y.hi, x.hi + e.v.hi);
-      }
-    }
+    next.assign_empty(static_cast<std::size_t>(width + grow));
+    for (const GridEntry& e : g.entries)
+      convolve(e.v, cur, static_cast<std::size_t>(first), next, static_cast<std::size_t>(e.k - g.kmin),
+               static_cast<std::size_t>(width));
     out.work += static_cast<std::int64_t>(width) * static_cast<std::int64_t>(g.entries.size());
     cur.swap(next);
     first = 0, last = width + grow - 1;
@@ -343,8 +388,8 @@ GridResult grid_bracket(const std::vector<PreparedTerm>& terms, double prior, do
         return dropped += snr_free ? std::max(prior * b.m1, (1 - prior) * b.m0) : std::min(prior * b.m1, (1 - prior) * b.m0), true;
       return false;
     };
-    while (first <= last && settle(cur[static_cast<std::size_t>(last)])) --last;
-    while (first <= last && settle(cur[static_cast<std::size_t>(first)])) ++first;
+    while (first <= last && settle(cur.at(static_cast<std::size_t>(last)))) --last;
+    while (first <= last && settle(cur.at(static_cast<std::size_t>(first)))) ++first;
   }
   // SNR-free: no bit pattern's range is wider than the sum of the terms'
   // widest (plus the rounding of its ends).
@@ -354,7 +399,7 @@ GridResult grid_bracket(const std::vector<PreparedTerm>& terms, double prior, do
     for (const GridTerm& g : gt) w += g.width;
   }
   for (std::ptrdiff_t j = first; j <= last; ++j) {
-    const GridBin& b = cur[static_cast<std::size_t>(j)];
+    const GridBin b = cur.at(static_cast<std::size_t>(j));
     if (b.m1 != 0 || b.m0 != 0) br.add(b.m1, b.m0, b.lo - eps, b.hi + eps, prior, t, w);
   }
   // The outcomes beyond the links' +-9 s boxes are counted in the end bins,
