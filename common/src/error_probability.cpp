@@ -122,7 +122,18 @@ double kronrod(const Gauss* g, int n, double t, double a, double b, double tol) 
   return sum;
 }
 
-double p_above(const Gauss* g, int n, double t) { return p_above_in(g, n, t, box_sums(g, n)); }
+// Two robots: the integral runs over the lower-SNR link's z (the smaller s).
+// The integrand's features are where the other's probability moves, over
+// about s_other / s_outer in the outer z: with the lower-SNR link outside
+// that is wider than 1 and a few Kronrod panels suffice, where the other
+// order needs ten or more bisections to the 1e-10 of the sum of |K15 - G7|.
+double p_above(const Gauss* g, int n, double t) {
+  if (n == 2 && g[0].s > g[1].s) {
+    const Gauss swapped[2] = {g[1], g[0]};
+    return p_above_in(swapped, n, t, box_sums(swapped, n));
+  }
+  return p_above_in(g, n, t, box_sums(g, n));
+}
 
 double p_above_in(const Gauss* g, int n, double t, const BoxSums& box) {
   if (n == 0) return 0.0 > t ? 1.0 : 0.0;
