@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <iterator>
 #include <limits>
 
 #include "cas/fusion.hpp"
@@ -300,11 +301,17 @@ void grid_term(const PreparedTerm& pt, double h, bool snr_free, GridTerm& out, d
   out.vmin = kInf, out.vmax = -kInf;
   out.width = 0;
   auto bin_of = [h](double v) { return static_cast<std::int64_t>(std::floor(v / h)); };
+  // The inverse of eq. 9 at a bin's upper edge does not depend on the bit:
+  // computed once for both bits' boxes (they overlap at low SNR).
+  thread_local std::vector<double> inverse;
+  std::int64_t inv_k0 = 0, inv_k1 = 0;  // inverse[k - inv_k0] for k in [inv_k0, inv_k1): computed
+  thread_local std::vector<GridEntry> run[2];  // each bit's entries, by k
   for (int b = 0; b < 2; ++b) {
+    run[b].clear();
     if (p.w1[b] == 0 && p.w0[b] == 0) continue;
     tails += 2 * kTailMass * std::max(p.w1[b], p.w0[b]);
     if (snr_free) {
-      out.entries.push_back({bin_of(p.lo[b]), {p.w1[b], p.w0[b], p.lo[b], p.hi[b]}});
+      run[b].push_back({bin_of(p.lo[b]), {p.w1[b], p.w0[b], p.lo[b], p.hi[b]}});
       out.width = std::max(out.width, p.hi[b] - p.lo[b]);
       out.vmin = std::min(out.vmin, p.lo[b]), out.vmax = std::max(out.vmax, p.hi[b]);
       continue;
@@ -313,23 +320,39 @@ void grid_term(const PreparedTerm& pt, double h, bool snr_free, GridTerm& out, d
     const double gl = term(d, g.m - kKappa * g.s), gu = term(d, g.m + kKappa * g.s);
     out.vmin = std::min(out.vmin, gl), out.vmax = std::max(out.vmax, gu);
     const std::int64_t k0 = bin_of(gl), k1 = bin_of(gu);
+    if (k1 > k0) {  // the edges (k + 1) h for k in [k0, k1)
+      if (inv_k1 <= inv_k0) inv_k0 = inv_k1 = k0;
+      const std::int64_t lo = std::min(k0, inv_k0), hi = std::max(k1, inv_k1);
+      if (lo < inv_k0 || hi > inv_k1) {
+        thread_local std::vector<double> grown;
+        grown.resize(static_cast<std::size_t>(hi - lo));
+        for (std::int64_t k = lo; k < hi; ++k)
+          grown[static_cast<std::size_t>(k - lo)] =
+              k >= inv_k0 && k < inv_k1 ? inverse[static_cast<std::size_t>(k - inv_k0)]
+                                        : term_inverse(d, static_cast<double>(k + 1) * h);
+        inverse.swap(grown);
+        inv_k0 = lo, inv_k1 = hi;
+      }
+    }
     double below = 0;  // P(value below the bin | bit), from the box's lower end
     for (std::int64_t k = k0; k <= k1; ++k) {
       double next = 1;
       const double x = static_cast<double>(k + 1) * h;
       if (k < k1) {
-        next = q_function((g.m - term_inverse(d, x)) / g.s);  // Phi(z) = Q(-z); x inside g's range
+        next = q_function((g.m - inverse[static_cast<std::size_t>(k - inv_k0)]) / g.s);  // Phi(z) = Q(-z); x inside g's range
         if (!(next >= below)) next = below;  // monotone, and no NaN at g's limits
       }
       const double mass = next - below;
       below = next;
       if (mass > 0)
-        out.entries.push_back(
+        run[b].push_back(
             {k, {p.w1[b] * mass, p.w0[b] * mass, std::max(gl, static_cast<double>(k) * h), std::min(gu, x)}});
     }
   }
-  // In order of k (the two bits' may interleave), equal k merged.
-  std::sort(out.entries.begin(), out.entries.end(), [](const GridEntry& x, const GridEntry& y) { return x.k < y.k; });
+  // In order of k (the two bits' runs may interleave), equal k merged (the
+  // sums, least and greatest of two: the same whichever comes first).
+  std::merge(run[0].begin(), run[0].end(), run[1].begin(), run[1].end(), std::back_inserter(out.entries),
+             [](const GridEntry& x, const GridEntry& y) { return x.k < y.k; });
   std::size_t m = 0;
   for (const GridEntry& e : out.entries) {
     if (m > 0 && out.entries[m - 1].k == e.k) {
