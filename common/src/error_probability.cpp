@@ -285,6 +285,41 @@ __attribute__((target("avx2"))) void convolve_avx2(const GridBin& e, const GridB
     ylo[j] = std::min(ylo[j], xlo[j] + e.lo), yhi[j] = std::max(yhi[j], xhi[j] + e.hi);
   }
 }
+// Four entries of consecutive k at once, each bin of y loaded and stored
+// once for the four: bin y0 + r meets e[b] times x[r - b], for b = 0..3 in
+// that order (the order of four calls of convolve_avx2). x is padded with
+// kPad neutral bins on each side (masses 0, ranges +inf / -inf), whose
+// products add +0 and whose sums leave the least and greatest as they were
+// (a NaN from inf - inf too: min_pd and max_pd then return y), so every
+// entry runs over the block's whole range [0, width + 3).
+constexpr std::size_t kPad = 3;
+__attribute__((target("avx2"))) void convolve4_avx2(const GridBin* e, const GridBins& xp, GridBins& y, std::size_t y0,
+                                                    std::size_t width) {
+  double *ym1 = y.m1.data() + y0, *ym0 = y.m0.data() + y0, *ylo = y.lo.data() + y0, *yhi = y.hi.data() + y0;
+  const double *xm1 = xp.m1.data() + kPad, *xm0 = xp.m0.data() + kPad, *xlo = xp.lo.data() + kPad,
+               *xhi = xp.hi.data() + kPad;
+  const std::size_t n = width + 3;
+  std::size_t r = 0;
+  for (; r + 4 <= n; r += 4) {
+    __m256d m1 = _mm256_loadu_pd(ym1 + r), m0 = _mm256_loadu_pd(ym0 + r), lo = _mm256_loadu_pd(ylo + r),
+            hi = _mm256_loadu_pd(yhi + r);
+    for (std::size_t b = 0; b < 4; ++b) {
+      const std::ptrdiff_t at = static_cast<std::ptrdiff_t>(r) - static_cast<std::ptrdiff_t>(b);  // >= -kPad: the padding
+      m1 = _mm256_add_pd(m1, _mm256_mul_pd(_mm256_set1_pd(e[b].m1), _mm256_loadu_pd(xm1 + at)));
+      m0 = _mm256_add_pd(m0, _mm256_mul_pd(_mm256_set1_pd(e[b].m0), _mm256_loadu_pd(xm0 + at)));
+      lo = _mm256_min_pd(_mm256_add_pd(_mm256_loadu_pd(xlo + at), _mm256_set1_pd(e[b].lo)), lo);
+      hi = _mm256_max_pd(_mm256_add_pd(_mm256_loadu_pd(xhi + at), _mm256_set1_pd(e[b].hi)), hi);
+    }
+    _mm256_storeu_pd(ym1 + r, m1), _mm256_storeu_pd(ym0 + r, m0), _mm256_storeu_pd(ylo + r, lo),
+        _mm256_storeu_pd(yhi + r, hi);
+  }
+  for (; r < n; ++r)
+    for (std::size_t b = 0; b < 4; ++b) {
+      const std::ptrdiff_t at = static_cast<std::ptrdiff_t>(r) - static_cast<std::ptrdiff_t>(b);
+      ym1[r] += e[b].m1 * xm1[at], ym0[r] += e[b].m0 * xm0[at];
+      ylo[r] = std::min(ylo[r], xlo[at] + e[b].lo), yhi[r] = std::max(yhi[r], xhi[at] + e[b].hi);
+    }
+}
 #endif
 
 constexpr double kGridDrop = 1e-24;
@@ -396,7 +431,8 @@ GridResult grid_bracket(const std::vector<PreparedTerm>& terms, double prior, do
   std::ptrdiff_t first = 0, last = 0;  // the live bins, none when first > last
   double dropped = 0;
 #ifdef CAS_AVX2_PATH
-  const auto convolve = avx2_paths() ? convolve_avx2 : convolve_scalar;
+  const bool avx2 = avx2_paths();
+  const auto convolve = avx2 ? convolve_avx2 : convolve_scalar;
 #else
   const auto convolve = convolve_scalar;
 #endif
@@ -404,9 +440,38 @@ GridResult grid_bracket(const std::vector<PreparedTerm>& terms, double prior, do
     const GridTerm& g = gt[i];
     const std::ptrdiff_t width = last - first + 1, grow = static_cast<std::ptrdiff_t>(g.kmax - g.kmin);
     next.assign_empty(static_cast<std::size_t>(width + grow));
-    for (const GridEntry& e : g.entries)
+    std::size_t j = 0;
+    const std::size_t entries = g.entries.size();
+#ifdef CAS_AVX2_PATH
+    if (avx2 && entries >= 4) {
+      // The live bins padded for convolve4_avx2.
+      thread_local GridBins padded;
+      const auto w = static_cast<std::size_t>(width);
+      padded.assign_empty(w + 2 * kPad);
+      for (std::size_t b = 0; b < w; ++b) {
+        const std::size_t from = static_cast<std::size_t>(first) + b;
+        padded.m1[kPad + b] = cur.m1[from], padded.m0[kPad + b] = cur.m0[from];
+        padded.lo[kPad + b] = cur.lo[from], padded.hi[kPad + b] = cur.hi[from];
+      }
+      GridBin block[4];
+      while (j < entries) {
+        const GridEntry* e = &g.entries[j];
+        if (j + 4 <= entries && e[3].k - e[0].k == 3) {
+          for (int b = 0; b < 4; ++b) block[b] = e[b].v;
+          convolve4_avx2(block, padded, next, static_cast<std::size_t>(e[0].k - g.kmin), w);
+          j += 4;
+        } else {  // a gap in k: this entry alone
+          convolve_avx2(e->v, cur, static_cast<std::size_t>(first), next, static_cast<std::size_t>(e->k - g.kmin), w);
+          ++j;
+        }
+      }
+    }
+#endif
+    for (; j < entries; ++j) {
+      const GridEntry& e = g.entries[j];
       convolve(e.v, cur, static_cast<std::size_t>(first), next, static_cast<std::size_t>(e.k - g.kmin),
                static_cast<std::size_t>(width));
+    }
     out.work += static_cast<std::int64_t>(width) * static_cast<std::int64_t>(g.entries.size());
     cur.swap(next);
     first = 0, last = width + grow - 1;
