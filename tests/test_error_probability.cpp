@@ -10,12 +10,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <vector>
 
 #include "cas/detection.hpp"
 #include "cas/error_probability.hpp"
 #include "cas/fusion.hpp"
 #include "cas/rng.hpp"
+#include "cas/simd.hpp"
 #include "simulation.hpp"
 #include "test_util.hpp"
 
@@ -224,15 +226,77 @@ TEST(FusedErrorProbability, SoftLinksOfThreeOrMoreMapsGoToTheGrid) {
   }
 }
 
-// Two maps on soft links, where patterns are left to the quadrature: against
-// an independent integration in long double (composite Simpson, 200 000
-// intervals over +-14 SD of robot 0's a, robot 1's probability in closed
-// form). The stated accuracy is 1e-9 per cell; the Gauss-Kronrod quadrature
-// reaches about 1e-14 here (the adaptive Simpson it replaced missed the first
-// case by 2.2e-9).
-TEST(FusedErrorProbability, TwoSoftMapsAgreeWithALongDoubleIntegration) {
+// The error probability of two maps on soft links by an independent
+// integration in long double (composite Simpson, 40 000 intervals a piece over +-14
+// SD of robot 0's a, robot 1's probability in closed form), pattern by
+// pattern. The four probabilities are taken from their own logs, so pi_d
+// near 1 keeps its 1 - pi_d. Robot 1's probability jumps where t - g_0(a_0)
+// leaves g_1's range (at a high SNR it is near 1 just inside: it falls to 0
+// within e^-m of the limit): the rule runs piecewise between those points
+// (across them it missed by up to 5e-8).
+long double long_double_two_maps(double prior, const DetectionLogs (&d)[2], const double (&snr)[2]) {
   using LD = long double;
   auto Q = [](LD x) { return 0.5L * std::erfc(x / std::sqrt(2.0L)); };
+  const double t = decision_threshold(prior);
+  LD pd[2], qd[2], pf[2], qf[2];  // pi_d, 1 - pi_d, pi_f, 1 - pi_f
+  for (int i = 0; i < 2; ++i) {
+    pd[i] = std::exp(static_cast<LD>(d[i].log_pd)), qd[i] = std::exp(static_cast<LD>(d[i].log_1m_pd));
+    pf[i] = std::exp(static_cast<LD>(d[i].log_pf)), qf[i] = std::exp(static_cast<LD>(d[i].log_1m_pf));
+  }
+  LD m[2], sd[2];
+  for (int i = 0; i < 2; ++i) m[i] = 2 * static_cast<LD>(snr[i]), sd[i] = 2 * std::sqrt(static_cast<LD>(snr[i]));
+  // P(g_1(a_1) > x | bit b): a_1 ~ N(+-m, sd), g_1 increasing, inverted in closed form.
+  auto above1 = [&](LD x, int b) -> LD {
+    const LD top = std::log(pd[1] / pf[1]), bottom = std::log(qd[1] / qf[1]);
+    if (x >= top) return 0;
+    if (x <= bottom) return 1;
+    const LD ex = std::exp(x);
+    const LD a = std::log(ex * qf[1] - qd[1]) - std::log(pd[1] - ex * pf[1]);
+    return Q((a - (b ? m[1] : -m[1])) / sd[1]);
+  };
+  LD err = 0;
+  for (int b0 = 0; b0 < 2; ++b0)
+    for (int b1 = 0; b1 < 2; ++b1) {
+      const LD w1 = (b0 ? pd[0] : qd[0]) * (b1 ? pd[1] : qd[1]);
+      const LD w0 = (b0 ? pf[0] : qf[0]) * (b1 ? pf[1] : qf[1]);
+      const LD mu = b0 ? m[0] : -m[0];
+      const LD lo = mu - 14 * sd[0], hi = mu + 14 * sd[0];
+      // The pieces: where g_0(a_0) = t - (g_1's limits), inside [lo, hi].
+      std::vector<LD> cuts{lo};
+      const LD top0 = std::log(pd[0] / pf[0]), bottom0 = std::log(qd[0] / qf[0]);
+      for (LD y : {static_cast<LD>(t) - std::log(pd[1] / pf[1]), static_cast<LD>(t) - std::log(qd[1] / qf[1])}) {
+        if (!(y > bottom0 && y < top0)) continue;
+        const LD a = std::log(std::exp(y) * qf[0] - qd[0]) - std::log(pd[0] - std::exp(y) * pf[0]);
+        if (a > lo && a < hi) cuts.push_back(a);
+      }
+      cuts.push_back(hi);
+      std::sort(cuts.begin(), cuts.end());
+      LD I = 0;  // P(fused says present | pattern)
+      for (std::size_t p = 0; p + 1 < cuts.size(); ++p) {
+        const int N = 40000;
+        const LD h = (cuts[p + 1] - cuts[p]) / N;
+        LD piece = 0;
+        for (int k = 0; k <= N; ++k) {
+          // The ends of a piece a hair inside it: its own side of the jump.
+          const LD a = cuts[p] + (k == 0 ? 1e-9L * h : k == N ? (N - 1e-9L) * h : k * h), z = (a - mu) / sd[0];
+          const LD phi = std::exp(-0.5L * z * z) / std::sqrt(2 * static_cast<LD>(M_PI)) / sd[0];
+          // log((pd e^a + 1 - pd) / (pf e^a + 1 - pf)), without overflow of e^a
+          const LD g0 = a > 0 ? std::log(pd[0] + qd[0] * std::exp(-a)) - std::log(pf[0] + qf[0] * std::exp(-a))
+                              : std::log(pd[0] * std::exp(a) + qd[0]) - std::log(pf[0] * std::exp(a) + qf[0]);
+          piece += (k == 0 || k == N ? 1 : k % 2 ? 4 : 2) * phi * above1(static_cast<LD>(t) - g0, b1);
+        }
+        I += piece * h / 3;
+      }
+      err += prior * w1 * (1 - I) + (1 - prior) * w0 * I;
+    }
+  return err;
+}
+
+// Two maps on soft links, where patterns are left to the quadrature: against
+// the long double integration. The stated accuracy is 1e-9 per cell; the
+// Gauss-Kronrod quadrature reaches about 1e-16 here (the adaptive Simpson it
+// replaced missed the first case by 2.2e-9).
+TEST(FusedErrorProbability, TwoSoftMapsAgreeWithALongDoubleIntegration) {
   struct Two {
     double prior, snr, S0, S1;
   };
@@ -244,42 +308,126 @@ TEST(FusedErrorProbability, TwoSoftMapsAgreeWithALongDoubleIntegration) {
     std::vector<FusedTerm> terms{{d[0], w.snr}, {d[1], w.snr}};
     const CellErrorProbability e = fused_error_probability(terms, w.prior, t, w.snr);
     ASSERT_TRUE(e.exact);
-    LD pd[2], pf[2];
-    for (int i = 0; i < 2; ++i) pd[i] = std::exp(static_cast<LD>(d[i].log_pd)), pf[i] = std::exp(static_cast<LD>(d[i].log_pf));
-    const LD m = 2 * static_cast<LD>(w.snr), sd = 2 * std::sqrt(static_cast<LD>(w.snr));
-    // P(g_1(a_1) > x | bit b): a_1 ~ N(+-m, sd), g_1 increasing, inverted in closed form.
-    auto above1 = [&](LD x, int b) -> LD {
-      const LD top = std::log(pd[1] / pf[1]), bottom = std::log((1 - pd[1]) / (1 - pf[1]));
-      if (x >= top) return 0;
-      if (x <= bottom) return 1;
-      const LD ex = std::exp(x);
-      const LD a = std::log(ex * (1 - pf[1]) - (1 - pd[1])) - std::log(pd[1] - ex * pf[1]);
-      return Q((a - (b ? m : -m)) / sd);
-    };
-    LD err = 0;
-    for (int b0 = 0; b0 < 2; ++b0)
-      for (int b1 = 0; b1 < 2; ++b1) {
-        const LD w1 = (b0 ? pd[0] : 1 - pd[0]) * (b1 ? pd[1] : 1 - pd[1]);
-        const LD w0 = (b0 ? pf[0] : 1 - pf[0]) * (b1 ? pf[1] : 1 - pf[1]);
-        const LD mu = b0 ? m : -m;
-        const int N = 200000;
-        const LD lo = mu - 14 * sd, h = 28 * sd / N;
-        LD I = 0;
-        for (int k = 0; k <= N; ++k) {
-          const LD a = lo + k * h, z = (a - mu) / sd;
-          const LD phi = std::exp(-0.5L * z * z) / std::sqrt(2 * static_cast<LD>(M_PI)) / sd;
-          const LD g0 = std::log(pd[0] * std::exp(a) + 1 - pd[0]) - std::log(pf[0] * std::exp(a) + 1 - pf[0]);
-          I += (k == 0 || k == N ? 1 : k % 2 ? 4 : 2) * phi * above1(static_cast<LD>(t) - g0, b1);
-        }
-        I *= h / 3;  // P(fused says present | pattern)
-        err += w.prior * w1 * (1 - I) + (1 - w.prior) * w0 * I;
-      }
+    const long double err = long_double_two_maps(w.prior, d, {w.snr, w.snr});
     const double diff = std::abs(e.p - static_cast<double>(err));
     worst = std::max(worst, diff);
     EXPECT_LT(diff, 1e-9) << w.prior << " " << w.snr << " " << w.S0 << " " << w.S1;
     std::printf("prior %g snr %g S %g %g: %.13f, long double %.13Lf\n", w.prior, w.snr, w.S0, w.S1, e.p, err);
   }
   std::printf("worst difference %.2g\n", worst);
+}
+
+// Two maps on links of unequal SNR at the low thresholds of 6 dB (snr 4) and
+// 12 dB (15.85): the quadrature runs over the lower-SNR link whichever robot
+// it is; both orders of the robots are checked against the long double
+// integration. Extremes: a strong map
+// on a good link (P_e near 0: 1e-12 and below, where the log-domain terms
+// matter) and uninformative maps (P_e near its largest value, min(pi0, 1 -
+// pi0): the error of an optimal decision cannot come nearer to 1), priors
+// from 0.01 to 0.99.
+TEST(FusedErrorProbability, TwoSoftMapsOnUnequalLinksAgreeWithALongDoubleIntegration) {
+  struct Two {
+    double prior, snr_min, snr0, snr1, S0, S1;
+  };
+  const std::vector<Two> cases{
+      {0.5, 4.0, 4.0, 90.0, 4.76, 15.14},      {0.5, 4.0, 21.5, 89.4, 4.76, 15.14},  // the paper run's kind of cell
+      {0.5, 15.85, 15.85, 300.0, 10.0, 20.0},  {0.3, 15.85, 44.2, 365.1, 18.56, 11.94},
+      {0.1, 4.0, 5.0, 9.0, 2.0, 30.0},         {0.9, 15.85, 16.0, 60.0, 8.0, 3.0},
+      {0.5, 4.0, 4.0, 1000.0, 200.0, 200.0},   {0.5, 15.85, 20.0, 2000.0, 150.0, 90.0},  // P_e near 0
+      {0.01, 4.0, 4.0, 50.0, 1e-3, 2e-3},      {0.99, 15.85, 16.0, 40.0, 1e-3, 0.5},     // near min(pi0, 1 - pi0)
+  };
+  double worst = 0;
+  for (const Two& w : cases) {
+    const double t = decision_threshold(w.prior);
+    const DetectionLogs d[2] = {detection_logs(w.S0, t), detection_logs(w.S1, t)};
+    const long double ref = long_double_two_maps(w.prior, d, {w.snr0, w.snr1});
+    for (bool swapped : {false, true}) {
+      std::vector<FusedTerm> terms{{d[0], w.snr0}, {d[1], w.snr1}};
+      if (swapped) std::swap(terms[0], terms[1]);
+      const CellErrorProbability e = fused_error_probability(terms, w.prior, t, w.snr_min);
+      ASSERT_TRUE(e.exact);
+      EXPECT_GE(e.p, 0.0);
+      EXPECT_LE(e.p, std::min(w.prior, 1 - w.prior) + 1e-12);
+      const double diff = std::abs(e.p - static_cast<double>(ref));
+      worst = std::max(worst, diff);
+      EXPECT_LT(diff, 1e-9) << w.prior << " snr " << w.snr0 << " " << w.snr1 << " S " << w.S0 << " " << w.S1
+                            << (swapped ? " swapped" : "");
+    }
+    std::printf("prior %g snr %g %g S %g %g: long double %.6Le\n", w.prior, w.snr0, w.snr1, w.S0, w.S1, ref);
+  }
+  std::printf("worst difference %.2g\n", worst);
+}
+
+// ErrorProbabilityMemo returns what prepared_error_probability computes, bit
+// for bit, for soft cells of 2, 3 and 10 maps at 0, 6 and 12 dB asked
+// repeatedly in a shuffled order, through a memo small enough to start
+// afresh many times, and after the prior changes.
+TEST(FusedErrorProbability, TheMemoReturnsTheComputedResultsBitForBit) {
+  Rng rng(8, Purpose::sensing);
+  const double snr_mins[] = {1.0, 4.0, 15.85};
+  std::vector<std::vector<PreparedTerm>> sets;
+  std::vector<double> priors;
+  for (int k = 0; k < 60; ++k) {
+    const int n = k % 3 == 0 ? 2 : k % 3 == 1 ? 3 : 10;
+    Case c{{}, {}, k % 2 ? 0.5 : 0.3};
+    const double snr_min = snr_mins[k % 3];
+    for (int i = 0; i < n; ++i) c.S.push_back(std::exp(5 * rng.uniform() - 1)), c.snr.push_back(snr_min * (1 + 4 * rng.uniform()));
+    sets.push_back(prepared(c, snr_min));
+    priors.push_back(c.prior);
+  }
+  auto same = [](const CellErrorProbability& a, const CellErrorProbability& b) {
+    return std::memcmp(&a.p, &b.p, sizeof a.p) == 0 && std::memcmp(&a.halfwidth, &b.halfwidth, sizeof a.p) == 0 &&
+           a.exact == b.exact && a.snr_free == b.snr_free;
+  };
+  std::vector<CellErrorProbability> direct;
+  for (std::size_t k = 0; k < sets.size(); ++k)
+    direct.push_back(prepared_error_probability(sets[k], priors[k], decision_threshold(priors[k])));
+  for (std::size_t capacity : {std::size_t{4}, std::size_t{1} << 15}) {
+    ErrorProbabilityMemo memo(capacity);
+    for (int round = 0; round < 3; ++round)
+      for (std::size_t j = 0; j < sets.size(); ++j) {
+        const std::size_t k = (j * 7 + static_cast<std::size_t>(round)) % sets.size();
+        EXPECT_TRUE(same(memo(sets[k], priors[k], decision_threshold(priors[k])), direct[k])) << k << " " << capacity;
+      }
+    if (capacity > 4) {
+      EXPECT_GT(memo.hits(), 0u);
+    }
+  }
+  // The same terms at another prior: not the value kept for the first.
+  ErrorProbabilityMemo memo;
+  const auto& terms = sets[1];
+  const CellErrorProbability a = memo(terms, 0.5, 0.0), b = memo(terms, 0.2, decision_threshold(0.2));
+  EXPECT_TRUE(same(a, prepared_error_probability(terms, 0.5, 0.0)));
+  EXPECT_TRUE(same(b, prepared_error_probability(terms, 0.2, decision_threshold(0.2))));
+}
+
+// The grid method's AVX2 convolution (one entry, and four of consecutive k
+// at once) computes the scalar loop's doubles: the same bits with the
+// vector paths off, for soft cells of 3, 5 and 12 maps at 0, 6 and 12 dB.
+TEST(FusedErrorProbability, TheGridsVectorPathsGiveTheScalarDoubles) {
+  struct Restore {
+    ~Restore() { set_vector_paths(true); }
+  } restore;
+  Rng rng(9, Purpose::sensing);
+  const double snr_mins[] = {1.0, 4.0, 15.85};
+  int checked = 0;
+  for (int k = 0; k < 45; ++k) {
+    const int n = k % 3 == 0 ? 3 : k % 3 == 1 ? 5 : 12;
+    Case c{{}, {}, k % 2 ? 0.5 : 0.2};
+    const double snr_min = snr_mins[(k / 3) % 3];
+    for (int i = 0; i < n; ++i) c.S.push_back(std::exp(4 * rng.uniform())), c.snr.push_back(snr_min * (1 + 10 * rng.uniform()));
+    const auto terms = prepared(c, snr_min);
+    const double t = decision_threshold(c.prior);
+    set_vector_paths(true);
+    const CellErrorProbability on = grid_error_probability(terms, c.prior, t);
+    set_vector_paths(false);
+    const CellErrorProbability off = grid_error_probability(terms, c.prior, t);
+    EXPECT_EQ(std::memcmp(&on.p, &off.p, sizeof on.p), 0) << k << ": " << on.p << " " << off.p;
+    EXPECT_EQ(std::memcmp(&on.halfwidth, &off.halfwidth, sizeof on.p), 0) << k;
+    EXPECT_EQ(on.snr_free, off.snr_free) << k;
+    checked += !on.snr_free;
+  }
+  EXPECT_GT(checked, 20);  // most of them on the SNR-dependent grid
 }
 
 TEST(FusedErrorProbability, StrongMapsOnSoftLinksAreNotTakenForDecided) {

@@ -76,7 +76,8 @@ TEST(Simulation, SameSeedSameBytesOtherSeedDifferent) {
 // The vector paths (SSE2 pairs, AVX2 lanes: the sensing gain's lookups, the
 // REML's blocks, the kriging's queries) compute the scalar loops' doubles:
 // whole runs give the same bytes with them turned off. Two seeds of the
-// paper run, and one with the variogram estimator and shared measurements.
+// paper run, one with the variogram estimator and shared measurements, and
+// 40 steps at a 6 dB threshold (the grid method's convolution on soft links).
 TEST(Simulation, VectorPathsChangeNoByte) {
   struct Restore {
     ~Restore() { set_vector_paths(true); }
@@ -88,7 +89,10 @@ TEST(Simulation, VectorPathsChangeNoByte) {
   v.assessment.share_measurements = true;
   Scenario t = s;
   t.seed = 10;
-  for (const Scenario* sc : {&s, &t, &v}) {
+  Scenario low = s;
+  low.channel.snr_threshold_db = 6;
+  low.steps = 40;
+  for (const Scenario* sc : {&s, &t, &v, &low}) {
     set_vector_paths(true);
     const RunOutput on = run_to_files(*sc, "simd_on");
     set_vector_paths(false);

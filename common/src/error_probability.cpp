@@ -730,12 +730,9 @@ void ErrorProbabilityMemo::clear() {
 
 CellErrorProbability ErrorProbabilityMemo::operator()(const std::vector<PreparedTerm>& terms, double prior, double t) {
   if (terms.size() < 2) return prepared_error_probability(terms, prior, t);
-  if (std::memcmp(&prior, &prior_, sizeof prior) != 0 || std::memcmp(&t, &t_, sizeof t) != 0) {
-    clear();
-    prior_ = prior, t_ = t;
-  }
-  // The key: each term's four logs and its SNR (the bounds follow from them).
-  scratch_.clear();
+  // The key: prior and t, then each term's four logs and its SNR (the bounds
+  // follow from them).
+  scratch_.assign({prior, t});
   for (const PreparedTerm& pt : terms) {
     const DetectionLogs& d = pt.term.logs;
     scratch_.insert(scratch_.end(), {d.log_pd, d.log_1m_pd, d.log_pf, d.log_1m_pf, pt.term.snr});

@@ -131,7 +131,6 @@ class ErrorProbabilityMemo {
     CellErrorProbability value;
   };
   std::size_t capacity_;
-  double prior_ = 0, t_ = 0;
   std::vector<Slot> slots_;    // open addressing, a power of two >= 2 capacity
   std::vector<double> keys_;   // the term sets' doubles, back to back
   std::vector<double> scratch_;
