@@ -147,6 +147,25 @@ void BM_PaperRun(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperRun)->Unit(benchmark::kMillisecond);
 
+// Low SNR thresholds (soft links, where the exact error probability costs
+// the most): the paper run at a threshold of 6 or 12 dB, 150 steps in
+// process; and one step of it after 40 (the fusion, the error probability of
+// every cell a map reached, the robots' plans).
+void BM_LowSnrRun(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  s.channel.snr_threshold_db = static_cast<double>(state.range(0));
+  run_whole(state, s);
+}
+BENCHMARK(BM_LowSnrRun)->Arg(6)->Arg(12)->Unit(benchmark::kMillisecond)->Iterations(1);
+void BM_LowSnrStep(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  s.channel.snr_threshold_db = static_cast<double>(state.range(0));
+  s.steps = 100000;
+  cas::Simulation sim(s);
+  step_after(state, sim, 40);
+}
+BENCHMARK(BM_LowSnrStep)->Arg(6)->Arg(12)->Unit(benchmark::kMillisecond)->Iterations(20);
+
 // The look-ahead planner (strategy horizon, default settings but a
 // connectivity weight of 10): a whole paper step (sense, transmit, fuse, and
 // every robot's plan), after `warm-up` steps; per_robot is the step's time
@@ -243,6 +262,17 @@ BENCHMARK(BM_InformationExact);
 
 }  // namespace
 
+// The error probability of one cell per iteration, computed afresh (no memo).
+void time_cell(benchmark::State& state, const std::vector<cas::PreparedTerm>& terms, double prior, double t) {
+  double hw = 0;
+  for (auto _ : state) {
+    const cas::CellErrorProbability r = cas::prepared_error_probability(terms, prior, t);
+    benchmark::DoNotOptimize(r.p);
+    hw = r.halfwidth;
+  }
+  state.counters["halfwidth"] = hw;
+}
+
 // The error probability of one crowded cell (n maps, beyond the pattern
 // sum's 8: the grid method) at 22 dB, strong maps (S 3-9) and weak ones (S
 // 0.5-0.8, whose sums crowd the threshold).
@@ -254,17 +284,28 @@ void crowded_cell(benchmark::State& state, double s0, double ds) {
     const cas::DetectionLogs d = cas::detection_logs(s0 + ds * i / n, t);
     terms.push_back({{d, 200.0 + i}, cas::term_bounds(d, snr_min)});
   }
-  double hw = 0;
-  for (auto _ : state) {
-    const cas::CellErrorProbability r = cas::prepared_error_probability(terms, prior, t);
-    benchmark::DoNotOptimize(r.p);
-    hw = r.halfwidth;
-  }
-  state.counters["halfwidth"] = hw;
+  time_cell(state, terms, prior, t);
 }
 void BM_CrowdedCellStrong(benchmark::State& state) { crowded_cell(state, 3.0, 6.0); }
 void BM_CrowdedCellWeak(benchmark::State& state) { crowded_cell(state, 0.5, 0.3); }
 BENCHMARK(BM_CrowdedCellStrong)->Arg(9)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_CrowdedCellWeak)->Arg(9)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMicrosecond);
+
+// One soft cell at a 6 dB threshold (cells of the paper run at 6 dB): two
+// maps, whose undecided patterns go to the quadrature, and three, which go
+// to the grid method.
+void soft_cell(benchmark::State& state, const std::vector<double>& S, const std::vector<double>& snr) {
+  const double prior = 0.5, t = cas::decision_threshold(prior), snr_min = 4.0;
+  std::vector<cas::PreparedTerm> terms;
+  for (std::size_t i = 0; i < S.size(); ++i) {
+    const cas::DetectionLogs d = cas::detection_logs(S[i], t);
+    terms.push_back({{d, snr[i]}, cas::term_bounds(d, snr_min)});
+  }
+  time_cell(state, terms, prior, t);
+}
+void BM_SoftCellTwoMaps(benchmark::State& state) { soft_cell(state, {4.762, 15.14}, {89.39, 21.53}); }
+void BM_SoftCellThreeMaps(benchmark::State& state) { soft_cell(state, {18.56, 11.94, 40.05}, {365.1, 44.19, 994.9}); }
+BENCHMARK(BM_SoftCellTwoMaps)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SoftCellThreeMaps)->Unit(benchmark::kMicrosecond);
 
 BENCHMARK_MAIN();
