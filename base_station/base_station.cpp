@@ -282,7 +282,10 @@ void BaseStation::update_error_probability(Cell c) {
       const auto s = static_cast<std::size_t>(r.slot[c]);
       terms.push_back({{r.logs[s], robot_snr_[i]}, bounds(r, s)});
     }
-    e = ep_memo_(terms, prior_, t_);
+    // The memo for the cells whose last value depended on the links' SNR
+    // (the soft ones, which recur); elsewhere its look-up would cost more
+    // than the pattern sum it saves. The same doubles either way.
+    e = snr_dependent_[c] ? ep_memo_(terms, prior_, t_) : prepared_error_probability(terms, prior_, t_);
   }
   snr_dependent_[c] = !e.snr_free;
   const auto q = static_cast<std::int64_t>(std::llround(e.p * kFixedScale));

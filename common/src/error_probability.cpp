@@ -716,11 +716,7 @@ std::uint64_t hash_doubles(const double* x, std::size_t n) {
 }
 }  // namespace
 
-ErrorProbabilityMemo::ErrorProbabilityMemo(std::size_t capacity) : capacity_(std::max<std::size_t>(capacity, 1)) {
-  std::size_t n = 2;
-  while (n < 2 * capacity_) n *= 2;
-  slots_.resize(n);
-}
+ErrorProbabilityMemo::ErrorProbabilityMemo(std::size_t capacity) : capacity_(std::max<std::size_t>(capacity, 1)) {}
 
 void ErrorProbabilityMemo::clear() {
   std::fill(slots_.begin(), slots_.end(), Slot{});
@@ -739,6 +735,11 @@ CellErrorProbability ErrorProbabilityMemo::operator()(const std::vector<Prepared
   }
   const std::size_t n = scratch_.size();
   const std::uint64_t h = hash_doubles(scratch_.data(), n);
+  if (slots_.empty()) {  // allocated when first used: most runs have no soft cell
+    std::size_t size = 2;
+    while (size < 2 * capacity_) size *= 2;
+    slots_.resize(size);
+  }
   const std::size_t mask = slots_.size() - 1;
   std::size_t i = static_cast<std::size_t>(h) & mask;
   for (; slots_[i].size != 0; i = (i + 1) & mask) {

@@ -117,7 +117,7 @@ CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& ter
 // not depend on what it holds).
 class ErrorProbabilityMemo {
  public:
-  explicit ErrorProbabilityMemo(std::size_t capacity = std::size_t{1} << 15);
+  explicit ErrorProbabilityMemo(std::size_t capacity = std::size_t{1} << 14);
   // prepared_error_probability(terms, prior, t), from the memo when the same
   // terms were computed before with the same prior and t.
   CellErrorProbability operator()(const std::vector<PreparedTerm>& terms, double prior, double t);
@@ -131,7 +131,7 @@ class ErrorProbabilityMemo {
     CellErrorProbability value;
   };
   std::size_t capacity_;
-  std::vector<Slot> slots_;    // open addressing, a power of two >= 2 capacity
+  std::vector<Slot> slots_;    // open addressing, a power of two >= 2 capacity (empty until first used)
   std::vector<double> keys_;   // the term sets' doubles, back to back
   std::vector<double> scratch_;
   std::size_t used_ = 0;
