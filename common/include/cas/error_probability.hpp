@@ -13,7 +13,7 @@
 // (kappa = 9) exceeds t the decision is "present" there, if the sum at the
 // upper corner does not it is "absent"; otherwise it is computed exactly (one
 // robot: Q at the inverse of eq. 9 in closed form; more: a globally adaptive
-// Gauss-Kronrod (7/15) integral over one robot's a of the other's
+// Gauss-Kronrod (7/15) integral over the lower-SNR robot's a of the other's
 // probability, only between the two points where that probability leaves 0
 // and reaches 1, the part above in closed form; a cell of 3+ maps with such a pattern, whose nested quadrature
 // would cost exponentially, goes to the grid method below).
