@@ -3,9 +3,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
+#include <iterator>
 #include <limits>
 
 #include "cas/fusion.hpp"
+#include "cas/simd.hpp"
 
 namespace cas {
 namespace {
@@ -120,7 +123,18 @@ double kronrod(const Gauss* g, int n, double t, double a, double b, double tol) 
   return sum;
 }
 
-double p_above(const Gauss* g, int n, double t) { return p_above_in(g, n, t, box_sums(g, n)); }
+// Two robots: the integral runs over the lower-SNR link's z (the smaller s).
+// The integrand's features are where the other's probability moves, over
+// about s_other / s_outer in the outer z: with the lower-SNR link outside
+// that is wider than 1 and a few Kronrod panels suffice, where the other
+// order needs ten or more bisections to the 1e-10 of the sum of |K15 - G7|.
+double p_above(const Gauss* g, int n, double t) {
+  if (n == 2 && g[0].s > g[1].s) {
+    const Gauss swapped[2] = {g[1], g[0]};
+    return p_above_in(swapped, n, t, box_sums(swapped, n));
+  }
+  return p_above_in(g, n, t, box_sums(g, n));
+}
 
 double p_above_in(const Gauss* g, int n, double t, const BoxSums& box) {
   if (n == 0) return 0.0 > t ? 1.0 : 0.0;
@@ -228,6 +242,86 @@ struct GridTerm {
   double width = 0;           // SNR-free: the widest range of one bit's value
 };
 
+// The live bins of the convolution, one array per field: a term's entry
+// meets four consecutive bins in one AVX2 register of each.
+struct GridBins {
+  std::vector<double> m1, m0, lo, hi;
+  void assign_empty(std::size_t n) {
+    m1.assign(n, 0.0), m0.assign(n, 0.0), lo.assign(n, std::numeric_limits<double>::infinity()),
+        hi.assign(n, -std::numeric_limits<double>::infinity());
+  }
+  GridBin at(std::size_t j) const { return {m1[j], m0[j], lo[j], hi[j]}; }
+  void swap(GridBins& o) { m1.swap(o.m1), m0.swap(o.m0), lo.swap(o.lo), hi.swap(o.hi); }
+};
+
+// Bins y[j] (j < width, from y0) meet entry e times bins x[j] (from x0): the
+// masses' products added, the ranges' sums' least and greatest kept. The
+// AVX2 lanes compute the scalar loop's operations bin by bin (min_pd(v, y)
+// is std::min(y, v), max_pd(v, y) is std::max(y, v)), so the same doubles.
+void convolve_scalar(const GridBin& e, const GridBins& x, std::size_t x0, GridBins& y, std::size_t y0, std::size_t width) {
+  const double *xm1 = x.m1.data() + x0, *xm0 = x.m0.data() + x0, *xlo = x.lo.data() + x0, *xhi = x.hi.data() + x0;
+  double *ym1 = y.m1.data() + y0, *ym0 = y.m0.data() + y0, *ylo = y.lo.data() + y0, *yhi = y.hi.data() + y0;
+  for (std::size_t j = 0; j < width; ++j) {
+    ym1[j] += e.m1 * xm1[j], ym0[j] += e.m0 * xm0[j];
+    ylo[j] = std::min(ylo[j], xlo[j] + e.lo), yhi[j] = std::max(yhi[j], xhi[j] + e.hi);
+  }
+}
+#ifdef CAS_AVX2_PATH
+__attribute__((target("avx2"))) void convolve_avx2(const GridBin& e, const GridBins& x, std::size_t x0, GridBins& y,
+                                                   std::size_t y0, std::size_t width) {
+  const double *xm1 = x.m1.data() + x0, *xm0 = x.m0.data() + x0, *xlo = x.lo.data() + x0, *xhi = x.hi.data() + x0;
+  double *ym1 = y.m1.data() + y0, *ym0 = y.m0.data() + y0, *ylo = y.lo.data() + y0, *yhi = y.hi.data() + y0;
+  const __m256d em1 = _mm256_set1_pd(e.m1), em0 = _mm256_set1_pd(e.m0), elo = _mm256_set1_pd(e.lo),
+                ehi = _mm256_set1_pd(e.hi);
+  std::size_t j = 0;
+  for (; j + 4 <= width; j += 4) {
+    _mm256_storeu_pd(ym1 + j, _mm256_add_pd(_mm256_loadu_pd(ym1 + j), _mm256_mul_pd(em1, _mm256_loadu_pd(xm1 + j))));
+    _mm256_storeu_pd(ym0 + j, _mm256_add_pd(_mm256_loadu_pd(ym0 + j), _mm256_mul_pd(em0, _mm256_loadu_pd(xm0 + j))));
+    _mm256_storeu_pd(ylo + j, _mm256_min_pd(_mm256_add_pd(_mm256_loadu_pd(xlo + j), elo), _mm256_loadu_pd(ylo + j)));
+    _mm256_storeu_pd(yhi + j, _mm256_max_pd(_mm256_add_pd(_mm256_loadu_pd(xhi + j), ehi), _mm256_loadu_pd(yhi + j)));
+  }
+  for (; j < width; ++j) {
+    ym1[j] += e.m1 * xm1[j], ym0[j] += e.m0 * xm0[j];
+    ylo[j] = std::min(ylo[j], xlo[j] + e.lo), yhi[j] = std::max(yhi[j], xhi[j] + e.hi);
+  }
+}
+// Four entries of consecutive k at once, each bin of y loaded and stored
+// once for the four: bin y0 + r meets e[b] times x[r - b], for b = 0..3 in
+// that order (the order of four calls of convolve_avx2). x is padded with
+// kPad neutral bins on each side (masses 0, ranges +inf / -inf), whose
+// products add +0 and whose sums leave the least and greatest as they were
+// (a NaN from inf - inf too: min_pd and max_pd then return y), so every
+// entry runs over the block's whole range [0, width + 3).
+constexpr std::size_t kPad = 3;
+__attribute__((target("avx2"))) void convolve4_avx2(const GridBin* e, const GridBins& xp, GridBins& y, std::size_t y0,
+                                                    std::size_t width) {
+  double *ym1 = y.m1.data() + y0, *ym0 = y.m0.data() + y0, *ylo = y.lo.data() + y0, *yhi = y.hi.data() + y0;
+  const double *xm1 = xp.m1.data() + kPad, *xm0 = xp.m0.data() + kPad, *xlo = xp.lo.data() + kPad,
+               *xhi = xp.hi.data() + kPad;
+  const std::size_t n = width + 3;
+  std::size_t r = 0;
+  for (; r + 4 <= n; r += 4) {
+    __m256d m1 = _mm256_loadu_pd(ym1 + r), m0 = _mm256_loadu_pd(ym0 + r), lo = _mm256_loadu_pd(ylo + r),
+            hi = _mm256_loadu_pd(yhi + r);
+    for (std::size_t b = 0; b < 4; ++b) {
+      const std::ptrdiff_t at = static_cast<std::ptrdiff_t>(r) - static_cast<std::ptrdiff_t>(b);  // >= -kPad: the padding
+      m1 = _mm256_add_pd(m1, _mm256_mul_pd(_mm256_set1_pd(e[b].m1), _mm256_loadu_pd(xm1 + at)));
+      m0 = _mm256_add_pd(m0, _mm256_mul_pd(_mm256_set1_pd(e[b].m0), _mm256_loadu_pd(xm0 + at)));
+      lo = _mm256_min_pd(_mm256_add_pd(_mm256_loadu_pd(xlo + at), _mm256_set1_pd(e[b].lo)), lo);
+      hi = _mm256_max_pd(_mm256_add_pd(_mm256_loadu_pd(xhi + at), _mm256_set1_pd(e[b].hi)), hi);
+    }
+    _mm256_storeu_pd(ym1 + r, m1), _mm256_storeu_pd(ym0 + r, m0), _mm256_storeu_pd(ylo + r, lo),
+        _mm256_storeu_pd(yhi + r, hi);
+  }
+  for (; r < n; ++r)
+    for (std::size_t b = 0; b < 4; ++b) {
+      const std::ptrdiff_t at = static_cast<std::ptrdiff_t>(r) - static_cast<std::ptrdiff_t>(b);
+      ym1[r] += e[b].m1 * xm1[at], ym0[r] += e[b].m0 * xm0[at];
+      ylo[r] = std::min(ylo[r], xlo[at] + e[b].lo), yhi[r] = std::max(yhi[r], xhi[at] + e[b].hi);
+    }
+}
+#endif
+
 constexpr double kGridDrop = 1e-24;
 constexpr double kGridFirstBins = 32, kGridMaxBins = 1 << 20;  // bins over the terms' extent
 constexpr double kGridTolerance = 1e-8;                        // the half-width sought
@@ -242,11 +336,17 @@ void grid_term(const PreparedTerm& pt, double h, bool snr_free, GridTerm& out, d
   out.vmin = kInf, out.vmax = -kInf;
   out.width = 0;
   auto bin_of = [h](double v) { return static_cast<std::int64_t>(std::floor(v / h)); };
+  // The inverse of eq. 9 at a bin's upper edge does not depend on the bit:
+  // computed once for both bits' boxes (they overlap at low SNR).
+  thread_local std::vector<double> inverse;
+  std::int64_t inv_k0 = 0, inv_k1 = 0;  // inverse[k - inv_k0] for k in [inv_k0, inv_k1): computed
+  thread_local std::vector<GridEntry> run[2];  // each bit's entries, by k
   for (int b = 0; b < 2; ++b) {
+    run[b].clear();
     if (p.w1[b] == 0 && p.w0[b] == 0) continue;
     tails += 2 * kTailMass * std::max(p.w1[b], p.w0[b]);
     if (snr_free) {
-      out.entries.push_back({bin_of(p.lo[b]), {p.w1[b], p.w0[b], p.lo[b], p.hi[b]}});
+      run[b].push_back({bin_of(p.lo[b]), {p.w1[b], p.w0[b], p.lo[b], p.hi[b]}});
       out.width = std::max(out.width, p.hi[b] - p.lo[b]);
       out.vmin = std::min(out.vmin, p.lo[b]), out.vmax = std::max(out.vmax, p.hi[b]);
       continue;
@@ -255,23 +355,39 @@ void grid_term(const PreparedTerm& pt, double h, bool snr_free, GridTerm& out, d
     const double gl = term(d, g.m - kKappa * g.s), gu = term(d, g.m + kKappa * g.s);
     out.vmin = std::min(out.vmin, gl), out.vmax = std::max(out.vmax, gu);
     const std::int64_t k0 = bin_of(gl), k1 = bin_of(gu);
+    if (k1 > k0) {  // the edges (k + 1) h for k in [k0, k1)
+      if (inv_k1 <= inv_k0) inv_k0 = inv_k1 = k0;
+      const std::int64_t lo = std::min(k0, inv_k0), hi = std::max(k1, inv_k1);
+      if (lo < inv_k0 || hi > inv_k1) {
+        thread_local std::vector<double> grown;
+        grown.resize(static_cast<std::size_t>(hi - lo));
+        for (std::int64_t k = lo; k < hi; ++k)
+          grown[static_cast<std::size_t>(k - lo)] =
+              k >= inv_k0 && k < inv_k1 ? inverse[static_cast<std::size_t>(k - inv_k0)]
+                                        : term_inverse(d, static_cast<double>(k + 1) * h);
+        inverse.swap(grown);
+        inv_k0 = lo, inv_k1 = hi;
+      }
+    }
     double below = 0;  // P(value below the bin | bit), from the box's lower end
     for (std::int64_t k = k0; k <= k1; ++k) {
       double next = 1;
       const double x = static_cast<double>(k + 1) * h;
       if (k < k1) {
-        next = q_function((g.m - term_inverse(d, x)) / g.s);  // Phi(z) = Q(-z); x inside g's range
+        next = q_function((g.m - inverse[static_cast<std::size_t>(k - inv_k0)]) / g.s);  // Phi(z) = Q(-z); x inside g's range
         if (!(next >= below)) next = below;  // monotone, and no NaN at g's limits
       }
       const double mass = next - below;
       below = next;
       if (mass > 0)
-        out.entries.push_back(
+        run[b].push_back(
             {k, {p.w1[b] * mass, p.w0[b] * mass, std::max(gl, static_cast<double>(k) * h), std::min(gu, x)}});
     }
   }
-  // In order of k (the two bits' may interleave), equal k merged.
-  std::sort(out.entries.begin(), out.entries.end(), [](const GridEntry& x, const GridEntry& y) { return x.k < y.k; });
+  // In order of k (the two bits' runs may interleave), equal k merged (the
+  // sums, least and greatest of two: the same whichever comes first).
+  std::merge(run[0].begin(), run[0].end(), run[1].begin(), run[1].end(), std::back_inserter(out.entries),
+             [](const GridEntry& x, const GridEntry& y) { return x.k < y.k; });
   std::size_t m = 0;
   for (const GridEntry& e : out.entries) {
     if (m > 0 && out.entries[m - 1].k == e.k) {
@@ -309,23 +425,52 @@ GridResult grid_bracket(const std::vector<PreparedTerm>& terms, double prior, do
 
   Bracket br;
   GridResult out;
-  thread_local std::vector<GridBin> cur, next;
-  cur.assign(1, GridBin{1, 1, 0, 0});
+  thread_local GridBins cur, next;
+  cur.assign_empty(1);
+  cur.m1[0] = cur.m0[0] = 1, cur.lo[0] = cur.hi[0] = 0;
   std::ptrdiff_t first = 0, last = 0;  // the live bins, none when first > last
   double dropped = 0;
+#ifdef CAS_AVX2_PATH
+  const bool avx2 = avx2_paths();
+  const auto convolve = avx2 ? convolve_avx2 : convolve_scalar;
+#else
+  const auto convolve = convolve_scalar;
+#endif
   for (std::size_t i = 0; i < n && first <= last; ++i) {
     const GridTerm& g = gt[i];
     const std::ptrdiff_t width = last - first + 1, grow = static_cast<std::ptrdiff_t>(g.kmax - g.kmin);
-    next.assign(static_cast<std::size_t>(width + grow), GridBin{0, 0, kInf, -kInf});
-    const GridBin* src = cur.data() + first;
-    for (const GridEntry& e : g.entries) {
-      GridBin* dst = next.data() + (e.k - g.kmin);
-      for (std::ptrdiff_t j = 0; j < width; ++j) {
-        const GridBin& x = src[j];
-        GridBin& y = dst[j];
-        y.m1 += e.v.m1 * x.m1, y.m0 += e.v.m0 * x.m0;
-        y.lo = std::min(y.lo, x.lo + e.v.lo), y.hi = std::max(y.hi, x.hi + e.v.hi);
+    next.assign_empty(static_cast<std::size_t>(width + grow));
+    std::size_t j = 0;
+    const std::size_t entries = g.entries.size();
+#ifdef CAS_AVX2_PATH
+    if (avx2 && entries >= 4) {
+      // The live bins padded for convolve4_avx2.
+      thread_local GridBins padded;
+      const auto w = static_cast<std::size_t>(width);
+      padded.assign_empty(w + 2 * kPad);
+      for (std::size_t b = 0; b < w; ++b) {
+        const std::size_t from = static_cast<std::size_t>(first) + b;
+        padded.m1[kPad + b] = cur.m1[from], padded.m0[kPad + b] = cur.m0[from];
+        padded.lo[kPad + b] = cur.lo[from], padded.hi[kPad + b] = cur.hi[from];
       }
+      GridBin block[4];
+      while (j < entries) {
+        const GridEntry* e = &g.entries[j];
+        if (j + 4 <= entries && e[3].k - e[0].k == 3) {
+          for (int b = 0; b < 4; ++b) block[b] = e[b].v;
+          convolve4_avx2(block, padded, next, static_cast<std::size_t>(e[0].k - g.kmin), w);
+          j += 4;
+        } else {  // a gap in k: this entry alone
+          convolve_avx2(e->v, cur, static_cast<std::size_t>(first), next, static_cast<std::size_t>(e->k - g.kmin), w);
+          ++j;
+        }
+      }
+    }
+#endif
+    for (; j < entries; ++j) {
+      const GridEntry& e = g.entries[j];
+      convolve(e.v, cur, static_cast<std::size_t>(first), next, static_cast<std::size_t>(e.k - g.kmin),
+               static_cast<std::size_t>(width));
     }
     out.work += static_cast<std::int64_t>(width) * static_cast<std::int64_t>(g.entries.size());
     cur.swap(next);
@@ -342,8 +487,8 @@ GridResult grid_bracket(const std::vector<PreparedTerm>& terms, double prior, do
         return dropped += snr_free ? std::max(prior * b.m1, (1 - prior) * b.m0) : std::min(prior * b.m1, (1 - prior) * b.m0), true;
       return false;
     };
-    while (first <= last && settle(cur[static_cast<std::size_t>(last)])) --last;
-    while (first <= last && settle(cur[static_cast<std::size_t>(first)])) ++first;
+    while (first <= last && settle(cur.at(static_cast<std::size_t>(last)))) --last;
+    while (first <= last && settle(cur.at(static_cast<std::size_t>(first)))) ++first;
   }
   // SNR-free: no bit pattern's range is wider than the sum of the terms'
   // widest (plus the rounding of its ends).
@@ -353,7 +498,7 @@ GridResult grid_bracket(const std::vector<PreparedTerm>& terms, double prior, do
     for (const GridTerm& g : gt) w += g.width;
   }
   for (std::ptrdiff_t j = first; j <= last; ++j) {
-    const GridBin& b = cur[static_cast<std::size_t>(j)];
+    const GridBin b = cur.at(static_cast<std::size_t>(j));
     if (b.m1 != 0 || b.m0 != 0) br.add(b.m1, b.m0, b.lo - eps, b.hi + eps, prior, t, w);
   }
   // The outcomes beyond the links' +-9 s boxes are counted in the end bins,
@@ -551,6 +696,69 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
   if (soft) return grid_error_probability(terms, prior, t);
   out.p = std::clamp(err, 0.0, 1.0);
   return out;
+}
+
+namespace {
+// Only the soft cells are worth keeping: one map (a closed form) and
+// patterns all decided by the bounds cost less than the look-up.
+bool worth_keeping(const std::vector<PreparedTerm>& terms, const CellErrorProbability& e) {
+  return terms.size() > 1 && (!e.snr_free || !e.exact);
+}
+std::uint64_t hash_doubles(const double* x, std::size_t n) {
+  std::uint64_t h = 0x9e3779b97f4a7c15ULL ^ n;
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint64_t v;
+    std::memcpy(&v, &x[i], sizeof v);
+    h ^= v + 0x9e3779b97f4a7c15ULL + (h << 6) + (h >> 2);
+    h *= 0xff51afd7ed558ccdULL;
+  }
+  return h ^ (h >> 33);
+}
+}  // namespace
+
+ErrorProbabilityMemo::ErrorProbabilityMemo(std::size_t capacity) : capacity_(std::max<std::size_t>(capacity, 1)) {}
+
+void ErrorProbabilityMemo::clear() {
+  std::fill(slots_.begin(), slots_.end(), Slot{});
+  keys_.clear();
+  used_ = 0;
+}
+
+CellErrorProbability ErrorProbabilityMemo::operator()(const std::vector<PreparedTerm>& terms, double prior, double t) {
+  if (terms.size() < 2) return prepared_error_probability(terms, prior, t);
+  // The key: prior and t, then each term's four logs and its SNR (the bounds
+  // follow from them).
+  scratch_.assign({prior, t});
+  for (const PreparedTerm& pt : terms) {
+    const DetectionLogs& d = pt.term.logs;
+    scratch_.insert(scratch_.end(), {d.log_pd, d.log_1m_pd, d.log_pf, d.log_1m_pf, pt.term.snr});
+  }
+  const std::size_t n = scratch_.size();
+  const std::uint64_t h = hash_doubles(scratch_.data(), n);
+  if (slots_.empty()) {  // allocated when first used: most runs have no soft cell
+    std::size_t size = 2;
+    while (size < 2 * capacity_) size *= 2;
+    slots_.resize(size);
+  }
+  const std::size_t mask = slots_.size() - 1;
+  std::size_t i = static_cast<std::size_t>(h) & mask;
+  for (; slots_[i].size != 0; i = (i + 1) & mask) {
+    const Slot& s = slots_[i];
+    if (s.hash == h && s.size == n && std::memcmp(&keys_[s.key], scratch_.data(), n * sizeof(double)) == 0) {
+      ++hits_;
+      return s.value;
+    }
+  }
+  const CellErrorProbability e = prepared_error_probability(terms, prior, t);
+  if (!worth_keeping(terms, e)) return e;
+  if (used_ == capacity_) {
+    clear();
+    i = static_cast<std::size_t>(h) & mask;
+  }
+  slots_[i] = Slot{h, static_cast<std::uint32_t>(keys_.size()), static_cast<std::uint32_t>(n), e};
+  keys_.insert(keys_.end(), scratch_.begin(), scratch_.end());
+  ++used_;
+  return e;
 }
 
 }  // namespace cas
