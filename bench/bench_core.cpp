@@ -3,8 +3,10 @@
 #include <benchmark/benchmark.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <vector>
 
 #include "cas/channel.hpp"
@@ -12,6 +14,7 @@
 #include "cas/detection.hpp"
 #include "cas/error_probability.hpp"
 #include "cas/estimator.hpp"
+#include "cas/horizon_planner.hpp"
 #include "cas/predictor.hpp"
 #include "cas/rng.hpp"
 #include "run_recorder.hpp"
@@ -182,6 +185,25 @@ void BM_PaperRunRecorded(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperRunRecorded)->Unit(benchmark::kMillisecond);
 
+// Low SNR thresholds (soft links, where the exact error probability costs
+// the most): the paper run at a threshold of 6 or 12 dB, 150 steps in
+// process; and one step of it after 40 (the fusion, the error probability of
+// every cell a map reached, the robots' plans).
+void BM_LowSnrRun(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  s.channel.snr_threshold_db = static_cast<double>(state.range(0));
+  run_whole(state, s);
+}
+BENCHMARK(BM_LowSnrRun)->Arg(6)->Arg(12)->Unit(benchmark::kMillisecond)->Iterations(1);
+void BM_LowSnrStep(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  s.channel.snr_threshold_db = static_cast<double>(state.range(0));
+  s.steps = 100000;
+  cas::Simulation sim(s);
+  step_after(state, sim, 40);
+}
+BENCHMARK(BM_LowSnrStep)->Arg(6)->Arg(12)->Unit(benchmark::kMillisecond)->Iterations(20);
+
 // The look-ahead planner (strategy horizon, default settings but a
 // connectivity weight of 10): a whole paper step (sense, transmit, fuse, and
 // every robot's plan), after `warm-up` steps; per_robot is the step's time
@@ -210,6 +232,70 @@ void BM_HorizonPaperRun(benchmark::State& state) {
   run_whole(state, s);
 }
 BENCHMARK(BM_HorizonPaperRun)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+// The horizon planner with its gains recomputed from their definition (the
+// loop over the path's poses at every cell of every disk, the planner before
+// its patches and memo): the same plans, bit for bit; the "before" of the
+// cases below in the same program.
+void register_horizon_reference() {
+  cas::register_planner("horizon_reference", [](const cas::Scenario& s, const cas::Grid& g, std::uint32_t r) {
+    auto p = std::make_unique<cas::HorizonPlanner>(s, g, r);
+    p->use_reference_gains(true);
+    return p;
+  });
+}
+void horizon_run(benchmark::State& state, const char* scenario) {
+  register_horizon_reference();
+  cas::Scenario s = cas::load_scenario(source(scenario));
+  s.planner.strategy = state.range(0) ? "horizon_reference" : "horizon";
+  run_whole(state, s);
+}
+// Arg 0: the planner; 1: its reference gains.
+void BM_HorizonPaperRunVsReference(benchmark::State& state) { horizon_run(state, "scenarios/paper.yaml"); }
+BENCHMARK(BM_HorizonPaperRunVsReference)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(2);
+// 8 robots, 50 x 40 m, 200 steps, the base station at a corner.
+void BM_HorizonCorner8Run(benchmark::State& state) { horizon_run(state, "scenarios/corner8.yaml"); }
+BENCHMARK(BM_HorizonCorner8Run)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(1);
+
+// One robot's horizon plan per iteration, alone (no simulation around it):
+// the paper's grid, sensing and planner settings; the robot moves to the cell
+// it chose and senses there, so consecutive plans share what a run's do; the
+// connection probabilities are a fixed pattern. Arg 0: the planner; 1: its
+// reference gains.
+void BM_HorizonPlan(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  const cas::Grid g(s.workspace);
+  cas::HorizonPlanner planner(s, g, 0);
+  planner.use_reference_gains(state.range(0) != 0);
+  const cas::SensingModel sensing(s.sensing, g);
+  std::vector<double> S(g.size(), 0.0);
+  std::vector<cas::Cell> pending, candidates;
+  cas::Cell current = *g.cell_at(s.robots[0].start_m);
+  cas::PlanInput in;
+  in.grid = &g;
+  in.information = &S;
+  in.undelivered_poses = &pending;
+  in.candidates = &candidates;
+  in.steps_total = 100000;  // the search keeps its full depth
+  in.log_connect_at = [](const std::vector<cas::Cell>& cells, std::vector<double>& out) {
+    out.clear();
+    for (cas::Cell c : cells) out.push_back(std::log(0.05 + 0.9 * ((c * 37u) % 101u) / 101.0));
+  };
+  std::uint32_t step = 0;
+  for (auto _ : state) {
+    sensing.for_each(g, current, [&](cas::Cell c, const cas::DiskCell& d) { S[c] += d.weight; });
+    pending.push_back(current);
+    if (pending.size() > 8) pending.erase(pending.begin());
+    candidates.clear();
+    for (const auto& o : g.disk(s.motion.d_max_m, /*inclusive=*/true))
+      if (g.contains(g.ix(current) + o.dx, g.iy(current) + o.dy))
+        candidates.push_back(g.index(g.ix(current) + o.dx, g.iy(current) + o.dy));
+    in.current = current;
+    in.step = ++step;
+    current = candidates[planner.choose(in)];
+  }
+}
+BENCHMARK(BM_HorizonPlan)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond)->Iterations(300);
 
 // The same with assessment.estimator = variogram (the earlier fit): the
 // estimator's share of BM_PaperRun (the robots' paths differ too).
@@ -278,6 +364,17 @@ BENCHMARK(BM_InformationExact);
 
 }  // namespace
 
+// The error probability of one cell per iteration, computed afresh (no memo).
+void time_cell(benchmark::State& state, const std::vector<cas::PreparedTerm>& terms, double prior, double t) {
+  double hw = 0;
+  for (auto _ : state) {
+    const cas::CellErrorProbability r = cas::prepared_error_probability(terms, prior, t);
+    benchmark::DoNotOptimize(r.p);
+    hw = r.halfwidth;
+  }
+  state.counters["halfwidth"] = hw;
+}
+
 // The error probability of one crowded cell (n maps, beyond the pattern
 // sum's 8: the grid method) at 22 dB, strong maps (S 3-9) and weak ones (S
 // 0.5-0.8, whose sums crowd the threshold).
@@ -289,17 +386,28 @@ void crowded_cell(benchmark::State& state, double s0, double ds) {
     const cas::DetectionLogs d = cas::detection_logs(s0 + ds * i / n, t);
     terms.push_back({{d, 200.0 + i}, cas::term_bounds(d, snr_min)});
   }
-  double hw = 0;
-  for (auto _ : state) {
-    const cas::CellErrorProbability r = cas::prepared_error_probability(terms, prior, t);
-    benchmark::DoNotOptimize(r.p);
-    hw = r.halfwidth;
-  }
-  state.counters["halfwidth"] = hw;
+  time_cell(state, terms, prior, t);
 }
 void BM_CrowdedCellStrong(benchmark::State& state) { crowded_cell(state, 3.0, 6.0); }
 void BM_CrowdedCellWeak(benchmark::State& state) { crowded_cell(state, 0.5, 0.3); }
 BENCHMARK(BM_CrowdedCellStrong)->Arg(9)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_CrowdedCellWeak)->Arg(9)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMicrosecond);
+
+// One soft cell at a 6 dB threshold (cells of the paper run at 6 dB): two
+// maps, whose undecided patterns go to the quadrature, and three, which go
+// to the grid method.
+void soft_cell(benchmark::State& state, const std::vector<double>& S, const std::vector<double>& snr) {
+  const double prior = 0.5, t = cas::decision_threshold(prior), snr_min = 4.0;
+  std::vector<cas::PreparedTerm> terms;
+  for (std::size_t i = 0; i < S.size(); ++i) {
+    const cas::DetectionLogs d = cas::detection_logs(S[i], t);
+    terms.push_back({{d, snr[i]}, cas::term_bounds(d, snr_min)});
+  }
+  time_cell(state, terms, prior, t);
+}
+void BM_SoftCellTwoMaps(benchmark::State& state) { soft_cell(state, {4.762, 15.14}, {89.39, 21.53}); }
+void BM_SoftCellThreeMaps(benchmark::State& state) { soft_cell(state, {18.56, 11.94, 40.05}, {365.1, 44.19, 994.9}); }
+BENCHMARK(BM_SoftCellTwoMaps)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SoftCellThreeMaps)->Unit(benchmark::kMicrosecond);
 
 BENCHMARK_MAIN();
