@@ -176,7 +176,8 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
       writer_(std::move(w)),
       fused_(bs.fused_decisions()),
       bound_(bs.error_bound_fixed()),
-      perr_(bs.error_probability_fixed()) {
+      perr_(bs.error_probability_fixed()),
+      seen_(grid_.size(), 0) {
   auto& m = writer_;
   const auto grid = m.add_schema("foxglove.Grid", "jsonschema", grid_schema());
   const auto scene = m.add_schema("foxglove.SceneUpdate", "jsonschema", scene_schema());
@@ -280,14 +281,16 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
   // Only the cells the step can have changed (the base station's lists),
   // each compared with what the recording last gave: the changed ones in
   // cell order.
-  std::vector<std::uint32_t> candidates(bs.cells_fused_last_step().begin(), bs.cells_fused_last_step().end());
-  candidates.insert(candidates.end(), bs.cells_with_new_sums_last_step().begin(),
-                    bs.cells_with_new_sums_last_step().end());
-  std::sort(candidates.begin(), candidates.end());
-  candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+  // (A cell on both lists is looked at once: seen_ holds the step that
+  // last looked at it. Only the changed cells are sorted.)
   std::vector<std::uint32_t> changed;
-  for (const Cell c : candidates)
-    if (fused[c] != fused_[c] || bound_q[c] != bound_[c] || perr_q[c] != perr_[c]) changed.push_back(c);
+  for (const auto* list : {&bs.cells_fused_last_step(), &bs.cells_with_new_sums_last_step()})
+    for (const Cell c : *list) {
+      if (seen_[c] == k) continue;
+      seen_[c] = k;
+      if (fused[c] != fused_[c] || bound_q[c] != bound_[c] || perr_q[c] != perr_[c]) changed.push_back(c);
+    }
+  std::sort(changed.begin(), changed.end());
   const std::uint32_t count = static_cast<std::uint32_t>(changed.size());
   step.cells.assign(count * 4, '\0');
   step.fused.assign(count, '\0');

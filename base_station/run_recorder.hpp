@@ -122,6 +122,7 @@ class RunRecorder {
   // these), the bound and error probability in the base station's fixed point.
   std::vector<std::uint8_t> fused_;
   std::vector<std::int64_t> bound_, perr_;
+  std::vector<std::uint32_t> seen_;  // per cell, the last step whose changes looked at it
   // Held recordings: the steps waiting for the worker.
   std::thread worker_;
   std::mutex queue_mutex_;
