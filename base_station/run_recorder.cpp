@@ -351,7 +351,17 @@ void RunRecorder::stop_worker() {
   worker_.join();
 }
 
-RunRecorder::~RunRecorder() { stop_worker(); }
+RunRecorder::~RunRecorder() {
+  // A held recording (cas_sim, studies) that never finished is only a
+  // partial file: it goes. A streamed one (the base station) stays for
+  // --resume to continue.
+  const bool held = worker_.joinable();
+  stop_worker();
+  if (held && !finished_) {
+    std::error_code ec;
+    std::filesystem::remove(dir_ / (std::string(kFileName) + ".part"), ec);
+  }
+}
 
 void RunRecorder::write_step(const Step& step) {
   const StepStatus& st = step.status;
@@ -434,6 +444,7 @@ void RunRecorder::finish() {
   std::error_code ec;
   std::filesystem::rename(part, dir_ / kFileName, ec);
   if (ec) throw std::runtime_error("cannot rename " + part.string() + ": " + ec.message());
+  finished_ = true;
 }
 
 void RunRecorder::discard() {

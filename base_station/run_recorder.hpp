@@ -130,6 +130,7 @@ class RunRecorder {
   std::deque<Step> queue_;
   bool done_ = false;
   std::exception_ptr worker_error_;
+  bool finished_ = false;  // run.mcap is whole and in place
 };
 
 }  // namespace cas

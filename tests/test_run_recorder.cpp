@@ -116,3 +116,20 @@ TEST(RunRecorder, KeyframePeriodKeepsLargeGridsWithinTheBudget) {
   mid.workspace.width_m = mid.workspace.height_m = 200;  // 400 x 400 = 160 000 cells: 13 whole maps would fit, 7 are due
   EXPECT_EQ(cas::RunRecorder::keyframe_period(mid), 25u);
 }
+
+// A run that stops before its end (an exception, a step that throws): a
+// held recording leaves no run.mcap.part behind; a streamed one (the base
+// station's, continued by --resume) keeps it.
+TEST(RunRecorder, UnfinishedHeldRecordingLeavesNothingStreamedKeepsItsPart) {
+  const auto s = paper(6);
+  for (const bool streamed : {false, true}) {
+    const auto dir = fresh(streamed ? "cut_streamed" : "cut_held");
+    {
+      cas::Simulation sim(s);
+      cas::RunRecorder rec(dir, s, sim.emulator().field(), sim.base_station(), streamed);
+      for (int k = 1; k <= 3; ++k) rec.record_step(sim.step(), sim.base_station());
+    }  // no finish()
+    EXPECT_FALSE(fs::exists(dir / "run.mcap"));
+    EXPECT_EQ(fs::exists(dir / "run.mcap.part"), streamed) << (streamed ? "streamed" : "held");
+  }
+}
