@@ -1,5 +1,5 @@
 add_executable(cas_sim cas_sim.cpp)
-target_link_libraries(cas_sim PRIVATE cas_simulation cas_version CLI11::CLI11 fmt::fmt spdlog::spdlog nlohmann_json::nlohmann_json)
+target_link_libraries(cas_sim PRIVATE cas_simulation cas_live cas_version CLI11::CLI11 fmt::fmt spdlog::spdlog nlohmann_json::nlohmann_json)
 target_compile_definitions(cas_sim PRIVATE CAS_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # The input files of cas_channel (also read by fuzz/fuzz_channel_csv).

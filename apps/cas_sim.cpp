@@ -26,6 +26,8 @@
 #include "cas/run_id.hpp"
 #include "montecarlo.hpp"
 #include "results_writer.hpp"
+#include "live_flags.hpp"
+#include "live_server.hpp"
 #include "run_recorder.hpp"
 #include "simulation.hpp"
 #include "study.hpp"
@@ -116,18 +118,35 @@ class Progress {
 };
 
 int run_single(const cas::Scenario& s, const std::string& out_dir, const std::optional<DumpRequest>& dump,
-               bool maps, bool record, bool quiet, const std::vector<std::string>& argv) {
+               bool maps, bool record, const cas::live::Flags& live_flags, bool quiet,
+               const std::vector<std::string>& argv) {
+  // The live stream first: a port in use fails before any file is written.
+  std::optional<cas::live::Server> live;
+  if (!live_flags.live.empty()) {
+    live.emplace(live_flags.options("cas_sim " + s.name));
+    spdlog::info("live: {} (Foxglove), the page at http://{}:{}/", live->url(), live_flags.options("").address.host,
+                 live->port());
+  }
+  cas::live::Pacer pacer(live_flags.steps_per_second());
   const auto t0 = Clock::now();
   cas::Simulation sim(s);
   const cas::Grid g(s.workspace);
   cas::ResultsWriter writer(out_dir, /*flush_each_step=*/false);
   writer.write_scenario(s, argv);
   // run.mcap (docs/watching.md), written after summary.json: its fsync then
-  // never waits for the recording's data.
+  // never waits for the recording's data. The live stream gets the same
+  // messages.
   std::optional<cas::RunRecorder> recorder;
-  if (record) recorder.emplace(out_dir, s, sim.emulator().field(), sim.base_station(), /*streamed=*/false);
+  if (record || live)
+    recorder.emplace(out_dir, s, sim.emulator().field(), sim.base_station(), /*streamed=*/false,
+                     live ? &*live : nullptr, record);
+  if (live && live_flags.wait) {
+    spdlog::info("live: waiting for a viewer to subscribe at {}", live->url());
+    live->wait_for_subscriber(-1);
+  }
   Progress progress(!quiet);
   for (int k = 1; k <= s.steps; ++k) {
+    pacer.wait(static_cast<std::uint32_t>(k));
     const cas::StepStatus st = sim.step();
     writer.write_step(st, sim.base_station().last_rows());
     if (recorder) recorder->record_step(st, sim.base_station());
@@ -154,6 +173,13 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
   }
   writer.write_summary(s, sim.base_station(), wall);
   if (recorder) recorder->finish();
+  if (live) {
+    live->stop("run finished: " + std::to_string(s.steps) + " steps");
+    const auto st = live->stats();
+    spdlog::info("live: {} clients, {} dropped, {} messages ({:.1f} MB) sent, {} client messages ignored",
+                 st.clients_connected, st.clients_dropped, st.messages_sent, st.bytes_sent / 1e6,
+                 st.malformed_messages);
+  }
   if (!quiet)
     std::cout << fmt::format("cas_sim: {} steps of {} (seed {}, {}) in {:.3f} s; results in {}\n", s.steps, s.name,
                              s.seed, s.planner.strategy, wall, out_dir);
@@ -323,6 +349,7 @@ int main(int argc, char** argv) {
   int runs = 0, jobs = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   bool describe = false, describe_json = false, maps = false, no_maps = false, quiet = false, verbose = false,
        allow_large = false, no_record = false, record_runs = false;
+  cas::live::Flags live;
   app.add_option("--scenario", scenario_path, "scenario YAML file")->required();
   app.add_option("--seed", seed, "override the scenario seed (the first seed with --runs)");
   app.add_option("--steps", steps, "override the number of steps");
@@ -342,6 +369,7 @@ int main(int argc, char** argv) {
   app.add_flag("--no-maps", no_maps, "never write maps.csv and field.csv");
   app.add_flag("--no-record", no_record, "do not write run.mcap (the run's MCAP recording)");
   app.add_flag("--record-runs", record_runs, "Monte Carlo: write each run's run.mcap too (off by default)");
+  cas::live::add_flags(app, live);
   app.add_flag("--describe", describe, "print the resolved scenario (after overrides) as YAML and exit; runs nothing");
   app.add_flag("--describe-json", describe_json,
                "print name, seed, steps, robots, strategy and the results folder as one JSON line and exit");
@@ -420,6 +448,16 @@ int main(int argc, char** argv) {
       jobs = static_cast<int>(std::min<double>(jobs, total));  // no idle threads
       for (const auto& c : study->cells()) cas::check_resources(c.scenario, limits, total, jobs);
     }
+    if (live.live.empty() && (live.wait || live.buffer_mb != 32))
+      throw cas::ConfigError("--live-wait and --live-buffer-mb need --live [HOST:]PORT");
+    if (!live.live.empty()) {
+      if (runs) throw cas::ConfigError("--live " + live.live + ": streams a single run, not a study (--runs, --sweep)");
+      try {
+        live.options("");
+      } catch (const std::invalid_argument& e) {
+        throw cas::ConfigError(e.what());
+      }
+    }
     std::error_code ec;
     if (!out_dir.empty() && std::filesystem::exists(out_dir, ec) && !std::filesystem::is_directory(out_dir, ec))
       throw cas::ConfigError("--out " + out_dir + ": exists and is not a folder");
@@ -440,7 +478,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (study) return run_study(*study, shard, jobs, out_dir, record_runs && !no_record, quiet, all_argv);
-    return run_single(s, out_dir, dump, !no_maps && (maps || cas::maps_by_default(s)), !no_record, quiet, all_argv);
+    return run_single(s, out_dir, dump, !no_maps && (maps || cas::maps_by_default(s)), !no_record, live, quiet, all_argv);
   } catch (const cas::ConfigError& e) {
     spdlog::error("{}", e.what());
     return 2;

@@ -7,5 +7,5 @@ add_library(cas::base_station ALIAS cas_base)
 
 if(CAS_BUILD_DDS)
   add_executable(base_station base_station_node.cpp base_station_steps.cpp node_io.cpp)
-  target_link_libraries(base_station PRIVATE cas_base cas_dds nlohmann_json::nlohmann_json)
+  target_link_libraries(base_station PRIVATE cas_base cas_live cas_dds nlohmann_json::nlohmann_json)
 endif()

@@ -12,16 +12,20 @@
 #include "cas/run_id.hpp"
 #include "cas_dds/node_main.hpp"
 #include "cas_dds/run_end.hpp"
+#include "live_flags.hpp"
 #include "base_station_node.hpp"
 
 namespace cas {
 
-BaseStationNode::BaseStationNode(const cas_dds::NodeOptions& opt, double step_timeout_s, bool record)
+BaseStationNode::BaseStationNode(const cas_dds::NodeOptions& opt, double step_timeout_s, bool record,
+                                 const live::Flags& live)
     : opt_(opt),
       s_(opt.load()),
       n_(static_cast<std::uint32_t>(s_.robots.size())),
       steps_(static_cast<std::uint32_t>(s_.steps)),
       record_run_(record),
+      live_flags_(live),
+      pacer_(live.steps_per_second()),
       bs_(s_),
       checkpoints_(opt, "base_station", run_id(s_)),
       restored_(checkpoints_.load()),
@@ -40,6 +44,11 @@ BaseStationNode::BaseStationNode(const cas_dds::NodeOptions& opt, double step_ti
 
 int BaseStationNode::run(const std::string& out_dir) {
   if (start_.ended) spdlog::info("the run was over when this base station was killed: writing its results again");
+  if (!live_flags_.live.empty()) {
+    live_.emplace(live_flags_.options("base_station " + s_.name));
+    spdlog::info("live: {} (Foxglove), the page at http://{}:{}/", live_->url(), live_flags_.options("").address.host,
+                 live_->port());
+  }
   p_.enable();
   presence_.start();
   // A base station resumed after the last step needs no peer to start.
@@ -65,11 +74,17 @@ int BaseStationNode::run(const std::string& out_dir) {
     writer.write_scenario(s_);  // provenance: cas_sim --scenario DIR/scenario.yaml repeats the run
     // A restarted base station continues the recording after its
     // checkpoint's step, as it continues the CSV files.
-    if (record_run_) {
-      if (restored_)
-        recorder.emplace(out_dir, s_, bs_, node_.files.last.step);
-      else
-        recorder.emplace(out_dir, s_, the_field(), bs_);
+    // The live stream gets the recording's messages (without --no-record's
+    // file; a restarted base station without a recording streams from a
+    // recorder of its own).
+    RecordingSink* sink = live_ ? &*live_ : nullptr;
+    if (record_run_ && restored_)
+      recorder.emplace(out_dir, s_, bs_, node_.files.last.step, sink, sink ? &the_field() : nullptr);
+    else if (record_run_ || sink)
+      recorder.emplace(out_dir, s_, the_field(), bs_, /*streamed=*/true, sink, record_run_);
+    if (live_ && live_flags_.wait) {
+      spdlog::info("live: waiting for a viewer to subscribe at {}", live_->url());
+      if (!live_->wait_for_subscriber(-1, [] { return cas_dds::interrupted(); })) return cas_dds::kExitInterrupted;
     }
     const auto run_start = Clock::now();
     if (const int rc = run_steps(writer, recorder ? &*recorder : nullptr, after_last_step); rc != cas_dds::kExitOk)
@@ -87,6 +102,7 @@ int BaseStationNode::run(const std::string& out_dir) {
   if (!start_.ended)
     if (const int rc = end_run(); rc != cas_dds::kExitOk) return rc;
   if (recorder) recorder->finish();
+  if (live_) live_->stop("run finished: " + std::to_string(steps_) + " steps");
   if (maps_by_default(s_)) writer.write_field(s_, the_field());
   return finish_results(writer, s_, bs_, checkpoints_, node_.restarts, record_, seconds_since(t0_));
 }
@@ -142,11 +158,16 @@ int main(int argc, char** argv) {
   std::string out_dir;
   double step_timeout_s = 5.0;
   bool no_record = false;
+  cas::live::Flags live;
   app.add_option("--out", out_dir, "results folder")->required();
   app.add_flag("--no-record", no_record, "do not write run.mcap (the run's MCAP recording)");
+  cas::live::add_flags(app, live);
   app.add_option("--step-timeout", step_timeout_s, "seconds a step may wait for a robot before it counts as lost")
       ->check(CLI::PositiveNumber);
   return cas_dds::node_main(
       app, argc, argv, opt, [&] { return std::string("base_station"); },
-      [&] { return cas::BaseStationNode(opt, step_timeout_s, !no_record).run(out_dir); });
+      [&] {
+        if (!live.live.empty()) live.options("");  // a bad address fails before the node starts (exit 2)
+        return cas::BaseStationNode(opt, step_timeout_s, !no_record, live).run(out_dir);
+      });
 }

@@ -27,6 +27,7 @@
 #include "cas_dds/presence.hpp"
 #include "node_checkpoint.hpp"
 #include "node_io.hpp"
+#include "live_server.hpp"
 #include "results_writer.hpp"
 #include "run_recorder.hpp"
 #include "step_intake.hpp"
@@ -35,8 +36,10 @@ namespace cas {
 
 class BaseStationNode {
  public:
-  // `record`: write run.mcap (RunRecorder) beside the other results.
-  BaseStationNode(const cas_dds::NodeOptions& opt, double step_timeout_s, bool record = true);
+  // `record`: write run.mcap (RunRecorder) beside the other results;
+  // `live`: stream the run (live_server.hpp) and pace it.
+  BaseStationNode(const cas_dds::NodeOptions& opt, double step_timeout_s, bool record = true,
+                  const live::Flags& live = {});
   // The whole run; returns the exit code (cas_dds/node.hpp). Throws
   // cas_dds::DuplicateIdentity when another process has this identity
   // (a fresh run then removes the result files it created).
@@ -68,6 +71,9 @@ class BaseStationNode {
   const Scenario s_;
   const std::uint32_t n_, steps_;
   const bool record_run_;
+  const live::Flags live_flags_;
+  std::optional<live::Server> live_;
+  live::Pacer pacer_;
   BaseStation bs_;
   cas_dds::Checkpointer checkpoints_;
   const std::optional<Checkpoint> restored_;

@@ -120,6 +120,7 @@ int BaseStationNode::run_steps(ResultsWriter& writer, RunRecorder* recorder, boo
     }
     lock.unlock();
     links_.publish(st);
+    pacer_.wait(k);  // --pace: the next step closes no sooner than its time
     lock.lock();
   }
   return cas_dds::kExitOk;

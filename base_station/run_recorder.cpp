@@ -168,7 +168,8 @@ std::uint32_t RunRecorder::keyframe_period(const Scenario& s) {
   return static_cast<std::uint32_t>(std::max<double>(kKeyframePeriod, std::ceil(s.steps / (frames - 1))));
 }
 
-RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, mcap::Writer w)
+RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, mcap::Writer w,
+                         RecordingSink* sink, bool keep_file)
     : dir_(dir),
       s_(s),
       grid_(s.workspace),
@@ -177,37 +178,45 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
       fused_(bs.fused_decisions()),
       bound_(bs.error_bound_fixed()),
       perr_(bs.error_probability_fixed()),
-      seen_(grid_.size(), 0) {
+      seen_(grid_.size(), 0),
+      sink_(sink),
+      keep_file_(keep_file) {
   auto& m = writer_;
   const auto grid = m.add_schema("foxglove.Grid", "jsonschema", grid_schema());
   const auto scene = m.add_schema("foxglove.SceneUpdate", "jsonschema", scene_schema());
   const auto metrics = m.add_schema("cas.Metrics", "jsonschema", metrics_schema());
   const auto log = m.add_schema("foxglove.Log", "jsonschema", log_schema());
   const auto changes = m.add_schema("cas.GridChanges", "jsonschema", changes_schema());
-  ch_.power = m.add_channel(grid, "/channel/power_db", "json");
-  ch_.connected = m.add_channel(grid, "/channel/connected", "json");
-  ch_.truth = m.add_channel(grid, "/map/truth", "json");
-  ch_.base = m.add_channel(scene, "/base_station", "json");
-  ch_.fused = m.add_channel(grid, "/map/fused", "json");
-  ch_.bound = m.add_channel(grid, "/map/error_bound", "json");
-  ch_.perr = m.add_channel(grid, "/map/error_probability", "json");
-  ch_.changes = m.add_channel(changes, "/map/changes", "json");
-  ch_.robots = m.add_channel(scene, "/robots", "json");
-  ch_.metrics = m.add_channel(metrics, "/metrics", "json");
-  ch_.log = m.add_channel(log, "/log", "json");
+  using Keep = SinkChannel::Keep;
+  const auto channel = [&](std::uint16_t schema, const char* schema_name, const std::string& schema_text,
+                           const char* topic, Keep keep) {
+    const std::uint16_t id = m.add_channel(schema, topic, "json");
+    sink_channels_.push_back({id, topic, schema_name, schema_text, keep});
+    return id;
+  };
+  const std::string grid_s = grid_schema(), scene_s = scene_schema();
+  ch_.power = channel(grid, "foxglove.Grid", grid_s, "/channel/power_db", Keep::kLast);
+  ch_.connected = channel(grid, "foxglove.Grid", grid_s, "/channel/connected", Keep::kLast);
+  ch_.truth = channel(grid, "foxglove.Grid", grid_s, "/map/truth", Keep::kLast);
+  ch_.base = channel(scene, "foxglove.SceneUpdate", scene_s, "/base_station", Keep::kLast);
+  ch_.fused = channel(grid, "foxglove.Grid", grid_s, "/map/fused", Keep::kLast);
+  ch_.bound = channel(grid, "foxglove.Grid", grid_s, "/map/error_bound", Keep::kLast);
+  ch_.perr = channel(grid, "foxglove.Grid", grid_s, "/map/error_probability", Keep::kLast);
+  ch_.changes = channel(changes, "cas.GridChanges", changes_schema(), "/map/changes", Keep::kSinceKeyframe);
+  ch_.robots = channel(scene, "foxglove.SceneUpdate", scene_s, "/robots", Keep::kLast);
+  ch_.metrics = channel(metrics, "cas.Metrics", metrics_schema(), "/metrics", Keep::kHistory);
+  ch_.log = channel(log, "foxglove.Log", log_schema(), "/log", Keep::kHistory);
   m.add_metadata("scenario", {{"yaml", resolved_yaml(s)}, {"step_period_ns", std::to_string(kStepPeriodNs)}});
+  if (sink_) sink_->channels(sink_channels_);
 }
 
-RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const ChannelField& field,
-                         const BaseStation& bs, bool streamed)
-    : RunRecorder(dir, s, bs,
-                  [&] {
-                    std::error_code ec;
-                    std::filesystem::create_directories(dir, ec);
-                    // No version in the file: it is a function of the scenario and seed
-                    // alone (summary.json records the version).
-                    return mcap::Writer(dir / (std::string(kFileName) + ".part"), "", "cas", streamed);
-                  }()) {
+void RunRecorder::emit(std::uint16_t channel, std::uint64_t t_ns, std::string_view data, bool to_file) {
+  if (to_file) writer_.write(channel, t_ns, data);
+  if (sink_) sink_->message(channel, t_ns, data);
+}
+
+void RunRecorder::emit_static(const ChannelField& field, const BaseStation& bs, bool to_file) {
+  const Scenario& s = s_;
   const double pth = s.channel.noise_db + s.channel.snr_threshold_db;
   std::vector<double> power(grid_.size());
   std::vector<std::uint8_t> connected(grid_.size());
@@ -215,27 +224,46 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
     power[c] = field.power_db(c);
     connected[c] = power[c] > pth ? 1 : 0;  // the emulator's rule: kept iff P > P_TH
   }
-  writer_.write(ch_.power, 0, grid_json(0, floats(as_floats(power)), 4, kFloat32, "power_db"));
-  writer_.write(ch_.connected, 0, grid_json(0, bytes(connected), 1, kUint8, "connected"));
-  writer_.write(ch_.truth, 0, grid_json(0, bytes(bs.ground_truth()), 1, kUint8, "target"));
+  emit(ch_.power, 0, grid_json(0, floats(as_floats(power)), 4, kFloat32, "power_db"), to_file);
+  emit(ch_.connected, 0, grid_json(0, bytes(connected), 1, kUint8, "connected"), to_file);
+  emit(ch_.truth, 0, grid_json(0, bytes(bs.ground_truth()), 1, kUint8, "target"), to_file);
   const auto& b = s.base_station.position_m;
-  writer_.write(ch_.base, 0,
-                R"({"deletions":[],"entities":[)" +
-                    entity(0, "base_station", fmt::format(R"({{"key":"power_threshold_db","value":"{}"}})", num(pth)),
-                           "", "", "", text(b[0], b[1], 1.2, "base station"),
-                           fmt::format(R"({{"pose":{},"size":{{"x":0.8,"y":0.8,"z":0.8}},"color":{}}})",
-                                       pose(b[0], b[1], 0.4), colour(0.95, 0.95, 0.95, 1))) +
-                    "]}");
-  log(0, fmt::format("scenario {}, seed {}, strategy {}, {} robots, {} steps, P_TH {} dB", s.name, s.seed,
-                     s.planner.strategy, s.robots.size(), s.steps, num(pth)));
-  writer_.close_chunk();
+  emit(ch_.base, 0,
+       R"({"deletions":[],"entities":[)" +
+           entity(0, "base_station", fmt::format(R"({{"key":"power_threshold_db","value":"{}"}})", num(pth)), "", "",
+                  "", text(b[0], b[1], 1.2, "base station"),
+                  fmt::format(R"({{"pose":{},"size":{{"x":0.8,"y":0.8,"z":0.8}},"color":{}}})", pose(b[0], b[1], 0.4),
+                              colour(0.95, 0.95, 0.95, 1))) +
+           "]}",
+       to_file);
+  emit(ch_.log, 0,
+       log_json(0, fmt::format("scenario {}, seed {}, strategy {}, {} robots, {} steps, P_TH {} dB", s.name, s.seed,
+                               s.planner.strategy, s.robots.size(), s.steps, num(pth))),
+       to_file);
+  if (to_file) writer_.close_chunk();
+  if (sink_) sink_->step_done(0);
+}
+
+RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const ChannelField& field,
+                         const BaseStation& bs, bool streamed, RecordingSink* sink, bool keep_file)
+    : RunRecorder(
+          dir, s, bs,
+          [&] {
+            std::error_code ec;
+            std::filesystem::create_directories(dir, ec);
+            // No version in the file: it is a function of the scenario and seed
+            // alone (summary.json records the version).
+            return mcap::Writer(dir / (std::string(kFileName) + ".part"), "", "cas", streamed);
+          }(),
+          sink, keep_file) {
+  emit_static(field, bs, true);
   // Held (cas_sim, studies): the steps' messages are made on a thread of
   // their own, in order, while the run goes on.
   if (!streamed) worker_ = std::thread([this] { work(); });
 }
 
 RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs,
-                         std::uint32_t last_step)
+                         std::uint32_t last_step, RecordingSink* sink, const ChannelField* field, bool keep_file)
     : RunRecorder(dir, s, bs, [&] {
         const auto part = dir / (std::string(kFileName) + ".part");
         const auto done = dir / kFileName;
@@ -245,11 +273,23 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
         if (!std::filesystem::exists(part, ec) && std::filesystem::exists(done, ec))
           std::filesystem::rename(done, part);
         return mcap::Writer::resume(part, last_step * kStepPeriodNs);
-      }()) {
+      }(), sink, keep_file) {
   if (writer_.end_time() != last_step * kStepPeriodNs)
     throw std::runtime_error(fmt::format("cannot resume {}: it records up to step {}, the checkpoint needs step {}",
                                          (dir / kFileName).string() + ".part", writer_.end_time() / kStepPeriodNs,
                                          last_step));
+  if (sink_) {
+    // A late joiner of a restarted base station: the static channels and
+    // the maps as the checkpoint holds them, to the stream only.
+    if (field) emit_static(*field, bs, false);
+    const std::uint64_t t = last_step * kStepPeriodNs;
+    sink_->keyframe();
+    emit(ch_.fused, t, grid_json(t, bytes(bs.fused_decisions()), 1, kUint8, "target"), false);
+    emit(ch_.bound, t, grid_json(t, floats(as_floats(bs.error_bound_map())), 4, kFloat32, "error_bound"), false);
+    emit(ch_.perr, t, grid_json(t, floats(as_floats(bs.error_probability_map())), 4, kFloat32, "error_probability"),
+         false);
+    sink_->step_done(t);
+  }
 }
 
 std::string RunRecorder::grid_json(std::uint64_t t_ns, const std::string& data, int cell_bytes, int type,
@@ -262,11 +302,12 @@ std::string RunRecorder::grid_json(std::uint64_t t_ns, const std::string& data, 
       base64(data));
 }
 
-void RunRecorder::log(std::uint64_t t_ns, const std::string& line) {
-  writer_.write(ch_.log, t_ns,
-                fmt::format(R"({{"timestamp":{},"level":2,"message":"{}","name":"cas","file":"","line":0}})",
-                            stamp(t_ns), line));
+std::string RunRecorder::log_json(std::uint64_t t_ns, const std::string& line) {
+  return fmt::format(R"({{"timestamp":{},"level":2,"message":"{}","name":"cas","file":"","line":0}})", stamp(t_ns),
+                     line);
 }
+
+void RunRecorder::log(std::uint64_t t_ns, const std::string& line) { emit(ch_.log, t_ns, log_json(t_ns, line)); }
 
 void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool flush) {
   // What the step's messages need, taken from the base station now; the
@@ -369,14 +410,15 @@ void RunRecorder::write_step(const Step& step) {
   const std::uint64_t t = k * kStepPeriodNs;
   const std::uint32_t steps = static_cast<std::uint32_t>(s_.steps);
   const std::uint32_t count = static_cast<std::uint32_t>(step.fused.size());
-  writer_.write(ch_.changes, t,
+  emit(ch_.changes, t,
                 fmt::format(R"({{"timestamp":{},"step":{},"count":{},"cells":"{}","fused":"{}","error_bound":"{}","error_probability":"{}"}})",
                             stamp(t), k, count, base64(step.cells), base64(step.fused), base64(step.bound),
                             base64(step.perr)));
   if (step.whole) {
-    writer_.write(ch_.fused, t, grid_json(t, std::get<0>(*step.whole), 1, kUint8, "target"));
-    writer_.write(ch_.bound, t, grid_json(t, std::get<1>(*step.whole), 4, kFloat32, "error_bound"));
-    writer_.write(ch_.perr, t, grid_json(t, std::get<2>(*step.whole), 4, kFloat32, "error_probability"));
+    if (sink_) sink_->keyframe();
+    emit(ch_.fused, t, grid_json(t, std::get<0>(*step.whole), 1, kUint8, "target"));
+    emit(ch_.bound, t, grid_json(t, std::get<1>(*step.whole), 4, kFloat32, "error_bound"));
+    emit(ch_.perr, t, grid_json(t, std::get<2>(*step.whole), 4, kFloat32, "error_probability"));
   }
   // The robots: where each sensed and transmitted, connected or not, its
   // sensing disk, and its link to the base station coloured by the power
@@ -416,8 +458,8 @@ void RunRecorder::write_step(const Step& step) {
     first = false;
   }
   fmt::format_to(fmt::appender(out), "]}}");
-  writer_.write(ch_.robots, t, std::string_view(out.data(), out.size()));
-  writer_.write(ch_.metrics, t,
+  emit(ch_.robots, t, std::string_view(out.data(), out.size()));
+  emit(ch_.metrics, t,
                 fmt::format(R"({{"step":{},"error_bound":{},"empirical_error":{},"robots_connected":{},)"
                             R"("error_probability":{},"error_probability_halfwidth":{}}})",
                             k, num(st.error_bound), num(st.empirical_error), st.robots_connected,
@@ -434,14 +476,20 @@ void RunRecorder::write_step(const Step& step) {
     log(t, fmt::format("last step: time-averaged bound {:.5f}, time-averaged error {:.5f}", step.mean_bound,
                        step.mean_error));
   writer_.close_chunk();
+  if (sink_) sink_->step_done(t);
 }
 
 void RunRecorder::finish() {
   stop_worker();
   if (worker_error_) std::rethrow_exception(worker_error_);
-  writer_.finish();
   const auto part = dir_ / (std::string(kFileName) + ".part");
   std::error_code ec;
+  if (!keep_file_) {  // streamed only
+    std::filesystem::remove(part, ec);
+    finished_ = true;
+    return;
+  }
+  writer_.finish();
   std::filesystem::rename(part, dir_ / kFileName, ec);
   if (ec) throw std::runtime_error("cannot rename " + part.string() + ": " + ec.message());
   finished_ = true;

@@ -36,6 +36,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <tuple>
 #include <vector>
@@ -47,6 +48,29 @@
 #include "cas/mcap_writer.hpp"
 
 namespace cas {
+
+// A recording's channel as a sink sees it: its MCAP id, topic, schema (JSON
+// messages, jsonschema schemas), and what a late joiner needs of it: the
+// last message (kLast), those since the last whole maps (kSinceKeyframe:
+// /map/changes) or all so far (kHistory: /metrics, /log).
+struct SinkChannel {
+  enum class Keep { kLast, kSinceKeyframe, kHistory };
+  std::uint16_t id = 0;
+  std::string topic, schema_name, schema;
+  Keep keep = Keep::kLast;
+};
+
+// Where a recording's messages go besides run.mcap: the live stream
+// (cas::live::Server). Called in order from one thread at a time (the
+// run's, or a held recording's worker); must not block.
+class RecordingSink {
+ public:
+  virtual ~RecordingSink() = default;
+  virtual void channels(const std::vector<SinkChannel>& all) = 0;  // first, once
+  virtual void message(std::uint16_t channel, std::uint64_t log_time_ns, std::string_view data) = 0;
+  virtual void keyframe() = 0;                      // whole maps follow (the changes before are superseded)
+  virtual void step_done(std::uint64_t t_ns) = 0;  // a step's messages are all given
+};
 
 class RunRecorder {
  public:
@@ -64,12 +88,18 @@ class RunRecorder {
   // cannot write. `streamed` (the base station): each step reaches the
   // .part file as it is recorded, so that a restart continues it; otherwise
   // (cas_sim, studies) the file is written by finish() (mcap::Writer).
+  // `sink` (optional, outlives the recorder) gets every message too; with
+  // `keep_file` false run.mcap is not kept (a live stream without a
+  // recording: --no-record with --live).
   RunRecorder(const std::filesystem::path& dir, const Scenario& s, const ChannelField& field, const BaseStation& bs,
-              bool streamed = true);
+              bool streamed = true, RecordingSink* sink = nullptr, bool keep_file = true);
   // Continues the recording in `dir` whose steps 1..last_step are written
   // (what follows is cut), `bs` restored at the end of step last_step.
   // Throws std::runtime_error if there is none or it ends earlier.
-  RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, std::uint32_t last_step);
+  // With a `sink`, the static channels (made from `field`) go to it again,
+  // not to the file, which has them.
+  RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, std::uint32_t last_step,
+              RecordingSink* sink = nullptr, const ChannelField* field = nullptr, bool keep_file = true);
 
   RunRecorder(const RunRecorder&) = delete;
   RunRecorder& operator=(const RunRecorder&) = delete;
@@ -95,7 +125,11 @@ class RunRecorder {
   struct Channels {
     std::uint16_t power, connected, truth, base, fused, bound, perr, changes, robots, metrics, log;
   };
-  RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, mcap::Writer w);
+  RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, mcap::Writer w,
+              RecordingSink* sink, bool keep_file);
+  // A message to the file and the sink; the static channels (t = 0).
+  void emit(std::uint16_t channel, std::uint64_t t_ns, std::string_view data, bool to_file = true);
+  void emit_static(const ChannelField& field, const BaseStation& bs, bool to_file);
   // A step's inputs, taken from the base station by record_step.
   struct Step {
     StepStatus status;
@@ -109,6 +143,7 @@ class RunRecorder {
   void work();                        // the worker thread
   void stop_worker();
   void log(std::uint64_t t_ns, const std::string& line);
+  static std::string log_json(std::uint64_t t_ns, const std::string& line);
   std::string grid_json(std::uint64_t t_ns, const std::string& data, int cell_bytes, int type,
                         const char* field) const;
 
@@ -131,6 +166,9 @@ class RunRecorder {
   bool done_ = false;
   std::exception_ptr worker_error_;
   bool finished_ = false;  // run.mcap is whole and in place
+  RecordingSink* sink_ = nullptr;
+  bool keep_file_ = true;
+  std::vector<SinkChannel> sink_channels_;
 };
 
 }  // namespace cas

@@ -25,3 +25,20 @@ mcap_reader_install() {
 mcap_check() {
   node "$(dirname "${BASH_SOURCE[0]}")/check_mcap.js" "$@"
 }
+
+# The live stream's reference client for the tests: @foxglove/ws-protocol and
+# ws from npm, pinned, into BUILD/npm beside @mcap/core (which it needs too).
+#   live_client_install BUILD_DIR   # 0 once all three are there
+live_client_versions="@foxglove/ws-protocol@0.8.0 ws@8.18.0"
+live_client_install() {
+  mcap_reader_install "$1" || return 1
+  local dir="$1/npm" missing=""
+  for p in $live_client_versions; do
+    local name=${p%@*} version=${p##*@}
+    grep -qs "\"version\": \"$version\"" "$dir/node_modules/$name/package.json" || missing="$missing $p"
+  done
+  [ -z "$missing" ] && return 0
+  ( flock 9
+    npm install --prefix "$dir" --no-audit --no-fund --silent "@mcap/core@$mcap_reader_version" $live_client_versions >&2
+  ) 9>"$dir/.lock" || { echo "live client: npm install$missing failed" >&2; return 1; }
+}
