@@ -33,12 +33,17 @@ struct Address {
 };
 Address parse_address(const std::string& text);
 
+// The page served at GET / (live/page.html): the connected region, a map,
+// the robots with their paths and links and the error curve, live; a
+// run.mcap dropped onto it is replayed with a slider. Nothing from outside.
+const std::string& page();
+
 struct Options {
   Address address;
   std::size_t client_buffer_bytes = 32u << 20;  // a client further behind than this is dropped
   std::size_t history_bytes = 8u << 20;         // per channel kept for late joiners (/metrics, /log)
   std::string name = "cas";                     // serverInfo's name
-  std::string page;                             // served at GET / (empty: 404)
+  std::string page = live::page();              // served at GET / (empty: 404)
 };
 
 // What the server counted (for logs and tests).

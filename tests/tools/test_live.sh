@@ -28,8 +28,9 @@ work=$(mktemp -d "${TMPDIR:-/tmp}/cas_live_XXXX")
 pids=()
 cleanup() {
   rc=$?
-  for p in "${pids[@]}"; do kill -9 "$p" 2>/dev/null || true; done
   if [ $rc -eq 0 ]; then rm -rf "$work"; else echo "test_live: FAILED; files kept in $work" >&2; fi
+  exec 2>/dev/null  # the shell's notes on the jobs killed here
+  for p in "${pids[@]}"; do kill -9 "$p" || true; done
 }
 trap cleanup EXIT
 fail() { echo "test_live: $*" >&2; exit 1; }
