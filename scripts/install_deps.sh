@@ -5,7 +5,7 @@ set -euo pipefail
 pkgs=(
   cmake g++ make pkg-config
   libeigen3-dev libyaml-cpp-dev libfftw3-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
-  zlib1g-dev nodejs npm
+  zlib1g-dev libwebsocketpp-dev libboost-dev nodejs npm chromium
   libgtest-dev libgmock-dev libbenchmark-dev
   clang-14 libclang-rt-14-dev
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools default-jre-headless
