@@ -88,7 +88,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib import patheffects  # noqa: E402
 from matplotlib.colors import ListedColormap, BoundaryNorm  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Circle, Patch  # noqa: E402
+from matplotlib.patches import Circle, Patch, Rectangle  # noqa: E402
 
 # Okabe & Ito (2008), the colour-blind-safe qualitative palette.
 OKABE_ITO = ["#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00", "#F0E442", "#000000"]
@@ -340,6 +340,87 @@ def outline(width=2.5, colour="black"):
     return [patheffects.Stroke(linewidth=width, foreground=colour), patheffects.Normal()]
 
 
+def casing(core_width):
+    """Path effects that draw a line of width `core_width` (pt) with a black
+    and then a white edge: whatever the colour of a cell under it, one of the
+    two has a contrast ratio of at least 4.58 against it (WCAG relative
+    luminance: sqrt(1.05 / 0.05)), so a path stays visible on dark and on
+    light cells alike (a white line vanishes on cividis' yellow)."""
+    return [patheffects.Stroke(linewidth=core_width + 3.0, foreground="white"),
+            patheffects.Stroke(linewidth=core_width + 1.4, foreground="black"),
+            patheffects.Normal()]
+
+
+def marker_radius_pt(line):
+    """Half the drawn size of a Line2D's marker, its edge included, in points."""
+    return 0.5 * line.get_markersize() + 0.5 * line.get_markeredgewidth()
+
+
+def fit_markers(fig, ax, margin_pt=1.5):
+    """Widens the axes limits until every marker drawn in `ax` (Line2D
+    markers: the base station, the robots' start and end, Fig. 3's optimum)
+    lies wholly inside them, so none is clipped at the edge of the map (a
+    base station in a corner showed a quarter of its star). The limits grow
+    only on the sides where a marker crosses them; the workspace keeps its
+    frame (drawn by the caller). Aspect-equal axes change scale as the
+    limits grow, so this iterates until nothing moves."""
+    for _ in range(6):
+        fig.draw_without_rendering()
+        x0, x1 = ax.get_xlim()
+        y0, y1 = ax.get_ylim()
+        bb = ax.get_window_extent()
+        pt = fig.dpi / 72.0  # pixels per point
+        sx, sy = (x1 - x0) / bb.width, (y1 - y0) / bb.height  # data units per pixel
+        nx0, nx1, ny0, ny1 = x0, x1, y0, y1
+        for line in ax.get_lines():
+            if line.get_marker() in (None, "", "None", " ") or not line.get_visible():
+                continue
+            x, y = (np.asarray(v, dtype=float) for v in line.get_data())
+            if x.size == 0:
+                continue
+            r = (marker_radius_pt(line) + margin_pt) * pt
+            nx0, nx1 = min(nx0, float(np.min(x)) - r * sx), max(nx1, float(np.max(x)) + r * sx)
+            ny0, ny1 = min(ny0, float(np.min(y)) - r * sy), max(ny1, float(np.max(y)) + r * sy)
+        if (nx0, nx1, ny0, ny1) == (x0, x1, y0, y1):
+            return
+        ax.set_xlim(nx0, nx1)
+        ax.set_ylim(ny0, ny1)
+
+
+def frame_workspace(ax, extent):
+    """A thin frame around the workspace (x0, x1, y0, y1), for when
+    fit_markers has widened the axes beyond it."""
+    x0, x1, y0, y1 = extent
+    ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="0.35", lw=0.8, zorder=2.5))
+
+
+def nested_sizes(points, base_ms, ring_pt, near):
+    """Marker sizes (pt) and zorder offsets for markers at `points` (a list
+    of (x, y)), so that markers within `near` (data units) of each other
+    nest as rings instead of hiding one another: in a group of n, the first
+    (lowest id) is drawn largest and lowest, each next one `2 * ring_pt`
+    smaller and above it; the outer size is capped at base_ms + 16 pt by
+    thinning the rings. A lone marker keeps base_ms."""
+    n = len(points)
+    group = list(range(n))
+    for i in range(n):
+        for j in range(i):
+            if math.hypot(points[i][0] - points[j][0], points[i][1] - points[j][1]) < near:
+                group[i] = group[j]
+                break
+    sizes, orders = [base_ms] * n, [0.0] * n
+    for g in set(group):
+        members = [i for i in range(n) if group[i] == g]
+        k = len(members)
+        if k < 2:
+            continue
+        ring = min(ring_pt, 8.0 / (k - 1))
+        for rank, i in enumerate(members):
+            sizes[i] = base_ms + 2 * ring * (k - 1 - rank)
+            orders[i] = 0.01 * rank
+    return sizes, orders
+
+
 def run_label(summary):
     bits = []
     for k in ("scenario", "strategy"):
@@ -422,13 +503,17 @@ def fig3_objective(path, robot, step, summary, paths, args, outdir, written):
         if here is not None and d_max:
             ax.add_patch(Circle(here, d_max, fill=False, ec="white", lw=1.2, ls="--", zorder=4))
         ax.plot(d["x_m"][best], d["y_m"][best], marker="X", ms=11, mfc="white", mec="black", mew=1.0,
-                ls="none", zorder=7)
+                ls="none", zorder=7, gid="optimum")
         ax.set_title(title)
         ax.set_xlim(g.extent[0], g.extent[1])
         ax.set_ylim(g.extent[2], g.extent[3])
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
+    # An optimum (or the robot) on the window's edge cell: widen each panel
+    # so its markers are drawn whole (they were cut, or fell outside).
+    for ax in axes:
+        fit_markers(fig, ax)
     handles = [Line2D([], [], marker="X", ms=10, mfc="white", mec="black", ls="none", label="optimum of this part"),
                Line2D([], [], marker="o", ms=10, mfc="none", mec="black", mew=2.0, ls="none",
                       label="robot %d after step %d" % (robot, step))]
@@ -460,15 +545,27 @@ def fig4_trajectories(field_path, summary, traj, paths, p_th, args, outdir, writ
                     Patch(fc=DISCONNECTED_COLOUR, ec="0.5", label="not connected")]
     bs = summary["_bs"]
     if bs is not None:
-        ax.plot(*bs, marker="*", ms=16, mfc="#F0E442", mec="black", mew=1.0, ls="none", zorder=6)
+        ax.plot(*bs, marker="*", ms=16, mfc="#F0E442", mec="black", mew=1.0, ls="none", zorder=7,
+                gid="base_station")
         handles.append(Line2D([], [], marker="*", ms=13, mfc="#F0E442", mec="black", ls="none", label="base station"))
     many = len(paths) > 10
-    for i, (r, (st, x, y, c, _)) in enumerate(sorted(paths.items())):
+    xs, ys = traj["x_m"], traj["y_m"]
+    set_workspace_limits(ax, summary, grid, ((xs.min(), xs.max()), (ys.min(), ys.max())))
+    # End markers that fall on one another (a robot parked where another
+    # ended) nest as rings, the lowest id outermost, so each stays visible.
+    fig.draw_without_rendering()
+    bb = ax.get_window_extent()
+    near = 8.0 * fig.dpi / 72.0 * (ax.get_xlim()[1] - ax.get_xlim()[0]) / bb.width  # one marker width
+    robots = sorted(paths.items())
+    end_ms, end_z = nested_sizes([(p[1][-1], p[2][-1]) for _, p in robots], 8.0, 2.5, near)
+    for i, (r, (st, x, y, c, _)) in enumerate(robots):
         colour, ls = robot_style(i)
         frac = 100.0 * float(np.mean(c))
-        ax.plot(x, y, color=colour, ls=ls, lw=1.6, zorder=3, path_effects=outline(3.2, "white"))
-        ax.plot(x[0], y[0], marker="o", ms=8, mfc="white", mec=colour, mew=2.0, ls="none", zorder=4)
-        ax.plot(x[-1], y[-1], marker="o", ms=8, mfc=colour, mec="white", mew=1.0, ls="none", zorder=5)
+        ax.plot(x, y, color=colour, ls=ls, lw=1.6, zorder=3, path_effects=casing(1.6), gid="path_%d" % r)
+        ax.plot(x[0], y[0], marker="o", ms=8, mfc="white", mec=colour, mew=2.0, ls="none", zorder=4,
+                gid="start_%d" % r)
+        ax.plot(x[-1], y[-1], marker="o", ms=end_ms[i], mfc=colour, mec="white", mew=1.0, ls="none",
+                zorder=5 + end_z[i], gid="end_%d" % r)
         if many:
             ax.annotate(str(r), (x[-1], y[-1]), xytext=(4, 4), textcoords="offset points", fontsize=7,
                         color="black", path_effects=outline(2.0, "white"), zorder=6)
@@ -479,17 +576,23 @@ def fig4_trajectories(field_path, summary, traj, paths, p_th, args, outdir, writ
         handles.append(Line2D([], [], color="black", lw=1.6, label="%d robots (id at the end)" % len(paths)))
     handles += [Line2D([], [], marker="o", ms=7, mfc="white", mec="black", mew=1.5, ls="none", label="start"),
                 Line2D([], [], marker="o", ms=7, mfc="black", mec="white", ls="none", label="end")]
-    xs, ys = traj["x_m"], traj["y_m"]
-    set_workspace_limits(ax, summary, grid, ((xs.min(), xs.max()), (ys.min(), ys.max())))
+    if len(set(end_ms)) > 1:
+        handles.append(Line2D([], [], marker="o", ms=11, mfc="#777777", mec="white", ls="none",
+                              label="ends on one cell: nested"))
+    frame_workspace(ax, (*ax.get_xlim(), *ax.get_ylim()))
+    fit_markers(fig, ax)
     title = "Trajectories on the true connectivity map"
     if grid is None:
         title = "Trajectories (no connectivity map)"
     ax.set_title(with_label(title, summary))
+    # The threshold goes with the legend, below the axes, where it can cover
+    # neither the base station nor a robot (inside, at a corner, it hid the
+    # star of a base station there).
+    legend_title = None
     if p_th is not None and grid is not None:
-        ax.text(0.01, 0.01, "connected iff $P_{dB}(q) > P_{TH}$ = %.4g dB" % p_th, transform=ax.transAxes,
-                fontsize=7, color="black", va="bottom", ha="left",
-                bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.85))
-    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=3, frameon=False)
+        legend_title = "connected iff $P_{dB}(q) > P_{TH}$ = %.4g dB" % p_th
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=3, frameon=False,
+               title=legend_title, title_fontsize=8)
     save(fig, outdir, "fig4_trajectories", args, written)
 
 
@@ -560,15 +663,15 @@ def final_map(maps_path, summary, paths, args, outdir, written):
     cb = fig.colorbar(im, ax=ax, shrink=0.8, pad=0.02)
     cb.set_label("error bound $\\pi_{e,b}(q)$ [–]")
     ax.set_title("Per-cell Bhattacharyya bound\n(mean %.3f)" % float(m["error_bound"].mean()))
-    for i, (r, (st, x, y, c, _)) in enumerate(sorted(paths.items())):
-        ax.plot(x, y, color="white", lw=0.7, alpha=0.8)
+    for r, (st, x, y, c, _) in sorted(paths.items()):
+        ax.plot(x, y, color="black", lw=0.8, path_effects=casing(0.8), gid="path_%d" % r)
     for ax in axes:
         set_workspace_limits(ax, summary, g)
     for ax in axes[1:]:
         ax.set_ylabel("")
     axes[0].legend(handles=[Patch(fc="#0072B2", label="target"), Patch(fc="#f7f7f7", ec="0.6", label="no target")],
                    loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)
-    axes[2].text(0.5, -0.16, "white: robot trajectories", transform=axes[2].transAxes, ha="center", va="top", fontsize=8)
+    axes[2].text(0.5, -0.16, "robot trajectories: black, edged in white", transform=axes[2].transAxes, ha="center", va="top", fontsize=8)
     steps = int(max(p[0].max() for p in paths.values())) if paths else None
     fig.suptitle(with_label("Target maps at the end of the run" + (" (step %d)" % steps if steps else ""), summary))
     save(fig, outdir, "final_map", args, written)

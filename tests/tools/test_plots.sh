@@ -330,6 +330,20 @@ else
   echo "note: $sim not built or without --dump-objective: real-run check skipped"
 fi
 
+# ---------------------------------------------------------------------------
+# The drawn elements, case by case (issue 23): a base station at a corner,
+# two robots ending on one cell, the paths' contrast, Fig. 3's optimum on the
+# window's edge; with cas_sim, corner_base.yaml and a long paper run.
+fig_args=()
+[ -x "$sim" ] && fig_args=(--sim "$sim")
+if "$py" "$root/tests/tools/test_figures.py" "${fig_args[@]}" >"$tmp/figures.out" 2>"$tmp/figures.err"; then
+  pass "test_figures.py: $(grep -c '^ok' "$tmp/figures.out") checks of the drawn elements"
+else
+  fail "test_figures.py"
+  grep -v '^ok' "$tmp/figures.out" | sed 's/^/    /'
+  grep -v '^note' "$tmp/figures.err" | sed 's/^/    /'
+fi
+
 if [ "$failures" -ne 0 ]; then
   echo "test_plots: $failures failure(s)"
   exit 1
