@@ -10,7 +10,7 @@ pkgs=(
   clang-14 libclang-rt-14-dev
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools default-jre-headless
   libssl-dev openssl
-  python3 python3-matplotlib python3-numpy python3-yaml
+  python3 python3-matplotlib python3-numpy python3-yaml python3-pil ffmpeg
   python3-dev pybind11-dev python3-pybind11 python3-pytest python3-pandas
   iproute2 procps util-linux docker-compose strace
   slurm-wlm munge

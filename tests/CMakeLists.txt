@@ -104,6 +104,11 @@ endif()
 # The figure tools (skipped, exit 77, where matplotlib is missing).
 add_test(NAME plot_tools COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_plots.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(plot_tools PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 LABELS tools)
+# tools/animate.py: MP4 (ffprobe) and GIF (Pillow) frame counts, bad input
+# (skipped, 77, without matplotlib or cas_sim; its MP4 or GIF cases without
+# ffmpeg or python3-pil).
+add_test(NAME animate COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_animate.sh ${PROJECT_BINARY_DIR})
+set_tests_properties(animate PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 LABELS tools)
 
 # scripts/run_local.sh's command line: SCENARIO and flags in any order,
 # --strategy, and messages naming the flag (stand-in nodes, no DDS; a few
