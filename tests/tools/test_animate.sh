@@ -15,40 +15,15 @@ root=$(cd "$(dirname "$0")/../.." && pwd)
 anim="$root/tools/animate.py"
 sim="$build/apps/cas_sim"
 
-py=""
-for cand in "${PYTHON:-}" /usr/bin/python3 python3; do
-  [ -n "$cand" ] || continue
-  if "$cand" -c 'import matplotlib, numpy' >/dev/null 2>&1; then py=$cand; break; fi
-done
-[ -n "$py" ] || { echo "SKIP: no python3 with matplotlib and numpy"; exit 77; }
 [ -x "$sim" ] || { echo "SKIP: $sim not built"; exit 77; }
-have_pil=0; "$py" -c 'import PIL' 2>/dev/null && have_pil=1
 have_ffmpeg=0; command -v ffmpeg >/dev/null && command -v ffprobe >/dev/null && have_ffmpeg=1
 
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/test_animate.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT
 export MPLCONFIGDIR="$tmp/mplconfig"
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
-pass() { echo "ok: $*"; }
-
-# run NAME STATUS CMD...: output in $tmp/NAME.{out,err}; the status and no traceback.
-run() {
-  local name=$1 want=$2 rc
-  shift 2
-  "$@" >"$tmp/$name.out" 2>"$tmp/$name.err"
-  rc=$?
-  if [ "$rc" -ne "$want" ] || grep -q Traceback "$tmp/$name.err"; then
-    fail "$name: exit status $rc (expected $want)"; sed 's/^/    /' "$tmp/$name.err"; return 1
-  fi
-}
-expect_error() {  # NAME STATUS TEXT CMD...: exits STATUS with an 'error:' line containing TEXT
-  local name=$1 want=$2 text=$3
-  shift 3
-  run "$name" "$want" "$@" || return
-  if grep 'error:' "$tmp/$name.err" | grep -q -- "$text"; then pass "$name: $(grep 'error:' "$tmp/$name.err" | head -1)"
-  else fail "$name: no error naming $text"; sed 's/^/    /' "$tmp/$name.err"; fi
-}
+. "$root/tests/tools/tools_lib.sh"
+find_python
+have_pil=0; "$py" -c 'import PIL' 2>/dev/null && have_pil=1
 mp4_frames() { ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=codec_name,nb_read_frames -of csv=p=0 "$1"; }
 gif_frames() { "$py" -c 'import sys; from PIL import Image; im = Image.open(sys.argv[1]); print(im.format, im.n_frames)' "$1"; }
 
@@ -63,7 +38,7 @@ if [ "$have_ffmpeg" -eq 1 ]; then
     [ "$got" = "h264,40" ] && pass "mp4: default DIR/animation.mp4, ffprobe: $got" || fail "mp4: ffprobe says '$got', expected h264,40"
     ls "$tmp/run"/*.part.* >/dev/null 2>&1 && fail "mp4: a .part file left"
   fi
-  expect_error no_ffmpeg 1 ffmpeg env PATH=/nonexistent "$py" "$anim" "$tmp/run" --out "$tmp/x.mp4"
+  expect_status no_ffmpeg 1 ffmpeg env PATH=/nonexistent "$py" "$anim" "$tmp/run" --out "$tmp/x.mp4"
 else
   echo "note: no ffmpeg/ffprobe: the MP4 cases skipped"
 fi
@@ -113,16 +88,16 @@ PY
 # Bad input.
 mkdir -p "$tmp/bad"
 cp "$tmp/run"/{metrics.csv,summary.json,run.mcap} "$tmp/bad/"
-expect_error missing_trajectories 2 trajectories.csv "$py" "$anim" "$tmp/bad" --format gif
+expect_error missing_trajectories trajectories.csv "$py" "$anim" "$tmp/bad" --format gif
 cp "$tmp/run/trajectories.csv" "$tmp/bad/"
 head -c 5000 "$tmp/run/run.mcap" >"$tmp/bad/run.mcap"
-expect_error truncated_mcap 2 run.mcap "$py" "$anim" "$tmp/bad" --format gif
+expect_error truncated_mcap run.mcap "$py" "$anim" "$tmp/bad" --format gif
 echo 'not json' >"$tmp/bad/summary.json"
-expect_error bad_summary 2 summary.json "$py" "$anim" "$tmp/bad" --format gif
-expect_error missing_folder 2 "$tmp/nowhere" "$py" "$anim" "$tmp/nowhere"
-expect_error every_zero 2 every "$py" "$anim" "$tmp/run" --every 0
-expect_error too_many_frames 2 max-frames "$py" "$anim" "$tmp/run" --every 1 --max-frames 5 --format gif
-expect_error wrong_extension 2 ".gif" "$py" "$anim" "$tmp/run" --format gif --out "$tmp/x.mp4"
+expect_error bad_summary summary.json "$py" "$anim" "$tmp/bad" --format gif
+expect_error missing_folder "$tmp/nowhere" "$py" "$anim" "$tmp/nowhere"
+expect_error every_zero every "$py" "$anim" "$tmp/run" --every 0
+expect_error too_many_frames max-frames "$py" "$anim" "$tmp/run" --every 1 --max-frames 5 --format gif
+expect_error wrong_extension ".gif" "$py" "$anim" "$tmp/run" --format gif --out "$tmp/x.mp4"
 
 if [ "$failures" -ne 0 ]; then echo "test_animate: $failures failure(s)"; exit 1; fi
 echo "test_animate: all passed"

@@ -18,24 +18,11 @@ root=$(cd "$(dirname "$0")/../.." && pwd)
 plot_results="$root/tools/plot_results.py"
 plot_mc="$root/tools/plot_montecarlo.py"
 
-py=""
-for cand in "${PYTHON:-}" /usr/bin/python3 python3; do
-  [ -n "$cand" ] || continue
-  if "$cand" -c 'import matplotlib, numpy' >/dev/null 2>&1; then py=$cand; break; fi
-done
-if [ -z "$py" ]; then
-  echo "SKIP: no python3 with matplotlib and numpy" \
-       "(apt-get install -y --no-install-recommends python3-matplotlib python3-numpy)"
-  exit 77
-fi
-
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/test_plots.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT
 export MPLCONFIGDIR="$tmp/mplconfig"
-
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
-pass() { echo "ok: $*"; }
+. "$root/tests/tools/tools_lib.sh"
+find_python
 
 # check_png FILE: exists, PNG magic bytes, under 200 KB.
 check_png() {
@@ -46,38 +33,6 @@ check_png() {
   size=$(wc -c <"$f")
   if [ "$size" -ge 204800 ]; then fail "$f is $size bytes (>= 200 KB)"; return; fi
   pass "$(basename "$f") is a PNG of $size bytes"
-}
-
-# run NAME EXPECTED_STATUS CMD...: runs CMD, output in $tmp/NAME.{out,err}.
-run() {
-  local name=$1 want=$2 rc
-  shift 2
-  "$@" >"$tmp/$name.out" 2>"$tmp/$name.err"
-  rc=$?
-  if [ "$rc" -ne "$want" ]; then
-    fail "$name: exit status $rc, expected $want"
-    sed 's/^/    /' "$tmp/$name.err"
-    return 1
-  fi
-  if grep -q Traceback "$tmp/$name.err"; then
-    fail "$name: traceback on stderr"
-    sed 's/^/    /' "$tmp/$name.err"
-    return 1
-  fi
-  return 0
-}
-
-# expect_error NAME FILE_NAME CMD...: exit 2 and an 'error:' naming FILE_NAME.
-expect_error() {
-  local name=$1 file=$2
-  shift 2
-  run "$name" 2 "$@" || return
-  if grep "^error:" "$tmp/$name.err" | grep -- "$file" >/dev/null; then
-    pass "$name: exit 2, $(grep '^error:' "$tmp/$name.err" | head -1)"
-  else
-    fail "$name: no error message naming $file"
-    sed 's/^/    /' "$tmp/$name.err"
-  fi
 }
 
 # ---------------------------------------------------------------------------
