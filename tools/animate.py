@@ -238,7 +238,8 @@ def animate(args):
     for i, (r, _) in enumerate(sorted(paths.items())):
         colour, ls = pr.robot_style(i)
         trails.append(ax.plot([], [], color=colour, ls=ls, lw=1.4, zorder=4, path_effects=pr.casing(1.4))[0])
-        dots.append(ax.plot([], [], marker="o", ms=8, mfc=colour, mec="white", mew=1.2, ls="none", zorder=6)[0])
+        dots.append(ax.plot([], [], marker="o", ms=8, mfc=colour, mec="white", mew=1.2, ls="none", zorder=6,
+                            path_effects=pr.halo(2.0))[0])
     pr.fit_markers(fig, ax)
     handles = [Line2D([], [], marker="o", ms=7, mfc="black", mec="white", ls="none", label="connected"),
                Line2D([], [], marker="o", ms=7, mfc="white", mec="black", mew=1.5, ls="none", label="not connected")]

@@ -351,6 +351,15 @@ def casing(core_width):
             patheffects.Normal()]
 
 
+def halo(edge_width):
+    """Path effects for a marker whose edge is `edge_width` pt wide: a black
+    ring just outside it (0.9 pt), under the marker's own face and edge, so a
+    marker with a white edge (or face) stands out on light cells too (an
+    orange end marker edged in white had 1.85:1 on a connected cell of Fig.
+    4; a yellow one 1.1:1)."""
+    return outline(edge_width + 1.8, "black")
+
+
 def marker_radius_pt(line):
     """Half the drawn size of a Line2D's marker, its edge included, in points."""
     return 0.5 * line.get_markersize() + 0.5 * line.get_markeredgewidth()
@@ -557,15 +566,15 @@ def fig4_trajectories(field_path, summary, traj, paths, p_th, args, outdir, writ
     bb = ax.get_window_extent()
     near = 8.0 * fig.dpi / 72.0 * (ax.get_xlim()[1] - ax.get_xlim()[0]) / bb.width  # one marker width
     robots = sorted(paths.items())
-    end_ms, end_z = nested_sizes([(p[1][-1], p[2][-1]) for _, p in robots], 8.0, 2.5, near)
+    end_ms, end_z = nested_sizes([(p[1][-1], p[2][-1]) for _, p in robots], 8.0, 4.0, near)
     for i, (r, (st, x, y, c, _)) in enumerate(robots):
         colour, ls = robot_style(i)
         frac = 100.0 * float(np.mean(c))
         ax.plot(x, y, color=colour, ls=ls, lw=1.6, zorder=3, path_effects=casing(1.6), gid="path_%d" % r)
         ax.plot(x[0], y[0], marker="o", ms=8, mfc="white", mec=colour, mew=2.0, ls="none", zorder=4,
-                gid="start_%d" % r)
+                gid="start_%d" % r, path_effects=halo(2.0))
         ax.plot(x[-1], y[-1], marker="o", ms=end_ms[i], mfc=colour, mec="white", mew=1.0, ls="none",
-                zorder=5 + end_z[i], gid="end_%d" % r)
+                zorder=5 + end_z[i], gid="end_%d" % r, path_effects=halo(1.0))
         if many:
             ax.annotate(str(r), (x[-1], y[-1]), xytext=(4, 4), textcoords="offset points", fontsize=7,
                         color="black", path_effects=outline(2.0, "white"), zorder=6)

@@ -20,7 +20,9 @@ The defects it catches, and the checks:
              alpha over the cell) has a WCAG 2 contrast ratio of at least
              MIN_CONTRAST (4.5:1, WCAG's AA level for text; 1.4.11 asks 3:1
              for graphics) against the cell's colour (a white path on
-             cividis' yellow has 1.1:1);
+             cividis' yellow has 1.19:1); and every marker of Fig. 4, the
+             most contrasting of its face, edge and halo against the cell
+             under it, at least MIN_MARKER_CONTRAST (3:1, 1.4.11);
   optimum    Fig. 3 with the optimum of a part on the window's corner cell:
              the X drawn whole inside its panel;
   and with --sim, real runs of cas_sim: scenarios/corner_base.yaml (base at
@@ -40,6 +42,7 @@ import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 MIN_CONTRAST = 4.5
+MIN_MARKER_CONTRAST = 3.0  # WCAG 2.1 1.4.11, non-text contrast
 MIN_VISIBLE_PX = 12  # at 100 dpi; a marker of 8 pt is about 90 pixels
 
 failures = []
@@ -224,6 +227,33 @@ def path_contrast(ax, what, cell):
               "of rgb %.2f %.2f %.2f)" % (what, MIN_CONTRAST, worst[0], px, py, c[0], c[1], c[2]))
 
 
+def marker_contrast(ax, what):
+    """Every marker (robots' start and end, the base station) against the
+    cell under its centre: the most contrasting of its face, its edge and
+    the strokes of its path effects (a halo) >= MIN_MARKER_CONTRAST."""
+    from matplotlib.colors import to_rgba
+    ims = ax.get_images()
+    if not ims:
+        return
+    worst = None
+    for ln in ax.get_lines():
+        if ln.get_marker() in (None, "", "None") or len(ln.get_xdata()) == 0:
+            continue
+        cols = [to_rgba(ln.get_markerfacecolor()), to_rgba(ln.get_markeredgecolor())]
+        cols += [to_rgba(pe._gc["foreground"]) for pe in ln.get_path_effects() if "foreground" in getattr(pe, "_gc", {})]
+        for x, y in zip(ln.get_xdata(), ln.get_ydata()):
+            c = cell_colour(ims[0], x, y)
+            if c is None:
+                continue
+            best = max(contrast(col, c) for col in cols if col[3] > 0)
+            if worst is None or best < worst[0]:
+                worst = (best, x, y, ln.get_markerfacecolor())
+    if worst is not None:
+        check(worst[0] >= MIN_MARKER_CONTRAST,
+              "%s: markers' contrast against the cell under them >= %.1f:1 (lowest %.2f:1, the marker of face %s "
+              "at (%.2f, %.2f) m)" % (what, MIN_MARKER_CONTRAST, worst[0], worst[3], worst[1], worst[2]))
+
+
 def visible_end(fig, ax, robot_colour, end, what):
     """Counts the pixels of the robot's colour inside the end marker(s) at `end`."""
     import numpy as np
@@ -269,6 +299,7 @@ def check_fig4(pr, figs, what, cell):
     for ln in marker_lines(ax, "o"):
         inside_axes(fig, ax, ln, what + ": a robot's start or end")
     path_contrast(ax, what + ": Fig. 4", cell)
+    marker_contrast(ax, what + ": Fig. 4")
 
 
 def case_corner(pr, tmp):
@@ -293,13 +324,15 @@ def case_same_cell(pr, tmp):
 
 
 def case_contrast(pr, tmp):
-    # Paths across the yellow (bound 0.5) and the dark (bound 0) cells.
+    # Paths across the yellow (bound 0.5) and the dark (bound 0) cells; robot
+    # 1 (orange) ends on a connected (light) cell of Fig. 4, next to the base.
     d = os.path.join(tmp, "contrast")
-    write_run(d, [[(1.25 + k, 10.25) for k in range(18)], [(10.25, 1.25 + k) for k in range(18)]],
+    write_run(d, [[(1.25 + k, 10.25) for k in range(18)], [(10.25, 18.25 - k) for k in range(8)] + [(10.25, 11.25)] * 10],
               bs=(10.0, 10.0), bound=lambda x, y: 0.0 if abs(x - 10) < 4 and abs(y - 10) < 4 else 0.5)
     figs = draw(pr, d)
     path_contrast(figs["final_map"].axes[2], "contrast: final map, bound panel", 0.5)
     path_contrast(figs["fig4_trajectories"].axes[0], "contrast: Fig. 4", 0.5)
+    marker_contrast(figs["fig4_trajectories"].axes[0], "contrast: Fig. 4")
 
 
 def check_fig3(figs, what):
