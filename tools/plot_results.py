@@ -554,7 +554,7 @@ def fig4_trajectories(field_path, summary, traj, paths, p_th, args, outdir, writ
                     Patch(fc=DISCONNECTED_COLOUR, ec="0.5", label="not connected")]
     bs = summary["_bs"]
     if bs is not None:
-        ax.plot(*bs, marker="*", ms=16, mfc="#F0E442", mec="black", mew=1.0, ls="none", zorder=7,
+        ax.plot(*bs, marker="*", ms=16, mfc="#F0E442", mec="black", mew=1.0, ls="none", zorder=3.5,
                 gid="base_station")
         handles.append(Line2D([], [], marker="*", ms=13, mfc="#F0E442", mec="black", ls="none", label="base station"))
     many = len(paths) > 10

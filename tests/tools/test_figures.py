@@ -13,7 +13,9 @@ The defects it catches, and the checks:
   same_cell  two robots ending on one cell (one parked under the other's end
              marker, each way round): each robot's colour is seen, in at least
              MIN_VISIBLE_PX pixels of the rendered image, inside its own end
-             marker (the one drawn last hid the other);
+             marker (the one drawn last hid the other), and in every Fig. 4
+             the base station's star seen (MIN_VISIBLE_PX of its face), also
+             with robots on it;
   contrast   every path (Fig. 4 and the final map's bound panel): at points
              every quarter cell along it, the most contrasting of the path's
              colours (its line and the strokes of its edge, composited by
@@ -26,7 +28,9 @@ The defects it catches, and the checks:
   optimum    Fig. 3 with the optimum of a part on the window's corner cell:
              the X drawn whole inside its panel;
   and with --sim, real runs of cas_sim: scenarios/corner_base.yaml (base at
-  (1, 1)) and a long run (the paper scenario, 150 steps, with its Fig. 3):
+  (1, 1)), tests/tools/same_cell.yaml (two robots staying on one cell beside
+  the base station) and a long run (the paper scenario, 150 steps, with its
+  Fig. 3):
   the same checks, and Fig. 4 drawn over the channel map (field.csv; the
   distributed base station writes the same file, byte for byte, which
   tests/tools/distributed_rerun.sh checks).
@@ -254,20 +258,35 @@ def marker_contrast(ax, what):
               "at (%.2f, %.2f) m)" % (what, MIN_MARKER_CONTRAST, worst[0], worst[3], worst[1], worst[2]))
 
 
-def visible_end(fig, ax, robot_colour, end, what):
-    """Counts the pixels of the robot's colour inside the end marker(s) at `end`."""
+def colour_pixels(fig, ax, colour, centre, radius_px):
+    """Pixels of the rendered figure within radius_px of centre (data
+    coordinates) whose colour is `colour` (within 12/255 per channel)."""
     import numpy as np
     from matplotlib.colors import to_rgba
     rgba = np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(float) / 255.0
     h = rgba.shape[0]
-    cx, cy = ax.transData.transform(end)
+    cx, cy = ax.transData.transform(centre)
+    yy, xx = np.mgrid[0:h, 0:rgba.shape[1]]
+    disk = (xx + 0.5 - cx) ** 2 + ((h - yy - 0.5) - cy) ** 2 <= radius_px * radius_px
+    want = np.asarray(to_rgba(colour)[:3])
+    return int(np.sum(disk & (np.abs(rgba - want).max(axis=2) < 12 / 255.0)))
+
+
+def visible_star(fig, ax, what):
+    """The base station's star: at least MIN_VISIBLE_PX of its face seen."""
+    for s in marker_lines(ax, "*"):
+        _, _, r = marker_disk(fig, ax, s)
+        n = colour_pixels(fig, ax, s.get_markerfacecolor(), (s.get_xdata()[0], s.get_ydata()[0]), r)
+        check(n >= MIN_VISIBLE_PX, "%s: %d pixels of the base station's star seen (at least %d wanted)"
+                                   % (what, n, MIN_VISIBLE_PX))
+
+
+def visible_end(fig, ax, robot_colour, end, what):
+    """Counts the pixels of the robot's colour inside the end marker(s) at `end`."""
     lines = [ln for ln in marker_lines(ax, "o")
              if abs(ln.get_xdata()[-1] - end[0]) < 1e-9 and abs(ln.get_ydata()[-1] - end[1]) < 1e-9]
     r = max((0.5 * ln.get_markersize() + 0.5 * ln.get_markeredgewidth()) for ln in lines) * fig.dpi / 72.0
-    yy, xx = np.mgrid[0:h, 0:rgba.shape[1]]
-    disk = (xx + 0.5 - cx) ** 2 + ((h - yy - 0.5) - cy) ** 2 <= r * r
-    want = np.asarray(to_rgba(robot_colour)[:3])
-    n = int(np.sum(disk & (np.abs(rgba - want).max(axis=2) < 12 / 255.0)))
+    n = colour_pixels(fig, ax, robot_colour, end, r)
     check(n >= MIN_VISIBLE_PX, "%s: %d pixels of its colour %s seen inside the end markers at (%g, %g) "
                                "(at least %d wanted)" % (what, n, robot_colour, end[0], end[1], MIN_VISIBLE_PX))
 
@@ -300,6 +319,7 @@ def check_fig4(pr, figs, what, cell):
         inside_axes(fig, ax, ln, what + ": a robot's start or end")
     path_contrast(ax, what + ": Fig. 4", cell)
     marker_contrast(ax, what + ": Fig. 4")
+    visible_star(fig, ax, what)
 
 
 def case_corner(pr, tmp):
@@ -362,10 +382,11 @@ def case_optimum(pr, tmp):
 
 
 def case_sim(pr, tmp, sim, root):
-    for name, scenario, extra in (("corner_base", "corner_base.yaml", []),
-                                  ("paper (long run)", "paper.yaml", ["--dump-objective", "0:40"])):
-        d = os.path.join(tmp, "sim_" + scenario.split(".")[0])
-        r = subprocess.run([sim, "--scenario", os.path.join(root, "scenarios", scenario), "--quiet", "--out", d] + extra,
+    for name, scenario, extra in (("corner_base", "scenarios/corner_base.yaml", []),
+                                  ("same_cell.yaml", "tests/tools/same_cell.yaml", []),
+                                  ("paper (long run)", "scenarios/paper.yaml", ["--dump-objective", "0:40"])):
+        d = os.path.join(tmp, "sim_" + os.path.basename(scenario).split(".")[0])
+        r = subprocess.run([sim, "--scenario", os.path.join(root, scenario), "--quiet", "--out", d] + extra,
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         check(r.returncode == 0, "cas_sim %s ran (%s)" % (scenario, r.stderr.strip()[-200:]))
         if r.returncode:
@@ -375,6 +396,13 @@ def case_sim(pr, tmp, sim, root):
         ax = figs["fig4_trajectories"].axes[0]
         check(bool(ax.get_images()), "%s: Fig. 4 drawn over the channel map" % name)
         check_fig4(pr, figs, name, 0.5)
+        if "same_cell" in scenario:
+            traj = pr.read_csv(os.path.join(d, "trajectories.csv"), ["step", "robot", "x_m", "y_m"])
+            ends = {r: (x, y) for s_, r, x, y in sorted(zip(traj["step"], traj["robot"], traj["x_m"], traj["y_m"]))}
+            check(len(set(ends.values())) == 1, "%s: both robots end on one cell (%s)" % (name, ends))
+            fig = figs["fig4_trajectories"]
+            for r, e in sorted(ends.items()):
+                visible_end(fig, fig.axes[0], pr.robot_style(int(r))[0], e, "%s: robot %d" % (name, r))
         path_contrast(figs["final_map"].axes[2], name + ": final map, bound panel", 0.5)
         if extra:
             check_fig3(figs, name)
