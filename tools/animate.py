@@ -33,6 +33,7 @@ import argparse  # noqa: E402
 import base64  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
+import subprocess  # noqa: E402
 import time  # noqa: E402
 
 import numpy as np  # noqa: E402
@@ -308,11 +309,21 @@ def animate(args):
         writer = animation.PillowWriter(fps=args.fps)
     root, ext = os.path.splitext(out)
     tmp = root + ".part" + (ext or "." + args.format)  # the writers go by the extension
+    try:
+        open(tmp, "wb").close()  # an unwritable output fails here, before any drawing
+    except OSError as e:
+        raise OSError("%s: cannot write the animation: %s" % (tmp, e.strerror or e))
     t0 = time.monotonic()
-    with writer.saving(fig, tmp, args.dpi):
-        for k in frames:
-            draw(k)
-            writer.grab_frame()
+    try:
+        with writer.saving(fig, tmp, args.dpi):
+            for k in frames:
+                draw(k)
+                writer.grab_frame()
+    except subprocess.CalledProcessError as e:
+        raise OSError("%s: ffmpeg failed (exit status %d): see its messages above" % (tmp, e.returncode))
+    finally:
+        if sys.exc_info()[0] is not None and os.path.exists(tmp):
+            os.remove(tmp)
     os.replace(tmp, out if ext else out + "." + args.format)
     plt.close(fig)
     pr.note("%d frames (every %d step%s of %d) in %.1f s" % (len(frames), every, "" if every == 1 else "s",

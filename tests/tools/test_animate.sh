@@ -6,7 +6,8 @@
 # GIF that Pillow reads with the frames --every K gives; --max-frames keeps
 # the count within it; a run without run.mcap animates (a note names it); the
 # maps replayed from run.mcap's changes equal its whole maps and maps.csv; and
-# bad input exits 2 naming the file (1 for an MP4 without ffmpeg), without a
+# bad input exits 2 naming the file (1 for an MP4 without ffmpeg or an
+# unwritable output), without a
 # traceback. Exit 0 passed, 1 failed, 77 skipped (no python3 with matplotlib,
 # or no cas_sim).
 set -uo pipefail
@@ -97,6 +98,7 @@ expect_error bad_summary summary.json "$py" "$anim" "$tmp/bad" --format gif
 expect_error missing_folder "$tmp/nowhere" "$py" "$anim" "$tmp/nowhere"
 expect_error every_zero every "$py" "$anim" "$tmp/run" --every 0
 expect_error too_many_frames max-frames "$py" "$anim" "$tmp/run" --every 1 --max-frames 5 --format gif
+expect_status unwritable 1 /proc/nonexistent "$py" "$anim" "$tmp/run" --format gif --out /proc/nonexistent/x.gif
 expect_error wrong_extension ".gif" "$py" "$anim" "$tmp/run" --format gif --out "$tmp/x.mp4"
 
 if [ "$failures" -ne 0 ]; then echo "test_animate: $failures failure(s)"; exit 1; fi
