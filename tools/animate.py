@@ -232,7 +232,9 @@ def animate(args):
         cax.set_axis_off()
     bs = summary["_bs"]
     if bs is not None:
-        ax.plot(*bs, marker="*", ms=15, mfc="#F0E442", mec="black", mew=1.0, ls="none", zorder=7)
+        # Black, edged in white: cividis' yellow would hide Fig. 4's yellow star.
+        ax.plot(*bs, marker="*", ms=15, mfc="black", mec="white", mew=1.2, ls="none", zorder=5,
+                path_effects=pr.halo(1.2))
     pr.set_workspace_limits(ax, summary, field[0] if field else None,
                             ((traj["x_m"].min(), traj["x_m"].max()), (traj["y_m"].min(), traj["y_m"].max())))
     trails, dots = [], []
@@ -245,7 +247,7 @@ def animate(args):
     handles = [Line2D([], [], marker="o", ms=7, mfc="black", mec="white", ls="none", label="connected"),
                Line2D([], [], marker="o", ms=7, mfc="white", mec="black", mew=1.5, ls="none", label="not connected")]
     if bs is not None:
-        handles.append(Line2D([], [], marker="*", ms=11, mfc="#F0E442", mec="black", ls="none", label="base station"))
+        handles.append(Line2D([], [], marker="*", ms=11, mfc="black", mec="white", ls="none", label="base station"))
     ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=len(handles), frameon=False,
               fontsize=7, handletextpad=0.3, columnspacing=1.0)
     ax.set_xlabel("")

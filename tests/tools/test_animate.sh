@@ -3,13 +3,13 @@
 #   tests/tools/test_animate.sh BUILD_DIR
 # Animates short runs of BUILD_DIR/apps/cas_sim (the paper scenario, 40 steps)
 # and checks: an MP4 that ffprobe reads as H.264 with one frame per step; a
-# GIF that Pillow reads with the frames --every K gives; --max-frames keeps
+# GIF that Pillow reads with the frames --every K gives, its map changing
+# from the first frame to the last; --max-frames keeps
 # the count within it; a run without run.mcap animates (a note names it); the
 # maps replayed from run.mcap's changes equal its whole maps and maps.csv; and
 # bad input exits 2 naming the file (1 for an MP4 without ffmpeg or an
-# unwritable output), without a
-# traceback. Exit 0 passed, 1 failed, 77 skipped (no python3 with matplotlib,
-# or no cas_sim).
+# unwritable output), without a traceback. Exit 0 passed, 1 failed, 77
+# skipped (no python3 with matplotlib, or no cas_sim).
 set -uo pipefail
 build=${1:?usage: test_animate.sh BUILD_DIR}
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -49,6 +49,20 @@ if [ "$have_pil" -eq 1 ]; then
   if run gif 0 "$py" "$anim" "$tmp/run" --format gif --every 7 --fps 5 --out "$tmp/out/a.gif"; then
     got=$(gif_frames "$tmp/out/a.gif")
     [ "$got" = "GIF 7" ] && pass "gif --every 7: Pillow reads $got frames" || fail "gif --every 7: Pillow reads '$got', expected GIF 7"
+    # The map fills in: the last frame differs from the first in more than 2 %
+    # of the pixels of the map's panel (the upper 60 % of the frame).
+    changed=$("$py" -c '
+import sys
+from PIL import Image, ImageChops
+im = Image.open(sys.argv[1])
+first = im.convert("RGB"); im.seek(im.n_frames - 1); last = im.convert("RGB")
+w, h = first.size
+box = (0, 0, w, int(0.6 * h))
+diff = ImageChops.difference(first.crop(box), last.crop(box)).convert("L").point(lambda v: 255 if v > 24 else 0)
+print("%.1f" % (100.0 * diff.histogram()[255] / (box[2] * box[3])))' "$tmp/out/a.gif")
+    "$py" -c 'import sys; sys.exit(0 if float(sys.argv[1]) > 2 else 1)' "$changed" &&
+      pass "gif: the map panel changes from the first frame to the last ($changed % of its pixels)" ||
+      fail "gif: the map panel barely changes ($changed % of its pixels)"
   fi
   # --max-frames 10: the smallest K within it is 5 (1, 6, ..., 36, and 40: 9 frames).
   if run maxframes 0 "$py" "$anim" "$tmp/run" --max-frames 10 --out "$tmp/b.gif"; then
