@@ -342,10 +342,11 @@ def outline(width=2.5, colour="black"):
 
 def casing(core_width):
     """Path effects that draw a line of width `core_width` (pt) with a black
-    and then a white edge: whatever the colour of a cell under it, one of the
-    two has a contrast ratio of at least 4.58 against it (WCAG relative
-    luminance: sqrt(1.05 / 0.05)), so a path stays visible on dark and on
-    light cells alike (a white line vanishes on cividis' yellow)."""
+    edge (0.7 pt each side) and a white one outside it (0.8 pt): whatever the
+    colour of a cell under it, black or white has a WCAG contrast ratio of at
+    least sqrt(1.05 / 0.05) = 4.58 against it (relative luminances 0 and 1),
+    so a path stays visible on dark and light cells alike (a white line had
+    1.19:1 on cividis' yellow)."""
     return [patheffects.Stroke(linewidth=core_width + 3.0, foreground="white"),
             patheffects.Stroke(linewidth=core_width + 1.4, foreground="black"),
             patheffects.Normal()]
@@ -355,7 +356,7 @@ def halo(edge_width):
     """Path effects for a marker whose edge is `edge_width` pt wide: a black
     ring just outside it (0.9 pt), under the marker's own face and edge, so a
     marker with a white edge (or face) stands out on light cells too (an
-    orange end marker edged in white had 1.85:1 on a connected cell of Fig.
+    orange end marker edged in white had 1.91:1 on a connected cell of Fig.
     4; a yellow one 1.1:1)."""
     return outline(edge_width + 1.8, "black")
 
@@ -403,31 +404,40 @@ def frame_workspace(ax, extent):
     ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ec="0.35", lw=0.8, zorder=2.5))
 
 
-def nested_sizes(points, base_ms, ring_pt, near):
-    """Marker sizes (pt) and zorder offsets for markers at `points` (a list
-    of (x, y)), so that markers within `near` (data units) of each other
-    nest as rings instead of hiding one another: in a group of n, the first
-    (lowest id) is drawn largest and lowest, each next one `2 * ring_pt`
-    smaller and above it; the outer size is capped at base_ms + 16 pt by
-    thinning the rings. A lone marker keeps base_ms."""
+def nested_sizes(points, base_ms, ring_pt, near, max_nested=3):
+    """Sizes (pt), zorder offsets and displacements (data units) for markers
+    at `points` (a list of (x, y)), so that markers within `near` (data
+    units: a marker's width) of each other do not hide one another. A group
+    of up to `max_nested` nests as rings: the first (lowest id) largest and
+    lowest, each next one `2 * ring_pt` smaller and above it. A larger group
+    (a crowded team), whose rings would be too thin to see, is spread on a
+    circle around the group's first point, side by side, the lowest id at
+    the top and then clockwise; the caller draws a line from each moved
+    marker to its true point. A lone marker keeps base_ms, unmoved."""
     n = len(points)
     group = list(range(n))
     for i in range(n):
         for j in range(i):
-            if math.hypot(points[i][0] - points[j][0], points[i][1] - points[j][1]) < near:
-                group[i] = group[j]
+            if group[j] == j and math.hypot(points[i][0] - points[j][0], points[i][1] - points[j][1]) < near:
+                group[i] = j
                 break
-    sizes, orders = [base_ms] * n, [0.0] * n
-    for g in set(group):
+    sizes, orders, moves = [base_ms] * n, [0.0] * n, [(0.0, 0.0)] * n
+    for g in sorted(set(group)):
         members = [i for i in range(n) if group[i] == g]
         k = len(members)
         if k < 2:
             continue
-        ring = min(ring_pt, 8.0 / (k - 1))
+        if k <= max_nested:
+            for rank, i in enumerate(members):
+                sizes[i] = base_ms + 2 * ring_pt * (k - 1 - rank)
+                orders[i] = 0.01 * rank
+            continue
+        radius = max(near, 1.15 * near * k / (2 * math.pi))  # neighbours a marker and a bit apart
+        cx, cy = points[g]
         for rank, i in enumerate(members):
-            sizes[i] = base_ms + 2 * ring * (k - 1 - rank)
-            orders[i] = 0.01 * rank
-    return sizes, orders
+            a = math.pi / 2 - 2 * math.pi * rank / k
+            moves[i] = (cx + radius * math.cos(a) - points[i][0], cy + radius * math.sin(a) - points[i][1])
+    return sizes, orders, moves
 
 
 def run_label(summary):
@@ -566,17 +576,21 @@ def fig4_trajectories(field_path, summary, traj, paths, p_th, args, outdir, writ
     bb = ax.get_window_extent()
     near = 8.0 * fig.dpi / 72.0 * (ax.get_xlim()[1] - ax.get_xlim()[0]) / bb.width  # one marker width
     robots = sorted(paths.items())
-    end_ms, end_z = nested_sizes([(p[1][-1], p[2][-1]) for _, p in robots], 8.0, 4.0, near)
+    end_ms, end_z, end_moves = nested_sizes([(p[1][-1], p[2][-1]) for _, p in robots], 8.0, 4.0, near)
     for i, (r, (st, x, y, c, _)) in enumerate(robots):
         colour, ls = robot_style(i)
         frac = 100.0 * float(np.mean(c))
         ax.plot(x, y, color=colour, ls=ls, lw=1.6, zorder=3, path_effects=casing(1.6), gid="path_%d" % r)
         ax.plot(x[0], y[0], marker="o", ms=8, mfc="white", mec=colour, mew=2.0, ls="none", zorder=4,
                 gid="start_%d" % r, path_effects=halo(2.0))
-        ax.plot(x[-1], y[-1], marker="o", ms=end_ms[i], mfc=colour, mec="white", mew=1.0, ls="none",
+        ex, ey = x[-1] + end_moves[i][0], y[-1] + end_moves[i][1]
+        if end_moves[i] != (0.0, 0.0):  # spread out of a crowd: a line to where it ended
+            ax.plot([x[-1], ex], [y[-1], ey], color="black", lw=0.6, zorder=4.5, path_effects=casing(0.6),
+                    gid="leader_%d" % r)
+        ax.plot(ex, ey, marker="o", ms=end_ms[i], mfc=colour, mec="white", mew=1.0, ls="none",
                 zorder=5 + end_z[i], gid="end_%d" % r, path_effects=halo(1.0))
         if many:
-            ax.annotate(str(r), (x[-1], y[-1]), xytext=(4, 4), textcoords="offset points", fontsize=7,
+            ax.annotate(str(r), (ex, ey), xytext=(4, 4), textcoords="offset points", fontsize=7,
                         color="black", path_effects=outline(2.0, "white"), zorder=6)
         else:
             handles.append(Line2D([], [], color=colour, ls=ls, lw=1.6,
@@ -588,6 +602,9 @@ def fig4_trajectories(field_path, summary, traj, paths, p_th, args, outdir, writ
     if len(set(end_ms)) > 1:
         handles.append(Line2D([], [], marker="o", ms=11, mfc="#777777", mec="white", ls="none",
                               label="ends on one cell: nested"))
+    if any(m != (0.0, 0.0) for m in end_moves):
+        handles.append(Line2D([], [], color="black", lw=0.6, path_effects=casing(0.6),
+                              label="ends in a crowd: spread, line to the end"))
     frame_workspace(ax, (*ax.get_xlim(), *ax.get_ylim()))
     fit_markers(fig, ax)
     title = "Trajectories on the true connectivity map"

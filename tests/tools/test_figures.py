@@ -16,6 +16,9 @@ The defects it catches, and the checks:
              marker (the one drawn last hid the other), and in every Fig. 4
              the base station's star seen (MIN_VISIBLE_PX of its face), also
              with robots on it;
+  crowd      six robots ending on one cell (too many rings to nest: spread
+             around it, each with a line to its true end): each robot's
+             colour seen in its own end marker;
   contrast   every path (Fig. 4 and the final map's bound panel): at points
              every quarter cell along it, the most contrasting of the path's
              colours (its line and the strokes of its edge, composited by
@@ -39,6 +42,7 @@ Exit 0 if all pass, 1 if any fails (each failure printed with its numbers).
 """
 
 import argparse
+import math
 import os
 import subprocess
 import sys
@@ -343,6 +347,33 @@ def case_same_cell(pr, tmp):
         visible_end(fig, fig.axes[0], pr.robot_style(r)[0], p[-1], "same_cell: robot %d" % r)
 
 
+def case_crowd(pr, tmp):
+    # Six robots ending on one cell, from six directions: too many to nest,
+    # so spread around it; each robot's colour seen in its own end marker
+    # (found by its gid, end_<robot>, wherever it was moved to).
+    c = (10.25, 10.25)
+    paths = [[(c[0] + 8 * math.cos(a), c[1] + 8 * math.sin(a)), c] for a in [k * math.pi / 3 for k in range(6)]]
+    d = os.path.join(tmp, "crowd")
+    write_run(d, paths, bs=(2.0, 2.0))
+    fig = draw(pr, d)["fig4_trajectories"]
+    ax = fig.axes[0]
+    by_gid = {ln.get_gid(): ln for ln in ax.get_lines()}
+    for r in range(len(paths)):
+        ln = by_gid.get("end_%d" % r)
+        if ln is None:  # drawn without ids: the marker at the robot's end
+            visible_end(fig, ax, pr.robot_style(r)[0], c, "crowd: robot %d" % r)
+            continue
+        _, _, rad = marker_disk(fig, ax, ln)
+        n = colour_pixels(fig, ax, pr.robot_style(r)[0], (ln.get_xdata()[0], ln.get_ydata()[0]), rad)
+        check(n >= MIN_VISIBLE_PX, "crowd: robot %d: %d pixels of its colour seen in its end marker at (%.2f, %.2f) "
+                                   "(at least %d wanted)" % (r, n, ln.get_xdata()[0], ln.get_ydata()[0], MIN_VISIBLE_PX))
+        moved = (ln.get_xdata()[0], ln.get_ydata()[0]) != c
+        if moved:
+            lead = by_gid.get("leader_%d" % r)
+            check(lead is not None and (lead.get_xdata()[0], lead.get_ydata()[0]) == c,
+                  "crowd: robot %d: moved out of the crowd, with a line to its true end" % r)
+
+
 def case_contrast(pr, tmp):
     # Paths across the yellow (bound 0.5) and the dark (bound 0) cells; robot
     # 1 (orange) ends on a connected (light) cell of Fig. 4, next to the base.
@@ -419,7 +450,7 @@ def main():
     plt.rcParams.update(pr.STYLE)
     root = os.path.abspath(os.path.join(HERE, "..", ".."))
     with tempfile.TemporaryDirectory(prefix="test_figures.") as tmp:
-        for case in (case_corner, case_same_cell, case_contrast, case_optimum):
+        for case in (case_corner, case_same_cell, case_crowd, case_contrast, case_optimum):
             case(pr, tmp)
             plt.close("all")
         if a.sim and os.access(a.sim, os.X_OK):
