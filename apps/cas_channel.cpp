@@ -1,14 +1,19 @@
 // cas_channel: the channel tools.
 //   cas_channel field   --scenario FILE [--seed N] --out F.csv
-//   cas_channel fit     --scenario FILE --samples S.csv
+//   cas_channel fit     --scenario FILE --samples S.csv [--predictive plugin|posterior]
 //   cas_channel predict --scenario FILE --samples S.csv --query Q.csv [--true-params]
+//                       [--noise-db N] [--snr-threshold-db T | --threshold-db P] [--predictive ...]
 // Samples: CSV with header x_m,y_m,power_db; queries: x_m,y_m. The base station
-// position and (for the field) everything else come from the scenario.
+// position and (for the field) everything else come from the scenario; the
+// flags override its channel.noise_db, channel.snr_threshold_db and
+// assessment.predictive. `predict` writes to standard error what it used:
+// the parameters (estimated or given) and the threshold behind p_connected.
 // Exit status: 0 done, 2 bad scenario, arguments or input files, 1 failure.
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -59,6 +64,18 @@ int cmd_fit(const cas::Scenario& s, const std::string& samples_path) {
   j["omega_db"] = finite(p.omega_db, "fitted omega_db");
   j["samples"] = f.samples;
   j["estimator"] = f.estimator;
+  j["sites"] = f.sites;
+  if (f.repeat_noise_db >= 0) j["repeat_noise_db"] = f.repeat_noise_db;
+  if (f.estimator == "ml") {
+    // The posterior's spread (channel_fit.hpp): SDs of the trend, 95 %
+    // intervals of the covariance parameters.
+    j["predictive"] = s.assessment.predictive;
+    j["K_db_sd"] = f.K_sd;
+    if (std::isfinite(f.n_pl_sd)) j["n_pl_sd"] = f.n_pl_sd;
+    j["xi_db_ci95"] = {f.xi_ci.lo, f.xi_ci.hi};
+    j["beta_m_ci95"] = {f.beta_ci.lo, f.beta_ci.hi};
+    j["omega_db_ci95"] = {f.omega_ci.lo, f.omega_ci.hi};
+  }
   std::cout << j.dump(2) << "\n";
   return 0;
 }
@@ -68,14 +85,28 @@ int cmd_predict(const cas::Scenario& s, const std::string& samples_path, const s
   const cas::CsvTable q = cas::read_channel_queries(query_path, s);
   std::vector<cas::Point2> queries;
   for (const auto& r : q.rows) queries.push_back({r[0], r[1]});
-  const auto pred = cas::predict_channel(s, smp.pos, smp.value, queries, true_params);
+  const cas::ChannelPredictionReport rep = cas::predict_channel_report(s, smp.pos, smp.value, queries, true_params);
+  const auto& pred = rep.points;
+  const cas::ChannelParams& p = rep.params;
   std::ostringstream os;
   os << "x_m,y_m,mean_db,std_db,p_connected\n";
   for (std::size_t i = 0; i < pred.size(); ++i)
     os << fmt::format("{},{},{},{},{}\n", queries[i][0], queries[i][1], finite(pred[i].mean_db, "predicted mean"),
                       finite(pred[i].std_db, "predicted standard deviation"),
                       finite(pred[i].p_connected, "connection probability"));
-  std::cout << os.str();
+  std::cout << os.str() << std::flush;
+  // What it used, after the table (standard error: the table stays the CSV).
+  std::cerr << fmt::format(
+      "cas_channel: predict used K_db {:.6g}, n_pl {:.6g} (GLS{}), xi_db {:.6g}, beta_m {:.6g}, omega_db {:.6g} ({}) "
+      "from {} samples at {} sites; p_connected = Q((P_TH - mean_db) / std_db), P_TH {:.6g} dB = noise_db {:.6g} + "
+      "snr_threshold_db {:.6g}\n",
+      p.K_db, p.n_pl, rep.predictive == "posterior" ? ", prior n_pl ~ N(3, 1.5^2)" : "", p.xi_db, p.beta_m, p.omega_db,
+      true_params ? "given: --true-params"
+                  : s.assessment.estimator + " estimate" +
+                        (rep.predictive == "posterior" && s.assessment.estimator == "ml"
+                             ? ", MAP; integrated over its posterior"
+                             : ""),
+      rep.samples, rep.sites, rep.power_threshold_db, s.channel.noise_db, s.channel.snr_threshold_db);
   return 0;
 }
 
@@ -84,7 +115,7 @@ int cmd_predict(const cas::Scenario& s, const std::string& samples_path, const s
 int main(int argc, char** argv) {
   CLI::App app{"cas_channel: channel field, parameter fit and prediction"};
   app.require_subcommand(1);
-  std::string scenario_path, out, samples, query, seed;
+  std::string scenario_path, out, samples, query, seed, noise_db, snr_db, threshold_db, predictive;
   bool true_params = false, allow_large = false;
   auto* field = app.add_subcommand("field", "write the true channel field of a scenario");
   field->add_option("--scenario", scenario_path, "scenario YAML")->required();
@@ -100,6 +131,12 @@ int main(int argc, char** argv) {
   for (auto* sub : {field, fit, predict})
     sub->add_flag("--allow-large", allow_large, "raise the scenario's resource ceiling 64-fold (README: limits)");
   predict->add_flag("--true-params", true_params, "use the scenario's xi, beta, omega instead of estimating them");
+  predict->add_option("--noise-db", noise_db, "receiver noise power sigma_th^2 in dB (channel.noise_db)");
+  auto* snr = predict->add_option("--snr-threshold-db", snr_db, "SNR threshold in dB (channel.snr_threshold_db)");
+  predict->add_option("--threshold-db", threshold_db, "power threshold P_TH in dB (sets snr_threshold_db = P_TH - noise)")
+      ->excludes(snr);
+  for (auto* sub : {fit, predict})
+    sub->add_option("--predictive", predictive, "plugin or posterior (assessment.predictive)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -112,6 +149,22 @@ int main(int argc, char** argv) {
       if (!cas::parse_unsigned(seed))
         throw cas::ConfigError("--seed " + seed + ": expected an integer in 0.." + std::to_string(UINT64_MAX));
       overrides.push_back("seed=" + seed);
+    }
+    // Numbers are checked by the loader as any scenario value (key and value
+    // in its message).
+    if (!noise_db.empty()) overrides.push_back("channel.noise_db=" + noise_db);
+    if (!snr_db.empty()) overrides.push_back("channel.snr_threshold_db=" + snr_db);
+    if (!predictive.empty()) overrides.push_back("assessment.predictive=" + predictive);
+    if (!threshold_db.empty()) {
+      // P_TH = noise_db + snr_threshold_db: the noise of --noise-db, else the
+      // scenario's.
+      const cas::Scenario base = cas::load_scenario(scenario_path, overrides, allow_large ? cas::ResourceLimits::large()
+                                                                                          : cas::ResourceLimits{});
+      char* end = nullptr;
+      const double p_th = std::strtod(threshold_db.c_str(), &end);
+      if (threshold_db.empty() || *end != '\0' || !std::isfinite(p_th))
+        throw cas::ConfigError("--threshold-db " + threshold_db + ": expected a number of dB");
+      overrides.push_back(fmt::format("channel.snr_threshold_db={:.17g}", p_th - base.channel.noise_db));
     }
     const cas::Scenario s = cas::load_scenario(
         scenario_path, overrides, allow_large ? cas::ResourceLimits::large() : cas::ResourceLimits{});

@@ -4,6 +4,8 @@
 
 #include <cmath>
 
+#include "cas/channel_fit.hpp"
+#include "cas/predictor.hpp"
 #include "cas/validate.hpp"
 
 namespace cas {
@@ -43,8 +45,12 @@ ChannelSamples samples_of(const CsvTable& t, const std::string& name, const Scen
     out.pos.push_back({r[0], r[1]});
     out.value.push_back(r[2]);
   }
-  if (out.pos.size() < 3)
-    throw InputError(name + ": at least 3 samples are needed, got " + std::to_string(out.pos.size()));
+  // The one minimum of fit and predict (and of the robots' ml fit): samples
+  // in one cell are one site (channel_fit.hpp).
+  const std::size_t sites = group_by_cell(s, out.pos, out.value).pos.size();
+  if (sites < kMinMlSamples)
+    throw InputError(fmt::format("{}: at least {} samples at distinct cells are needed, got {} (of {} samples)", name,
+                                 kMinMlSamples, sites, out.pos.size()));
   return out;
 }
 

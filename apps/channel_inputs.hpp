@@ -24,7 +24,7 @@ struct ChannelSamples {
   std::vector<double> value;
 };
 
-// At least 3 samples, each inside the closed workspace, with a power within
+// At least kMinMlSamples (5) distinct cells among the samples, each inside the closed workspace, with a power within
 // +-kMaxMessagePowerDb (the bound of every power on the wire).
 ChannelSamples read_channel_samples(std::istream& in, const std::string& name, const Scenario& s);
 ChannelSamples read_channel_samples(const std::string& path, const Scenario& s);

@@ -1,7 +1,9 @@
 # One test program per unit; each registered with ctest via gtest discovery.
 include(GoogleTest)
 
+# cas_test(NAME [LABEL L]): LABEL marks a long test program (run it with ctest -L L).
 function(cas_test name)
+  cmake_parse_arguments(arg "" "LABEL" "" ${ARGN})
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE cas_simulation GTest::gtest_main fmt::fmt nlohmann_json::nlohmann_json)
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
@@ -10,7 +12,11 @@ function(cas_test name)
     CAS_SIM_EXE="$<TARGET_FILE:cas_sim>"
     CAS_CHANNEL_EXE="$<TARGET_FILE:cas_channel>")
   add_dependencies(${name} cas_sim cas_channel)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  if(arg_LABEL)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 LABELS ${arg_LABEL})
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+  endif()
 endfunction()
 
 # Equations and models
@@ -21,6 +27,7 @@ cas_test(test_error_probability)
 cas_test(test_channel_field)
 cas_test(test_predictor)
 cas_test(test_estimator)
+cas_test(test_estimator_tracks LABEL calibration)
 cas_test(test_point_buckets)
 # Configuration, planning, roles, whole runs, command lines
 cas_test(test_config)

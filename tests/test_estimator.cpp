@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "cas/channel.hpp"
+#include "cas/channel_fit.hpp"
 #include "cas/estimator.hpp"
 #include "cas/grid.hpp"
 #include "cas/predictor.hpp"
@@ -341,6 +342,95 @@ TEST(EstimatorCalibration, VariogramRowsForTheTable) {
     const Pooled p = pooled(fr, "variogram");
     EXPECT_GT(p.mse_est, 0.0);
   }
+}
+
+// ---------------------------------------------------------------------------
+// Repeated positions and small samples (issue 25): fit_channel's sites.
+
+TEST(ChannelFitSites, RawReadingsFitAsTheirCellMeansWithCounts) {
+  // 100 survey cells of seed 3, cell k read 1 + k % 12 times (a robot at 10
+  // Hz parks for a while), each reading the cell's power plus measurement
+  // noise N(0, tau^2), tau = 1 dB. The fit of the 634 raw readings equals the
+  // fit of the 100 means with their counts (the means summed here in the
+  // readings' order: equal to 1e-9 relative, the sums' rounding), and tau is
+  // recovered from the pooled within-cell scatter (534 degrees of freedom:
+  // SE of tau^ about 3 %, tolerance 10 %).
+  const Field f(3);
+  std::vector<Point2> pos;
+  std::vector<double> y;
+  ChannelSites sites;
+  Rng rng(3, Purpose::sensing, 5);
+  const std::vector<Cell> cells = survey_cells(f.grid, 100.0 / 3600, 3);
+  for (std::size_t k = 0; k < cells.size(); ++k) {
+    const std::size_t n = 1 + k % 12;
+    double sum = 0;
+    for (std::size_t r = 0; r < n; ++r) {
+      const double v = f.truth.power_db(cells[k]) + rng.normal();
+      pos.push_back(f.grid.centre(cells[k])), y.push_back(v), sum += v;
+    }
+    sites.pos.push_back(f.grid.centre(cells[k])), sites.mean_db.push_back(n == 1 ? sum : sum / n);
+    sites.count.push_back(n);
+  }
+  for (const char* predictive : {"plugin", "posterior"}) {
+    Scenario s = f.s;
+    s.assessment.predictive = predictive;
+    const ChannelFit raw = fit_channel(s, pos, y), means = fit_channel(s, sites);
+    EXPECT_EQ(raw.samples, 634u);
+    EXPECT_EQ(raw.sites, 100u);
+    EXPECT_EQ(raw.fit_samples, 100u);
+    EXPECT_EQ(means.samples, 634u);
+    const double a[] = {raw.params.K_db, raw.params.n_pl, raw.params.xi_db, raw.params.beta_m, raw.params.omega_db,
+                        raw.K_sd, raw.n_pl_sd, raw.beta_ci.lo, raw.beta_ci.hi};
+    const double b[] = {means.params.K_db, means.params.n_pl, means.params.xi_db, means.params.beta_m,
+                        means.params.omega_db, means.K_sd, means.n_pl_sd, means.beta_ci.lo, means.beta_ci.hi};
+    for (int i = 0; i < 9; ++i) EXPECT_NEAR(a[i], b[i], 1e-9 * std::abs(b[i])) << predictive << " " << i;
+    EXPECT_NEAR(raw.repeat_noise_db, 1.0, 0.1);
+    EXPECT_LT(means.repeat_noise_db, 0.0);  // means alone carry no within-cell scatter
+    // Read as separate samples, the repeats would put a range below the cell
+    // (issue 25: 0.27 m); as sites the range is the field's (true 4 m).
+    EXPECT_GT(raw.params.beta_m, 1.0);
+    EXPECT_LT(raw.beta_ci.lo, raw.params.beta_m);
+    EXPECT_GT(raw.beta_ci.hi, raw.params.beta_m);
+  }
+}
+
+TEST(ChannelFitSites, FewerThanFiveCellsAreRefusedAndFiveGiveFiniteIntervals) {
+  // kMinMlSamples = 5: at 4, N - 2 = 2 degrees of freedom make the
+  // Student-t variance infinite (issue 25: predict with 4 samples failed).
+  const Field f(2);
+  std::vector<Point2> pos;
+  std::vector<double> y;
+  for (Cell c : {Cell{61}, Cell{1203}, Cell{2222}, Cell{3050}, Cell{905}}) {
+    pos.push_back(f.grid.centre(c)), y.push_back(f.truth.power_db(c));
+    for (const char* predictive : {"plugin", "posterior"}) {
+      Scenario s = f.s;
+      s.assessment.predictive = predictive;
+      if (pos.size() < 5) {
+        EXPECT_THROW(fit_channel(s, pos, y), std::invalid_argument);
+        EXPECT_THROW(predict_channel(s, pos, y, {{7.25, 7.25}}, false), std::invalid_argument);
+        continue;
+      }
+      const ChannelFit fit = fit_channel(s, pos, y);
+      EXPECT_TRUE(std::isfinite(fit.K_sd) && fit.K_sd > 0) << predictive;
+      EXPECT_TRUE(std::isfinite(fit.xi_ci.hi) && fit.xi_ci.lo > 0) << predictive;
+      const auto p = predict_channel(s, pos, y, {{7.25, 7.25}, {20.25, 3.75}}, false);
+      for (const auto& q : p) {
+        EXPECT_TRUE(std::isfinite(q.std_db) && q.std_db > 0) << predictive;
+        EXPECT_TRUE(std::isfinite(q.mean_db)) << predictive;
+      }
+    }
+  }
+  // The robots' predictor: the vague covariance below 5 samples (finite), the
+  // ml fit from 5 (variance factor (N - 2) / (N - 4) = 3).
+  AssessmentConfig cfg;
+  ChannelPredictor pred(f.grid, f.pl, cfg, std::nullopt);
+  for (std::size_t i = 0; i < 5; ++i) {
+    pred.add_sample_at(pos[i], y[i]);
+    const Prediction q = pred.predict({7.25, 7.25});
+    EXPECT_TRUE(std::isfinite(q.std_db)) << i + 1 << " samples";
+    EXPECT_EQ(pred.last_estimate().has_value(), i + 1 >= 5) << i + 1 << " samples";
+  }
+  EXPECT_DOUBLE_EQ(pred.variance_factor(), 3.0);
 }
 
 // ---------------------------------------------------------------------------

@@ -522,6 +522,8 @@ void validate(const Scenario& s, const Origins& o, const ResourceLimits& limits)
   if (a.max_trend_samples > 65536) o.fail("assessment.max_trend_samples", "at most 65536");
   if (const auto est = known_estimators(); std::find(est.begin(), est.end(), a.estimator) == est.end())
     o.fail("assessment.estimator", "unknown estimator '" + a.estimator + "' (known: ml, variogram)");
+  if (a.predictive != "plugin" && a.predictive != "posterior")
+    o.fail("assessment.predictive", "unknown predictive '" + a.predictive + "' (known: plugin, posterior)");
   const auto known = known_strategies();
   if (std::find(known.begin(), known.end(), s.planner.strategy) == known.end()) {
     std::string list;

@@ -66,14 +66,16 @@ void VecchiaReml::add(const Point2& p, double y, double g) {
   ymin_ = std::min(ymin_, p[1]), ymax_ = std::max(ymax_, p[1]);
 }
 
-double VecchiaReml::log_beta_min() const { return std::log(0.25 * cell_m_); }
-double VecchiaReml::log_beta_max() const {
-  const double D = std::max(std::hypot(xmax_ - xmin_, ymax_ - ymin_), 4 * cell_m_);
-  return std::log(4 * D);
+double VecchiaReml::extent() const {
+  if (prior_extent_m_ > 0) return std::max(prior_extent_m_, 4 * cell_m_);
+  return std::max(std::hypot(xmax_ - xmin_, ymax_ - ymin_), 4 * cell_m_);
 }
 
+double VecchiaReml::log_beta_min() const { return std::log(0.25 * cell_m_); }
+double VecchiaReml::log_beta_max() const { return std::log(4 * extent()); }
+
 double VecchiaReml::log_prior(double log_beta, double logit_nu) const {
-  const double D = std::max(std::hypot(xmax_ - xmin_, ymax_ - ymin_), 4 * cell_m_);
+  const double D = extent();
   const double mu = 0.5 * (std::log(cell_m_) + std::log(D)), sd = std::log(D / cell_m_) / 4;
   const double zb = (log_beta - mu) / sd;
   // Beta(2, 2) on nu, as a density of logit nu: nu^2 (1 - nu)^2 (the Jacobian
@@ -337,6 +339,7 @@ VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const 
   }
   sum_log_d += std::log(prod_d);
   Eval e{};
+  e.a00 = a00, e.a01 = a01, e.a11 = a11;
   const double det = a00 * a11 - a01 * a01;
   double rss, logdet_a;
   if (det > 1e-12 * std::max(1e-300, a00 * a11)) {

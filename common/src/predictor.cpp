@@ -165,6 +165,14 @@ ChannelPredictor::ChannelPredictor(const Grid& grid, PathLoss path_loss, const A
       buckets_(kBucketCells * grid.cell_m(), (grid.nx() + kBucketCells - 1) / kBucketCells,
                (grid.ny() + kBucketCells - 1) / kBucketCells) {
   if (true_params) p_ = *true_params;
+  trend_prior_ = cfg.predictive == "posterior";
+  if (trend_prior_ && estimate_ && cfg.estimator == "ml") {
+    // Nodes 1..4 of the quadrature (predictor.hpp): fixed-parameter
+    // predictors, their parameters set at each fit.
+    reml_.set_prior_extent(std::hypot(grid.nx() * grid.cell_m(), grid.ny() * grid.cell_m()));
+    nodes_.reserve(4);
+    for (int k = 0; k < 4; ++k) nodes_.emplace_back(grid, path_loss, cfg, p_);
+  }
 }
 
 bool ChannelPredictor::add_sample(Cell cell, double power_db) {
@@ -186,6 +194,7 @@ void ChannelPredictor::add_sample_at(const Point2& position, double power_db) {
   y_.push_back(power_db);
   g_.push_back(path_loss_.log_term(position));
   if (estimate_ && cfg_.estimator == "ml") reml_.add(position, power_db, g_.back());
+  for (ChannelPredictor& n : nodes_) n.add_sample_at(position, power_db);
   buckets_.add(id, position);
   alpha_valid_ = false;
   ++generation_;
@@ -305,7 +314,8 @@ void ChannelPredictor::refresh() {
   // lacks) soon shape the estimate, rarely enough that rebuilding the factor
   // stays cheap (geometric schedule, amortised O(N^2) per sample).
   if (estimate_ && (!fitted_ || (4 * N >= 5 * fitted_at_ && N > fitted_at_))) {
-    if (cfg_.estimator == "ml" && N >= 4) {
+    node_weight_.clear();
+    if (cfg_.estimator == "ml" && N >= kMinMlSamples) {
       last_fit_ = reml_.fit(last_fit_);
       p_.xi_db = last_fit_->xi_db, p_.beta_m = last_fit_->beta_m, p_.omega_db = last_fit_->omega_db;
       // s2 integrated out under its flat prior on log s2: the predictive is
@@ -313,6 +323,7 @@ void ChannelPredictor::refresh() {
       // RSS / (N - 2)), whose variance is delta^2 (N - 2) / (N - 4).
       const double dof = static_cast<double>(N) - 2.0;
       var_scale_ = dof / (dof - 2.0);
+      if (!nodes_.empty()) update_nodes();
     } else if (cfg_.estimator != "ml" && N >= 3) {
       const ChannelParams q = estimate_channel_params(pos_, y_, path_loss_, grid_.cell_m());
       p_.xi_db = q.xi_db, p_.beta_m = q.beta_m, p_.omega_db = q.omega_db;
@@ -329,11 +340,18 @@ void ChannelPredictor::refresh() {
   const bool grew = factored_ < target;
   if (grew) extend_factor(target - factored_);
   if (grew || !alpha_valid_) {
-    const double det = a00_ * a11_ - a01_ * a01_;
-    if (det > 1e-12 * std::max(1.0, a00_ * a11_)) {
-      d00_ = a11_ / det, d01_ = -a01_ / det, d11_ = a00_ / det;
-      theta0_ = d00_ * b0_ + d01_ * b1_;
-      theta1_ = d01_ * b0_ + d11_ * b1_;
+    // The prior on n_PL (predictive = posterior) is one more term of the
+    // normal equations: precision 1 / sd^2, and mean / sd^2 on the right.
+    double a11 = a11_, b1 = b1_;
+    if (trend_prior_) {
+      const double prec = 1.0 / (kPriorNplSd * kPriorNplSd);
+      a11 += prec, b1 += prec * kPriorNplMean;
+    }
+    const double det = a00_ * a11 - a01_ * a01_;
+    if (det > 1e-12 * std::max(1.0, a00_ * a11)) {
+      d00_ = a11 / det, d01_ = -a01_ / det, d11_ = a00_ / det;
+      theta0_ = d00_ * b0_ + d01_ * b1;
+      theta1_ = d01_ * b0_ + d11_ * b1;
     } else {
       // Samples at a single distance: n_PL is not identifiable; fit K alone.
       d00_ = 1.0 / std::max(a00_, 1e-300), d01_ = 0, d11_ = 0;
@@ -343,6 +361,62 @@ void ChannelPredictor::refresh() {
   }
   p_.K_db = theta0_;
   p_.n_pl = theta1_;
+}
+
+void ChannelPredictor::set_covariance(const ChannelParams& p, double var_scale) {
+  p_.xi_db = p.xi_db, p_.beta_m = p.beta_m, p_.omega_db = p.omega_db;
+  var_scale_ = var_scale;
+  rebuild_factor();
+  alpha_valid_ = false;
+  ++generation_;
+}
+
+void ChannelPredictor::update_nodes() {
+  // The Laplace approximation N(x^, H^-1) of the posterior of x = (log beta,
+  // logit nu), integrated by the 5-node rule of predictor.hpp.
+  const CovarianceEstimate& e = *last_fit_;
+  const Eigen::Vector2d mode(std::log(e.beta_m), std::log(e.omega_db * e.omega_db) - std::log(e.xi_db * e.xi_db));
+  Eigen::Matrix2d H;
+  H << e.h00, e.h01, e.h01, e.h11;
+  if (!(e.h00 > 0 && e.h11 > 0 && e.h00 * e.h11 - e.h01 * e.h01 > 1e-12 * e.h00 * e.h11)) {
+    // Not convex at the estimate (beta on a bound, a flat ridge): unit
+    // curvature (one standard deviation = a factor e), correlation ignored.
+    H << std::max(std::abs(e.h00), 1.0), 0.0, 0.0, std::max(std::abs(e.h11), 1.0);
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(H);  // H^-1 has the same axes
+  const double f_mode = -e.log_posterior;
+  constexpr double kMaxSd = 1.5;  // a node at most sqrt(3) 1.5 = 2.6 (a factor 13) from the mode
+  node_weight_.assign(1, 1.0 / 3.0);
+  const double lo = reml_.log_beta_min(), hi = reml_.log_beta_max();
+  int k = 0;
+  for (int axis = 0; axis < 2; ++axis) {
+    const double sd = std::min(1.0 / std::sqrt(std::max(eig.eigenvalues()(axis), 1e-300)), kMaxSd);
+    for (const double sign : {-1.0, 1.0}) {
+      Eigen::Vector2d x = mode + sign * std::sqrt(3.0) * sd * eig.eigenvectors().col(axis);
+      x(0) = std::clamp(x(0), lo, hi);
+      x(1) = std::clamp(x(1), -9.21, 9.21);
+      const VecchiaReml::Eval ev = reml_.evaluate(x(0), x(1));
+      const Eigen::Vector2d d = x - mode;
+      // log(posterior / Gaussian) at the node, relative to the mode.
+      const double log_ratio = std::clamp(-(ev.objective - f_mode) + 0.5 * d.dot(H * d), -3.0, 3.0);
+      node_weight_.push_back(std::exp(log_ratio) / 6.0);
+      const double nu = 1.0 / (1.0 + std::exp(-x(1)));
+      ChannelParams p;
+      p.xi_db = std::sqrt(ev.s2 * (1 - nu)), p.beta_m = std::exp(x(0)), p.omega_db = std::sqrt(ev.s2 * nu);
+      nodes_[static_cast<std::size_t>(k++)].set_covariance(p, var_scale_);
+    }
+  }
+  double total = 0;
+  for (const double w : node_weight_) total += w;
+  for (double& w : node_weight_) w /= total;
+}
+
+std::vector<ChannelPredictor::Node> ChannelPredictor::posterior_nodes() {
+  refresh();
+  std::vector<Node> out;
+  for (std::size_t j = 0; j < node_weight_.size(); ++j)
+    out.push_back({j == 0 ? p_ : nodes_[j - 1].params(), node_weight_[j]});
+  return out;
 }
 
 ChannelParams ChannelPredictor::params() {
@@ -569,6 +643,24 @@ void ChannelPredictor::predict(const Point2& anchor, const std::vector<Point2>& 
     predict_global(queries, out);
   else
     predict_local(anchor, queries, out);
+  if (node_weight_.empty()) return;
+  // The quadrature's mixture (predictor.hpp), about node 0's mean m0 (no
+  // cancellation): mean m0 + sum w_j d_j, variance sum w_j (s_j^2 + d_j^2) -
+  // (sum w_j d_j)^2, d_j = m_j - m0.
+  std::vector<double> shift(out.size(), 0.0), second(out.size());
+  for (std::size_t c = 0; c < out.size(); ++c) second[c] = node_weight_[0] * out[c].std_db * out[c].std_db;
+  for (std::size_t j = 1; j < node_weight_.size(); ++j) {
+    nodes_[j - 1].predict(anchor, queries, node_out_);
+    const double w = node_weight_[j];
+    for (std::size_t c = 0; c < out.size(); ++c) {
+      const double d = node_out_[c].mean_db - out[c].mean_db, s = node_out_[c].std_db;
+      shift[c] += w * d, second[c] += w * (s * s + d * d);
+    }
+  }
+  for (std::size_t c = 0; c < out.size(); ++c) {
+    out[c].mean_db += shift[c];
+    out[c].std_db = std::sqrt(std::max(second[c] - shift[c] * shift[c], 1e-12));
+  }
 }
 
 Prediction ChannelPredictor::predict(const Point2& q) {

@@ -97,6 +97,11 @@ struct AssessmentConfig {
   int neighbourhood = 24;           // kriging uses the nearest samples beyond this many
   int max_trend_samples = 512;      // samples in the incremental GLS trend fit
   std::string estimator = "ml";     // xi, beta, omega: "ml" (Vecchia REML + weak priors) or "variogram"
+  // The ml predictive distribution: "plugin" (the MAP's xi, beta, omega
+  // plugged in, s2 integrated: Student-t) or "posterior" (also integrated over
+  // the posterior of beta and the nugget fraction by a 5-node quadrature, with
+  // a weak prior on n_PL; predictor.hpp).
+  std::string predictive = "plugin";
   template <class A> void visit(A& a) {
     a("prior_fraction", prior_fraction);
     a("share_measurements", share_measurements);
@@ -104,6 +109,7 @@ struct AssessmentConfig {
     a("neighbourhood", neighbourhood);
     a("max_trend_samples", max_trend_samples);
     a("estimator", estimator);
+    a("predictive", predictive);
   }
 };
 

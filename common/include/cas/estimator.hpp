@@ -60,6 +60,13 @@ class VecchiaReml {
   // prior's lower scale); samples lie in [0, width_m] x [0, height_m].
   VecchiaReml(int neighbours, double cell_m, double width_m, double height_m);
 
+  // The prior's extent D (and the search's upper end, 4 D): by default the
+  // samples' extent; a fixed D (> 0, e.g. the workspace's diagonal) makes the
+  // prior on beta independent of where the samples happen to lie (a short
+  // track would otherwise pull beta^, and with it xi^, down to its own
+  // length). assessment.predictive = posterior sets the workspace's.
+  void set_prior_extent(double extent_m) { prior_extent_m_ = extent_m; }
+
   // Adds a sample with its path-loss regressor g = -10 log10 d; its
   // conditioning set (the m nearest earlier samples) is found once, here.
   void add(const Point2& p, double y, double g);
@@ -71,8 +78,11 @@ class VecchiaReml {
 
   // The objective at log beta, logit nu: -(REML + log prior); also the profile
   // s2 and theta. Public for the tests (against a dense evaluation).
+  // a00, a01, a11: the whitened normal equations A = sum w(Gamma) w(Gamma)^T
+  // (correlation units: Cov(theta^) = s2 A^-1).
   struct Eval {
     double objective, s2, K, n, reml;
+    double a00 = 0, a01 = 0, a11 = 0;
   };
   Eval evaluate(double log_beta, double logit_nu) const;
   // The blocks' correlations of the last evaluation, (1 - nu) e^(-d / beta)
@@ -94,8 +104,11 @@ class VecchiaReml {
   // The same for samples i .. i + 7 (blocks of one size), in two sets of four
   // AVX2 lanes whose dependency chains interleave (where the processor has it).
   void block_octet(std::size_t i, int n, double (&w)[8][4]) const;
+  // The extent D of the prior and of the search range.
+  double extent() const;
   int m_;
   double cell_m_;
+  double prior_extent_m_ = 0;  // 0: the samples' extent
   std::vector<Point2> pos_;
   std::vector<double> y_, g_;
   // Per sample i with k earlier neighbours: the block [N(i), i] as ids, and

@@ -12,9 +12,35 @@
 // (variogram), or are the true values; refitted when the sample count has
 // grown by a quarter (ml: warm-started from the last estimate). Once the set is larger than
 // the neighbourhood, kriging uses the nearest `neighbourhood` samples only.
+//
+// assessment.predictive = posterior (ml only) carries the parameters'
+// uncertainty into the prediction instead of plugging the MAP in:
+//  - (log beta, logit nu) ~ the Laplace approximation N(x^, H^-1) of the
+//    estimator's posterior (H its Hessian at the MAP), integrated by the
+//    5-node degree-3 rule: the MAP (weight 1/3) and +-sqrt(3) standard
+//    deviations along each principal axis (1/6 each), i.e. 3-point
+//    Gauss-Hermite per axis. Each node's weight is corrected by the ratio of
+//    the exact posterior to the Gaussian there (log ratio clamped to +-3),
+//    so a skewed posterior (a track: beta barely identified) moves mass to
+//    where the likelihood puts it. s2 is integrated at every node as before
+//    (Student-t with N - 2 degrees of freedom), at that node's REML s2.
+//    The predictive is the nodes' mixture: mean sum w_j m_j, variance
+//    sum w_j (v_j + m_j^2) - mean^2.
+//  - n_PL ~ N(3, 1.5^2), added to the GLS normal equations (U is in
+//    absolute units, so the prior's precision 1/1.5^2 adds to (Gamma^T U^-1
+//    Gamma)_11): path-loss exponents tabulated for real environments run
+//    from 1.6 (in-building line of sight) to 6.5 (obstructed urban), 2 in
+//    free space (Rappaport, Wireless Communications, 2nd ed., Table 4.2;
+//    Goldsmith, Wireless Communications, Table 2.2), all within 2.3 prior
+//    SDs of 3. K_dB keeps a flat prior: it holds the transmit power and the
+//    antenna gains, which differ by tens of dB between setups.
+// The ml fit needs kMinMlSamples samples (at 4, N - 2 = 2 degrees of freedom
+// make the Student-t variance infinite); below that the covariance is the
+// vague default.
 #pragma once
 
 #include <cstdint>
+#include <array>
 #include <optional>
 #include <vector>
 
@@ -27,6 +53,11 @@
 #include "cas/point_buckets.hpp"
 
 namespace cas {
+
+// The fewest samples the ml estimator fits (and cas_channel accepts).
+constexpr std::size_t kMinMlSamples = 5;
+// The weak prior on the path-loss exponent (assessment.predictive = posterior).
+constexpr double kPriorNplMean = 3.0, kPriorNplSd = 1.5;
 
 struct ChannelParams {
   double K_db = 0.0, n_pl = 0.0, xi_db = 0.0, beta_m = 1.0, omega_db = 1.0;
@@ -72,9 +103,23 @@ class ChannelPredictor {
   const std::optional<CovarianceEstimate>& last_estimate() const { return last_fit_; }
   // Delta_theta, the error covariance of theta^ (row-major 2x2).
   std::array<double, 4> trend_covariance();
+  // The Student-t variance factor (N - 2) / (N - 4) of the last ml fit (1
+  // otherwise).
+  double variance_factor() const { return var_scale_; }
+  // assessment.predictive = posterior: the quadrature's nodes' parameters
+  // and normalised weights (node 0 is the MAP; empty before the first fit).
+  struct Node {
+    ChannelParams params;
+    double weight = 0;
+  };
+  std::vector<Node> posterior_nodes();
 
  private:
   void refresh();
+  // The nodes of the quadrature over (log beta, logit nu) at the last fit.
+  void update_nodes();
+  // Fixed covariance parameters and Student-t factor (a node's predictor).
+  void set_covariance(const ChannelParams& p, double var_scale);
   void rebuild_factor();
   void extend_factor(std::size_t n_new);
   // A point with its cell coordinates when it is a cell centre (robots only
@@ -117,6 +162,13 @@ class ChannelPredictor {
   VecchiaReml reml_;
   std::optional<CovarianceEstimate> last_fit_;
   double var_scale_ = 1.0;  // predictive variance / kriging variance (see refresh())
+  bool trend_prior_ = false;  // the prior on n_PL in the GLS (predictive = posterior)
+  // predictive = posterior: the predictors at nodes 1..4 (node 0 is this
+  // one), which hold every sample too, their weights (node 0 first), and
+  // scratch for their predictions.
+  std::vector<ChannelPredictor> nodes_;
+  std::vector<double> node_weight_;
+  std::vector<Prediction> node_out_;
   // Samples in arrival order.
   std::vector<Point2> pos_;
   std::vector<Site> site_;
