@@ -271,6 +271,18 @@ void BM_PaperRunVariogram(benchmark::State& state) {
 }
 BENCHMARK(BM_PaperRunVariogram)->Unit(benchmark::kMillisecond);
 
+// The paper run with assessment.predictive = posterior (issue 25: each
+// prediction is the mixture of 5 krigings, each fit adds 4 likelihood
+// evaluations and 4 factorisations), with comm_aware and with horizon; the
+// cost beside BM_PaperRun and BM_HorizonPaperRun (the paths differ too).
+void BM_PaperRunPosterior(benchmark::State& state) {
+  cas::Scenario s = cas::load_scenario(source("scenarios/paper.yaml"));
+  s.assessment.predictive = "posterior";
+  if (state.range(0) == 1) s.planner.strategy = "horizon";
+  run_whole(state, s);
+}
+BENCHMARK(BM_PaperRunPosterior)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
+
 // The ml estimator on N samples of the paper field (1 % survey order, then
 // random cells): one likelihood evaluation, and a fit from scratch.
 cas::VecchiaReml reml_on(std::size_t n) {

@@ -226,7 +226,7 @@ TEST_F(BadInput, ChannelSamplesWithAbsurdPowers) {
 }
 
 TEST_F(BadInput, ChannelQueriesOutsideTheWorkspace) {
-  const auto s = file("s.csv", "x_m,y_m,power_db\n1,1,-50\n2,2,-55\n3,3,-60\n5,5,-62\n");
+  const auto s = file("s.csv", "x_m,y_m,power_db\n1,1,-50\n2,2,-55\n3,3,-60\n5,5,-62\n7,5,-63\n");
   const auto q = file("q.csv", "x_m,y_m\n1,1\n100,1\n");
   expect_refused(kChannel, "predict --scenario " + kPaper + " --samples " + s + " --query " + q,
                  {"q.csv:3", "outside the workspace"}, false);

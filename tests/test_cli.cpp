@@ -177,7 +177,82 @@ TEST(CasChannel, FieldFitPredict) {
                   (dir / "q.csv").string() + " --true-params");
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_EQ(r.output.substr(0, r.output.find('\n')), "x_m,y_m,mean_db,std_db,p_connected");
-  EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1 + 38);
+  // The table (header and 38 rows), then on standard error what it used.
+  const auto used = r.output.find("cas_channel: predict used");
+  ASSERT_NE(used, std::string::npos) << r.output;
+  EXPECT_EQ(std::count(r.output.begin(), r.output.begin() + static_cast<std::ptrdiff_t>(used), '\n'), 1 + 38);
+  EXPECT_NE(r.output.find("given: --true-params", used), std::string::npos) << r.output;
+  std::filesystem::remove_all(dir);
+}
+
+// Issue 25: the one minimum (5 samples at distinct cells) of fit and predict,
+// refused with exit 2 and one message below it; what predict used (the
+// parameters, P_TH) and the flags that set the threshold and the noise.
+TEST(CasChannel, SmallSamplesThresholdAndWhatPredictUsed) {
+  const auto dir = test::temp_dir("cli_channel_small");
+  const std::vector<std::string> rows{"3.25,4.75,-55.1", "20.25,6.75,-63.0", "9.75,25.25,-61.2", "27.75,22.25,-66.4",
+                                      "14.25,11.75,-50.3"};
+  write(dir / "q.csv", "x_m,y_m\n15.25,16.25\n");
+  const std::string q = " --query " + (dir / "q.csv").string();
+  for (std::size_t n = 3; n <= 5; ++n) {
+    std::string text = "x_m,y_m,power_db\n";
+    for (std::size_t i = 0; i < n; ++i) text += rows[i] + "\n";
+    // One cell read twice more: repeats are one site, not more samples.
+    text += rows[0] + "\n" + rows[0] + "\n";
+    write(dir / "s.csv", text);
+    const std::string smp = " --samples " + (dir / "s.csv").string();
+    for (const std::string cmd : {"fit --scenario " + kPaper + smp, "predict --scenario " + kPaper + smp + q}) {
+      const auto r = run_command(kChannel + " " + cmd);
+      if (n < 5) {
+        EXPECT_EQ(r.status, 2) << cmd << "\n" << r.output;
+        EXPECT_NE(r.output.find("at least 5 samples at distinct cells are needed, got " + std::to_string(n) + " (of " +
+                                std::to_string(n + 2) + " samples)"),
+                  std::string::npos)
+            << r.output;
+        EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;  // one message
+      } else {
+        EXPECT_EQ(r.status, 0) << cmd << "\n" << r.output;
+      }
+    }
+  }
+  const std::string smp = " --samples " + (dir / "s.csv").string();
+  auto r = run_command(kChannel + " fit --scenario " + kPaper + smp);
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto j = nlohmann::json::parse(r.output);
+  EXPECT_EQ(j["samples"], 7);
+  EXPECT_EQ(j["sites"], 5);
+  EXPECT_NEAR(j["repeat_noise_db"].get<double>(), 0.0, 1e-12);  // the repeats are equal
+  for (const char* k : {"xi_db", "beta_m", "omega_db"}) {
+    const auto ci = j[std::string(k) + "_ci95"];
+    EXPECT_LT(ci[0].get<double>(), j[k].get<double>()) << k;
+    EXPECT_GT(ci[1].get<double>(), j[k].get<double>()) << k;
+  }
+  EXPECT_GT(j["K_db_sd"].get<double>(), 0.0);
+  // The paper's threshold by default, then set by flags.
+  r = run_command(kChannel + " predict --scenario " + kPaper + smp + q);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("P_TH -58 dB = noise_db -80 + snr_threshold_db 22"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("ml estimate"), std::string::npos) << r.output;
+  const auto p_of = [](const std::string& out) {
+    const std::string row = out.substr(out.find('\n') + 1, out.find('\n', out.find('\n') + 1) - out.find('\n') - 1);
+    return std::stod(row.substr(row.rfind(',') + 1));
+  };
+  const double p_default = p_of(r.output);
+  r = run_command(kChannel + " predict --scenario " + kPaper + smp + q + " --threshold-db -40");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("P_TH -40 dB = noise_db -80 + snr_threshold_db 40"), std::string::npos) << r.output;
+  EXPECT_LT(p_of(r.output), p_default);  // a higher threshold: less likely connected
+  r = run_command(kChannel + " predict --scenario " + kPaper + smp + q + " --noise-db -90 --snr-threshold-db 10");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("P_TH -80 dB = noise_db -90 + snr_threshold_db 10"), std::string::npos) << r.output;
+  r = run_command(kChannel + " predict --scenario " + kPaper + smp + q + " --predictive posterior");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("integrated over its posterior"), std::string::npos) << r.output;
+  r = run_command(kChannel + " predict --scenario " + kPaper + smp + q + " --predictive bayes");
+  EXPECT_EQ(r.status, 2) << r.output;
+  EXPECT_NE(r.output.find("assessment.predictive"), std::string::npos) << r.output;
+  r = run_command(kChannel + " predict --scenario " + kPaper + smp + q + " --threshold-db x");
+  EXPECT_EQ(r.status, 2) << r.output;
   std::filesystem::remove_all(dir);
 }
 

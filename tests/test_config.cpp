@@ -190,6 +190,15 @@ TEST(ConfigErrors, UnknownStrategyListsKnownOnes) {
     EXPECT_NE(e.find(k), std::string::npos) << e;
 }
 
+TEST(ConfigErrors, UnknownPredictiveListsKnownOnes) {
+  // assessment.predictive (issue 25): plugin (the default) or posterior.
+  const auto e = error_of("seed: 1\nassessment: {predictive: bayes}\n");
+  EXPECT_NE(e.find("s.yaml:2"), std::string::npos) << e;
+  EXPECT_NE(e.find("assessment.predictive"), std::string::npos) << e;
+  EXPECT_NE(e.find("known: plugin, posterior"), std::string::npos) << e;
+  EXPECT_EQ(Scenario{}.assessment.predictive, "plugin");
+}
+
 TEST(ConfigErrors, TargetOutsideWorkspace) {
   const auto e = error_of("targets:\n  positions_m: [[1, 1], [40, 1]]\n");
   EXPECT_NE(e.find("targets.positions_m.1"), std::string::npos) << e;

@@ -8,8 +8,8 @@
 // chooses among next). Also repeated positions and small samples in
 // cas_channel (fit_channel, predict_channel).
 //
-// Label `calibration` (tests/CMakeLists.txt): the whole file takes tens of
-// seconds; ctest -L calibration runs it.
+// Label `calibration` (tests/CMakeLists.txt): the table takes about 8 s on an
+// idle core; ctest -L calibration runs the file.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -181,44 +181,38 @@ const std::vector<Row>& table() {
   return rows;
 }
 
-// The targets in every regime a robot is in (a 1 % survey plus its
-// track), for the posterior predictive and the plugin one: held-out z^2 in
-// [0.8, 1.25] and coverage in 93-97 % (each pooled over 20 fields, 5300-6000
-// cells: the SE of the coverage is about 0.3 %, of z^2 about 0.03 after the
-// fields' spread). Measured (posterior): z^2 0.94-1.04, coverage 94.2-95.6 %.
-TEST(TrackCalibration, CalibratedWithASurveyInEveryRegime) {
+// Every row of the table against the targets, in one test (the
+// table is computed once per process):
+//  - with a survey (every regime a robot is in: a 1 % survey plus its
+//    track), both predictives: held-out z^2 in [0.8, 1.25] and coverage in
+//    93-97 % (each pooled over 20 fields, 5300-6000 cells: the SE of the
+//    coverage is about 0.3 %, of z^2 about 0.03 after the fields' spread).
+//    Measured (posterior): z^2 0.94-1.04, coverage 94.2-95.6 %;
+//  - everywhere: the posterior's held-out MSE at most 2 % above the plugin's
+//    (measured: -0.4 % to +0.7 % with a survey; without one the prior on
+//    n_PL cuts it, 118 -> 27 dB^2 for 15 cells in a line);
+//  - a track alone (no survey), the hardest case: wherever the
+//    plugin is overconfident (z^2 > 1) the posterior is less so, with a
+//    higher coverage (measured, 15 cells in a line: z^2 1.86 -> 1.44,
+//    coverage 83.4 -> 89.9 %; still short of the target, docs/results.md).
+TEST(TrackCalibration, TargetsInEveryRegime) {
   const auto& rows = table();
   for (std::size_t i = 0; i < rows.size(); ++i) {
-    if (!regimes()[i].survey) continue;
-    for (const Score* sc : {&rows[i].plugin, &rows[i].posterior}) {
-      const char* mode = sc == &rows[i].plugin ? "plugin" : "posterior";
-      EXPECT_GE(sc->mean_z2(), 0.8) << regimes()[i].name << " " << mode;
-      EXPECT_LE(sc->mean_z2(), 1.25) << regimes()[i].name << " " << mode;
-      EXPECT_GE(sc->coverage(), 0.93) << regimes()[i].name << " " << mode;
-      EXPECT_LE(sc->coverage(), 0.97) << regimes()[i].name << " " << mode;
+    const Regime& r = regimes()[i];
+    const Score &plugin = rows[i].plugin, &posterior = rows[i].posterior;
+    EXPECT_LE(posterior.mse(), 1.02 * plugin.mse()) << r.name;
+    if (r.survey) {
+      for (const Score* sc : {&plugin, &posterior}) {
+        const char* mode = sc == &plugin ? "plugin" : "posterior";
+        EXPECT_GE(sc->mean_z2(), 0.8) << r.name << " " << mode;
+        EXPECT_LE(sc->mean_z2(), 1.25) << r.name << " " << mode;
+        EXPECT_GE(sc->coverage(), 0.93) << r.name << " " << mode;
+        EXPECT_LE(sc->coverage(), 0.97) << r.name << " " << mode;
+      }
+    } else if (plugin.mean_z2() > 1.0) {
+      EXPECT_LT(posterior.mean_z2(), plugin.mean_z2()) << r.name;
+      EXPECT_GT(posterior.coverage(), plugin.coverage()) << r.name;
     }
-  }
-}
-
-// Held-out MSE of the posterior predictive at most 2 % above the plugin's in
-// every regime (measured: -0.4 % to +0.7 % with a survey; without one the
-// prior on n_PL cuts it: 118 -> 27 dB^2 for 15 cells in a line).
-TEST(TrackCalibration, PosteriorMseWithinTwoPercentOfPlugin) {
-  const auto& rows = table();
-  for (std::size_t i = 0; i < rows.size(); ++i)
-    EXPECT_LE(rows[i].posterior.mse(), 1.02 * rows[i].plugin.mse()) << regimes()[i].name;
-}
-
-// A track alone (no survey), the hardest case: the posterior is
-// closer to calibrated than the plugin wherever the plugin is overconfident
-// (measured, 15 cells in a line: z^2 1.86 -> 1.44, coverage 83.4 -> 89.9 %;
-// still short of the target, see docs/results.md).
-TEST(TrackCalibration, TrackAloneThePosteriorIsLessOverconfident) {
-  const auto& rows = table();
-  for (std::size_t i = 0; i < rows.size(); ++i) {
-    if (regimes()[i].survey || rows[i].plugin.mean_z2() <= 1.0) continue;
-    EXPECT_LT(rows[i].posterior.mean_z2(), rows[i].plugin.mean_z2()) << regimes()[i].name;
-    EXPECT_GT(rows[i].posterior.coverage(), rows[i].plugin.coverage()) << regimes()[i].name;
   }
 }
 
