@@ -6,9 +6,11 @@
 // the probability it acted on, beside whether that step's packet was kept.
 //   expected_connectivity SCENARIO STRATEGY PREDICTIVE FIRST LAST
 // Prints one JSON line: connected fraction, final error bound (means over the
-// seeds), the robot-steps with E[lambda] >= 0.5 and the fraction of them
-// connected, the mean E[lambda] and the mean connected (calibration in the
-// large), and the Brier score.
+// seeds), the robot-steps with E[lambda] >= 0.5, the fraction of them
+// connected and their mean E[lambda] (equal if calibrated there), the
+// robot-steps below 0.5 and the fraction of them connected, the mean
+// E[lambda] (beside the connected fraction: calibration in the large), and
+// the Brier score.
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -30,7 +32,7 @@ int main(int argc, char** argv) {
     base.planner.strategy = argv[2];
     base.assessment.predictive = argv[3];
     const int first = std::atoi(argv[4]), last = std::atoi(argv[5]);
-    double connected = 0, final_bound = 0, expected_sum = 0, brier = 0;
+    double connected = 0, final_bound = 0, expected_sum = 0, brier = 0, confident_expected = 0;
     long steps = 0, confident = 0, confident_kept = 0, doubtful = 0, doubtful_kept = 0;
     for (int seed = first; seed <= last; ++seed) {
       cas::Scenario s = base;
@@ -51,7 +53,7 @@ int main(int argc, char** argv) {
           const double e = cas::q_function((p_th - pr.mean_db) / pr.std_db);  // eq. 13
           expected_sum += e, brier += (e - row.connected) * (e - row.connected), ++steps;
           kept_steps += row.connected;
-          if (e >= 0.5) ++confident, confident_kept += row.connected;
+          if (e >= 0.5) ++confident, confident_kept += row.connected, confident_expected += e;
           else ++doubtful, doubtful_kept += row.connected;
         }
       }
@@ -62,10 +64,11 @@ int main(int argc, char** argv) {
     std::printf(
         "{\"scenario\": \"%s\", \"strategy\": \"%s\", \"predictive\": \"%s\", \"runs\": %.0f, \"connected_fraction\": "
         "%.4f, \"final_error_bound\": %.4f, \"robot_steps\": %ld, \"expected_connected\": %ld, "
-        "\"expected_connected_and_was\": %.4f, \"expected_lost\": %ld, \"expected_lost_but_connected\": %.4f, "
+        "\"expected_connected_and_was\": %.4f, \"mean_expected_when_expected\": %.4f, \"expected_lost\": %ld, \"expected_lost_but_connected\": %.4f, "
         "\"mean_expected\": %.4f, \"brier\": %.4f}\n",
         argv[1], argv[2], argv[3], runs, connected / runs, final_bound / runs, steps, confident,
-        confident ? static_cast<double>(confident_kept) / confident : 0.0, doubtful,
+        confident ? static_cast<double>(confident_kept) / confident : 0.0,
+        confident ? confident_expected / static_cast<double>(confident) : 0.0, doubtful,
         doubtful ? static_cast<double>(doubtful_kept) / doubtful : 0.0, expected_sum / steps, brier / steps);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "expected_connectivity: %s\n", e.what());
