@@ -571,3 +571,51 @@ TEST(ChannelPredictor, AddSampleDedupesACell) {
 
 }  // namespace
 }  // namespace cas
+
+namespace cas {
+namespace {
+
+// assessment.predictive = posterior (issue 25): the prediction is the
+// mixture of the quadrature's nodes, each the GLS kriging at that node's
+// (xi, beta, omega) with the n_PL prior, its variance times the Student-t
+// factor. Rebuilt here from posterior_nodes() with fixed-parameter
+// predictors (their factor is 1: multiplied in by hand), in the global mode
+// (30 samples) and the neighbourhood mode (80): equal to 1e-9 relative.
+TEST(ChannelPredictor, PosteriorIsTheMixtureOfItsNodes) {
+  const Field f(paper_like(6));
+  AssessmentConfig cfg;
+  cfg.predictive = "posterior";
+  for (const std::size_t count : {30u, 80u}) {
+    const Samples smp = draw(f, count, 12);
+    ChannelPredictor post(f.grid, f.pl, cfg, std::nullopt);
+    for (std::size_t i = 0; i < smp.cells.size(); ++i) post.add_sample(smp.cells[i], smp.y[i]);
+    const std::vector<Point2> q{{3.25, 4.75}, {15.25, 15.25}, {29.75, 0.25}, {12.345, 27.01}};
+    std::vector<Prediction> mix;
+    post.predict(q[0], q, mix);
+    const auto nodes = post.posterior_nodes();
+    ASSERT_EQ(nodes.size(), 5u);
+    std::vector<double> mean(q.size(), 0.0), second(q.size(), 0.0);
+    for (const auto& n : nodes) {
+      EXPECT_GT(n.weight, 0.0);
+      ChannelPredictor fixed(f.grid, f.pl, cfg, n.params);
+      for (std::size_t i = 0; i < smp.cells.size(); ++i) fixed.add_sample(smp.cells[i], smp.y[i]);
+      std::vector<Prediction> p;
+      fixed.predict(q[0], q, p);
+      for (std::size_t c = 0; c < q.size(); ++c) {
+        const double v = p[c].std_db * p[c].std_db * post.variance_factor();
+        mean[c] += n.weight * p[c].mean_db, second[c] += n.weight * (v + p[c].mean_db * p[c].mean_db);
+      }
+    }
+    for (std::size_t c = 0; c < q.size(); ++c) {
+      const double sd = std::sqrt(second[c] - mean[c] * mean[c]);
+      EXPECT_NEAR(mix[c].mean_db, mean[c], 1e-9 * std::abs(mean[c])) << count << " samples, query " << c;
+      EXPECT_NEAR(mix[c].std_db, sd, 1e-7 * sd) << count << " samples, query " << c;  // E[x^2] - E[x]^2: ~1e-10
+    }
+    // Node 0 is the MAP; the Student-t factor is (N - 2) / (N - 4).
+    EXPECT_EQ(nodes[0].params.beta_m, post.params().beta_m);
+    EXPECT_NEAR(post.variance_factor(), (count - 2.0) / (count - 4.0), 1e-15);
+  }
+}
+
+}  // namespace
+}  // namespace cas
