@@ -67,7 +67,11 @@ def fit(xy_m: ArrayLike, power_db: Sequence[float], base_station_m: Sequence[flo
     Returns ``K_db``, ``n_pl`` (path loss), ``xi_db``, ``beta_m``, ``omega_db``
     (shadowing SD and correlation distance, multipath SD), ``samples``,
     ``estimator`` (``ml``: REML + weak priors, the default; ``variogram``)
-    and, with ``ml``, ``fit_samples``; plus what the fit assumed
+    ``sites`` (distinct cells: a cell's readings are one site, their mean;
+    ``repeat_noise_db``, their pooled within-cell SD, when cells repeat)
+    and, with ``ml``, ``fit_samples``, ``predictive``, the posterior SDs
+    ``K_db_sd``, ``n_pl_sd`` and 95 % intervals ``xi_db_ci95``,
+    ``beta_m_ci95``, ``omega_db_ci95`` ([lo, hi]); plus what the fit assumed
     (``base_station_m``, ``workspace_m``, ``cell_m``, ``seed``,
     ``min_distance_m``), so the result can be given to predict(). The
     workspace is [0, W] x [0, H], taken from the points and the base station

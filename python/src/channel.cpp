@@ -5,6 +5,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cmath>
+
 #include "cas/channel_fit.hpp"
 #include "cas/config.hpp"
 
@@ -43,8 +45,20 @@ void bind_channel(py::module_& m) {
         py::dict d;
         d["K_db"] = f.params.K_db, d["n_pl"] = f.params.n_pl, d["xi_db"] = f.params.xi_db;
         d["beta_m"] = f.params.beta_m, d["omega_db"] = f.params.omega_db;
-        d["samples"] = f.samples, d["estimator"] = f.estimator;
-        if (f.estimator == "ml") d["fit_samples"] = f.fit_samples;
+        d["samples"] = f.samples, d["estimator"] = f.estimator, d["sites"] = f.sites;
+        if (f.repeat_noise_db >= 0) d["repeat_noise_db"] = f.repeat_noise_db;
+        if (f.estimator == "ml") {
+          // The posterior's spread, as cas_channel fit prints it (intervals as [lo, hi] lists).
+          auto interval = [](const cas::Interval& i) {
+            py::list l;
+            l.append(i.lo), l.append(i.hi);
+            return l;
+          };
+          d["fit_samples"] = f.fit_samples, d["predictive"] = s.assessment.predictive, d["K_db_sd"] = f.K_sd;
+          if (std::isfinite(f.n_pl_sd)) d["n_pl_sd"] = f.n_pl_sd;
+          d["xi_db_ci95"] = interval(f.xi_ci), d["beta_m_ci95"] = interval(f.beta_ci);
+          d["omega_db_ci95"] = interval(f.omega_ci);
+        }
         return d;
       },
       py::arg("scenario"), py::arg("xy_m"), py::arg("power_db"));
