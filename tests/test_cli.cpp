@@ -253,6 +253,22 @@ TEST(CasChannel, SmallSamplesThresholdAndWhatPredictUsed) {
   EXPECT_NE(r.output.find("assessment.predictive"), std::string::npos) << r.output;
   r = run_command(kChannel + " predict --scenario " + kPaper + smp + q + " --threshold-db x");
   EXPECT_EQ(r.status, 2) << r.output;
+  // No scenario file: --base-station (the workspace of whole cells around
+  // the points, the defaults otherwise) gives the paper scenario's fit, the
+  // same base station and cells.
+  const auto with_file = run_command(kChannel + " fit --scenario " + kPaper + smp);
+  const auto without = run_command(kChannel + " fit --base-station 15,15" + smp);
+  ASSERT_EQ(without.status, 0) << without.output;
+  EXPECT_EQ(nlohmann::json::parse(without.output), nlohmann::json::parse(with_file.output));
+  r = run_command(kChannel + " predict --base-station 15,15 --noise-db -80 --threshold-db -58" + smp + q);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(p_of(r.output), p_default);
+  for (const std::string bad : {" fit" + smp, " fit --base-station 15" + smp, " fit --base-station 15,15 --scenario " +
+                                    kPaper + smp, " fit --scenario " + kPaper + " --cell-m 1" + smp}) {
+    r = run_command(kChannel + bad);
+    EXPECT_EQ(r.status, 2) << bad << "\n" << r.output;
+    EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << r.output;
+  }
   std::filesystem::remove_all(dir);
 }
 
