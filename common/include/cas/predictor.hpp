@@ -13,8 +13,10 @@
 // grown by a quarter (ml: warm-started from the last estimate). Once the set is larger than
 // the neighbourhood, kriging uses the nearest `neighbourhood` samples only.
 //
-// assessment.predictive = posterior (ml only) carries the parameters'
-// uncertainty into the prediction instead of plugging the MAP in:
+// assessment.predictive = posterior carries the parameters' uncertainty into
+// the prediction instead of plugging the MAP in (the first and last items
+// with the ml estimator only; the prior on n_PL with any, and with known
+// covariance parameters):
 //  - (log beta, logit nu) ~ the Laplace approximation N(x^, H^-1) of the
 //    estimator's posterior (H its Hessian at the MAP), integrated by the
 //    5-node degree-3 rule: the MAP (weight 1/3) and +-sqrt(3) standard
@@ -34,13 +36,19 @@
 //    Goldsmith, Wireless Communications, Table 2.2), all within 2.3 prior
 //    SDs of 3. K_dB keeps a flat prior: it holds the transmit power and the
 //    antenna gains, which differ by tens of dB between setups.
+//  - beta's prior (estimator.hpp) scaled to the workspace's diagonal, not to
+//    the samples' extent (VecchiaReml::set_prior_extent): a short track
+//    would otherwise pull beta^, and xi^ with it, down to its own length.
+// Either way the result is a pure function of the samples in their order
+// (the nodes are), so runs stay deterministic and distributed runs equal
+// cas_sim's.
 // The ml fit needs kMinMlSamples samples (at 4, N - 2 = 2 degrees of freedom
 // make the Student-t variance infinite); below that the covariance is the
 // vague default.
 #pragma once
 
-#include <cstdint>
 #include <array>
+#include <cstdint>
 #include <optional>
 #include <vector>
 
