@@ -433,6 +433,39 @@ TEST(ChannelFitSites, FewerThanFiveCellsAreRefusedAndFiveGiveFiniteIntervals) {
   EXPECT_DOUBLE_EQ(pred.variance_factor(), 3.0);
 }
 
+TEST(ChannelFitSites, IntervalsCoverTheTrueParameters) {
+  // cas_channel fit's SDs and 95 % intervals (channel_fit.hpp) over 60 paper
+  // fields, surveys of 1 % and 4 %, both predictives: each covers the true
+  // K_db, n_pl, xi, beta, omega in at least 45 of the 60 fields (75 %; an
+  // honest 95 % interval misses that often with probability below 1e-6).
+  // Measured: K 54-57, n 55-56, beta 58-59, omega 56-59 of 60; xi 55 at 1 %
+  // but 47-48 at 4 % (xi^ low: 3.69 +- 0.57 dB against 4, docs/results.md).
+  for (const char* predictive : {"plugin", "posterior"})
+    for (const double fraction : {0.01, 0.04}) {
+      int covered[5] = {};
+      for (int seed = 1; seed <= 60; ++seed) {
+        Scenario s;
+        s.seed = static_cast<std::uint64_t>(seed);
+        s.assessment.predictive = predictive;
+        const Grid g(s.workspace);
+        const ChannelField field(s, g);
+        std::vector<Point2> pos;
+        std::vector<double> y;
+        for (Cell c : survey_cells(g, fraction, s.seed)) pos.push_back(g.centre(c)), y.push_back(field.power_db(c));
+        const ChannelFit f = fit_channel(s, pos, y);
+        const auto in = [](const Interval& i, double v) { return i.lo <= v && v <= i.hi; };
+        covered[0] += std::abs(f.params.K_db - s.channel.K_db) <= 1.959964 * f.K_sd;
+        covered[1] += std::abs(f.params.n_pl - s.channel.n_pl) <= 1.959964 * f.n_pl_sd;
+        covered[2] += in(f.xi_ci, s.channel.xi_db);
+        covered[3] += in(f.beta_ci, s.channel.beta_m);
+        covered[4] += in(f.omega_ci, s.channel.omega_db);
+      }
+      for (int k = 0; k < 5; ++k) EXPECT_GE(covered[k], 45) << predictive << " " << fraction << " parameter " << k;
+      std::printf("%s %.0f %%: K %d, n %d, xi %d, beta %d, omega %d of 60 covered\n", predictive, 100 * fraction,
+                  covered[0], covered[1], covered[2], covered[3], covered[4]);
+    }
+}
+
 // ---------------------------------------------------------------------------
 // The robots' estimates at the end of paper runs, and cas_channel fit at scale.
 
