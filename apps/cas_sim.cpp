@@ -140,9 +140,12 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
   if (record || live)
     recorder.emplace(out_dir, s, sim.emulator().field(), sim.base_station(), /*streamed=*/false,
                      live ? &*live : nullptr, record);
+  Clock::duration waited{};  // for a viewer: not the run's own time
   if (live && live_flags.wait) {
     spdlog::info("live: waiting for a viewer to subscribe at {}", live->url());
+    const auto w0 = Clock::now();
     live->wait_for_subscriber(-1);
+    waited = Clock::now() - w0;
   }
   Progress progress(!quiet);
   for (int k = 1; k <= s.steps; ++k) {
@@ -165,7 +168,7 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
                       robot.objective_window(5.0), g);
     }
   }
-  const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
+  const double wall = std::chrono::duration<double>(Clock::now() - t0 - waited).count();
   progress.finish();
   if (maps) {
     writer.write_maps(s, sim.base_station());
