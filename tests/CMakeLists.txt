@@ -125,7 +125,7 @@ set_tests_properties(animate PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 180 LABELS t
 add_test(NAME mcap_reader COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_mcap.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(mcap_reader PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS mcap)
 add_test(NAME live_stream COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_live.sh ${PROJECT_BINARY_DIR})
-set_tests_properties(live_stream PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS "live;mcap")
+set_tests_properties(live_stream PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600 LABELS "live;mcap" RUN_SERIAL TRUE)  # it times runs
 add_test(NAME live_page COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_page.sh ${PROJECT_BINARY_DIR})
 set_tests_properties(live_page PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS "live;browser")
 add_test(NAME run_local_flags COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/test_run_local.sh ${PROJECT_BINARY_DIR})

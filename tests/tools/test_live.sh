@@ -113,7 +113,7 @@ measure() {  # NAME [stuck]: the run, with a stuck client or none; "wall_seconds
   done
   [ -n "$port" ] || fail "$name: no live address"
   if [ "${2:-}" = stuck ]; then
-    client stuck "ws://127.0.0.1:$port/" &
+    node "$src/tests/tools/check_live.js" stuck "ws://127.0.0.1:$port/" &  # not through client(): $! is node
     pids+=("$!")
     sleep 0.3
     client listen "ws://127.0.0.1:$port/" "$work/$name.json" >/dev/null &  # a reader beside it, to the end
