@@ -66,8 +66,9 @@ if(CAS_BUILD_DDS)
   set_tests_properties(dds_shm_clean PROPERTIES LABELS dds TIMEOUT 60)
   cas_e2e_cases(dds_e2e.sh dds_e2e "dds;e2e" 180
     paper shared horizon corner order_base_first order_robots_first order_emulator_last kill_robot interrupt two_runs
-    malformed undecodable duplicate_id discovery_timeout bad_input mcap)
+    malformed undecodable duplicate_id discovery_timeout bad_input mcap live)
   set_tests_properties(dds_e2e_mcap PROPERTIES LABELS "dds;e2e;mcap")
+  set_tests_properties(dds_e2e_live PROPERTIES LABELS "dds;e2e;live" SKIP_RETURN_CODE 77)
 endif()
 
 # Team sizes other than the shipped three (tests/e2e/team_e2e.sh): 1, 4, 8

@@ -250,6 +250,31 @@ case "$case_name" in
     [ -z "$(find "$work/none" -name 'run.mcap*')" ] || fail "--no-record: a recording was written"
     no_leftovers 176 177
     ;;
+  live)  # the base station's live stream (--live): the reference client gets the distributed run's recording, whole
+    . "$src/tests/tools/mcap_reader.sh"
+    live_client_install "$build" || { echo "e2e live: no @foxglove/ws-protocol (npm): skipped" >&2; exit 77; }
+    export NODE_PATH="$build/npm/node_modules"
+    d=178
+    sim --scenario "$paper" --seed 5 --steps 40 --out "$work/sim"
+    emu "$paper" $d --seed 5 --set steps=40
+    base "$paper" $d "$work/dds" --seed 5 --set steps=40 --live 127.0.0.1:0 --live-wait --pace 40
+    for i in 0 1 2; do robot "$paper" $d $i --seed 5 --set steps=40; done
+    port=""
+    for _ in $(seq 1 200); do
+      port=$(sed -n 's|.*live: ws://127.0.0.1:\([0-9]*\)/.*|\1|p' "$work/base.log" | head -1)
+      [ -n "$port" ] && break
+      sleep 0.05
+    done
+    [ -n "$port" ] || { cat "$work/base.log" >&2; fail "the base station does not serve"; }
+    node "$src/tests/tools/check_live.js" listen "ws://127.0.0.1:$port/" "$work/live.json" || fail "the live client"
+    all_ok base emulator robot_0 robot_1 robot_2
+    clean_logs "$work"/*.log
+    same "$work/sim" "$work/dds"
+    node "$src/tests/tools/check_live.js" compare "$work/live.json" "$work/dds/run.mcap" --complete >/dev/null ||
+      fail "the stream is not the recording"
+    grep -q "live: ws://127.0.0.1:$port/" "$work/base.log" || fail "no live address logged"
+    no_leftovers 178
+    ;;
   *) fail "unknown case" ;;
 esac
 echo "e2e $case_name: ok"
