@@ -120,7 +120,15 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
   cas::Simulation sim(s);
   const cas::Grid g(s.workspace);
   cas::ResultsWriter writer(out_dir, /*flush_each_step=*/false);
-  writer.write_scenario(s, argv);
+  // scenario.yaml, and field.csv (the field is fixed from the start), are
+  // formatted and synced on a second thread while the run goes on: their
+  // fsyncs wait for the disk, not for a processor. Read-only access to the
+  // field, which nothing changes after the emulator's construction.
+  writer.write_in_background([&, yaml = writer.provenance(s, argv)]() {
+    std::vector<cas::FileText> files{{writer.dir() / "scenario.yaml", yaml}};
+    if (maps) files.push_back({writer.dir() / "field.csv", cas::channel_field_csv(g, sim.emulator().field())});
+    return files;
+  });
   Progress progress(!quiet);
   for (int k = 1; k <= s.steps; ++k) {
     const cas::StepStatus st = sim.step();
@@ -128,7 +136,8 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
     spdlog::debug("step {}: bound {:.5f}, error {:.5f}, {} of {} connected", k, st.error_bound, st.empirical_error,
                   st.robots_connected, s.robots.size());
     const double el = std::chrono::duration<double>(Clock::now() - t0).count();
-    progress.update(fmt::format("step {}/{}  {:.0f} steps/s  connected {}/{}  bound {:.4f}  error {:.4f}", k, s.steps,
+    if (!quiet)
+      progress.update(fmt::format("step {}/{}  {:.0f} steps/s  connected {}/{}  bound {:.4f}  error {:.4f}", k, s.steps,
                                 k / std::max(el, 1e-9), st.robots_connected, s.robots.size(), st.error_bound,
                                 st.empirical_error),
                     k == s.steps);
@@ -142,12 +151,9 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
   }
   const double wall = std::chrono::duration<double>(Clock::now() - t0).count();
   progress.finish();
-  if (maps) {
-    writer.write_maps(s, sim.base_station());
-    cas::write_file_atomically(std::filesystem::path(out_dir) / "field.csv",
-                               cas::channel_field_csv(g, sim.emulator().field()));
-  }
-  writer.write_summary(s, sim.base_station(), wall);
+  std::vector<cas::FileText> files;  // synced with summary.json, which appears last
+  if (maps) files.push_back({std::filesystem::path(out_dir) / "maps.csv", cas::maps_csv(s, sim.base_station())});
+  writer.write_summary(s, sim.base_station(), wall, "{}", std::move(files));
   if (!quiet)
     std::cout << fmt::format("cas_sim: {} steps of {} (seed {}, {}) in {:.3f} s; results in {}\n", s.steps, s.name,
                              s.seed, s.planner.strategy, wall, out_dir);

@@ -10,6 +10,7 @@
 
 #include "cas/run_id.hpp"
 #include "cas_dds/node_main.hpp"
+#include "cas_dds/trace.hpp"
 #include "cas_dds/run_end.hpp"
 #include "base_station_node.hpp"
 
@@ -38,21 +39,28 @@ BaseStationNode::BaseStationNode(const cas_dds::NodeOptions& opt, double step_ti
 
 int BaseStationNode::run(const std::string& out_dir) {
   if (start_.ended) spdlog::info("the run was over when this base station was killed: writing its results again");
+  cas_dds::trace::mark("up_enabled", 0, 200);  // start-up milestones (CAS_DDS_TRACE)
   p_.enable();
   presence_.start();
   // A base station resumed after the last step needs no peer to start.
   const bool after_last_step = bs_.open_step() > steps_;
   if (!after_last_step)
     if (auto rc = await_peers()) return *rc;
+  cas_dds::trace::mark("up_found", 0, 200);
   presence_.ensure_unique(cas_dds::kDuplicateWindow);
   presence_.set_ready();
+  cas_dds::trace::mark("up_ready", 0, 200);
   record_.discovery_s = seconds_since(t0_);
   spdlog::info("all {} robots and the channel emulator ready after {:.2f} s; running {} steps", n_,
                record_.discovery_s, steps_);
   ResultsWriter writer = restored_ ? ResultsWriter(out_dir, /*flush_each_step=*/true, node_.files)
                                    : ResultsWriter(out_dir, /*flush_each_step=*/true);
   try {
-    writer.write_scenario(s_);  // provenance: cas_sim --scenario DIR/scenario.yaml repeats the run
+    // Provenance (cas_sim --scenario DIR/scenario.yaml repeats the run),
+    // synced while the steps run: its fsyncs took 8-70 ms before step 1.
+    writer.write_in_background([path = writer.dir() / "scenario.yaml", yaml = writer.provenance(s_)] {
+      return std::vector<FileText>{{path, yaml}};
+    });
     const auto run_start = Clock::now();
     if (const int rc = run_steps(writer, after_last_step); rc != cas_dds::kExitOk) return rc;
     record_.run_s = seconds_since(run_start);

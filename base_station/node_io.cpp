@@ -63,8 +63,10 @@ std::string node_summary_extra(const Scenario& s, const BaseStation& bs, const c
 int finish_results(ResultsWriter& writer, const Scenario& s, const BaseStation& bs,
                    cas_dds::Checkpointer& checkpoints, const NodeRestarts& restarts, const NodeRunRecord& record,
                    double wall_seconds) {
-  if (maps_by_default(s)) writer.write_maps(s, bs);  // for the figures
-  writer.write_summary(s, bs, wall_seconds, node_summary_extra(s, bs, checkpoints, restarts, record, true));
+  std::vector<FileText> maps;  // for the figures; synced with summary.json
+  if (maps_by_default(s)) maps.push_back({writer.dir() / "maps.csv", maps_csv(s, bs)});
+  writer.write_summary(s, bs, wall_seconds, node_summary_extra(s, bs, checkpoints, restarts, record, true),
+                       std::move(maps));
   checkpoints.crash_point("summary");  // test hook: summary.json written
   if (bs.duplicate_messages() > 0)
     spdlog::info("{} copies of messages already used were ignored (re-announced steps)", bs.duplicate_messages());

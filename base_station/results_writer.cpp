@@ -1,5 +1,6 @@
 #include "results_writer.hpp"
 
+#include <fmt/compile.h>
 #include <fmt/format.h>
 
 #include <nlohmann/json.hpp>
@@ -42,7 +43,13 @@ ResultsWriter::ResultsWriter(const std::filesystem::path& dir, bool flush_each_s
   traj_bytes_ = at.trajectories_bytes;
 }
 
+void ResultsWriter::write_in_background(std::function<std::vector<FileText>()> make) {
+  if (background_.valid()) background_.get();
+  background_ = std::async(std::launch::async, [make = std::move(make)] { write_files_atomically(make()); });
+}
+
 void ResultsWriter::discard() {
+  if (background_.valid()) background_.wait();  // its files are removed below
   if (!created_) return;
   metrics_.close();
   traj_.close();
@@ -85,16 +92,21 @@ std::vector<std::string> process_argv() {
   return out;
 }
 
-void ResultsWriter::write_scenario(const Scenario& s, std::vector<std::string> argv, Durability durability) {
+std::string ResultsWriter::provenance(const Scenario& s, std::vector<std::string> argv) {
   argv_ = argv.empty() ? process_argv() : std::move(argv);
-  const std::string yaml = resolved_yaml(s);  // once: scenario_hash(s) is its hash
+  std::string yaml = resolved_yaml(s);  // once: scenario_hash(s) is its hash
   scenario_hash_ = hex64(fnv1a64(yaml));
   provenance_ = true;
-  write_file_atomically(dir_ / "scenario.yaml", yaml, durability);
+  return yaml;
+}
+
+void ResultsWriter::write_scenario(const Scenario& s, std::vector<std::string> argv, Durability durability) {
+  write_file_atomically(dir_ / "scenario.yaml", provenance(s, std::move(argv)), durability);
 }
 
 void ResultsWriter::write_summary(const Scenario& s, const BaseStation& bs, double wall_seconds,
-                                  const std::string& extra_json) {
+                                  const std::string& extra_json, std::vector<FileText> with) {
+  if (background_.valid()) background_.get();  // before summary.json, and its errors are the run's
   metrics_.flush();
   traj_.flush();
   std::string extra = extra_json;
@@ -105,7 +117,8 @@ void ResultsWriter::write_summary(const Scenario& s, const BaseStation& bs, doub
     e["scenario_hash"] = scenario_hash_;
     extra = e.dump();
   }
-  write_file_atomically(dir_ / "summary.json", summary_json(s, bs, last_, wall_seconds, extra));
+  with.push_back({dir_ / "summary.json", summary_json(s, bs, last_, wall_seconds, extra)});
+  write_files_atomically(with);
 }
 
 std::string summary_json(const Scenario& s, const BaseStation& bs, const StepStatus& last, double wall_seconds,
@@ -169,7 +182,8 @@ std::string maps_csv(const Scenario& s, const BaseStation& bs) {
   text.reserve(g.size() * 32);
   for (Cell c = 0; c < g.size(); ++c) {
     const Point2 p = g.centre(c);
-    text += fmt::format("{},{},{},{},{}\n", p[0], p[1], bs.ground_truth()[c], bs.fused_decisions()[c], bound[c]);
+    fmt::format_to(std::back_inserter(text), FMT_COMPILE("{},{},{},{},{}\n"), p[0], p[1], bs.ground_truth()[c],
+                   bs.fused_decisions()[c], bound[c]);
   }
   return text;
 }

@@ -6,6 +6,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <future>
 #include <string>
 #include <vector>
 
@@ -48,8 +50,21 @@ class ResultsWriter {
   // study's runs use kProcessCrash: their completeness check hashes the file).
   void write_scenario(const Scenario& s, std::vector<std::string> argv = {},
                       Durability durability = Durability::kPowerLoss);
+  // What write_scenario does but the writing: records the provenance and
+  // returns scenario.yaml's text, for a caller that writes it itself (cas_sim
+  // syncs it on another thread while the run goes on).
+  std::string provenance(const Scenario& s, std::vector<std::string> argv = {});
+  // Writes the files `make` returns (cas::write_files_atomically) on a second
+  // thread while the caller goes on: their formatting and fsyncs overlap the
+  // run instead of delaying its first step. write_summary waits for them
+  // first and throws what the writing threw; discard and the destructor wait
+  // too. A second call waits for the first.
+  void write_in_background(std::function<std::vector<FileText>()> make);
   // Writes summary.json; `extra` is merged into the object (JSON text).
-  void write_summary(const Scenario& s, const BaseStation& bs, double wall_seconds, const std::string& extra_json = "{}");
+  // `with`: files written in the same batch (cas::write_files_atomically:
+  // their syncs shared), each before summary.json, which appears last.
+  void write_summary(const Scenario& s, const BaseStation& bs, double wall_seconds, const std::string& extra_json = "{}",
+                     std::vector<FileText> with = {});
   // Writes maps.csv: x_m,y_m,truth,fused,error_bound per cell (atomically).
   void write_maps(const Scenario& s, const BaseStation& bs);
   const std::filesystem::path& dir() const { return dir_; }
@@ -70,6 +85,7 @@ class ResultsWriter {
   bool provenance_ = false;  // write_scenario() was called
   std::vector<std::string> argv_;
   std::string scenario_hash_;
+  std::future<void> background_;  // last: destroyed (waited for) first
 };
 
 // This process's command line (/proc/self/cmdline; empty where there is none).

@@ -101,6 +101,7 @@ int run(const cas_dds::NodeOptions& opt) {
       junk.warn(std::string("dropped a malformed step command: ") + e.what());
     }
   });
+  cas_dds::trace::mark("up_enabled", 0, 100);  // start-up milestones (CAS_DDS_TRACE)
   p.enable();
   presence.start();
   if (ended_before) {
@@ -122,8 +123,10 @@ int run(const cas_dds::NodeOptions& opt) {
   if (auto rc = cas_dds::await_ready(
           presence, opt.discovery_timeout_s, [&] { return run_ended.load() || missing().empty(); }, missing))
     return *rc;
+  cas_dds::trace::mark("up_found", 0, 100);
   presence.ensure_unique(cas_dds::kDuplicateWindow);
   presence.set_ready();
+  cas_dds::trace::mark("up_ready", 0, 100);
 
   for (;;) {
     if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;

@@ -16,6 +16,7 @@
 
 #include "cas/run_id.hpp"
 #include "cas_dds/node_main.hpp"
+#include "cas_dds/trace.hpp"
 #include "cas_dds/run_end.hpp"
 #include "cas_dds/types.hpp"
 #include "robot_agent_node.hpp"
@@ -43,6 +44,7 @@ RobotNode::RobotNode(const cas_dds::NodeOptions& opt, std::uint32_t id, double s
       }) {}
 
 int RobotNode::run() {
+  cas_dds::trace::mark("up_enabled", 0, id_);  // start-up milestones (CAS_DDS_TRACE)
   p_.enable();
   presence_.start();
   if (ended_before_) {  // restarted after it had ended the run: nothing to do but say goodbye
@@ -55,8 +57,10 @@ int RobotNode::run() {
   const std::uint32_t last_step = restored_ ? restored_->step : 0;
   if (restored_ && agent_.has_survey())
     recent_ = replay(agent_, last_step, journal_);
+  cas_dds::trace::mark("up_found", 0, id_);
   presence_.ensure_unique(cas_dds::kDuplicateWindow);
   presence_.set_ready();
+  cas_dds::trace::mark("up_ready", 0, id_);
   {
     std::lock_guard<std::mutex> lock(mutex_);
     driver_.emplace(cas_dds::StepDriver::Options{id_, opt_.resumable(), opt_.resume, step_timeout_s_,
@@ -100,6 +104,7 @@ std::optional<int> RobotNode::await_start() {
                                domain_, cas_dds::to_string(presence_.state(emulator_)));
           }))
     return rc;
+  cas_dds::trace::mark("up_survey", 0, id_);
   if (!agent_.has_survey()) return std::nullopt;  // the run ended: the final command waits
   return cas_dds::await_ready(
       presence_, opt_.discovery_timeout_s, [&] { return links_.missing().empty(); }, [&] { return links_.missing(); });

@@ -38,6 +38,12 @@
 # passes SIGINT/SIGTERM on. Leaves no process behind; after an abnormal exit
 # it removes the shared-memory files of the run's own processes (never
 # another's). Logs of each process go to DIR/logs/.
+#
+# CAS_RUN_LOCAL_TIMES=FILE: appends one line of this script's phases to FILE
+# (bench/bench_launcher.sh reads it): its start, the Discovery Server's start,
+# the server running, every node started, every node ended, its exit (epoch
+# seconds).
+t_start=$EPOCHREALTIME t_ds="" t_ds_ready="" t_nodes="" t_ended=""
 set -uo pipefail
 [ "${BASH_VERSINFO[0]}" -gt 5 ] || { [ "${BASH_VERSINFO[0]}" -eq 5 ] && [ "${BASH_VERSINFO[1]}" -ge 1 ]; } ||
   { echo "run_local.sh: needs bash 5.1 or newer (wait -n -p); this is $BASH_VERSION" >&2; exit 2; }
@@ -122,7 +128,7 @@ describe=("$build/apps/cas_sim" "${common[@]}")
 desc_err=$(mktemp "${TMPDIR:-/tmp}/cas_describe_XXXXXX")
 desc=$("${describe[@]}" --describe-json 2>"$desc_err")
 desc_rc=$?
-sed -E 's/^\[[0-9:.]+\] \[cas_sim\] [a-z]+: //; s/^/run_local.sh: /' "$desc_err" >&2
+[ ! -s "$desc_err" ] || sed -E 's/^\[[0-9:.]+\] \[cas_sim\] [a-z]+: //; s/^/run_local.sh: /' "$desc_err" >&2
 rm -f "$desc_err"
 [ "$desc_rc" -eq 0 ] || exit 2
 # The nodes take --strategy as the keys it sets, in cas_sim's order: the
@@ -132,10 +138,12 @@ if [ -n "$strategy" ]; then
   for kv in "${variant[@]:1}"; do common+=(--set "planner.${variant[0]}.$kv"); done
   common+=(--set "planner.strategy=${variant[0]}")
 fi
-field() { sed -E "s/.*\"$1\": \"?([^\",}]*)\"?.*/\1/" <<<"$desc"; }
-robots=$(field robots)
-steps=$(field steps)
-[ -n "$out" ] || out="$here/$(field out)"
+# field KEY: the value of KEY in $desc, into $value (no subshell: the
+# script's own start-up counts in every run's wall time).
+field() { [[ "$desc" =~ \"$1\":\ \"?([^\",}]*) ]] && value=${BASH_REMATCH[1]}; }
+field robots && robots=$value
+field steps && steps=$value
+[ -n "$out" ] || { field out && out="$here/$value"; }
 [ -n "$domain" ] || domain=$(( (RANDOM % 100) + 100 ))
 [ -z "$secure" ] || [ -z "$pki" ] || { echo "run_local.sh: --secure makes its own PKI; give it or --security PKI, not both" >&2; exit 2; }
 pki_tmp=""  # --secure: the temporary folder of the PKI, removed on exit
@@ -156,12 +164,20 @@ fi
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$here/dds/profiles/loopback.xml}"
 
 mkdir -p "$out/logs" || exit 2
-shm_list=$(mktemp "${TMPDIR:-/tmp}/cas_run_shm_XXXXXX")
-pids=() names=() status=() cmds=() restarts=()
+shm_list=""  # made by the first snapshot that finds a Fast DDS file in /dev/shm
+pids=() names=() status=() cmds=() restarts=() ended_at=()
+# nap SECONDS: sleeps without starting a process (`read -t` on a pipe that
+# never delivers), for the short polls of the start and the clean-up.
+exec {nap_fd}<> <(:)
+nap() { read -r -t "$1" -u "$nap_fd" _; }
 # The /dev/shm files the run's live processes map or hold open, added to
 # $shm_list: after an abnormal exit these, and only these, may be removed.
+# With no Fast DDS file in /dev/shm at all (the loopback profile uses no
+# shared memory) there is nothing to record, and no process is started.
 snapshot_shm() {
-  local p maps=() fds=()
+  local p maps=() fds=() any=(/dev/shm/fastrtps_* /dev/shm/sem.fastrtps_*)
+  [ -e "${any[0]}" ] || [ -e "${any[1]}" ] || return 0
+  [ -n "$shm_list" ] || shm_list=$(mktemp "${TMPDIR:-/tmp}/cas_run_shm_XXXXXX")
   for p in "${pids[@]}"; do
     [ -r "/proc/$p/maps" ] || continue
     maps+=("/proc/$p/maps")
@@ -176,24 +192,29 @@ snapshot_shm() {
 }
 abnormal=0
 cleanup() {
-  local rc=$? p
+  local rc=$? p i
   trap - EXIT INT TERM
   for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && { abnormal=1; kill -TERM "$p" 2>/dev/null; }; done
   # A node stops within a second of SIGTERM; then it is killed.
-  for _ in $(seq 30); do
+  for ((i = 0; i < 300; i++)); do
     alive=0
     for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && alive=1; done
     [ "$alive" -eq 0 ] && break
-    sleep 0.1
+    nap 0.01
   done
   for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && kill -KILL "$p" 2>/dev/null; done
   for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
   stop_discovery_server
-  if [ "$abnormal" -ne 0 ]; then
+  if [ "$abnormal" -ne 0 ] && [ -n "$shm_list" ]; then
     "$here/dds/shm_clean.sh" --only "$shm_list" >/dev/null 2>&1 || true
   fi
-  rm -f "$shm_list"
+  [ -z "$shm_list" ] || rm -f "$shm_list"
   [ -z "$pki_tmp" ] || rm -rf "$pki_tmp"
+  [ -z "${CAS_RUN_LOCAL_TIMES:-}" ] ||
+    echo "start $t_start ds ${t_ds:-$t_start} ds_ready ${t_ds_ready:-$t_start} nodes ${t_nodes:-$t_start}" \
+         "ended ${t_ended:-$EPOCHREALTIME} exit $EPOCHREALTIME" \
+         "$(for i in "${!names[@]}"; do printf ' %s_ended %s' "${names[$i]}" "${ended_at[$i]:-0}"; done)" \
+         >>"$CAS_RUN_LOCAL_TIMES"
   exit "$rc"
 }
 ds_pid=""
@@ -202,7 +223,7 @@ ds_pid=""
 stop_discovery_server() {
   [ -n "$ds_pid" ] || return 0
   kill -TERM "$ds_pid" 2>/dev/null
-  for _ in $(seq 50); do kill -0 "$ds_pid" 2>/dev/null || break; sleep 0.01; done
+  for ((i = 0; i < 250; i++)); do kill -0 "$ds_pid" 2>/dev/null || break; nap 0.002; done
   kill -KILL "$ds_pid" 2>/dev/null
   wait "$ds_pid" 2>/dev/null
   ds_pid=""
@@ -215,20 +236,28 @@ trap 'echo "run_local.sh: interrupted" >&2; exit 130' INT TERM
 # ids up to 94), varied by this script's pid so that runs on one domain get
 # a server each; a port in use makes the server exit at once, and the next
 # is tried. The nodes start once it runs.
+# ds_running: the server's log says it runs (read by the shell itself: this
+# is polled every 5 ms while the server starts).
+ds_running() {
+  local line
+  [ -r "$out/logs/discovery_server.log" ] || return 1
+  while IFS= read -r line; do [[ "$line" == *"Server is running"* ]] && return 0; done <"$out/logs/discovery_server.log"
+  return 1
+}
 start_discovery_server() {
-  local k port
-  for k in $(seq 0 9); do
+  local k port i
+  for ((k = 0; k < 10; k++)); do
     port=$((7400 + 250 * domain + 200 + ($$ + k) % 50))
     [ "$port" -le 65535 ] || port=$((49152 + (domain * 50 + ($$ + k) % 50) % 16000))
     "$ds_exe" -i 0 -l 127.0.0.1 -p "$port" -x "$here/dds/profiles/discovery_server_loopback.xml" \
       >"$out/logs/discovery_server.log" 2>&1 &
     ds_pid=$!
-    for _ in $(seq 100); do
-      grep -q "Server is running" "$out/logs/discovery_server.log" 2>/dev/null && break
+    for ((i = 0; i < 1000; i++)); do
+      ds_running && break
       kill -0 "$ds_pid" 2>/dev/null || break
-      sleep 0.02
+      nap 0.002
     done
-    if grep -q "Server is running" "$out/logs/discovery_server.log" 2>/dev/null; then
+    if ds_running; then
       common+=(--discovery-server "127.0.0.1:$port")
       return 0
     fi
@@ -238,7 +267,9 @@ start_discovery_server() {
   tail -n 5 "$out/logs/discovery_server.log" >&2
   exit 1
 }
+t_ds=$EPOCHREALTIME
 [ "$discovery" = server ] && start_discovery_server
+t_ds_ready=$EPOCHREALTIME
 
 start() {  # start NAME CMD...
   local name=$1; shift
@@ -246,7 +277,9 @@ start() {  # start NAME CMD...
   pids+=($!)
   names+=("$name")
   status+=("")
-  cmds+=("$(printf '%q ' "$@")")
+  local cmd
+  printf -v cmd '%q ' "$@"
+  cmds+=("$cmd")
   restarts+=(0)
 }
 # restart IDX: the node again, with its command line plus --resume; its log goes on.
@@ -265,6 +298,7 @@ start base_station "$build/base_station/base_station" "${common[@]}" --out "$out
 for ((i = 0; i < robots; i++)); do
   start "robot_$i" "$build/robot_agent/robot_agent" "${common[@]}" --id "$i"
 done
+t_nodes=$EPOCHREALTIME
 
 # The main loop sleeps in `wait -n` until a process ends or the ticker (a
 # `sleep` child) does: no polling of /proc, whatever the team size. Each
@@ -279,6 +313,7 @@ base_done_at=""
 # ended IDX RC: node IDX exited with RC.
 ended() {
   local idx=$1 rc=$2
+  ended_at[$idx]=$EPOCHREALTIME
   unset "index_of[${pids[$idx]}]"
   status[$idx]=$rc
   [ "$rc" -gt 128 ] && abnormal=1
@@ -349,6 +384,7 @@ while [ "$left" -gt 0 ]; do
   [ -n "$idx" ] || continue
   ended "$idx" "$rc"
 done
+t_ended=$EPOCHREALTIME
 [ -n "$tick_pid" ] && { kill "$tick_pid" 2>/dev/null; wait "$tick_pid" 2>/dev/null; }
 [ -t 2 ] && printf '\r\033[K' >&2
 

@@ -339,5 +339,39 @@ TEST(AtomicFile, RefusesAFolderAndAMissingParentWritingNothing) {
   std::filesystem::remove_all(dir);
 }
 
+TEST(AtomicFile, ABatchWritesEveryFileWholeAndLeavesNoTemporary) {
+  const auto dir = test::temp_dir("atomic_batch");
+  std::filesystem::create_directories(dir / "sub");
+  write_file_atomically(dir / "b.csv", "old\n");
+  const std::vector<FileText> files{
+      {dir / "a.yaml", "a\n"}, {dir / "b.csv", std::string(300000, 'b')}, {dir / "sub" / "c", ""}, {dir / "d.json", "{}\n"}};
+  for (const auto d : {Durability::kPowerLoss, Durability::kProcessCrash}) {
+    write_files_atomically(files, d);
+    for (const auto& f : files) EXPECT_EQ(test::read_file(f.path), f.text) << f.path;
+  }
+  write_files_atomically({});  // nothing to do
+  std::size_t n = 0;
+  for (auto it = std::filesystem::recursive_directory_iterator(dir); it != std::filesystem::end(it); ++it) ++n;
+  EXPECT_EQ(n, 5u) << "a temporary file is left";  // sub/ and the four files
+  std::filesystem::remove_all(dir);
+}
+
+TEST(AtomicFile, AFailedBatchKeepsWhatWasRenamedAndLeavesTheRestUntouched) {
+  const auto dir = test::temp_dir("atomic_batch_bad");
+  std::filesystem::create_directories(dir / "folder");
+  write_file_atomically(dir / "b", "old b\n");
+  // A folder as a target is refused before anything is written.
+  EXPECT_THROW(write_files_atomically({{dir / "a", "new a\n"}, {dir / "folder", "x"}}), std::runtime_error);
+  EXPECT_FALSE(std::filesystem::exists(dir / "a"));
+  // A missing folder fails at its temporary file: nothing renamed, the
+  // temporary files of the files before it removed.
+  EXPECT_THROW(write_files_atomically({{dir / "b", "new b\n"}, {dir / "missing" / "c", "c"}}), std::runtime_error);
+  EXPECT_EQ(test::read_file(dir / "b"), "old b\n");
+  std::size_t n = 0;
+  for (auto it = std::filesystem::recursive_directory_iterator(dir); it != std::filesystem::end(it); ++it) ++n;
+  EXPECT_EQ(n, 2u);  // folder/ and b
+  std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace cas

@@ -5,12 +5,14 @@
 #include <algorithm>
 #include <cmath>
 #include <complex>
+#include <iterator>
 #include <memory>
 #include <mutex>
 #include <stdexcept>
 #include <utility>
 #include <vector>
 
+#include <fmt/compile.h>
 #include <fmt/format.h>
 
 #include "cas/rng.hpp"
@@ -212,8 +214,9 @@ std::string channel_field_csv(const Grid& grid, const ChannelField& f) {
   out.reserve(grid.size() * 96);
   for (Cell c = 0; c < grid.size(); ++c) {
     const auto p = grid.centre(c);
-    out += fmt::format("{},{},{},{},{},{}\n", p[0], p[1], f.path_loss_db()[c], f.shadowing_db()[c], f.multipath_db()[c],
-                       f.power_db(c));
+    // A compiled format (the same text as fmt::format's), appended in place.
+    fmt::format_to(std::back_inserter(out), FMT_COMPILE("{},{},{},{},{},{}\n"), p[0], p[1], f.path_loss_db()[c],
+                   f.shadowing_db()[c], f.multipath_db()[c], f.power_db(c));
   }
   return out;
 }

@@ -625,9 +625,13 @@ Scenario load_scenario(const std::string& path, const std::vector<Override>& ove
   std::ifstream in(path, std::ios::binary);
   if (!in) throw ConfigError(path + ": cannot open the scenario file");
   // A bounded read: /dev/zero or a huge file must not exhaust the memory.
-  std::string text(kMaxScenarioBytes + 1, '\0');
-  in.read(text.data(), static_cast<std::streamsize>(text.size()));
-  text.resize(static_cast<std::size_t>(in.gcount()));
+  // In 64 KiB pieces: a scenario is a few hundred bytes, and zeroing the
+  // whole 4 MiB bound first cost ~1 ms of page faults a process.
+  std::string text;
+  for (char piece[1 << 16]; text.size() <= kMaxScenarioBytes && in;) {
+    in.read(piece, sizeof piece);
+    text.append(piece, static_cast<std::size_t>(in.gcount()));
+  }
   if (text.size() > kMaxScenarioBytes)
     throw ConfigError(path + ": larger than " + std::to_string(kMaxScenarioBytes >> 20) + " MiB: not a scenario file");
   if (text.empty()) throw ConfigError(path + ": empty file (0 bytes)");

@@ -3,12 +3,15 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <fastdds/dds/log/Log.hpp>
+
 #include <fcntl.h>
 #include <sched.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <csignal>
 #include <cstdlib>
 #include <cstring>
@@ -17,6 +20,8 @@
 
 #include "cas/run_id.hpp"
 #include "cas_dds/endpoint.hpp"
+#include "cas_dds/peer.hpp"
+#include "cas_dds/trace.hpp"
 
 namespace cas_dds {
 namespace {
@@ -229,6 +234,18 @@ void install_signal_handlers() {
   std::signal(SIGCONT, on_continue);
 }
 
+int exit_after_run(int rc) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  return rc;
+#else
+  trace::flush();
+  if (auto logger = spdlog::default_logger()) logger->flush();
+  eprosima::fastdds::dds::Log::Flush();  // Fast DDS logs from its own thread: the e2e tests read every warning
+  std::fflush(nullptr);
+  std::_Exit(rc);
+#endif
+}
+
 bool take_continued() { return g_continued.exchange(false); }
 
 bool interrupted() {
@@ -241,7 +258,7 @@ bool wait_until(const std::function<bool()>& ready, std::chrono::milliseconds ti
   for (;;) {
     if (ready()) return true;
     if (interrupted() || std::chrono::steady_clock::now() >= deadline) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    std::this_thread::sleep_for(kPhasePollPeriod);
   }
 }
 

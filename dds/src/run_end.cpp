@@ -34,7 +34,7 @@ int await_goodbyes(RunEnd& end, const Presence& presence, std::unique_lock<std::
                    const std::function<void(const RunEnd::Actions&)>& act) {
   for (;;) {
     lock.unlock();  // the reader callbacks take the lock
-    std::this_thread::sleep_for(kPollPeriod / 2);
+    std::this_thread::sleep_for(kPhasePollPeriod);
     lock.lock();
     if (interrupted()) return kExitInterrupted;
     note_progress();

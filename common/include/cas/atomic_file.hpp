@@ -6,7 +6,9 @@
 #pragma once
 
 #include <filesystem>
+#include <string>
 #include <string_view>
+#include <vector>
 
 namespace cas {
 
@@ -23,5 +25,25 @@ enum class Durability { kPowerLoss, kProcessCrash };
 // reason (a target that is a folder is refused before anything is written).
 void write_file_atomically(const std::filesystem::path& path, std::string_view text,
                            Durability durability = Durability::kPowerLoss);
+
+// One file of write_files_atomically.
+struct FileText {
+  std::filesystem::path path;
+  std::string text;
+};
+
+// Writes several files, each atomically as write_file_atomically does, with
+// their syncs shared: every text goes to its temporary file and its write-back
+// is started at once (sync_file_range), then each temporary file is fsync'd
+// (the first waits for the disk; the others mostly find their data written by
+// the same journal commit), the files but the last are renamed and their
+// folders synced, then the last is renamed and its folder synced. So a reader
+// or a crash sees each file whole or not at all, and the last file (a run's
+// summary.json: the mark of a finished run) only once the others are on disk.
+// kPowerLoss costs about 3 commits of the file system whatever the number of
+// files (write_file_atomically: 2 per file). On failure, std::runtime_error
+// names the path and the reason; the files renamed before it stay, the others
+// are untouched, and no temporary file is left.
+void write_files_atomically(const std::vector<FileText>& files, Durability durability = Durability::kPowerLoss);
 
 }  // namespace cas

@@ -119,6 +119,13 @@ void init_logging(const std::string& role, bool verbose, bool quiet);
 // process was stopped and continued) sets another. Polling interrupted()
 // also renews the --heartbeat file (at most once a second).
 void install_signal_handlers();
+// Ends the process with `rc` once a node's run is over and its participants
+// are deleted: flushes spdlog's, Fast DDS's and stdio's output, then leaves
+// without the static destructors, whose DomainParticipantFactory destructor
+// sleeps 100 ms (Fast DDS 2.9) at every node's exit (the last node's exit ends
+// a distributed run). Under a sanitizer it returns `rc` instead, so that the
+// leak check at exit still runs.
+int exit_after_run(int rc);
 bool interrupted();
 // Marks that the node's loops ran (interrupted() does too; call it where a
 // long computation runs without polling). Renews the --heartbeat file.
@@ -168,7 +175,7 @@ class Inbox {
   std::deque<T> items_;
 };
 
-// Polls `ready` every 20 ms until it is true (returns true), the deadline
+// Polls `ready` every kPhasePollPeriod (2 ms) until it is true (returns true), the deadline
 // passes or a signal arrives (returns false).
 bool wait_until(const std::function<bool()>& ready, std::chrono::milliseconds timeout);
 // A node's start-up wait: wait_until `ready` for `timeout_s`, refusing a

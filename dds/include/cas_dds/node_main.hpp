@@ -11,6 +11,7 @@
 #include "cas/config.hpp"
 #include "cas_dds/node.hpp"
 #include "cas_dds/presence.hpp"
+#include "cas_dds/trace.hpp"
 
 namespace cas_dds {
 
@@ -22,24 +23,27 @@ inline int node_main(CLI::App& app, int argc, char** argv, const NodeOptions& op
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? kExitOk : kExitBadInput;
   }
+  trace::mark("up_main", 0, 0);  // the process's start (CAS_DDS_TRACE)
   init_logging(role(), opt.verbose, opt.quiet);
   install_signal_handlers();
   start_stall_watchdog(opt.stall_timeout_s);
+  int rc = kExitFailure;
   try {
-    return run();
+    rc = run();  // the node, its participant and its files are gone when it returns
   } catch (const cas::ConfigError& e) {
     spdlog::error("{}", e.what());
-    return kExitBadInput;
+    rc = kExitBadInput;
   } catch (const std::invalid_argument& e) {  // bad id, domain, flag value
     spdlog::error("{}", e.what());
-    return kExitBadInput;
+    rc = kExitBadInput;
   } catch (const DuplicateIdentity& e) {
     spdlog::error("{}", e.what());
-    return kExitDuplicate;
+    rc = kExitDuplicate;
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
-    return kExitFailure;
+    rc = kExitFailure;
   }
+  return exit_after_run(rc);
 }
 
 }  // namespace cas_dds

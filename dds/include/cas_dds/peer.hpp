@@ -55,6 +55,11 @@ inline constexpr std::chrono::milliseconds kLivelinessLease{1000};
 inline constexpr std::chrono::milliseconds kPauseSettle{500};
 // How often the nodes' loops look at their peers.
 inline constexpr std::chrono::milliseconds kPollPeriod{20};
+// How often a wait that ends a phase of the run (start-up, the goodbyes)
+// looks: each poll is a few locks, and the start-up is a chain of such waits
+// across the nodes (survey -> robot ready -> base station), each of which
+// added up to a whole period.
+inline constexpr std::chrono::milliseconds kPhasePollPeriod{2};
 
 // The peer-watch rule. A peer is gone for good when it is lost (its
 // liveliness lapsed for longer than the grace time, Presence's rule) or, in

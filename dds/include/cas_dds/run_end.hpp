@@ -27,7 +27,7 @@ void say_goodbye(Checkpointer& checkpoints, Presence& presence, int steps, const
 // Presence::start().
 void say_goodbye_again(Presence& presence, const PeerId& base);
 
-// The base station's side: polls `end` (every kPollPeriod / 2, with `lock`
+// The base station's side: polls `end` (every kPhasePollPeriod, with `lock`
 // released between polls) until every live peer has said goodbye or is
 // gone, handing each poll's actions to `act` (under `lock`). Returns
 // kExitOk, or kExitInterrupted.

@@ -10,4 +10,7 @@
 namespace cas_dds::trace {
 bool enabled();
 void mark(const char* event, std::uint32_t step, std::uint32_t robot);
+// Writes the records now (a node that leaves without static destructors:
+// cas_dds::exit_after_run); later marks are not recorded.
+void flush();
 }  // namespace cas_dds::trace
