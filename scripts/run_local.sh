@@ -49,7 +49,12 @@ set -uo pipefail
   { echo "run_local.sh: needs bash 5.1 or newer (wait -n -p); this is $BASH_VERSION" >&2; exit 2; }
 
 usage() { sed -n '2,/^[^#]/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; }
-here=$(cd "$(dirname "$0")/.." && pwd)
+# The checkout: the folder above this script's (without a subshell).
+case $0 in */*) here=${0%/*} ;; *) here=. ;; esac
+start_dir=$PWD
+CDPATH='' cd -- "$here/.." || exit 2
+here=$PWD
+cd -- "$start_dir" || exit 2
 [ $# -ge 1 ] || { usage >&2; exit 2; }
 scenario="" out="" seed="" strategy="" build="${CAS_BUILD_DIR:-$here/build}" verbose="" discovery=server secure="" pki=""
 domain="${CAS_DOMAIN:-}" domain_from=CAS_DOMAIN
@@ -117,53 +122,10 @@ for exe in apps/cas_sim channel_emulator/channel_emulator base_station/base_stat
   [ -x "$build/$exe" ] || { echo "run_local.sh: $build/$exe is missing: build first (scripts/test.sh or cmake --build $build)" >&2; exit 2; }
 done
 
-common=(--scenario "$scenario" "${sets[@]}")
-[ -n "$seed" ] && common+=(--seed "$seed")
-# One JSON line (--describe-json): name, seed, robots, default output folder
-# (validates the scenario and the flags too). cas_sim's messages name the
-# flag the user typed (--seed, --strategy, --set KEY); they are shown as this
-# script's own.
-describe=("$build/apps/cas_sim" "${common[@]}")
-[ -z "$strategy" ] || describe+=(--strategy "$strategy")
-desc_err=$(mktemp "${TMPDIR:-/tmp}/cas_describe_XXXXXX")
-desc=$("${describe[@]}" --describe-json 2>"$desc_err")
-desc_rc=$?
-[ ! -s "$desc_err" ] || sed -E 's/^\[[0-9:.]+\] \[cas_sim\] [a-z]+: //; s/^/run_local.sh: /' "$desc_err" >&2
-rm -f "$desc_err"
-[ "$desc_rc" -eq 0 ] || exit 2
-# The nodes take --strategy as the keys it sets, in cas_sim's order: the
-# variant's planner.NAME.KEY, then planner.strategy.
-if [ -n "$strategy" ]; then
-  IFS=: read -r -a variant <<<"$strategy"
-  for kv in "${variant[@]:1}"; do common+=(--set "planner.${variant[0]}.$kv"); done
-  common+=(--set "planner.strategy=${variant[0]}")
-fi
-# field KEY: the value of KEY in $desc, into $value (no subshell: the
-# script's own start-up counts in every run's wall time).
-field() { [[ "$desc" =~ \"$1\":\ \"?([^\",}]*) ]] && value=${BASH_REMATCH[1]}; }
-field robots && robots=$value
-field steps && steps=$value
-[ -n "$out" ] || { field out && out="$here/$value"; }
 [ -n "$domain" ] || domain=$(( (RANDOM % 100) + 100 ))
-[ -z "$secure" ] || [ -z "$pki" ] || { echo "run_local.sh: --secure makes its own PKI; give it or --security PKI, not both" >&2; exit 2; }
 pki_tmp=""  # --secure: the temporary folder of the PKI, removed on exit
-if [ -n "$secure" ]; then
-  pki_tmp=$(mktemp -d "${TMPDIR:-/tmp}/cas_pki_XXXXXX")
-  trap 'rm -rf "$pki_tmp"' EXIT
-  pki=$pki_tmp/pki
-  "$here/scripts/make_pki.sh" "$pki" --robots "$robots" >/dev/null || exit 1
-fi
-[ -z "$pki" ] || common+=(--security "$pki")
-common+=(--domain "$domain" $verbose "${node_flags[@]}")
-if [ "$restart_on_crash" -eq 1 ]; then
-  common+=(--checkpoint-dir "$out/checkpoints")
-  # A restart takes a process start and discovery (about 1 s here, more
-  # under load): peers wait 10 s for it unless told otherwise.
-  [[ " ${node_flags[*]} " == *" --peer-grace "* ]] || common+=(--peer-grace 10)
-fi
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$here/dds/profiles/loopback.xml}"
-
-mkdir -p "$out/logs" || exit 2
+validated=0 out_made=""  # out_made: the folder made before the flags were validated
 shm_list=""  # made by the first snapshot that finds a Fast DDS file in /dev/shm
 pids=() names=() status=() cmds=() restarts=() ended_at=()
 # nap SECONDS: sleeps without starting a process (`read -t` on a pipe that
@@ -205,6 +167,12 @@ cleanup() {
   for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && kill -KILL "$p" 2>/dev/null; done
   for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
   stop_discovery_server
+  # Bad flags found after the folder for the early server's log was made.
+  if [ "$validated" -eq 0 ] && [ -n "$out_made" ]; then
+    rm -f "$out/logs/discovery_server.log"
+    p=$out/logs
+    while rmdir "$p" 2>/dev/null && [ "$p" != "$out_made" ]; do p=${p%/*}; done
+  fi
   if [ "$abnormal" -ne 0 ] && [ -n "$shm_list" ]; then
     "$here/dds/shm_clean.sh" --only "$shm_list" >/dev/null 2>&1 || true
   fi
@@ -228,8 +196,6 @@ stop_discovery_server() {
   wait "$ds_pid" 2>/dev/null
   ds_pid=""
 }
-trap cleanup EXIT
-trap 'echo "run_local.sh: interrupted" >&2; exit 130' INT TERM
 
 # The run's Discovery Server, on a port of the domain's own block that no
 # participant takes (offsets 200-249 of 7400 + 250 x domain: participant
@@ -237,28 +203,35 @@ trap 'echo "run_local.sh: interrupted" >&2; exit 130' INT TERM
 # a server each; a port in use makes the server exit at once, and the next
 # is tried. The nodes start once it runs.
 # ds_running: the server's log says it runs (read by the shell itself: this
-# is polled every 5 ms while the server starts).
+# is polled every 2 ms while the server starts).
 ds_running() {
   local line
   [ -r "$out/logs/discovery_server.log" ] || return 1
   while IFS= read -r line; do [[ "$line" == *"Server is running"* ]] && return 0; done <"$out/logs/discovery_server.log"
   return 1
 }
+ds_port=""
+# launch_discovery_server K: starts the server on the K-th candidate port.
+launch_discovery_server() {
+  ds_port=$((7400 + 250 * domain + 200 + ($$ + $1) % 50))
+  [ "$ds_port" -le 65535 ] || ds_port=$((49152 + (domain * 50 + ($$ + $1) % 50) % 16000))
+  "$ds_exe" -i 0 -l 127.0.0.1 -p "$ds_port" -x "$here/dds/profiles/discovery_server_loopback.xml" \
+    >"$out/logs/discovery_server.log" 2>&1 &
+  ds_pid=$!
+}
+# start_discovery_server: waits for the server launched already (ds_early),
+# else launches one, trying the next port while the last one failed.
 start_discovery_server() {
-  local k port i
+  local k i
   for ((k = 0; k < 10; k++)); do
-    port=$((7400 + 250 * domain + 200 + ($$ + k) % 50))
-    [ "$port" -le 65535 ] || port=$((49152 + (domain * 50 + ($$ + k) % 50) % 16000))
-    "$ds_exe" -i 0 -l 127.0.0.1 -p "$port" -x "$here/dds/profiles/discovery_server_loopback.xml" \
-      >"$out/logs/discovery_server.log" 2>&1 &
-    ds_pid=$!
+    [ "$k" -eq 0 ] && [ "$ds_early" -eq 1 ] || launch_discovery_server "$k"
     for ((i = 0; i < 1000; i++)); do
       ds_running && break
       kill -0 "$ds_pid" 2>/dev/null || break
       nap 0.002
     done
     if ds_running; then
-      common+=(--discovery-server "127.0.0.1:$port")
+      common+=(--discovery-server "127.0.0.1:$ds_port")
       return 0
     fi
     stop_discovery_server
@@ -267,7 +240,72 @@ start_discovery_server() {
   tail -n 5 "$out/logs/discovery_server.log" >&2
   exit 1
 }
-t_ds=$EPOCHREALTIME
+# With --out given, the run's Discovery Server starts now and comes up
+# while cas_sim validates the flags (each takes 10-30 ms); bad flags remove
+# the folder made for its log (cleanup).
+ds_early=0
+if [ "$discovery" = server ] && [ -n "$out" ]; then
+  p=$out/logs  # out_made: the top-most of the folders mkdir -p makes here
+  while [ -n "$p" ] && [ ! -d "$p" ]; do out_made=$p; [[ "$p" == */* ]] || break; p=${p%/*}; done
+  mkdir -p "$out/logs" || exit 2
+  trap cleanup EXIT
+  trap 'echo "run_local.sh: interrupted" >&2; exit 130' INT TERM
+  t_ds=$EPOCHREALTIME
+  launch_discovery_server 0
+  ds_early=1
+fi
+
+common=(--scenario "$scenario" "${sets[@]}")
+[ -n "$seed" ] && common+=(--seed "$seed")
+# One JSON line (--describe-json): name, seed, robots, default output folder
+# (validates the scenario and the flags too). cas_sim's messages name the
+# flag the user typed (--seed, --strategy, --set KEY); they are shown as this
+# script's own.
+describe=("$build/apps/cas_sim" "${common[@]}")
+[ -z "$strategy" ] || describe+=(--strategy "$strategy")
+# Its messages (stderr) come before the JSON line (stdout, written last).
+desc=$("${describe[@]}" --describe-json 2>&1)
+desc_rc=$?
+msgs=$desc
+if [ "$desc_rc" -eq 0 ]; then
+  desc=${desc##*$'\n'}
+  msgs=${msgs%"$desc"}
+fi
+[ -z "$msgs" ] || sed -E 's/^\[[0-9:.]+\] \[cas_sim\] [a-z]+: //; s/^/run_local.sh: /' <<<"${msgs%$'\n'}" >&2
+[ "$desc_rc" -eq 0 ] || exit 2
+validated=1
+# The nodes take --strategy as the keys it sets, in cas_sim's order: the
+# variant's planner.NAME.KEY, then planner.strategy.
+if [ -n "$strategy" ]; then
+  IFS=: read -r -a variant <<<"$strategy"
+  for kv in "${variant[@]:1}"; do common+=(--set "planner.${variant[0]}.$kv"); done
+  common+=(--set "planner.strategy=${variant[0]}")
+fi
+# field KEY: the value of KEY in $desc, into $value (no subshell: the
+# script's own start-up counts in every run's wall time).
+field() { [[ "$desc" =~ \"$1\":\ \"?([^\",}]*) ]] && value=${BASH_REMATCH[1]}; }
+field robots && robots=$value
+field steps && steps=$value
+[ -n "$out" ] || { field out && out="$here/$value"; }
+[ -z "$secure" ] || [ -z "$pki" ] || { echo "run_local.sh: --secure makes its own PKI; give it or --security PKI, not both" >&2; exit 2; }
+if [ -n "$secure" ]; then
+  pki_tmp=$(mktemp -d "${TMPDIR:-/tmp}/cas_pki_XXXXXX")
+  trap 'rm -rf "$pki_tmp"' EXIT
+  pki=$pki_tmp/pki
+  "$here/scripts/make_pki.sh" "$pki" --robots "$robots" >/dev/null || exit 1
+fi
+[ -z "$pki" ] || common+=(--security "$pki")
+common+=(--domain "$domain" $verbose "${node_flags[@]}")
+if [ "$restart_on_crash" -eq 1 ]; then
+  common+=(--checkpoint-dir "$out/checkpoints")
+  # A restart takes a process start and discovery (about 1 s here, more
+  # under load): peers wait 10 s for it unless told otherwise.
+  [[ " ${node_flags[*]} " == *" --peer-grace "* ]] || common+=(--peer-grace 10)
+fi
+mkdir -p "$out/logs" || exit 2
+trap cleanup EXIT
+trap 'echo "run_local.sh: interrupted" >&2; exit 130' INT TERM
+[ "$ds_early" -eq 1 ] || t_ds=$EPOCHREALTIME
 [ "$discovery" = server ] && start_discovery_server
 t_ds_ready=$EPOCHREALTIME
 
