@@ -196,9 +196,11 @@ void make_discovery_client(dds::DomainParticipantQos& qos, const std::vector<Dis
   auto& discovery = qos.wire_protocol().builtin.discovery_config;
   discovery.discoveryProtocol = rtps::DiscoveryProtocol_t::CLIENT;
   // How often a client pings servers it has not matched yet (and resends
-  // its announcement): the 450 ms default puts up to that much on every
-  // start-up. 50 ms of unicast datagrams per client is negligible.
-  discovery.discoveryServer_client_syncperiod = eprosima::fastrtps::Duration_t(0, 50000000);
+  // its announcement): the 450 ms default put up to that much on every
+  // start-up, and 50 ms still ~30 ms of a paper run's discovery (177 -> 143
+  // ms median at 10 ms, 10 runs each, interleaved; 5 and 2 ms gained no
+  // more). 100 unicast datagrams a second per unmatched client is negligible.
+  discovery.discoveryServer_client_syncperiod = eprosima::fastrtps::Duration_t(0, 10000000);
   discovery.m_DiscoveryServers.clear();
   for (const DiscoveryServer& s : servers) {
     rtps::RemoteServerAttributes remote;
