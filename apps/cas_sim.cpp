@@ -130,23 +130,33 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
     return files;
   });
   Progress progress(!quiet);
-  for (int k = 1; k <= s.steps; ++k) {
-    const cas::StepStatus st = sim.step();
+  // A closed step: its rows, its log line, the progress line.
+  const auto closed = [&](const cas::StepStatus& st) {
     writer.write_step(st, sim.base_station().last_rows());
-    spdlog::debug("step {}: bound {:.5f}, error {:.5f}, {} of {} connected", k, st.error_bound, st.empirical_error,
-                  st.robots_connected, s.robots.size());
+    spdlog::debug("step {}: bound {:.5f}, error {:.5f}, {} of {} connected", st.step, st.error_bound,
+                  st.empirical_error, st.robots_connected, s.robots.size());
+    if (quiet) return;
     const double el = std::chrono::duration<double>(Clock::now() - t0).count();
-    if (!quiet)
-      progress.update(fmt::format("step {}/{}  {:.0f} steps/s  connected {}/{}  bound {:.4f}  error {:.4f}", k, s.steps,
-                                k / std::max(el, 1e-9), st.robots_connected, s.robots.size(), st.error_bound,
-                                st.empirical_error),
-                    k == s.steps);
-    if (dump && dump->step == static_cast<std::uint32_t>(k)) {
-      auto& robot = sim.robot(dump->robot);
-      for (const auto& row : sim.base_station().last_rows())
-        robot.on_link_report({row.robot, row.step, *g.cell_at({row.x_m, row.y_m}), row.power_db, row.connected});
-      write_objective(std::filesystem::path(out_dir) / fmt::format("objective_{}_{}.csv", dump->robot, dump->step),
-                      robot.objective_window(5.0), g);
+    progress.update(fmt::format("step {}/{}  {:.0f} steps/s  connected {}/{}  bound {:.4f}  error {:.4f}", st.step,
+                                s.steps, st.step / std::max(el, 1e-9), st.robots_connected, s.robots.size(),
+                                st.error_bound, st.empirical_error),
+                    static_cast<int>(st.step) == s.steps);
+  };
+  if (!dump && std::thread::hardware_concurrency() > 1) {
+    // The base station's fusion of each step, and the step's rows, on a
+    // second core while the robots act for the next (the same results:
+    // Simulation::run_overlapped).
+    sim.run_overlapped(closed);
+  } else {
+    for (int k = 1; k <= s.steps; ++k) {
+      closed(sim.step());
+      if (dump && dump->step == static_cast<std::uint32_t>(k)) {
+        auto& robot = sim.robot(dump->robot);
+        for (const auto& row : sim.base_station().last_rows())
+          robot.on_link_report({row.robot, row.step, *g.cell_at({row.x_m, row.y_m}), row.power_db, row.connected});
+        write_objective(std::filesystem::path(out_dir) / fmt::format("objective_{}_{}.csv", dump->robot, dump->step),
+                        robot.objective_window(5.0), g);
+      }
     }
   }
   const double wall = std::chrono::duration<double>(Clock::now() - t0).count();

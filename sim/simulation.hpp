@@ -24,6 +24,16 @@ class Simulation {
   // Runs one step (1-based, in order) and returns its metrics;
   // trajectory rows are in base_station().last_rows().
   StepStatus step();
+  // Runs the remaining steps as step() does, with the base station's part of
+  // each (on_transmission, close_step, then `closed`) on a second thread
+  // while the robots and the channel go on with the next steps: as in the
+  // distributed system, the robots never read the base station's state, so
+  // every step is step()'s bit for bit. `closed(status)` is called on that
+  // thread, in step order, with base_station().last_rows() those of the step;
+  // nothing else may touch the base station meanwhile. For a single run with
+  // a core to spare (cas_sim); a study's runs use every core already. What
+  // either thread throws is rethrown here, after both stopped.
+  void run_overlapped(const std::function<void(const StepStatus&)>& closed);
   const Scenario& scenario() const { return scenario_; }
 
   BaseStation& base_station() { return base_; }

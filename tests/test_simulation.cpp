@@ -73,6 +73,60 @@ TEST(Simulation, SameSeedSameBytesOtherSeedDifferent) {
   EXPECT_NE(a.trajectories, c.trajectories);
 }
 
+// The base station's part of each step on a second thread
+// (Simulation::run_overlapped, cas_sim's single runs) gives step()'s run
+// bit for bit: every step's status and rows, the fused and bound maps, and
+// the summary; after some steps taken one by one too (it runs the rest).
+// Two seeds, shared measurements, and a 12 dB threshold.
+TEST(Simulation, OverlappedRunIsTheSteppedRun) {
+  Scenario paper = test::paper_scenario();
+  paper.steps = 50;
+  std::vector<Scenario> cases(4, paper);
+  cases[1].seed = 7;
+  cases[2].assessment.share_measurements = true;
+  cases[3].channel.snr_threshold_db = 12;
+  for (const Scenario& s : cases) {
+    Simulation stepped(s), overlapped(s);
+    std::vector<std::string> a, b;
+    auto text = [](const StepStatus& st, const std::vector<TrajectoryRow>& rows) {
+      std::string t = nlohmann::json({st.step, st.error_bound, st.empirical_error, st.robots_connected,
+                                      st.error_probability, st.error_probability_halfwidth}).dump();
+      for (const auto& r : rows) t += nlohmann::json({r.robot, r.step, r.x_m, r.y_m, r.connected, r.power_db}).dump();
+      return t;
+    };
+    for (int k = 0; k < s.steps; ++k) {
+      const StepStatus st = stepped.step();
+      a.push_back(text(st, stepped.base_station().last_rows()));
+    }
+    for (int k = 0; k < 7; ++k) {
+      const StepStatus st = overlapped.step();
+      b.push_back(text(st, overlapped.base_station().last_rows()));
+    }
+    overlapped.run_overlapped(
+        [&](const StepStatus& st) { b.push_back(text(st, overlapped.base_station().last_rows())); });
+    EXPECT_EQ(a, b) << "seed " << s.seed;
+    EXPECT_EQ(stepped.base_station().fused_decisions(), overlapped.base_station().fused_decisions());
+    EXPECT_EQ(stepped.base_station().error_bound_map(), overlapped.base_station().error_bound_map());
+    EXPECT_EQ(summary_json(s, stepped.base_station(), StepStatus{}, 0.0),
+              summary_json(s, overlapped.base_station(), StepStatus{}, 0.0));
+  }
+}
+
+// What the base station's thread throws comes back from run_overlapped,
+// after both threads stopped.
+TEST(Simulation, OverlappedRunRethrowsTheBaseStationsError) {
+  Scenario s = test::paper_scenario();
+  s.steps = 20;
+  Simulation sim(s);
+  int closed = 0;
+  EXPECT_THROW(sim.run_overlapped([&](const StepStatus& st) {
+    ++closed;
+    if (st.step == 5) throw std::runtime_error("a failed write");
+  }),
+               std::runtime_error);
+  EXPECT_EQ(closed, 5);
+}
+
 // The vector paths (SSE2 pairs, AVX2 lanes: the sensing gain's lookups, the
 // REML's blocks, the kriging's queries) compute the scalar loops' doubles:
 // whole runs give the same bytes with them turned off. Two seeds of the
