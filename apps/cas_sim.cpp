@@ -132,7 +132,15 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
   cas::Simulation sim(s);
   const cas::Grid g(s.workspace);
   cas::ResultsWriter writer(out_dir, /*flush_each_step=*/false);
-  writer.write_scenario(s, argv);
+  // scenario.yaml, and field.csv (the field is fixed from the start), are
+  // formatted and synced on a second thread while the run goes on: their
+  // fsyncs wait for the disk, not for a processor. Read-only access to the
+  // field, which nothing changes after the emulator's construction.
+  writer.write_in_background([&, yaml = writer.provenance(s, argv)]() {
+    std::vector<cas::FileText> files{{writer.dir() / "scenario.yaml", yaml}};
+    if (maps) files.push_back({writer.dir() / "field.csv", cas::channel_field_csv(g, sim.emulator().field())});
+    return files;
+  });
   // run.mcap (docs/watching.md), written after summary.json: its fsync then
   // never waits for the recording's data. The live stream gets the same
   // messages.
@@ -148,33 +156,43 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
     waited = Clock::now() - w0;
   }
   Progress progress(!quiet);
-  for (int k = 1; k <= s.steps; ++k) {
-    pacer.wait(static_cast<std::uint32_t>(k));
-    const cas::StepStatus st = sim.step();
+  // A closed step (--pace: no sooner than its time): its rows, its
+  // recording, its log line, the progress line.
+  const auto closed = [&](const cas::StepStatus& st) {
+    pacer.wait(st.step);
     writer.write_step(st, sim.base_station().last_rows());
     if (recorder) recorder->record_step(st, sim.base_station());
-    spdlog::debug("step {}: bound {:.5f}, error {:.5f}, {} of {} connected", k, st.error_bound, st.empirical_error,
-                  st.robots_connected, s.robots.size());
+    spdlog::debug("step {}: bound {:.5f}, error {:.5f}, {} of {} connected", st.step, st.error_bound,
+                  st.empirical_error, st.robots_connected, s.robots.size());
+    if (quiet) return;
     const double el = std::chrono::duration<double>(Clock::now() - t0).count();
-    progress.update(fmt::format("step {}/{}  {:.0f} steps/s  connected {}/{}  bound {:.4f}  error {:.4f}", k, s.steps,
-                                k / std::max(el, 1e-9), st.robots_connected, s.robots.size(), st.error_bound,
-                                st.empirical_error),
-                    k == s.steps);
-    if (dump && dump->step == static_cast<std::uint32_t>(k)) {
-      auto& robot = sim.robot(dump->robot);
-      for (const auto& row : sim.base_station().last_rows())
-        robot.on_link_report({row.robot, row.step, *g.cell_at({row.x_m, row.y_m}), row.power_db, row.connected});
-      write_objective(std::filesystem::path(out_dir) / fmt::format("objective_{}_{}.csv", dump->robot, dump->step),
-                      robot.objective_window(5.0), g);
+    progress.update(fmt::format("step {}/{}  {:.0f} steps/s  connected {}/{}  bound {:.4f}  error {:.4f}", st.step,
+                                s.steps, st.step / std::max(el, 1e-9), st.robots_connected, s.robots.size(),
+                                st.error_bound, st.empirical_error),
+                    static_cast<int>(st.step) == s.steps);
+  };
+  if (!dump && std::thread::hardware_concurrency() > 1) {
+    // The base station's fusion of each step, and the step's rows, on a
+    // second core while the robots act for the next (the same results:
+    // Simulation::run_overlapped).
+    sim.run_overlapped(closed);
+  } else {
+    for (int k = 1; k <= s.steps; ++k) {
+      closed(sim.step());
+      if (dump && dump->step == static_cast<std::uint32_t>(k)) {
+        auto& robot = sim.robot(dump->robot);
+        for (const auto& row : sim.base_station().last_rows())
+          robot.on_link_report({row.robot, row.step, *g.cell_at({row.x_m, row.y_m}), row.power_db, row.connected});
+        write_objective(std::filesystem::path(out_dir) / fmt::format("objective_{}_{}.csv", dump->robot, dump->step),
+                        robot.objective_window(5.0), g);
+      }
     }
   }
   const double wall = std::chrono::duration<double>(Clock::now() - t0 - waited).count();
   progress.finish();
-  if (maps) {
-    writer.write_maps(s, sim.base_station());
-    writer.write_field(s, sim.emulator().field());
-  }
-  writer.write_summary(s, sim.base_station(), wall);
+  std::vector<cas::FileText> files;  // synced with summary.json, which appears last
+  if (maps) files.push_back({std::filesystem::path(out_dir) / "maps.csv", cas::maps_csv(s, sim.base_station())});
+  writer.write_summary(s, sim.base_station(), wall, "{}", std::move(files));
   if (recorder) recorder->finish();
   if (live) {
     live->stop("run finished: " + std::to_string(s.steps) + " steps");

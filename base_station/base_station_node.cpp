@@ -11,6 +11,7 @@
 #include "cas/maps_output.hpp"
 #include "cas/run_id.hpp"
 #include "cas_dds/node_main.hpp"
+#include "cas_dds/trace.hpp"
 #include "cas_dds/run_end.hpp"
 #include "live_flags.hpp"
 #include "base_station_node.hpp"
@@ -44,6 +45,7 @@ BaseStationNode::BaseStationNode(const cas_dds::NodeOptions& opt, double step_ti
 
 int BaseStationNode::run(const std::string& out_dir) {
   if (start_.ended) spdlog::info("the run was over when this base station was killed: writing its results again");
+  cas_dds::trace::mark("up_enabled", 0, 200);  // start-up milestones (CAS_DDS_TRACE)
   if (!live_flags_.live.empty()) {
     live_.emplace(live_flags_.options("base_station " + s_.name));
     spdlog::info("live: {} (Foxglove), the page at http://{}:{}/", live_->url(), live_flags_.options("").address.host,
@@ -55,8 +57,10 @@ int BaseStationNode::run(const std::string& out_dir) {
   const bool after_last_step = bs_.open_step() > steps_;
   if (!after_last_step)
     if (auto rc = await_peers()) return *rc;
+  cas_dds::trace::mark("up_found", 0, 200);
   presence_.ensure_unique(cas_dds::kDuplicateWindow);
   presence_.set_ready();
+  cas_dds::trace::mark("up_ready", 0, 200);
   record_.discovery_s = seconds_since(t0_);
   spdlog::info("all {} robots and the channel emulator ready after {:.2f} s; running {} steps", n_,
                record_.discovery_s, steps_);
@@ -71,7 +75,11 @@ int BaseStationNode::run(const std::string& out_dir) {
   };
   std::optional<RunRecorder> recorder;
   try {
-    writer.write_scenario(s_);  // provenance: cas_sim --scenario DIR/scenario.yaml repeats the run
+    // Provenance (cas_sim --scenario DIR/scenario.yaml repeats the run),
+    // synced while the steps run: its fsyncs took 8-70 ms before step 1.
+    writer.write_in_background([path = writer.dir() / "scenario.yaml", yaml = writer.provenance(s_)] {
+      return std::vector<FileText>{{path, yaml}};
+    });
     // A restarted base station continues the recording after its
     // checkpoint's step, as it continues the CSV files.
     // The live stream gets the recording's messages (without --no-record's

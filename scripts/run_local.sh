@@ -38,12 +38,23 @@
 # passes SIGINT/SIGTERM on. Leaves no process behind; after an abnormal exit
 # it removes the shared-memory files of the run's own processes (never
 # another's). Logs of each process go to DIR/logs/.
+#
+# CAS_RUN_LOCAL_TIMES=FILE: appends one line of this script's phases to FILE
+# (bench/bench_launcher.sh reads it): its start, the Discovery Server's start,
+# the server running, every node started, every node ended, its exit (epoch
+# seconds).
+t_start=$EPOCHREALTIME t_ds="" t_ds_ready="" t_nodes="" t_ended=""
 set -uo pipefail
 [ "${BASH_VERSINFO[0]}" -gt 5 ] || { [ "${BASH_VERSINFO[0]}" -eq 5 ] && [ "${BASH_VERSINFO[1]}" -ge 1 ]; } ||
   { echo "run_local.sh: needs bash 5.1 or newer (wait -n -p); this is $BASH_VERSION" >&2; exit 2; }
 
 usage() { sed -n '2,/^[^#]/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; }
-here=$(cd "$(dirname "$0")/.." && pwd)
+# The checkout: the folder above this script's (without a subshell).
+case $0 in */*) here=${0%/*} ;; *) here=. ;; esac
+start_dir=$PWD
+CDPATH='' cd -- "$here/.." || exit 2
+here=$PWD
+cd -- "$start_dir" || exit 2
 [ $# -ge 1 ] || { usage >&2; exit 2; }
 scenario="" out="" seed="" strategy="" build="${CAS_BUILD_DIR:-$here/build}" verbose="" discovery=server secure="" pki=""
 domain="${CAS_DOMAIN:-}" domain_from=CAS_DOMAIN
@@ -111,57 +122,24 @@ for exe in apps/cas_sim channel_emulator/channel_emulator base_station/base_stat
   [ -x "$build/$exe" ] || { echo "run_local.sh: $build/$exe is missing: build first (scripts/test.sh or cmake --build $build)" >&2; exit 2; }
 done
 
-common=(--scenario "$scenario" "${sets[@]}")
-[ -n "$seed" ] && common+=(--seed "$seed")
-# One JSON line (--describe-json): name, seed, robots, default output folder
-# (validates the scenario and the flags too). cas_sim's messages name the
-# flag the user typed (--seed, --strategy, --set KEY); they are shown as this
-# script's own.
-describe=("$build/apps/cas_sim" "${common[@]}")
-[ -z "$strategy" ] || describe+=(--strategy "$strategy")
-desc_err=$(mktemp "${TMPDIR:-/tmp}/cas_describe_XXXXXX")
-desc=$("${describe[@]}" --describe-json 2>"$desc_err")
-desc_rc=$?
-sed -E 's/^\[[0-9:.]+\] \[cas_sim\] [a-z]+: //; s/^/run_local.sh: /' "$desc_err" >&2
-rm -f "$desc_err"
-[ "$desc_rc" -eq 0 ] || exit 2
-# The nodes take --strategy as the keys it sets, in cas_sim's order: the
-# variant's planner.NAME.KEY, then planner.strategy.
-if [ -n "$strategy" ]; then
-  IFS=: read -r -a variant <<<"$strategy"
-  for kv in "${variant[@]:1}"; do common+=(--set "planner.${variant[0]}.$kv"); done
-  common+=(--set "planner.strategy=${variant[0]}")
-fi
-field() { sed -E "s/.*\"$1\": \"?([^\",}]*)\"?.*/\1/" <<<"$desc"; }
-robots=$(field robots)
-steps=$(field steps)
-[ -n "$out" ] || out="$here/$(field out)"
 [ -n "$domain" ] || domain=$(( (RANDOM % 100) + 100 ))
-[ -z "$secure" ] || [ -z "$pki" ] || { echo "run_local.sh: --secure makes its own PKI; give it or --security PKI, not both" >&2; exit 2; }
 pki_tmp=""  # --secure: the temporary folder of the PKI, removed on exit
-if [ -n "$secure" ]; then
-  pki_tmp=$(mktemp -d "${TMPDIR:-/tmp}/cas_pki_XXXXXX")
-  trap 'rm -rf "$pki_tmp"' EXIT
-  pki=$pki_tmp/pki
-  "$here/scripts/make_pki.sh" "$pki" --robots "$robots" >/dev/null || exit 1
-fi
-[ -z "$pki" ] || common+=(--security "$pki")
-common+=(--domain "$domain" $verbose "${node_flags[@]}")
-if [ "$restart_on_crash" -eq 1 ]; then
-  common+=(--checkpoint-dir "$out/checkpoints")
-  # A restart takes a process start and discovery (about 1 s here, more
-  # under load): peers wait 10 s for it unless told otherwise.
-  [[ " ${node_flags[*]} " == *" --peer-grace "* ]] || common+=(--peer-grace 10)
-fi
 export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$here/dds/profiles/loopback.xml}"
-
-mkdir -p "$out/logs" || exit 2
-shm_list=$(mktemp "${TMPDIR:-/tmp}/cas_run_shm_XXXXXX")
-pids=() names=() status=() cmds=() restarts=()
+validated=0 out_made=""  # out_made: the folder made before the flags were validated
+shm_list=""  # made by the first snapshot that finds a Fast DDS file in /dev/shm
+pids=() names=() status=() cmds=() restarts=() ended_at=()
+# nap SECONDS: sleeps without starting a process (`read -t` on a pipe that
+# never delivers), for the short polls of the start and the clean-up.
+exec {nap_fd}<> <(:)
+nap() { read -r -t "$1" -u "$nap_fd" _; }
 # The /dev/shm files the run's live processes map or hold open, added to
 # $shm_list: after an abnormal exit these, and only these, may be removed.
+# With no Fast DDS file in /dev/shm at all (the loopback profile uses no
+# shared memory) there is nothing to record, and no process is started.
 snapshot_shm() {
-  local p maps=() fds=()
+  local p maps=() fds=() any=(/dev/shm/fastrtps_* /dev/shm/sem.fastrtps_*)
+  [ -e "${any[0]}" ] || [ -e "${any[1]}" ] || return 0
+  [ -n "$shm_list" ] || shm_list=$(mktemp "${TMPDIR:-/tmp}/cas_run_shm_XXXXXX")
   for p in "${pids[@]}"; do
     [ -r "/proc/$p/maps" ] || continue
     maps+=("/proc/$p/maps")
@@ -176,24 +154,35 @@ snapshot_shm() {
 }
 abnormal=0
 cleanup() {
-  local rc=$? p
+  local rc=$? p i
   trap - EXIT INT TERM
   for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && { abnormal=1; kill -TERM "$p" 2>/dev/null; }; done
   # A node stops within a second of SIGTERM; then it is killed.
-  for _ in $(seq 30); do
+  for ((i = 0; i < 300; i++)); do
     alive=0
     for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && alive=1; done
     [ "$alive" -eq 0 ] && break
-    sleep 0.1
+    nap 0.01
   done
   for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && kill -KILL "$p" 2>/dev/null; done
   for p in "${pids[@]}"; do wait "$p" 2>/dev/null; done
   stop_discovery_server
-  if [ "$abnormal" -ne 0 ]; then
+  # Bad flags found after the folder for the early server's log was made.
+  if [ "$validated" -eq 0 ] && [ -n "$out_made" ]; then
+    rm -f "$out/logs/discovery_server.log"
+    p=$out/logs
+    while rmdir "$p" 2>/dev/null && [ "$p" != "$out_made" ]; do p=${p%/*}; done
+  fi
+  if [ "$abnormal" -ne 0 ] && [ -n "$shm_list" ]; then
     "$here/dds/shm_clean.sh" --only "$shm_list" >/dev/null 2>&1 || true
   fi
-  rm -f "$shm_list"
+  [ -z "$shm_list" ] || rm -f "$shm_list"
   [ -z "$pki_tmp" ] || rm -rf "$pki_tmp"
+  [ -z "${CAS_RUN_LOCAL_TIMES:-}" ] ||
+    echo "start $t_start ds ${t_ds:-$t_start} ds_ready ${t_ds_ready:-$t_start} nodes ${t_nodes:-$t_start}" \
+         "ended ${t_ended:-$EPOCHREALTIME} exit $EPOCHREALTIME" \
+         "$(for i in "${!names[@]}"; do printf ' %s_ended %s' "${names[$i]}" "${ended_at[$i]:-0}"; done)" \
+         >>"$CAS_RUN_LOCAL_TIMES"
   exit "$rc"
 }
 ds_pid=""
@@ -202,34 +191,47 @@ ds_pid=""
 stop_discovery_server() {
   [ -n "$ds_pid" ] || return 0
   kill -TERM "$ds_pid" 2>/dev/null
-  for _ in $(seq 50); do kill -0 "$ds_pid" 2>/dev/null || break; sleep 0.01; done
+  for ((i = 0; i < 250; i++)); do kill -0 "$ds_pid" 2>/dev/null || break; nap 0.002; done
   kill -KILL "$ds_pid" 2>/dev/null
   wait "$ds_pid" 2>/dev/null
   ds_pid=""
 }
-trap cleanup EXIT
-trap 'echo "run_local.sh: interrupted" >&2; exit 130' INT TERM
 
 # The run's Discovery Server, on a port of the domain's own block that no
 # participant takes (offsets 200-249 of 7400 + 250 x domain: participant
 # ids up to 94), varied by this script's pid so that runs on one domain get
 # a server each; a port in use makes the server exit at once, and the next
 # is tried. The nodes start once it runs.
+# ds_running: the server's log says it runs (read by the shell itself: this
+# is polled every 2 ms while the server starts).
+ds_running() {
+  local line
+  [ -r "$out/logs/discovery_server.log" ] || return 1
+  while IFS= read -r line; do [[ "$line" == *"Server is running"* ]] && return 0; done <"$out/logs/discovery_server.log"
+  return 1
+}
+ds_port=""
+# launch_discovery_server K: starts the server on the K-th candidate port.
+launch_discovery_server() {
+  ds_port=$((7400 + 250 * domain + 200 + ($$ + $1) % 50))
+  [ "$ds_port" -le 65535 ] || ds_port=$((49152 + (domain * 50 + ($$ + $1) % 50) % 16000))
+  "$ds_exe" -i 0 -l 127.0.0.1 -p "$ds_port" -x "$here/dds/profiles/discovery_server_loopback.xml" \
+    >"$out/logs/discovery_server.log" 2>&1 &
+  ds_pid=$!
+}
+# start_discovery_server: waits for the server launched already (ds_early),
+# else launches one, trying the next port while the last one failed.
 start_discovery_server() {
-  local k port
-  for k in $(seq 0 9); do
-    port=$((7400 + 250 * domain + 200 + ($$ + k) % 50))
-    [ "$port" -le 65535 ] || port=$((49152 + (domain * 50 + ($$ + k) % 50) % 16000))
-    "$ds_exe" -i 0 -l 127.0.0.1 -p "$port" -x "$here/dds/profiles/discovery_server_loopback.xml" \
-      >"$out/logs/discovery_server.log" 2>&1 &
-    ds_pid=$!
-    for _ in $(seq 100); do
-      grep -q "Server is running" "$out/logs/discovery_server.log" 2>/dev/null && break
+  local k i
+  for ((k = 0; k < 10; k++)); do
+    [ "$k" -eq 0 ] && [ "$ds_early" -eq 1 ] || launch_discovery_server "$k"
+    for ((i = 0; i < 1000; i++)); do
+      ds_running && break
       kill -0 "$ds_pid" 2>/dev/null || break
-      sleep 0.02
+      nap 0.002
     done
-    if grep -q "Server is running" "$out/logs/discovery_server.log" 2>/dev/null; then
-      common+=(--discovery-server "127.0.0.1:$port")
+    if ds_running; then
+      common+=(--discovery-server "127.0.0.1:$ds_port")
       return 0
     fi
     stop_discovery_server
@@ -238,7 +240,74 @@ start_discovery_server() {
   tail -n 5 "$out/logs/discovery_server.log" >&2
   exit 1
 }
+# With --out given, the run's Discovery Server starts now and comes up
+# while cas_sim validates the flags (each takes 10-30 ms); bad flags remove
+# the folder made for its log (cleanup).
+ds_early=0
+if [ "$discovery" = server ] && [ -n "$out" ]; then
+  p=$out/logs  # out_made: the top-most of the folders mkdir -p makes here
+  while [ -n "$p" ] && [ ! -d "$p" ]; do out_made=$p; [[ "$p" == */* ]] || break; p=${p%/*}; done
+  mkdir -p "$out/logs" || exit 2
+  trap cleanup EXIT
+  trap 'echo "run_local.sh: interrupted" >&2; exit 130' INT TERM
+  t_ds=$EPOCHREALTIME
+  launch_discovery_server 0
+  ds_early=1
+fi
+
+common=(--scenario "$scenario" "${sets[@]}")
+[ -n "$seed" ] && common+=(--seed "$seed")
+# One JSON line (--describe-json): name, seed, robots, default output folder
+# (validates the scenario and the flags too). cas_sim's messages name the
+# flag the user typed (--seed, --strategy, --set KEY); they are shown as this
+# script's own.
+describe=("$build/apps/cas_sim" "${common[@]}")
+[ -z "$strategy" ] || describe+=(--strategy "$strategy")
+# Its messages (stderr) come before the JSON line (stdout, written last).
+desc=$("${describe[@]}" --describe-json 2>&1)
+desc_rc=$?
+msgs=$desc
+if [ "$desc_rc" -eq 0 ]; then
+  desc=${desc##*$'\n'}
+  msgs=${msgs%"$desc"}
+fi
+[ -z "$msgs" ] || sed -E 's/^\[[0-9:.]+\] \[cas_sim\] [a-z]+: //; s/^/run_local.sh: /' <<<"${msgs%$'\n'}" >&2
+[ "$desc_rc" -eq 0 ] || exit 2
+validated=1
+# The nodes take --strategy as the keys it sets, in cas_sim's order: the
+# variant's planner.NAME.KEY, then planner.strategy.
+if [ -n "$strategy" ]; then
+  IFS=: read -r -a variant <<<"$strategy"
+  for kv in "${variant[@]:1}"; do common+=(--set "planner.${variant[0]}.$kv"); done
+  common+=(--set "planner.strategy=${variant[0]}")
+fi
+# field KEY: the value of KEY in $desc, into $value (no subshell: the
+# script's own start-up counts in every run's wall time).
+field() { [[ "$desc" =~ \"$1\":\ \"?([^\",}]*) ]] && value=${BASH_REMATCH[1]}; }
+field robots && robots=$value
+field steps && steps=$value
+[ -n "$out" ] || { field out && out="$here/$value"; }
+[ -z "$secure" ] || [ -z "$pki" ] || { echo "run_local.sh: --secure makes its own PKI; give it or --security PKI, not both" >&2; exit 2; }
+if [ -n "$secure" ]; then
+  pki_tmp=$(mktemp -d "${TMPDIR:-/tmp}/cas_pki_XXXXXX")
+  trap 'rm -rf "$pki_tmp"' EXIT
+  pki=$pki_tmp/pki
+  "$here/scripts/make_pki.sh" "$pki" --robots "$robots" >/dev/null || exit 1
+fi
+[ -z "$pki" ] || common+=(--security "$pki")
+common+=(--domain "$domain" $verbose "${node_flags[@]}")
+if [ "$restart_on_crash" -eq 1 ]; then
+  common+=(--checkpoint-dir "$out/checkpoints")
+  # A restart takes a process start and discovery (about 1 s here, more
+  # under load): peers wait 10 s for it unless told otherwise.
+  [[ " ${node_flags[*]} " == *" --peer-grace "* ]] || common+=(--peer-grace 10)
+fi
+mkdir -p "$out/logs" || exit 2
+trap cleanup EXIT
+trap 'echo "run_local.sh: interrupted" >&2; exit 130' INT TERM
+[ "$ds_early" -eq 1 ] || t_ds=$EPOCHREALTIME
 [ "$discovery" = server ] && start_discovery_server
+t_ds_ready=$EPOCHREALTIME
 
 start() {  # start NAME CMD...
   local name=$1; shift
@@ -246,7 +315,9 @@ start() {  # start NAME CMD...
   pids+=($!)
   names+=("$name")
   status+=("")
-  cmds+=("$(printf '%q ' "$@")")
+  local cmd
+  printf -v cmd '%q ' "$@"
+  cmds+=("$cmd")
   restarts+=(0)
 }
 # restart IDX: the node again, with its command line plus --resume; its log goes on.
@@ -265,6 +336,7 @@ start base_station "$build/base_station/base_station" "${common[@]}" --out "$out
 for ((i = 0; i < robots; i++)); do
   start "robot_$i" "$build/robot_agent/robot_agent" "${common[@]}" --id "$i"
 done
+t_nodes=$EPOCHREALTIME
 
 # The main loop sleeps in `wait -n` until a process ends or the ticker (a
 # `sleep` child) does: no polling of /proc, whatever the team size. Each
@@ -279,6 +351,7 @@ base_done_at=""
 # ended IDX RC: node IDX exited with RC.
 ended() {
   local idx=$1 rc=$2
+  ended_at[$idx]=$EPOCHREALTIME
   unset "index_of[${pids[$idx]}]"
   status[$idx]=$rc
   [ "$rc" -gt 128 ] && abnormal=1
@@ -349,6 +422,7 @@ while [ "$left" -gt 0 ]; do
   [ -n "$idx" ] || continue
   ended "$idx" "$rc"
 done
+t_ended=$EPOCHREALTIME
 [ -n "$tick_pid" ] && { kill "$tick_pid" 2>/dev/null; wait "$tick_pid" 2>/dev/null; }
 [ -t 2 ] && printf '\r\033[K' >&2
 
