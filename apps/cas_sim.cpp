@@ -144,10 +144,14 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
   // run.mcap (docs/watching.md), written after summary.json: its fsync then
   // never waits for the recording's data. The live stream gets the same
   // messages.
+  // Stepped overlapped (below), the base station's thread has time to spare
+  // (half the robots' work): the recording is made there, with no thread of
+  // its own; stepped one by one, on a worker beside the run.
+  const bool overlapped = !dump && std::thread::hardware_concurrency() > 1;
   std::optional<cas::RunRecorder> recorder;
   if (record || live)
     recorder.emplace(out_dir, s, sim.emulator().field(), sim.base_station(), /*streamed=*/false,
-                     live ? &*live : nullptr, record);
+                     live ? &*live : nullptr, record, /*worker=*/!overlapped);
   Clock::duration waited{};  // for a viewer: not the run's own time
   if (live && live_flags.wait) {
     spdlog::info("live: waiting for a viewer to subscribe at {}", live->url());
@@ -171,7 +175,7 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
                                 st.error_bound, st.empirical_error),
                     static_cast<int>(st.step) == s.steps);
   };
-  if (!dump && std::thread::hardware_concurrency() > 1) {
+  if (overlapped) {
     // The base station's fusion of each step, and the step's rows, on a
     // second core while the robots act for the next (the same results:
     // Simulation::run_overlapped).

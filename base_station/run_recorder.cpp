@@ -245,7 +245,7 @@ void RunRecorder::emit_static(const ChannelField& field, const BaseStation& bs, 
 }
 
 RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const ChannelField& field,
-                         const BaseStation& bs, bool streamed, RecordingSink* sink, bool keep_file)
+                         const BaseStation& bs, bool streamed, RecordingSink* sink, bool keep_file, bool worker)
     : RunRecorder(
           dir, s, bs,
           [&] {
@@ -259,7 +259,8 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
   emit_static(field, bs, true);
   // Held (cas_sim, studies): the steps' messages are made on a thread of
   // their own, in order, while the run goes on.
-  if (!streamed) worker_ = std::thread([this] { work(); });
+  held_ = !streamed;
+  if (held_ && worker) worker_ = std::thread([this] { work(); });
 }
 
 RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs,
@@ -396,9 +397,8 @@ RunRecorder::~RunRecorder() {
   // A held recording (cas_sim, studies) that never finished is only a
   // partial file: it goes. A streamed one (the base station) stays for
   // --resume to continue.
-  const bool held = worker_.joinable();
   stop_worker();
-  if (held && !finished_) {
+  if (held_ && !finished_) {
     std::error_code ec;
     std::filesystem::remove(dir_ / (std::string(kFileName) + ".part"), ec);
   }

@@ -88,11 +88,14 @@ class RunRecorder {
   // cannot write. `streamed` (the base station): each step reaches the
   // .part file as it is recorded, so that a restart continues it; otherwise
   // (cas_sim, studies) the file is written by finish() (mcap::Writer).
+  // Held, `worker` makes the steps' messages on a thread of the recorder's
+  // own; without, record_step makes them (a caller whose thread has time to
+  // spare: cas_sim's base-station thread).
   // `sink` (optional, outlives the recorder) gets every message too; with
   // `keep_file` false run.mcap is not kept (a live stream without a
   // recording: --no-record with --live).
   RunRecorder(const std::filesystem::path& dir, const Scenario& s, const ChannelField& field, const BaseStation& bs,
-              bool streamed = true, RecordingSink* sink = nullptr, bool keep_file = true);
+              bool streamed = true, RecordingSink* sink = nullptr, bool keep_file = true, bool worker = true);
   // Continues the recording in `dir` whose steps 1..last_step are written
   // (what follows is cut), `bs` restored at the end of step last_step.
   // Throws std::runtime_error if there is none or it ends earlier.
@@ -166,6 +169,7 @@ class RunRecorder {
   bool done_ = false;
   std::exception_ptr worker_error_;
   bool finished_ = false;  // run.mcap is whole and in place
+  bool held_ = false;      // written by finish() (not streamed)
   RecordingSink* sink_ = nullptr;
   bool keep_file_ = true;
   std::vector<SinkChannel> sink_channels_;
