@@ -5,7 +5,7 @@ set -euo pipefail
 pkgs=(
   cmake g++ make pkg-config
   libeigen3-dev libyaml-cpp-dev libfftw3-dev libcli11-dev libspdlog-dev libfmt-dev nlohmann-json3-dev
-  zlib1g-dev libwebsocketpp-dev libboost-dev nodejs npm chromium
+  zlib1g-dev libwebsocketpp-dev libboost-dev chromium
   libgtest-dev libgmock-dev libbenchmark-dev
   clang-14 libclang-rt-14-dev
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools default-jre-headless
@@ -15,6 +15,10 @@ pkgs=(
   iproute2 procps util-linux docker-compose strace
   slurm-wlm munge
 )
+# Node and npm (the tests' reference readers and clients, from npm): Debian's
+# packages unless a node with its npm is there already (NodeSource's nodejs
+# bundles npm and conflicts with Debian's npm package).
+if ! command -v node >/dev/null || ! command -v npm >/dev/null; then pkgs+=(nodejs npm); fi
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep "install ok installed" >/dev/null || missing+=("$p")
