@@ -32,6 +32,7 @@ COPY sim/ /opt/cas/sim/
 COPY robot_agent/ /opt/cas/robot_agent/
 COPY channel_emulator/ /opt/cas/channel_emulator/
 COPY base_station/ /opt/cas/base_station/
+COPY live/ /opt/cas/live/
 COPY apps/ /opt/cas/apps/
 COPY scenarios/ /opt/cas/scenarios/
 COPY docker/build.sh /opt/cas/docker/build.sh
