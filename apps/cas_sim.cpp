@@ -122,11 +122,7 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
                const std::vector<std::string>& argv) {
   // The live stream first: a port in use fails before any file is written.
   std::optional<cas::live::Server> live;
-  if (!live_flags.live.empty()) {
-    live.emplace(live_flags.options("cas_sim " + s.name));
-    spdlog::info("live: {} (Foxglove), the page at http://{}:{}/", live->url(), live_flags.options("").address.host,
-                 live->port());
-  }
+  if (!live_flags.live.empty()) live.emplace(live_flags.options("cas_sim " + s.name));
   cas::live::Pacer pacer(live_flags.steps_per_second());
   const auto t0 = Clock::now();
   cas::Simulation sim(s);

@@ -46,11 +46,7 @@ BaseStationNode::BaseStationNode(const cas_dds::NodeOptions& opt, double step_ti
 int BaseStationNode::run(const std::string& out_dir) {
   if (start_.ended) spdlog::info("the run was over when this base station was killed: writing its results again");
   cas_dds::trace::mark("up_enabled", 0, 200);  // start-up milestones (CAS_DDS_TRACE)
-  if (!live_flags_.live.empty()) {
-    live_.emplace(live_flags_.options("base_station " + s_.name));
-    spdlog::info("live: {} (Foxglove), the page at http://{}:{}/", live_->url(), live_flags_.options("").address.host,
-                 live_->port());
-  }
+  if (!live_flags_.live.empty()) live_.emplace(live_flags_.options("base_station " + s_.name));
   p_.enable();
   presence_.start();
   // A base station resumed after the last step needs no peer to start.

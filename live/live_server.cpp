@@ -314,6 +314,7 @@ Server::Server(Options options) : impl_(std::make_unique<Impl>()) {
   boost::system::error_code bec;
   m.port = m.ws.get_local_endpoint(bec).port();
   if (bec) throw std::runtime_error("--live " + where + ": " + bec.message());
+  spdlog::info("live: {} (Foxglove), the page at http://{}:{}/", url(), m.options.address.host, m.port);
   m.thread = std::thread([&m] {
     try {
       m.ws.run();

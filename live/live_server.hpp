@@ -54,8 +54,9 @@ struct Stats {
 
 class Server final : public RecordingSink {
  public:
-  // Binds and starts serving (its own thread). Throws std::runtime_error
-  // naming the address if it cannot listen.
+  // Binds and starts serving (its own thread), and logs its addresses
+  // ("live: ws://HOST:PORT/ ..."). Throws std::runtime_error naming the
+  // address if it cannot listen.
   explicit Server(Options options);
   ~Server() override;  // stop(), if not done
   Server(const Server&) = delete;

@@ -259,13 +259,7 @@ case "$case_name" in
     emu "$paper" $d --seed 5 --set steps=40
     base "$paper" $d "$work/dds" --seed 5 --set steps=40 --live 127.0.0.1:0 --live-wait --pace 40
     for i in 0 1 2; do robot "$paper" $d $i --seed 5 --set steps=40; done
-    port=""
-    for _ in $(seq 1 200); do
-      port=$(sed -n 's|.*live: ws://127.0.0.1:\([0-9]*\)/.*|\1|p' "$work/base.log" | head -1)
-      [ -n "$port" ] && break
-      sleep 0.05
-    done
-    [ -n "$port" ] || { cat "$work/base.log" >&2; fail "the base station does not serve"; }
+    port=$(live_port "$work/base.log") || { cat "$work/base.log" >&2; fail "the base station does not serve"; }
     node "$src/tests/tools/check_live.js" listen "ws://127.0.0.1:$port/" "$work/live.json" || fail "the live client"
     all_ok base emulator robot_0 robot_1 robot_2
     clean_logs "$work"/*.log

@@ -42,3 +42,17 @@ live_client_install() {
     npm install --prefix "$dir" --no-audit --no-fund --silent "@mcap/core@$mcap_reader_version" $live_client_versions >&2
   ) 9>"$dir/.lock" || { echo "live client: npm install$missing failed" >&2; return 1; }
 }
+
+# live_port LOG [PID]: the port a program serving --live logged in LOG
+# ("live: ws://127.0.0.1:PORT/"), once it is there (10 s at most; sooner
+# 1 if PID, given, has ended). Prints it.
+live_port() {
+  local p
+  for _ in $(seq 1 200); do
+    p=$(sed -n 's|.*live: ws://127.0.0.1:\([0-9]*\)/.*|\1|p' "$1" | head -1)
+    [ -n "$p" ] && { echo "$p"; return 0; }
+    [ -n "${2:-}" ] && ! kill -0 "$2" 2>/dev/null && return 1
+    sleep 0.05
+  done
+  return 1
+}

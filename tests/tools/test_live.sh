@@ -45,13 +45,7 @@ start_sim() {
   "$build/apps/cas_sim" --out "$work/$name" "$@" >"$work/$name.log" 2>&1 &
   sim=$!
   pids+=("$sim")
-  for _ in $(seq 1 200); do
-    port=$(sed -n 's|.*live: ws://127.0.0.1:\([0-9]*\)/.*|\1|p' "$work/$name.log" | head -1)
-    [ -n "$port" ] && return 0
-    kill -0 "$sim" 2>/dev/null || { cat "$work/$name.log" >&2; fail "$name: cas_sim ended before it served"; }
-    sleep 0.05
-  done
-  fail "$name: no live address in its log"
+  port=$(live_port "$work/$name.log" "$sim") || { cat "$work/$name.log" >&2; fail "$name: cas_sim does not serve"; }
 }
 paper=(--scenario "$src/scenarios/paper.yaml")
 
@@ -106,12 +100,7 @@ measure() {  # NAME [stuck]: the run, with a stuck client or none; "wall_seconds
     --live 127.0.0.1:0 --live-wait >"$work/$name.log" 2>&1 &
   sim=$!
   pids+=("$sim")
-  for _ in $(seq 1 200); do
-    port=$(sed -n 's|.*live: ws://127.0.0.1:\([0-9]*\)/.*|\1|p' "$work/$name.log" | head -1)
-    [ -n "$port" ] && break
-    sleep 0.05
-  done
-  [ -n "$port" ] || fail "$name: no live address"
+  port=$(live_port "$work/$name.log" "$sim") || fail "$name: no live address"
   if [ "${2:-}" = stuck ]; then
     node "$src/tests/tools/check_live.js" stuck "ws://127.0.0.1:$port/" &  # not through client(): $! is node
     pids+=("$!")

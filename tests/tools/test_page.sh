@@ -22,6 +22,8 @@ if [ "${CAS_PAGE_IN_NETNS:-}" != 1 ]; then
   exec env CAS_PAGE_IN_NETNS=1 NODE_PATH="$build/npm/node_modules" unshare -n "$0" "$@"
 fi
 ip link set lo up
+# shellcheck source=mcap_reader.sh
+source "$src/tests/tools/mcap_reader.sh"  # live_port
 work=$(mktemp -d "${TMPDIR:-/tmp}/cas_page_XXXX")
 pids=()
 cleanup() {
@@ -37,13 +39,7 @@ CAS_TOOLS_DIR=/nonexistent "$build/apps/cas_sim" --scenario "$src/scenarios/pape
   --live 127.0.0.1:0 --live-wait --pace 60 >"$work/sim.log" 2>&1 &
 sim=$!
 pids+=("$sim")
-port=""
-for _ in $(seq 1 200); do
-  port=$(sed -n 's|.*live: ws://127.0.0.1:\([0-9]*\)/.*|\1|p' "$work/sim.log" | head -1)
-  [ -n "$port" ] && break
-  sleep 0.05
-done
-[ -n "$port" ] || { cat "$work/sim.log" >&2; fail "cas_sim does not serve"; }
+port=$(live_port "$work/sim.log" "$sim") || { cat "$work/sim.log" >&2; fail "cas_sim does not serve"; }
 
 chromium --headless=new --no-sandbox --disable-gpu --no-first-run --no-default-browser-check \
   --disable-background-networking --disable-component-update --disable-sync --disable-extensions \
