@@ -78,22 +78,26 @@ case "$case_name" in
   kill_robot)  # robot 1 killed mid-run: the run completes and records the loss
     d=166
     emu "$paper" $d; base "$paper" $d "$work/dds" --step-timeout 3
-    for i in 0 1 2; do robot "$paper" $d $i; done
-    for _ in $(seq 200); do
-      [ -f "$work/dds/metrics.csv" ] && [ "$(wc -l <"$work/dds/metrics.csv")" -gt 40 ] && break
-      sleep 0.05
-    done
-    kill -9 "$pid_robot_1"
+    robot "$paper" $d 0; robot "$paper" $d 2
+    # Killed by its own test hook at step 40 (SIGKILL, as kill -9): a kill
+    # from this script once metrics.csv showed step 40 raced the run, which
+    # finishes its 150 steps in about 0.1 s after discovery, and sometimes
+    # landed after the robot's last step (CI, stop 27).
     t0=$(date +%s)
+    CAS_TEST_CRASH_AT=robot_1:step:40 robot "$paper" $d 1
     wait_pid base; t1=$(date +%s)
     [ "$rc" -eq 0 ] || { cat "$work/base.log" >&2; fail "base_station exited with $rc"; }
+    wait_pid robot_1
+    [ "$rc" -eq 137 ] || fail "robot 1 exited with $rc, not killed by its hook: $(tail -n 3 "$work/robot_1.log")"
+    grep -q "CAS_TEST_CRASH_AT: robot_1 killing itself (SIGKILL) at step:40" "$work/robot_1.log" ||
+      fail "robot 1 was not killed at step 40: $(tail -n 3 "$work/robot_1.log")"
     [ $((t1 - t0)) -le 30 ] || fail "the run took $((t1 - t0)) s after the kill"
     all_ok emulator robot_0 robot_2
     [ "$(json "$work/dds/summary.json" "['lost_robots']")" = "[1]" ] || fail "loss not recorded: $(cat "$work/dds/summary.json")"
     [ "$(json "$work/dds/summary.json" "['steps']")" = "150" ] || fail "run did not finish"
     [ "$(wc -l <"$work/dds/metrics.csv")" -eq 151 ] || fail "metrics.csv incomplete"
     lost=$(json "$work/dds/summary.json" "['per_robot'][1]['lost_at_step']")
-    [ "$lost" -gt 30 ] && [ "$lost" -lt 150 ] || fail "lost_at_step $lost"
+    [ "$lost" -ge 40 ] && [ "$lost" -le 42 ] || fail "lost_at_step $lost, killed at step 40"
     grep -q "robot 1 lost" "$work/base.log" || fail "no loss message in the base station log"
     ;;
   interrupt)  # Ctrl-C on run_local.sh: every process stops, no shared memory is left

@@ -5,7 +5,9 @@
 # cas_sim's. One case per call:
 #   tests/e2e/resume_e2e.sh BUILD_DIR CASE
 # Cases:
-#   robot      robot 1 killed at a step drawn from a fixed seed
+#   robot      robot 1 killed (SIGKILL, by the test hook CAS_TEST_CRASH_AT: a
+#              kill from this script raced the run) at a step drawn from a
+#              fixed seed
 #   emulator   the channel emulator killed likewise
 #   base       the base station killed likewise
 #   twice      two kills in one run: robot 1, then the base station
@@ -49,26 +51,6 @@ start_run() {  # start_run DOMAIN [ENV=VALUE...]: the run in the background
   run_pid=$!
 }
 rows() { [ -f "$out/metrics.csv" ] && wc -l <"$out/metrics.csv" || echo 0; }
-# kill_at PATTERN STEP: kill -9 the node whose command line matches PATTERN
-# once step STEP is in metrics.csv; prints how long until it was restarted
-# (the launcher noticed) and until the run moved on (a new step closed).
-kill_at() {
-  local pattern=$1 step=$2 pid new t0 before
-  for _ in $(seq 3000); do [ "$(rows)" -gt "$step" ] && break; sleep 0.01; done
-  pid=$(pgrep -f -- "$pattern") || fail "no process matches $pattern"
-  before=$(rows)
-  kill -9 "$pid"
-  t0=$(date +%s.%N)
-  for _ in $(seq 3000); do
-    new=$(pgrep -f -- "$pattern" || true)
-    [ -n "$new" ] && [ "$new" != "$pid" ] && break
-    sleep 0.01
-  done
-  local t1; t1=$(date +%s.%N)
-  for _ in $(seq 6000); do [ "$(rows)" -gt $((before + 1)) ] && break; sleep 0.01; done
-  local t2; t2=$(date +%s.%N)
-  python3 -c "print('e2e $case_name: killed at step %d: restarted after %.2f s, the run moved on after %.2f s' % ($before - 1, $t1 - $t0, $t2 - $t0))" >&2
-}
 # A step in [20, 120] drawn from a fixed seed per case.
 pick() { python3 -c "import random; print(random.Random('$1').randint(20, 120))"; }
 finish() {  # finish DOMAIN NODE...: the run ends well, results identical, nothing left
@@ -123,28 +105,23 @@ PY
 case "$case_name" in
   robot|shared)
     d=40; [ "$case_name" = shared ] && d=45
-    start_run $d
-    kill_at "robot_agent .*--domain $d .*--id 1( |$)" "$(pick "$case_name")"
+    start_run $d CAS_TEST_CRASH_AT="robot_1:step:$(pick "$case_name")"
     finish $d robot_1
     ;;
   emulator)
     d=41
-    start_run $d
-    kill_at "channel_emulator .*--domain $d( |$)" "$(pick emulator)"
+    start_run $d CAS_TEST_CRASH_AT="channel_emulator:step:$(pick emulator)"
     finish $d channel_emulator
     ;;
   base)
     d=42
-    start_run $d
-    kill_at "base_station .*--domain $d( |$)" "$(pick base)"
+    start_run $d CAS_TEST_CRASH_AT="base_station:step:$(pick base)"
     finish $d base_station
     ;;
   twice)
     d=43
-    start_run $d
     s1=$(pick twice)
-    kill_at "robot_agent .*--domain $d .*--id 1( |$)" "$s1"
-    kill_at "base_station .*--domain $d( |$)" $((s1 + 15))
+    start_run $d CAS_TEST_CRASH_AT="robot_1:step:$s1,base_station:step:$((s1 + 15))"
     finish $d robot_1 base_station
     ;;
   torn)
