@@ -14,7 +14,11 @@ mkdir -p "$tree"
 log=$tree/build.log
 start=$(date +%s)
 # -O1: the sanitizers' usual level; no NDEBUG, so assertions stay on.
-if ! { cmake -S "$src" -B "$tree" -DCMAKE_BUILD_TYPE=Sanitize -DCMAKE_CXX_COMPILER="$cxx" \
+# A unity build (CMake joins each target's sources into a few translation
+# units): the headers (Eigen, Fast DDS, GoogleTest) are parsed once per
+# batch instead of once per file, about 7 instead of 9.5 minutes on 2 cores;
+# the findings still name the original files and lines.
+if ! { cmake -S "$src" -B "$tree" -DCMAKE_BUILD_TYPE=Sanitize -DCMAKE_CXX_COMPILER="$cxx" -DCMAKE_UNITY_BUILD=ON \
          -DCMAKE_CXX_FLAGS_SANITIZE="-O1 -g" -DCAS_SANITIZE=ON -DCAS_FUZZ=ON -DCAS_SANITIZE_TESTS=OFF \
          -DCAS_BUILD_BENCH=OFF &&
        cmake --build "$tree" -j"$(nproc)"; } >"$log" 2>&1; then

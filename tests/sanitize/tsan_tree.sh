@@ -14,7 +14,8 @@ launcher=$(cache CMAKE_CXX_COMPILER_LAUNCHER)
 mkdir -p "$tree"
 log=$tree/build.log
 start=$(date +%s)
-if ! { cmake -S "$src" -B "$tree" -DCMAKE_BUILD_TYPE=Tsan -DCMAKE_CXX_COMPILER="$cxx" \
+# A unity build, as the sanitizer tree's (tests/sanitize/tree.sh).
+if ! { cmake -S "$src" -B "$tree" -DCMAKE_BUILD_TYPE=Tsan -DCMAKE_CXX_COMPILER="$cxx" -DCMAKE_UNITY_BUILD=ON \
          ${launcher:+-DCMAKE_CXX_COMPILER_LAUNCHER="$launcher"} -DCMAKE_CXX_FLAGS_TSAN="-O1 -g" \
          -DCAS_SANITIZE=thread -DCAS_SANITIZE_TESTS=OFF -DCAS_BUILD_TESTS=OFF -DCAS_BUILD_BENCH=OFF -DCAS_INSTALL=OFF &&
        cmake --build "$tree" -j"$(nproc)" --target robot_agent channel_emulator base_station cas_sim dds_inject; } >"$log" 2>&1; then
