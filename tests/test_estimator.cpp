@@ -103,6 +103,54 @@ TEST(VecchiaReml, ExactWhenEverySampleSeesAllEarlierOnesAndCloseOtherwise) {
   std::printf("Vecchia m=32 vs dense: %.3g nats; m=8: %.3g nats\n", worst, worst_approx);
 }
 
+// The sill's conjugate prior (set_variance_prior; assessment.predictive =
+// posterior): with s2 ~ Scaled-Inv-chi^2(nu0, s0^2), evaluate()'s REML term
+// is the log of the integral over s2 of prior x REML likelihood at fixed s2,
+//   -1/2 [(N - 2) log s2 + sum log d_i + log det A + RSS / s2],
+// up to a constant (here by the trapezoid rule on log s2, 4000 points out to
+// 12 SDs), and s2 dof / (dof - 2) is the posterior mean of s2 (the variance
+// of the Student-t predictive). sum log d_i + log det A and RSS come from
+// the flat prior's evaluation at the same point.
+TEST(VecchiaReml, SillPriorIsTheConjugateIntegral) {
+  const Field f(5);
+  const auto cells = survey_cells(f.grid, 30.0 / f.grid.size(), 13);
+  VecchiaReml flat(32, 0.5, 30, 30), prior(32, 0.5, 30, 30);
+  const double nu0 = 4, s0 = 5;
+  prior.set_variance_prior(nu0, s0);
+  for (Cell c : cells) {
+    const Point2 p = f.grid.centre(c);
+    flat.add(p, f.truth.power_db(c), f.pl.log_term(p));
+    prior.add(p, f.truth.power_db(c), f.pl.log_term(p));
+  }
+  const double m = static_cast<double>(cells.size()) - 2;
+  double offset = 0;
+  bool first = true;
+  for (double beta : {0.7, 4.0, 25.0})
+    for (double nu : {0.05, 0.5}) {
+      const double lb = std::log(beta), ln = std::log(nu / (1 - nu));
+      const auto e0 = flat.evaluate(lb, ln), e1 = prior.evaluate(lb, ln);
+      const double rss = e0.s2 * m, logdets = -2 * e0.reml - m * (std::log(e0.s2) + 1);
+      EXPECT_DOUBLE_EQ(e1.dof, m + nu0);
+      EXPECT_NEAR(e1.s2, (nu0 * s0 * s0 + rss) / (m + nu0), 1e-12 * e1.s2);
+      // log of prior x likelihood at log s2 = t, and its integral and mean.
+      auto log_joint = [&](double t) {
+        return -(0.5 * nu0 + 1) * t - 0.5 * nu0 * s0 * s0 * std::exp(-t) - 0.5 * (m * t + logdets + rss * std::exp(-t)) + t;
+      };
+      const double centre = std::log(e1.s2), half = 12 * std::sqrt(2.0 / e1.dof);
+      constexpr int kPoints = 4000;
+      const double top = log_joint(centre), dt = 2 * half / kPoints;
+      double mass = 0, first_moment = 0;
+      for (int k = 0; k <= kPoints; ++k) {
+        const double t = centre - half + k * dt, w = (k == 0 || k == kPoints ? 0.5 : 1.0) * std::exp(log_joint(t) - top);
+        mass += w, first_moment += w * std::exp(t);
+      }
+      const double log_marginal = top + std::log(mass * dt);
+      if (first) offset = e1.reml - log_marginal, first = false;
+      EXPECT_NEAR(e1.reml - log_marginal, offset, 1e-8) << "beta " << beta << " nu " << nu;
+      EXPECT_NEAR(first_moment / mass, e1.s2 * e1.dof / (e1.dof - 2), 1e-8 * e1.s2) << "beta " << beta << " nu " << nu;
+    }
+}
+
 TEST(VecchiaReml, MapFitIsTheOptimumOfAGridSearch) {
   // The Newton iteration against a 60 x 60 grid over the whole search box.
   for (std::uint64_t seed : {1, 2, 3}) {

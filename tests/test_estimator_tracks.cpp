@@ -182,36 +182,34 @@ const std::vector<Row>& table() {
 }
 
 // Every row of the table against the targets, in one test (the
-// table is computed once per process):
+// table is computed once per process): held-out z^2 in [0.8, 1.25] and
+// coverage in 93-97 % (each pooled over 20 fields, 5300-12000 cells: the SE
+// of the coverage is about 0.3 %, of z^2 about 0.03 after the fields'
+// spread), and the posterior's MSE at most 2 % above the plugin's:
 //  - with a survey (every regime a robot is in: a 1 % survey plus its
-//    track), both predictives: held-out z^2 in [0.8, 1.25] and coverage in
-//    93-97 % (each pooled over 20 fields, 5300-6000 cells: the SE of the
-//    coverage is about 0.3 %, of z^2 about 0.03 after the fields' spread).
-//    Measured (posterior): z^2 0.94-1.04, coverage 94.2-95.6 %;
-//  - everywhere: the posterior's held-out MSE at most 2 % above the plugin's
-//    (measured: -0.4 % to +0.7 % with a survey; without one the prior on
-//    n_PL cuts it, 118 -> 27 dB^2 for 15 cells in a line);
-//  - a track alone (no survey), the hardest case: wherever the
-//    plugin is overconfident (z^2 > 1) the posterior is less so, with a
-//    higher coverage (measured, 15 cells in a line: z^2 1.86 -> 1.44,
-//    coverage 83.4 -> 89.9 %; still short of the target, docs/results.md).
+//    track), under both predictives. Measured: plugin z^2 0.97-1.08,
+//    coverage 93.7-95.2 %; posterior 0.92-1.02, 94.5-95.8 %; MSE -0.6 % to
+//    +0.8 %;
+//  - a track alone (no survey), the hardest case, under the
+//    posterior (the prior on the sill does it: predictor.hpp). Measured:
+//    z^2 0.84-1.07, coverage 94.1-96.3 % (plugin: 15 cells in a line z^2
+//    1.86, coverage 83.4 %); the prior on n_PL cuts the MSE (118 -> 26 dB^2
+//    for 15 cells in a line). The plugin is not asserted there: it is the
+//    MAP plugged in, as it always was.
 TEST(TrackCalibration, TargetsInEveryRegime) {
   const auto& rows = table();
   for (std::size_t i = 0; i < rows.size(); ++i) {
     const Regime& r = regimes()[i];
     const Score &plugin = rows[i].plugin, &posterior = rows[i].posterior;
     EXPECT_LE(posterior.mse(), 1.02 * plugin.mse()) << r.name;
-    if (r.survey) {
-      for (const Score* sc : {&plugin, &posterior}) {
-        const char* mode = sc == &plugin ? "plugin" : "posterior";
-        EXPECT_GE(sc->mean_z2(), 0.8) << r.name << " " << mode;
-        EXPECT_LE(sc->mean_z2(), 1.25) << r.name << " " << mode;
-        EXPECT_GE(sc->coverage(), 0.93) << r.name << " " << mode;
-        EXPECT_LE(sc->coverage(), 0.97) << r.name << " " << mode;
-      }
-    } else if (plugin.mean_z2() > 1.0) {
-      EXPECT_LT(posterior.mean_z2(), plugin.mean_z2()) << r.name;
-      EXPECT_GT(posterior.coverage(), plugin.coverage()) << r.name;
+    std::vector<const Score*> calibrated{&posterior};
+    if (r.survey) calibrated.push_back(&plugin);
+    for (const Score* sc : calibrated) {
+      const char* mode = sc == &plugin ? "plugin" : "posterior";
+      EXPECT_GE(sc->mean_z2(), 0.8) << r.name << " " << mode;
+      EXPECT_LE(sc->mean_z2(), 1.25) << r.name << " " << mode;
+      EXPECT_GE(sc->coverage(), 0.93) << r.name << " " << mode;
+      EXPECT_LE(sc->coverage(), 0.97) << r.name << " " << mode;
     }
   }
 }

@@ -611,9 +611,11 @@ TEST(ChannelPredictor, PosteriorIsTheMixtureOfItsNodes) {
       EXPECT_NEAR(mix[c].mean_db, mean[c], 1e-9 * std::abs(mean[c])) << count << " samples, query " << c;
       EXPECT_NEAR(mix[c].std_db, sd, 1e-7 * sd) << count << " samples, query " << c;  // E[x^2] - E[x]^2: ~1e-10
     }
-    // Node 0 is the MAP; the Student-t factor is (N - 2) / (N - 4).
+    // Node 0 is the MAP; the Student-t factor is dof / (dof - 2), dof = N -
+    // 2 + nu0 with the sill's prior (nu0 = kPriorSillDof).
     EXPECT_EQ(nodes[0].params.beta_m, post.params().beta_m);
-    EXPECT_NEAR(post.variance_factor(), (count - 2.0) / (count - 4.0), 1e-15);
+    const double dof = count - 2.0 + kPriorSillDof;
+    EXPECT_NEAR(post.variance_factor(), dof / (dof - 2.0), 1e-15);
   }
 }
 

@@ -108,8 +108,10 @@ ChannelFit fit_channel(const Scenario& s, const ChannelSites& sites) {
     const std::size_t n = std::min(N, kMaxFitSamples);
     const auto pl = path_loss(s);
     VecchiaReml v(10, s.workspace.cell_m, s.workspace.width_m, s.workspace.height_m);
-    if (s.assessment.predictive == "posterior")  // the predictor's prior (predictor.hpp)
+    if (s.assessment.predictive == "posterior") {  // the predictor's priors (predictor.hpp)
       v.set_prior_extent(std::hypot(s.workspace.width_m, s.workspace.height_m));
+      v.set_variance_prior(kPriorSillDof, kPriorSillDb);
+    }
     for (std::size_t i = 0; i < n; ++i) v.add(sites.pos[order[i]], sites.mean_db[order[i]], pl.log_term(sites.pos[order[i]]));
     const CovarianceEstimate e = v.fit();
     f.params = {e.K_db, e.n_pl, e.xi_db, e.beta_m, e.omega_db};
@@ -119,7 +121,7 @@ ChannelFit fit_channel(const Scenario& s, const ChannelSites& sites) {
     // factor; with predictive = posterior the prior on n_PL joins A.
     const double x0 = std::log(e.beta_m), x1 = std::log(e.omega_db * e.omega_db) - std::log(e.xi_db * e.xi_db);
     const VecchiaReml::Eval ev = v.evaluate(x0, x1);
-    const double dof = static_cast<double>(n) - 2.0, t_factor = dof / (dof - 2.0);  // n >= kMinMlSamples: dof >= 3
+    const double dof = ev.dof, t_factor = dof / (dof - 2.0);  // n >= kMinMlSamples: dof >= 3
     double a11 = ev.a11 / ev.s2;
     if (s.assessment.predictive == "posterior") {
       const double prec = 1.0 / (kPriorNplSd * kPriorNplSd);

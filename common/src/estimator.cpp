@@ -351,8 +351,14 @@ VecchiaReml::Eval VecchiaReml::evaluate(double log_beta, double logit_nu) const 
     rss = q - e.K * b0;
     logdet_a = std::log(a00);
   }
-  const double dof = static_cast<double>(N) - 2.0;
-  e.s2 = std::max(rss, 1e-300) / dof;
+  // s2 integrated out under its prior (flat on log s2 without one): with
+  // dof = N - 2 + dof0 and s2 = (dof0 s0^2 + RSS) / dof the marginal is
+  // -dof / 2 log(dof s2) + ..., written as the profile's form (the same
+  // function of beta and nu up to a constant; without a prior, the profile
+  // itself).
+  const double dof = static_cast<double>(N) - 2.0 + prior_dof_;
+  e.dof = dof;
+  e.s2 = (prior_dof_ * prior_scale2_ + std::max(rss, 1e-300)) / dof;
   e.reml = -0.5 * (dof * std::log(e.s2) + sum_log_d + logdet_a + dof);
   e.objective = -(e.reml + log_prior(log_beta, logit_nu));
   return e;

@@ -170,6 +170,7 @@ ChannelPredictor::ChannelPredictor(const Grid& grid, PathLoss path_loss, const A
     // Nodes 1..4 of the quadrature (predictor.hpp): fixed-parameter
     // predictors, their parameters set at each fit.
     reml_.set_prior_extent(std::hypot(grid.nx() * grid.cell_m(), grid.ny() * grid.cell_m()));
+    reml_.set_variance_prior(kPriorSillDof, kPriorSillDb);
     nodes_.reserve(4);
     for (int k = 0; k < 4; ++k) nodes_.emplace_back(grid, path_loss, cfg, p_);
   }
@@ -318,10 +319,12 @@ void ChannelPredictor::refresh() {
     if (cfg_.estimator == "ml" && N >= kMinMlSamples) {
       last_fit_ = reml_.fit(last_fit_);
       p_.xi_db = last_fit_->xi_db, p_.beta_m = last_fit_->beta_m, p_.omega_db = last_fit_->omega_db;
-      // s2 integrated out under its flat prior on log s2: the predictive is
-      // Student-t with N - 2 degrees of freedom and scale delta (at s2 =
-      // RSS / (N - 2)), whose variance is delta^2 (N - 2) / (N - 4).
-      const double dof = static_cast<double>(N) - 2.0;
+      // s2 integrated out under its flat prior on log s2 (plugin): the
+      // predictive is Student-t with N - 2 degrees of freedom and scale delta
+      // (at s2 = RSS / (N - 2)), whose variance is delta^2 (N - 2) / (N - 4).
+      // Under s2's conjugate prior (posterior) the same with N - 2 + nu0
+      // degrees of freedom, at s2 = (nu0 s0^2 + RSS) / (N - 2 + nu0).
+      const double dof = static_cast<double>(N) - 2.0 + reml_.variance_prior_dof();
       var_scale_ = dof / (dof - 2.0);
       if (!nodes_.empty()) update_nodes();
     } else if (cfg_.estimator != "ml" && N >= 3) {

@@ -26,7 +26,8 @@
 //     below 1/2, and neither 0 nor 1 (these are where a point estimate from 36
 //     samples otherwise collapses: omega -> 0 makes the predictor
 //     overconfident at measured cells);
-//   log s2 flat (profiled).
+//   log s2 flat (profiled), or with set_variance_prior the conjugate
+//     s2 ~ Scaled-Inv-chi^2(nu0, s0^2) (integrated: below).
 // beta is searched in [cell_m / 4, 4 D], nu in [1e-4, 1 - 1e-4] (logit scale).
 #pragma once
 
@@ -67,6 +68,18 @@ class VecchiaReml {
   // length). assessment.predictive = posterior sets the workspace's.
   void set_prior_extent(double extent_m) { prior_extent_m_ = extent_m; }
 
+  // A conjugate prior s2 ~ Scaled-Inv-chi^2(dof0, scale_db^2) on the sill
+  // s2 = xi^2 + omega^2 (dof0 >= 0; 0, the default, is the flat prior on log
+  // s2). s2 is integrated out: the objective's REML term becomes
+  // -(N - 2 + dof0) / 2 log(dof0 scale^2 + RSS) + ..., the reported s2 the
+  // posterior scale (dof0 scale^2 + RSS) / (N - 2 + dof0), and the
+  // predictive Student-t has N - 2 + dof0 degrees of freedom (Eval::dof).
+  // Contiguous samples (a short track) see little of the sill: without the
+  // prior s2^ comes out a fraction of the field's. assessment.predictive =
+  // posterior sets kPriorSillDof, kPriorSillDb (predictor.hpp).
+  void set_variance_prior(double dof0, double scale_db) { prior_dof_ = dof0, prior_scale2_ = scale_db * scale_db; }
+  double variance_prior_dof() const { return prior_dof_; }
+
   // Adds a sample with its path-loss regressor g = -10 log10 d; its
   // conditioning set (the m nearest earlier samples) is found once, here.
   void add(const Point2& p, double y, double g);
@@ -80,9 +93,11 @@ class VecchiaReml {
   // s2 and theta. Public for the tests (against a dense evaluation).
   // a00, a01, a11: the whitened normal equations A = sum w(Gamma) w(Gamma)^T
   // (correlation units: Cov(theta^) = s2 A^-1).
+  // dof: the degrees of freedom of s2's posterior, N - 2 + dof0.
   struct Eval {
     double objective, s2, K, n, reml;
     double a00 = 0, a01 = 0, a11 = 0;
+    double dof = 0;
   };
   Eval evaluate(double log_beta, double logit_nu) const;
   // The blocks' correlations of the last evaluation, (1 - nu) e^(-d / beta)
@@ -109,6 +124,7 @@ class VecchiaReml {
   int m_;
   double cell_m_;
   double prior_extent_m_ = 0;  // 0: the samples' extent
+  double prior_dof_ = 0, prior_scale2_ = 0;  // s2's prior (0 dof: flat on log s2)
   std::vector<Point2> pos_;
   std::vector<double> y_, g_;
   // Per sample i with k earlier neighbours: the block [N(i), i] as ids, and

@@ -24,10 +24,25 @@
 //    Gauss-Hermite per axis. Each node's weight is corrected by the ratio of
 //    the exact posterior to the Gaussian there (log ratio clamped to +-3),
 //    so a skewed posterior (a track: beta barely identified) moves mass to
-//    where the likelihood puts it. s2 is integrated at every node as before
-//    (Student-t with N - 2 degrees of freedom), at that node's REML s2.
+//    where the likelihood puts it. s2 is integrated at every node (Student-t
+//    with N - 2 + nu0 degrees of freedom, at that node's posterior s2:
+//    next item).
 //    The predictive is the nodes' mixture: mean sum w_j m_j, variance
 //    sum w_j (v_j + m_j^2) - mean^2.
+//  - s2 = xi^2 + omega^2 ~ Scaled-Inv-chi^2(nu0 = 4, s0^2 = (5 dB)^2),
+//    conjugate, so s2 is still integrated in closed form: Student-t with
+//    N - 2 + nu0 degrees of freedom and s2 = (nu0 s0^2 + RSS) / (N - 2 +
+//    nu0), RSS in the correlation's units (VecchiaReml::set_variance_prior);
+//    the prior also enters the marginal of (log beta, logit nu), so the MAP
+//    moves with it. Its median is a deviation about the trend of 5.5 dB and
+//    its central 95 % 3.0-14.4 dB, which contains the 4-13 dB that
+//    measurement campaigns report for log-normal shadowing (Goldsmith,
+//    Wireless Communications, Sec. 2.7); 4 degrees of freedom weigh as 4
+//    samples' worth of sill. Why: samples in a line a cell apart see
+//    little of the sill (short lags identify the exponential's sigma^2 /
+//    beta, not sigma^2), and under the flat prior xi^ came out 1.9-2.9 dB
+//    on fields of 4 dB from a 15-cell track alone (tests/
+//    test_estimator_tracks.cpp: z^2 1.44 then, 1.07 with this prior).
 //  - n_PL ~ N(3, 1.5^2), added to the GLS normal equations (U is in
 //    absolute units, so the prior's precision 1/1.5^2 adds to (Gamma^T U^-1
 //    Gamma)_11): path-loss exponents tabulated for real environments run
@@ -43,8 +58,8 @@
 // (the nodes are), so runs stay deterministic and distributed runs equal
 // cas_sim's.
 // The ml fit needs kMinMlSamples samples (at 4, N - 2 = 2 degrees of freedom
-// make the Student-t variance infinite); below that the covariance is the
-// vague default.
+// make the plugin's Student-t variance infinite); below that the covariance
+// is the vague default.
 #pragma once
 
 #include <array>
@@ -66,6 +81,9 @@ namespace cas {
 constexpr std::size_t kMinMlSamples = 5;
 // The weak prior on the path-loss exponent (assessment.predictive = posterior).
 constexpr double kPriorNplMean = 3.0, kPriorNplSd = 1.5;
+// The weak prior on the sill s2 = xi^2 + omega^2 (assessment.predictive =
+// posterior, ml): s2 ~ Scaled-Inv-chi^2(kPriorSillDof, kPriorSillDb^2).
+constexpr double kPriorSillDof = 4.0, kPriorSillDb = 5.0;
 
 struct ChannelParams {
   double K_db = 0.0, n_pl = 0.0, xi_db = 0.0, beta_m = 1.0, omega_db = 1.0;
@@ -111,8 +129,8 @@ class ChannelPredictor {
   const std::optional<CovarianceEstimate>& last_estimate() const { return last_fit_; }
   // Delta_theta, the error covariance of theta^ (row-major 2x2).
   std::array<double, 4> trend_covariance();
-  // The Student-t variance factor (N - 2) / (N - 4) of the last ml fit (1
-  // otherwise).
+  // The Student-t variance factor dof / (dof - 2) of the last ml fit, dof =
+  // N - 2 (plugin) or N - 2 + nu0 (posterior); 1 otherwise.
   double variance_factor() const { return var_scale_; }
   // assessment.predictive = posterior: the quadrature's nodes' parameters
   // and normalised weights (node 0 is the MAP; empty before the first fit).
