@@ -57,7 +57,8 @@ struct ChannelFit {
   // deviations of K_db and n_pl (GLS at the estimate, s2 integrated) and
   // 95 % intervals of xi_db, beta_m, omega_db (Laplace approximation in
   // log beta, logit nu; s2 ~ scaled inverse chi-square with N - 2 degrees
-  // of freedom, as a log-normal). Zero for the variogram.
+  // of freedom, N + 2 under predictive = posterior's prior on the sill, as a
+  // log-normal). Zero for the variogram.
   double K_sd = 0, n_pl_sd = 0;
   Interval xi_ci, beta_ci, omega_ci;
 };

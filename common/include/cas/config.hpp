@@ -100,7 +100,7 @@ struct AssessmentConfig {
   // The ml predictive distribution: "plugin" (the MAP's xi, beta, omega
   // plugged in, s2 integrated: Student-t) or "posterior" (also integrated over
   // the posterior of beta and the nugget fraction by a 5-node quadrature, with
-  // a weak prior on n_PL; predictor.hpp).
+  // weak priors on n_PL and on the sill xi^2 + omega^2; predictor.hpp).
   std::string predictive = "plugin";
   template <class A> void visit(A& a) {
     a("prior_fraction", prior_fraction);
