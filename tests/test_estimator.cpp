@@ -122,6 +122,8 @@ TEST(VecchiaReml, SillPriorIsTheConjugateIntegral) {
     flat.add(p, f.truth.power_db(c), f.pl.log_term(p));
     prior.add(p, f.truth.power_db(c), f.pl.log_term(p));
   }
+  EXPECT_THROW(flat.set_variance_prior(-1, 5), std::invalid_argument);
+  EXPECT_THROW(flat.set_variance_prior(4, 0), std::invalid_argument);
   const double m = static_cast<double>(cells.size()) - 2;
   double offset = 0;
   bool first = true;

@@ -71,6 +71,12 @@ double VecchiaReml::extent() const {
   return std::max(std::hypot(xmax_ - xmin_, ymax_ - ymin_), 4 * cell_m_);
 }
 
+void VecchiaReml::set_variance_prior(double dof0, double scale_db) {
+  if (!(dof0 >= 0) || (dof0 > 0 && !(scale_db > 0)))
+    throw std::invalid_argument("VecchiaReml: the sill prior needs dof >= 0 and, with dof > 0, a positive scale");
+  prior_dof_ = dof0, prior_scale2_ = scale_db * scale_db;
+}
+
 double VecchiaReml::log_beta_min() const { return std::log(0.25 * cell_m_); }
 double VecchiaReml::log_beta_max() const { return std::log(4 * extent()); }
 

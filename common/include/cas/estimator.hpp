@@ -77,7 +77,8 @@ class VecchiaReml {
   // Contiguous samples (a short track) see little of the sill: without the
   // prior s2^ comes out a fraction of the field's. assessment.predictive =
   // posterior sets kPriorSillDof, kPriorSillDb (predictor.hpp).
-  void set_variance_prior(double dof0, double scale_db) { prior_dof_ = dof0, prior_scale2_ = scale_db * scale_db; }
+  // Throws std::invalid_argument for dof0 < 0, or dof0 > 0 with scale_db <= 0.
+  void set_variance_prior(double dof0, double scale_db);
   double variance_prior_dof() const { return prior_dof_; }
 
   // Adds a sample with its path-loss regressor g = -10 log10 d; its

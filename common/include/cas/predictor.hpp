@@ -14,9 +14,9 @@
 // the neighbourhood, kriging uses the nearest `neighbourhood` samples only.
 //
 // assessment.predictive = posterior carries the parameters' uncertainty into
-// the prediction instead of plugging the MAP in (the first and last items
-// with the ml estimator only; the prior on n_PL with any, and with known
-// covariance parameters):
+// the prediction instead of plugging the MAP in (all but the prior on n_PL
+// with the ml estimator only; that one with any, and with known covariance
+// parameters):
 //  - (log beta, logit nu) ~ the Laplace approximation N(x^, H^-1) of the
 //    estimator's posterior (H its Hessian at the MAP), integrated by the
 //    5-node degree-3 rule: the MAP (weight 1/3) and +-sqrt(3) standard
@@ -32,7 +32,8 @@
 //  - s2 = xi^2 + omega^2 ~ Scaled-Inv-chi^2(nu0 = 4, s0^2 = (5 dB)^2),
 //    conjugate, so s2 is still integrated in closed form: Student-t with
 //    N - 2 + nu0 degrees of freedom and s2 = (nu0 s0^2 + RSS) / (N - 2 +
-//    nu0), RSS in the correlation's units (VecchiaReml::set_variance_prior);
+//    nu0), RSS the GLS residuals' quadratic form in R^-1, R the correlation
+//    (dB^2; VecchiaReml::set_variance_prior);
 //    the prior also enters the marginal of (log beta, logit nu), so the MAP
 //    moves with it. Its median is a deviation about the trend of 5.5 dB and
 //    its central 95 % 3.0-14.4 dB, which contains the 4-13 dB that
