@@ -140,14 +140,16 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
   // run.mcap (docs/watching.md), written after summary.json: its fsync then
   // never waits for the recording's data. The live stream gets the same
   // messages.
-  // Stepped overlapped (below), the base station's thread has time to spare
-  // (half the robots' work): the recording is made there, with no thread of
-  // its own; stepped one by one, on a worker beside the run.
+  // Stepped overlapped (below), the recording is made on the base station's
+  // thread whenever it would wait for the robots, and what is left while
+  // the outputs are synced (RunRecorder's defer); a live stream's viewers
+  // want each step as it closes: it is made there at once. Stepped one by
+  // one, on a worker beside the run.
   const bool overlapped = !dump && std::thread::hardware_concurrency() > 1;
   std::optional<cas::RunRecorder> recorder;
   if (record || live)
     recorder.emplace(out_dir, s, sim.emulator().field(), sim.base_station(), /*streamed=*/false,
-                     live ? &*live : nullptr, record, /*worker=*/!overlapped);
+                     live ? &*live : nullptr, record, /*worker=*/!overlapped, /*defer=*/overlapped && !live);
   Clock::duration waited{};  // for a viewer: not the run's own time
   if (live && live_flags.wait) {
     spdlog::info("live: waiting for a viewer to subscribe at {}", live->url());
@@ -175,7 +177,7 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
     // The base station's fusion of each step, and the step's rows, on a
     // second core while the robots act for the next (the same results:
     // Simulation::run_overlapped).
-    sim.run_overlapped(closed);
+    sim.run_overlapped(closed, [&] { return recorder && recorder->write_pending(); });
   } else {
     for (int k = 1; k <= s.steps; ++k) {
       closed(sim.step());
@@ -190,6 +192,7 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
   }
   const double wall = std::chrono::duration<double>(Clock::now() - t0 - waited).count();
   progress.finish();
+  if (recorder) recorder->release();  // the steps still kept, while the files below are made and synced
   std::vector<cas::FileText> files;  // synced with summary.json, which appears last
   if (maps) files.push_back({std::filesystem::path(out_dir) / "maps.csv", cas::maps_csv(s, sim.base_station())});
   writer.write_summary(s, sim.base_station(), wall, "{}", std::move(files));

@@ -245,7 +245,8 @@ void RunRecorder::emit_static(const ChannelField& field, const BaseStation& bs, 
 }
 
 RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const ChannelField& field,
-                         const BaseStation& bs, bool streamed, RecordingSink* sink, bool keep_file, bool worker)
+                         const BaseStation& bs, bool streamed, RecordingSink* sink, bool keep_file, bool worker,
+                         bool defer)
     : RunRecorder(
           dir, s, bs,
           [&] {
@@ -261,6 +262,7 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
   // their own, in order, while the run goes on.
   held_ = !streamed;
   if (held_ && worker) worker_ = std::thread([this] { work(); });
+  defer_ = held_ && !worker && defer;
 }
 
 RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs,
@@ -351,6 +353,21 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
   }
   if (k == 1 || k == static_cast<std::uint32_t>(s_.steps) || k % period_ == 0)
     step.whole = {bytes(fused), floats(as_floats(bs.error_bound_map())), floats(as_floats(bs.error_probability_map()))};
+  if (defer_ && !worker_.joinable()) {
+    // Kept, in order; past the budget, made now (after those kept).
+    const std::size_t n = step.rows.size() * sizeof(TrajectoryRow) + step.records.size() * sizeof(RobotRecord) +
+                          step.cells.size() + step.fused.size() + step.bound.size() + step.perr.size() +
+                          (step.whole ? std::get<0>(*step.whole).size() + std::get<1>(*step.whole).size() +
+                                            std::get<2>(*step.whole).size()
+                                      : 0);
+    if (queued_bytes_ + n <= defer_bytes_) {
+      queued_bytes_ += n;
+      queue_.push_back(std::move(step));
+      return;
+    }
+    while (write_pending()) {
+    }
+  }
   if (!worker_.joinable()) {
     write_step(step);
     if (flush) writer_.flush();
@@ -360,6 +377,20 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
   if (worker_error_) std::rethrow_exception(worker_error_);
   queue_.push_back(std::move(step));
   queue_cv_.notify_one();
+}
+
+bool RunRecorder::write_pending() {
+  if (!defer_ || worker_.joinable() || queue_.empty()) return false;
+  write_step(queue_.front());
+  queue_.pop_front();
+  if (queue_.empty()) queued_bytes_ = 0;
+  return true;
+}
+
+void RunRecorder::release() {
+  if (!defer_ || worker_.joinable()) return;
+  queued_bytes_ = 0;
+  worker_ = std::thread([this] { work(); });
 }
 
 void RunRecorder::work() {
@@ -480,8 +511,10 @@ void RunRecorder::write_step(const Step& step) {
 }
 
 void RunRecorder::finish() {
-  stop_worker();
+  stop_worker();  // it makes every step queued before it stops
   if (worker_error_) std::rethrow_exception(worker_error_);
+  while (write_pending()) {
+  }
   const auto part = dir_ / (std::string(kFileName) + ".part");
   std::error_code ec;
   if (!keep_file_) {  // streamed only

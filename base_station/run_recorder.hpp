@@ -81,6 +81,8 @@ class RunRecorder {
   // first and last steps' maps).
   static constexpr std::uint32_t kKeyframePeriod = 25;
   static constexpr double kGridCellBudget = 2097152;  // 2^21 cells: 8 MB of float32 per map channel
+  // Deferred, at most this many bytes of steps' inputs are kept.
+  static constexpr std::size_t kDeferBytes = std::size_t{64} << 20;
 
   // A new recording in `dir`: the schemas, channels, the scenario (as
   // metadata "scenario": resolved_yaml) and, at time 0, the static
@@ -90,12 +92,16 @@ class RunRecorder {
   // (cas_sim, studies) the file is written by finish() (mcap::Writer).
   // Held, `worker` makes the steps' messages on a thread of the recorder's
   // own; without, record_step makes them (a caller whose thread has time to
-  // spare: cas_sim's base-station thread).
+  // spare), or with `defer` keeps them (up to kDeferBytes of the steps'
+  // inputs; past that, it makes them) for write_pending(), release() or
+  // finish() to make: cas_sim's base-station thread when it would wait for
+  // the robots, and then the outputs' fsyncs.
   // `sink` (optional, outlives the recorder) gets every message too; with
   // `keep_file` false run.mcap is not kept (a live stream without a
   // recording: --no-record with --live).
   RunRecorder(const std::filesystem::path& dir, const Scenario& s, const ChannelField& field, const BaseStation& bs,
-              bool streamed = true, RecordingSink* sink = nullptr, bool keep_file = true, bool worker = true);
+              bool streamed = true, RecordingSink* sink = nullptr, bool keep_file = true, bool worker = true,
+              bool defer = false);
   // Continues the recording in `dir` whose steps 1..last_step are written
   // (what follows is cut), `bs` restored at the end of step last_step.
   // Throws std::runtime_error if there is none or it ends earlier.
@@ -113,6 +119,14 @@ class RunRecorder {
   // Held, the step's messages are made by a worker thread in order; a
   // failure there is thrown by the next record_step or by finish().
   void record_step(const StepStatus& st, const BaseStation& bs, bool flush = false);
+  // Deferred: makes the messages of the oldest step kept, on the calling
+  // thread (the one that calls record_step); false if none was kept.
+  bool write_pending();
+  // Deferred: keep at most `bytes` of steps' inputs (default kDeferBytes).
+  void set_defer_budget(std::size_t bytes) { defer_bytes_ = bytes; }
+  // Deferred: the steps kept are made from now on by a thread of their own
+  // (while the caller writes and syncs its other outputs); finish() waits.
+  void release();
   // The summary, the rename to run.mcap.
   void finish();
   // A refused run: removes the .part file.
@@ -166,6 +180,9 @@ class RunRecorder {
   std::mutex queue_mutex_;
   std::condition_variable queue_cv_;
   std::deque<Step> queue_;
+  bool defer_ = false;            // steps kept for write_pending / release / finish
+  std::size_t queued_bytes_ = 0;  // deferred: the inputs kept (about)
+  std::size_t defer_bytes_ = kDeferBytes;
   bool done_ = false;
   std::exception_ptr worker_error_;
   bool finished_ = false;  // run.mcap is whole and in place

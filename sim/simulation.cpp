@@ -37,7 +37,8 @@ StepStatus Simulation::step() {
   return base_.close_step();
 }
 
-void Simulation::run_overlapped(const std::function<void(const StepStatus&)>& closed) {
+void Simulation::run_overlapped(const std::function<void(const StepStatus&)>& closed,
+                                const std::function<bool()>& idle) {
   // The steps' transmissions, handed to the base station's thread in order.
   std::mutex mutex;
   std::condition_variable ready;
@@ -51,6 +52,11 @@ void Simulation::run_overlapped(const std::function<void(const StepStatus&)>& cl
         std::vector<Transmission> step;
         {
           std::unique_lock<std::mutex> lock(mutex);
+          if (idle && queue.empty() && !no_more) {
+            lock.unlock();
+            if (idle()) continue;  // and look again
+            lock.lock();
+          }
           ready.wait(lock, [&] { return !queue.empty() || no_more; });
           if (queue.empty()) return;
           step = std::move(queue.front());

@@ -33,7 +33,12 @@ class Simulation {
   // nothing else may touch the base station meanwhile. For a single run with
   // a core to spare (cas_sim); a study's runs use every core already. What
   // either thread throws is rethrown here, after both stopped.
-  void run_overlapped(const std::function<void(const StepStatus&)>& closed);
+  // `idle` (optional) is called on the base station's thread whenever it
+  // would wait for the robots' next step: work that is not the run's (a
+  // deferred recording, RunRecorder::write_pending), one piece a call; it
+  // returns false when it has none, and the thread then waits.
+  void run_overlapped(const std::function<void(const StepStatus&)>& closed,
+                      const std::function<bool()>& idle = {});
   const Scenario& scenario() const { return scenario_; }
 
   BaseStation& base_station() { return base_; }

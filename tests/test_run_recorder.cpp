@@ -34,9 +34,9 @@ fs::path fresh(const std::string& name) {
 }
 
 // A whole run's recording in `dir`.
-std::string record_run(const cas::Scenario& s, const fs::path& dir, bool streamed = true) {
+std::string record_run(const cas::Scenario& s, const fs::path& dir, bool streamed = true, bool worker = true) {
   cas::Simulation sim(s);
-  cas::RunRecorder rec(dir, s, sim.emulator().field(), sim.base_station(), streamed);
+  cas::RunRecorder rec(dir, s, sim.emulator().field(), sim.base_station(), streamed, nullptr, true, worker);
   for (int k = 1; k <= s.steps; ++k) rec.record_step(sim.step(), sim.base_station());
   rec.finish();
   EXPECT_FALSE(fs::exists(dir / "run.mcap.part"));
@@ -49,10 +49,50 @@ TEST(RunRecorder, SameRunSameBytesOtherSeedOtherBytes) {
   const auto s = paper(12);
   const std::string a = record_run(s, fresh("a"));
   EXPECT_EQ(a, record_run(s, fresh("b")));
-  EXPECT_EQ(a, record_run(s, fresh("held"), /*streamed=*/false));  // cas_sim's way: written at the end
+  // Held (cas_sim's way: written at the end), its steps made by the
+  // recorder's low-priority worker and, what it left, by finish(); or all
+  // by record_step.
+  EXPECT_EQ(a, record_run(s, fresh("held"), /*streamed=*/false));
+  EXPECT_EQ(a, record_run(s, fresh("held_inline"), /*streamed=*/false, /*worker=*/false));
   auto other = s;
   other.seed = 2;
   EXPECT_NE(a, record_run(other, fresh("c")));
+}
+
+// Deferred (cas_sim's overlapped run): steps kept and made when the caller
+// has time (write_pending), past the budget at once, the rest by release()'s
+// thread or by finish(): the same bytes however the work was shared.
+TEST(RunRecorder, DeferredIsTheSameFileHoweverTheWorkIsShared) {
+  const auto s = paper(30);
+  const std::string expected = record_run(s, fresh("whole"));
+  struct Way {
+    const char* name;
+    std::size_t budget;  // of kept inputs
+    int pending_every;   // write_pending after every this many steps (0: never)
+    bool release;
+  };
+  for (const Way w : {Way{"kept", cas::RunRecorder::kDeferBytes, 0, false},
+                      Way{"released", cas::RunRecorder::kDeferBytes, 0, true},
+                      Way{"pending", cas::RunRecorder::kDeferBytes, 3, true},
+                      Way{"over_budget", 20000, 0, true}, Way{"no_budget", 0, 0, false}}) {
+    const auto dir = fresh(w.name);
+    cas::Simulation sim(s);
+    cas::RunRecorder rec(dir, s, sim.emulator().field(), sim.base_station(), /*streamed=*/false, nullptr, true,
+                         /*worker=*/false, /*defer=*/true);
+    rec.set_defer_budget(w.budget);
+    for (int k = 1; k <= s.steps; ++k) {
+      rec.record_step(sim.step(), sim.base_station());
+      if (w.pending_every && k % w.pending_every == 0) {
+        EXPECT_TRUE(rec.write_pending()) << w.name;
+      }
+    }
+    if (w.release) {
+      rec.release();
+      EXPECT_FALSE(rec.write_pending()) << w.name;  // the thread's now
+    }
+    rec.finish();
+    EXPECT_EQ(slurp(dir / "run.mcap"), expected) << w.name;
+  }
 }
 
 // A base station restarted from its checkpoint of step 5 continues the

@@ -77,7 +77,8 @@ TEST(Simulation, SameSeedSameBytesOtherSeedDifferent) {
 // (Simulation::run_overlapped, cas_sim's single runs) gives step()'s run
 // bit for bit: every step's status and rows, the fused and bound maps, and
 // the summary; after some steps taken one by one too (it runs the rest).
-// Two seeds, shared measurements, and a 12 dB threshold.
+// Two seeds, shared measurements, and a 12 dB threshold; also with an idle
+// hook.
 TEST(Simulation, OverlappedRunIsTheSteppedRun) {
   Scenario paper = test::paper_scenario();
   paper.steps = 50;
@@ -105,6 +106,14 @@ TEST(Simulation, OverlappedRunIsTheSteppedRun) {
     overlapped.run_overlapped(
         [&](const StepStatus& st) { b.push_back(text(st, overlapped.base_station().last_rows())); });
     EXPECT_EQ(a, b) << "seed " << s.seed;
+    // With work done whenever the base station's thread would wait (cas_sim's
+    // deferred recording): every other call has some, then none.
+    Simulation with_idle(s);
+    std::vector<std::string> c;
+    int calls = 0;
+    with_idle.run_overlapped([&](const StepStatus& st) { c.push_back(text(st, with_idle.base_station().last_rows())); },
+                             [&] { return ++calls % 2 == 1; });
+    EXPECT_EQ(a, c) << "seed " << s.seed << ", " << calls << " idle calls";
     EXPECT_EQ(stepped.base_station().fused_decisions(), overlapped.base_station().fused_decisions());
     EXPECT_EQ(stepped.base_station().error_bound_map(), overlapped.base_station().error_bound_map());
     EXPECT_EQ(summary_json(s, stepped.base_station(), StepStatus{}, 0.0),
