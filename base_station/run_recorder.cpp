@@ -353,7 +353,8 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
   }
   if (k == 1 || k == static_cast<std::uint32_t>(s_.steps) || k % period_ == 0)
     step.whole = {bytes(fused), floats(as_floats(bs.error_bound_map())), floats(as_floats(bs.error_probability_map()))};
-  if (defer_ && !worker_.joinable()) {
+  if (released_) throw std::logic_error("RunRecorder::record_step after release()");
+  if (defer_) {
     // Kept, in order; past the budget, made now (after those kept).
     const std::size_t n = step.rows.size() * sizeof(TrajectoryRow) + step.records.size() * sizeof(RobotRecord) +
                           step.cells.size() + step.fused.size() + step.bound.size() + step.perr.size() +
@@ -380,7 +381,7 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
 }
 
 bool RunRecorder::write_pending() {
-  if (!defer_ || worker_.joinable() || queue_.empty()) return false;
+  if (!defer_ || released_ || queue_.empty()) return false;
   write_step(queue_.front());
   queue_.pop_front();
   if (queue_.empty()) queued_bytes_ = 0;
@@ -388,9 +389,20 @@ bool RunRecorder::write_pending() {
 }
 
 void RunRecorder::release() {
-  if (!defer_ || worker_.joinable()) return;
+  if (!defer_ || released_) return;
+  released_ = true;
   queued_bytes_ = 0;
-  worker_ = std::thread([this] { work(); });
+  // The steps kept, then the file's end (its summary, the write of a held
+  // file): finish() joins, then renames. The queue is this thread's alone
+  // from now on (record_step refuses).
+  worker_ = std::thread([this] {
+    try {
+      for (; !queue_.empty(); queue_.pop_front()) write_step(queue_.front());
+      if (keep_file_) writer_.finish();
+    } catch (...) {
+      worker_error_ = std::current_exception();
+    }
+  });
 }
 
 void RunRecorder::work() {
@@ -511,7 +523,7 @@ void RunRecorder::write_step(const Step& step) {
 }
 
 void RunRecorder::finish() {
-  stop_worker();  // it makes every step queued before it stops
+  stop_worker();  // it makes every step queued before it stops (released: and the file's end)
   if (worker_error_) std::rethrow_exception(worker_error_);
   while (write_pending()) {
   }

@@ -124,8 +124,9 @@ class RunRecorder {
   bool write_pending();
   // Deferred: keep at most `bytes` of steps' inputs (default kDeferBytes).
   void set_defer_budget(std::size_t bytes) { defer_bytes_ = bytes; }
-  // Deferred: the steps kept are made from now on by a thread of their own
-  // (while the caller writes and syncs its other outputs); finish() waits.
+  // Deferred, after the last record_step: the steps kept and the file's end
+  // are made by a thread of their own (while the caller writes and syncs
+  // its other outputs); finish() waits for it and renames.
   void release();
   // The summary, the rename to run.mcap.
   void finish();
@@ -181,6 +182,7 @@ class RunRecorder {
   std::condition_variable queue_cv_;
   std::deque<Step> queue_;
   bool defer_ = false;            // steps kept for write_pending / release / finish
+  bool released_ = false;         // release() called: the queue is its thread's
   std::size_t queued_bytes_ = 0;  // deferred: the inputs kept (about)
   std::size_t defer_bytes_ = kDeferBytes;
   bool done_ = false;

@@ -89,6 +89,7 @@ TEST(RunRecorder, DeferredIsTheSameFileHoweverTheWorkIsShared) {
     if (w.release) {
       rec.release();
       EXPECT_FALSE(rec.write_pending()) << w.name;  // the thread's now
+      EXPECT_THROW(rec.record_step(cas::StepStatus{}, sim.base_station()), std::logic_error) << w.name;
     }
     rec.finish();
     EXPECT_EQ(slurp(dir / "run.mcap"), expected) << w.name;
