@@ -172,6 +172,7 @@ int main(int argc, char** argv) {
       app, argc, argv, opt, [&] { return std::string("base_station"); },
       [&] {
         if (!live.live.empty()) live.options("");  // a bad address fails before the node starts (exit 2)
-        return cas::BaseStationNode(opt, step_timeout_s, !no_record, live).run(out_dir);
+        // The node (its entities) goes after the guard is armed.
+        return cas_dds::teardown_guarded(cas::BaseStationNode(opt, step_timeout_s, !no_record, live).run(out_dir));
       });
 }

@@ -107,7 +107,7 @@ int run(const cas_dds::NodeOptions& opt) {
   if (ended_before) {
     cas_dds::say_goodbye_again(presence, base);
     spdlog::info("the run is over (this emulator ended it): nothing to do");
-    return cas_dds::kExitOk;
+    return cas_dds::teardown_guarded(cas_dds::kExitOk);
   }
   spdlog::info("generating the channel field ({} x {} cells)", cas::Grid(s.workspace).nx(), cas::Grid(s.workspace).ny());
   {
@@ -122,19 +122,19 @@ int run(const cas_dds::NodeOptions& opt) {
   auto missing = [&] { return links->missing(); };
   if (auto rc = cas_dds::await_ready(
           presence, opt.discovery_timeout_s, [&] { return run_ended.load() || missing().empty(); }, missing))
-    return *rc;
+    return cas_dds::teardown_guarded(*rc);
   cas_dds::trace::mark("up_found", 0, 100);
   presence.ensure_unique(cas_dds::kDuplicateWindow);
   presence.set_ready();
   cas_dds::trace::mark("up_ready", 0, 100);
 
   for (;;) {
-    if (cas_dds::interrupted()) return cas_dds::kExitInterrupted;
+    if (cas_dds::interrupted()) return cas_dds::teardown_guarded(cas_dds::kExitInterrupted);
     if (run_ended.load() || !finals.drain(std::chrono::milliseconds(50)).empty()) break;
     presence.throw_if_duplicate();
     if (const auto why = cas_dds::peer_gone(presence.view(base), opt.resumable(), opt.peer_grace_s)) {
       spdlog::error("the base station is gone ({})", *why);
-      return cas_dds::kExitFailure;
+      return cas_dds::teardown_guarded(cas_dds::kExitFailure);
     }
   }
   // Every outcome is at the base station (it closed the last step): the
@@ -144,7 +144,7 @@ int run(const cas_dds::NodeOptions& opt) {
   spdlog::info("run finished: {} maps forwarded, {} dropped by the channel, {} malformed, {} decode failures",
                forwarded, dropped, rejected, cas_dds::decode_failures());
   links->flush();
-  return cas_dds::exit_code_after_losses();
+  return cas_dds::teardown_guarded(cas_dds::exit_code_after_losses());  // the entities go after the guard is armed
 }
 
 }  // namespace

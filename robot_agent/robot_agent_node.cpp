@@ -150,6 +150,7 @@ int main(int argc, char** argv) {
       [&] {
         // Before any thread exists: Fast DDS's and Presence's threads inherit it.
         if (scheduling == "batch") cas_dds::use_batch_scheduling();
-        return cas::RobotNode(opt, id, step_timeout_s).run();
+        // The node (its entities) goes after the guard is armed.
+        return cas_dds::teardown_guarded(cas::RobotNode(opt, id, step_timeout_s).run());
       });
 }

@@ -65,7 +65,7 @@ if(CAS_BUILD_DDS)
   add_test(NAME dds_shm_clean COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/shm_clean_test.sh)
   set_tests_properties(dds_shm_clean PROPERTIES LABELS dds TIMEOUT 60)
   cas_e2e_cases(dds_e2e.sh dds_e2e "dds;e2e" 180
-    paper shared horizon corner order_base_first order_robots_first order_emulator_last kill_robot interrupt two_runs
+    paper shared horizon corner order_base_first order_robots_first order_emulator_last kill_robot teardown_hang interrupt two_runs
     malformed undecodable duplicate_id discovery_timeout bad_input mcap live)
   set_tests_properties(dds_e2e_mcap PROPERTIES LABELS "dds;e2e;mcap")
   set_tests_properties(dds_e2e_live PROPERTIES LABELS "dds;e2e;live" SKIP_RETURN_CODE 77)

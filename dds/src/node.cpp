@@ -16,6 +16,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <sstream>
 #include <thread>
 
 #include "cas/run_id.hpp"
@@ -114,6 +115,39 @@ void start_stall_watchdog(double limit_s) {
   }).detach();
 }
 
+namespace {
+std::atomic<std::int64_t> g_teardown_limit_ms{10000};
+}  // namespace
+
+void set_teardown_limit(double limit_s) {
+  g_teardown_limit_ms.store(static_cast<std::int64_t>(std::max(0.0, limit_s) * 1000.0));
+}
+
+int teardown_guarded(int rc) {
+  const std::int64_t limit_ms = g_teardown_limit_ms.load();
+  if (limit_ms > 0) {
+    std::thread([rc, limit_ms] {
+      std::this_thread::sleep_for(std::chrono::milliseconds(limit_ms));
+      spdlog::warn("the middleware's teardown did not end within {:.1f} s (a Fast DDS deadlock at exit; the "
+                   "run's outcome is decided): exiting with status {} (--teardown-timeout)",
+                   limit_ms / 1000.0, rc);
+      if (auto logger = spdlog::default_logger()) logger->flush();
+      std::fflush(nullptr);
+      std::_Exit(rc);
+    }).detach();
+  }
+  if (const char* env = std::getenv("CAS_TEST_HANG_IN_TEARDOWN"); env != nullptr && spdlog::default_logger()) {
+    std::stringstream list(env);
+    std::string name;
+    while (std::getline(list, name, ','))
+      if (name == spdlog::default_logger()->name()) {
+        spdlog::info("CAS_TEST_HANG_IN_TEARDOWN: {} blocks in its teardown", name);
+        for (;;) std::this_thread::sleep_for(std::chrono::seconds(1));
+      }
+  }
+  return rc;
+}
+
 void NodeOptions::add_to(CLI::App& app) {
   app.add_option("--scenario", scenario_path, "scenario YAML file")->required();
   app.add_option("--domain", domain, "DDS domain id (default: $CAS_DOMAIN, else 0)");
@@ -139,6 +173,10 @@ void NodeOptions::add_to(CLI::App& app) {
   app.add_option("--stall-timeout", stall_timeout_s,
                  "seconds the node's loops may stay still (a blocked middleware call) before it exits with "
                  "status 1; 0 = never")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--teardown-timeout", teardown_timeout_s,
+                 "seconds the middleware's teardown may take once the node's outcome is decided, before the "
+                 "process exits with that outcome anyway (a Fast DDS deadlock at exit); 0 = no limit")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--security", security,
                  "DDS-Security: authenticate, encrypt and obey the permissions with this node's files in DIR "

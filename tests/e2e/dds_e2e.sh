@@ -4,7 +4,7 @@
 # Every case runs on its own DDS domain, with the loopback-only profiles, and
 # leaves no process behind. Cases: paper, corner, order_base_first,
 # order_robots_first, order_emulator_last, kill_robot, interrupt, two_runs, malformed,
-# undecodable, duplicate_id, discovery_timeout, bad_input, mcap.
+# undecodable, duplicate_id, discovery_timeout, bad_input, mcap, teardown_hang.
 . "$(dirname "$0")/lib.sh"
 
 paper=$src/scenarios/paper.yaml
@@ -99,6 +99,24 @@ case "$case_name" in
     lost=$(json "$work/dds/summary.json" "['per_robot'][1]['lost_at_step']")
     [ "$lost" -ge 40 ] && [ "$lost" -le 42 ] || fail "lost_at_step $lost, killed at step 40"
     grep -q "robot 1 lost" "$work/base.log" || fail "no loss message in the base station log"
+    ;;
+  teardown_hang)  # a node whose DDS teardown deadlocks (as Fast DDS 2.9's can) still exits with its outcome
+    d=179
+    sim --scenario "$paper" --seed 4 --steps 40 --out "$work/sim"
+    args=(--seed 4 --set steps=40 --teardown-timeout 1)
+    emu "$paper" $d "${args[@]}"; robot "$paper" $d 0 "${args[@]}"; robot "$paper" $d 2 "${args[@]}"
+    CAS_TEST_HANG_IN_TEARDOWN=robot_1,base_station base "$paper" $d "$work/dds" "${args[@]}"
+    CAS_TEST_HANG_IN_TEARDOWN=robot_1,base_station robot "$paper" $d 1 "${args[@]}"
+    all_ok base emulator robot_0 robot_1 robot_2
+    same "$work/sim" "$work/dds"
+    for n in base robot_1; do
+      grep -q "CAS_TEST_HANG_IN_TEARDOWN: .* blocks in its teardown" "$work/$n.log" || fail "$n did not block: $(tail -n 2 "$work/$n.log")"
+      grep -q "teardown did not end within 1.0 s .*exiting with status 0" "$work/$n.log" ||
+        fail "$n: no clear message: $(tail -n 2 "$work/$n.log")"
+    done
+    for n in emulator robot_0 robot_2; do
+      if grep -q "teardown did not end" "$work/$n.log"; then fail "$n: a teardown that ended was reported stuck"; fi
+    done
     ;;
   interrupt)  # Ctrl-C on run_local.sh: every process stops, no shared memory is left
     d=174

@@ -58,6 +58,9 @@ struct NodeOptions {
   double peer_grace_s = 2.0;
   // --stall-timeout: the watchdog's limit (start_stall_watchdog); 0 = off.
   double stall_timeout_s = 120.0;
+  // --teardown-timeout: how long the middleware's teardown may take once the
+  // node's outcome is decided (teardown_guarded); 0 = no limit.
+  double teardown_timeout_s = 10.0;
   // --security DIR (default $CAS_SECURITY; empty: none): DDS-Security with
   // the files of this node's identity in DIR (scripts/make_pki.sh; see
   // security.hpp). The participant name is the identity.
@@ -145,6 +148,21 @@ bool use_batch_scheduling();
 // a node hanging for ever. Time spent stopped (SIGSTOP) does not count.
 // limit_s <= 0: no watchdog.
 void start_stall_watchdog(double limit_s);
+// The node's outcome `rc` is decided and what is left is tearing down its
+// DDS entities: returns rc, after starting a thread that ends the process
+// with rc (logging a warning) if it is still alive `limit_s` seconds later
+// (set_teardown_limit; 0 = no limit). Fast DDS 2.9 can deadlock deleting
+// readers, writers or the participant while its own threads remove a peer
+// whose lease ended (eProsima/Fast-DDS#6193, #6502: ResourceEvent's timer
+// queue against PDP's liveliness check); seen once in 335 nodes' ends, a
+// robot whose run had ended well, under load, after its base station was
+// killed and restarted. Every result and message is out by then, so the
+// outcome stands. Call it in the return statement, before the locals that
+// hold the entities are destroyed. Test hook: CAS_TEST_HANG_IN_TEARDOWN=NODE
+// (the logger's name, e.g. robot_1; a comma-separated list) blocks that
+// node here for ever, as a deadlock would.
+int teardown_guarded(int rc);
+void set_teardown_limit(double limit_s);
 // True once after each SIGCONT: the process was stopped (SIGSTOP, Ctrl-Z)
 // for an unknown time, and its peers may have declared it lost meanwhile.
 bool take_continued();

@@ -27,6 +27,7 @@ inline int node_main(CLI::App& app, int argc, char** argv, const NodeOptions& op
   init_logging(role(), opt.verbose, opt.quiet);
   install_signal_handlers();
   start_stall_watchdog(opt.stall_timeout_s);
+  set_teardown_limit(opt.teardown_timeout_s);
   int rc = kExitFailure;
   try {
     rc = run();  // the node, its participant and its files are gone when it returns
