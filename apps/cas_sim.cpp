@@ -141,10 +141,11 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
   // never waits for the recording's data. The live stream gets the same
   // messages.
   // Stepped overlapped (below), the recording is made on the base station's
-  // thread whenever it would wait for the robots, and what is left while
-  // the outputs are synced (RunRecorder's defer); a live stream's viewers
-  // want each step as it closes: it is made there at once. Stepped one by
-  // one, on a worker beside the run.
+  // thread whenever it would wait for the robots, by a worker of its own
+  // once the robots' thread is done (a core is free), and what is left
+  // while the outputs are written and synced (RunRecorder's defer); a live
+  // stream's viewers want each step as it closes: it is made there at once.
+  // Stepped one by one, on a worker beside the run.
   const bool overlapped = !dump && std::thread::hardware_concurrency() > 1;
   std::optional<cas::RunRecorder> recorder;
   if (record || live)
@@ -177,7 +178,11 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
     // The base station's fusion of each step, and the step's rows, on a
     // second core while the robots act for the next (the same results:
     // Simulation::run_overlapped).
-    sim.run_overlapped(closed, [&] { return recorder && recorder->write_pending(); });
+    sim.run_overlapped(
+        closed, [&] { return recorder && recorder->write_pending(); },
+        [&] {
+          if (recorder) recorder->request_worker();
+        });
   } else {
     for (int k = 1; k <= s.steps; ++k) {
       closed(sim.step());

@@ -354,7 +354,13 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
   if (k == 1 || k == static_cast<std::uint32_t>(s_.steps) || k % period_ == 0)
     step.whole = {bytes(fused), floats(as_floats(bs.error_bound_map())), floats(as_floats(bs.error_probability_map()))};
   if (released_) throw std::logic_error("RunRecorder::record_step after release()");
-  if (defer_) {
+  if (defer_ && !worker_.joinable() && worker_wanted_.load()) {
+    // From now on a thread of the recorder's own makes the steps kept and
+    // those to come (request_worker: a core is free).
+    queued_bytes_ = 0;
+    worker_ = std::thread([this] { work(); });
+  }
+  if (defer_ && !worker_.joinable()) {
     // Kept, in order; past the budget, made now (after those kept).
     const std::size_t n = step.rows.size() * sizeof(TrajectoryRow) + step.records.size() * sizeof(RobotRecord) +
                           step.cells.size() + step.fused.size() + step.bound.size() + step.perr.size() +
@@ -381,17 +387,26 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
 }
 
 bool RunRecorder::write_pending() {
-  if (!defer_ || released_ || queue_.empty()) return false;
+  if (!defer_ || released_ || worker_.joinable() || queue_.empty()) return false;
   write_step(queue_.front());
   queue_.pop_front();
   if (queue_.empty()) queued_bytes_ = 0;
   return true;
 }
 
+void RunRecorder::request_worker() { worker_wanted_.store(true); }
+
 void RunRecorder::release() {
   if (!defer_ || released_) return;
   released_ = true;
   queued_bytes_ = 0;
+  if (worker_.joinable()) {  // request_worker's: it ends the file after the last step
+    std::lock_guard<std::mutex> lock(queue_mutex_);
+    end_in_worker_ = true;
+    done_ = true;
+    queue_cv_.notify_one();
+    return;
+  }
   // The steps kept, then the file's end (its summary, the write of a held
   // file): finish() joins, then renames. The queue is this thread's alone
   // from now on (record_step refuses).
@@ -408,14 +423,23 @@ void RunRecorder::release() {
 void RunRecorder::work() {
   for (;;) {
     Step step;
+    bool end = false;  // no step left, and released: the file's end
     {
       std::unique_lock<std::mutex> lock(queue_mutex_);
       queue_cv_.wait(lock, [&] { return !queue_.empty() || done_; });
-      if (queue_.empty()) return;
-      step = std::move(queue_.front());
-      queue_.pop_front();
+      if (queue_.empty() && !end_in_worker_) return;
+      if (queue_.empty()) {
+        end = true;
+      } else {
+        step = std::move(queue_.front());
+        queue_.pop_front();
+      }
     }
     try {
+      if (end) {
+        if (keep_file_) writer_.finish();
+        return;
+      }
       write_step(step);
     } catch (...) {
       std::lock_guard<std::mutex> lock(queue_mutex_);

@@ -28,6 +28,7 @@
 // the .part file after its checkpoint's step (the second constructor).
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -124,6 +125,10 @@ class RunRecorder {
   bool write_pending();
   // Deferred: keep at most `bytes` of steps' inputs (default kDeferBytes).
   void set_defer_budget(std::size_t bytes) { defer_bytes_ = bytes; }
+  // Deferred, from any thread: from the next record_step on, the steps kept
+  // and those to come are made by a thread of the recorder's own (cas_sim:
+  // once the robots' thread is done, a core is free).
+  void request_worker();
   // Deferred, after the last record_step: the steps kept and the file's end
   // are made by a thread of their own (while the caller writes and syncs
   // its other outputs); finish() waits for it and renames.
@@ -183,6 +188,8 @@ class RunRecorder {
   std::deque<Step> queue_;
   bool defer_ = false;            // steps kept for write_pending / release / finish
   bool released_ = false;         // release() called: the queue is its thread's
+  std::atomic<bool> worker_wanted_{false};  // request_worker()
+  bool end_in_worker_ = false;    // released with request_worker's thread running: it ends the file
   std::size_t queued_bytes_ = 0;  // deferred: the inputs kept (about)
   std::size_t defer_bytes_ = kDeferBytes;
   bool done_ = false;

@@ -38,7 +38,7 @@ StepStatus Simulation::step() {
 }
 
 void Simulation::run_overlapped(const std::function<void(const StepStatus&)>& closed,
-                                const std::function<bool()>& idle) {
+                                const std::function<bool()>& idle, const std::function<void()>& robots_done) {
   // The steps' transmissions, handed to the base station's thread in order.
   std::mutex mutex;
   std::condition_variable ready;
@@ -105,6 +105,7 @@ void Simulation::run_overlapped(const std::function<void(const StepStatus&)>& cl
       }
       ready.notify_one();
     }
+    if (robots_done && !failed) robots_done();
   }
   if (base_error) std::rethrow_exception(base_error);
 }

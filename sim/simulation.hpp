@@ -37,8 +37,11 @@ class Simulation {
   // would wait for the robots' next step: work that is not the run's (a
   // deferred recording, RunRecorder::write_pending), one piece a call; it
   // returns false when it has none, and the thread then waits.
+  // `robots_done` (optional) is called on the calling thread once the
+  // robots' part of the last step is handed over, before it waits for the
+  // base station's thread (a core is free from then on).
   void run_overlapped(const std::function<void(const StepStatus&)>& closed,
-                      const std::function<bool()>& idle = {});
+                      const std::function<bool()>& idle = {}, const std::function<void()>& robots_done = {});
   const Scenario& scenario() const { return scenario_; }
 
   BaseStation& base_station() { return base_; }

@@ -60,8 +60,9 @@ TEST(RunRecorder, SameRunSameBytesOtherSeedOtherBytes) {
 }
 
 // Deferred (cas_sim's overlapped run): steps kept and made when the caller
-// has time (write_pending), past the budget at once, the rest by release()'s
-// thread or by finish(): the same bytes however the work was shared.
+// has time (write_pending), past the budget at once, by a worker from the
+// step after request_worker, the rest by release()'s thread or by finish():
+// the same bytes however the work was shared.
 TEST(RunRecorder, DeferredIsTheSameFileHoweverTheWorkIsShared) {
   const auto s = paper(30);
   const std::string expected = record_run(s, fresh("whole"));
@@ -70,11 +71,13 @@ TEST(RunRecorder, DeferredIsTheSameFileHoweverTheWorkIsShared) {
     std::size_t budget;  // of kept inputs
     int pending_every;   // write_pending after every this many steps (0: never)
     bool release;
+    int worker_after = 0;  // request_worker after this step (0: never)
   };
-  for (const Way w : {Way{"kept", cas::RunRecorder::kDeferBytes, 0, false},
-                      Way{"released", cas::RunRecorder::kDeferBytes, 0, true},
-                      Way{"pending", cas::RunRecorder::kDeferBytes, 3, true},
-                      Way{"over_budget", 20000, 0, true}, Way{"no_budget", 0, 0, false}}) {
+  const std::size_t all = cas::RunRecorder::kDeferBytes;
+  for (const Way w : {Way{"kept", all, 0, false}, Way{"released", all, 0, true}, Way{"pending", all, 3, true},
+                      Way{"over_budget", 20000, 0, true}, Way{"no_budget", 0, 0, false},
+                      Way{"worker_later", all, 4, true, 10}, Way{"worker_later_unreleased", all, 0, false, 10},
+                      Way{"worker_after_last", all, 0, true, 30}}) {
     const auto dir = fresh(w.name);
     cas::Simulation sim(s);
     cas::RunRecorder rec(dir, s, sim.emulator().field(), sim.base_station(), /*streamed=*/false, nullptr, true,
@@ -83,8 +86,9 @@ TEST(RunRecorder, DeferredIsTheSameFileHoweverTheWorkIsShared) {
     for (int k = 1; k <= s.steps; ++k) {
       rec.record_step(sim.step(), sim.base_station());
       if (w.pending_every && k % w.pending_every == 0) {
-        EXPECT_TRUE(rec.write_pending()) << w.name;
+        EXPECT_EQ(rec.write_pending(), !w.worker_after || k <= w.worker_after) << w.name << " step " << k;
       }
+      if (k == w.worker_after) rec.request_worker();
     }
     if (w.release) {
       rec.release();
