@@ -201,7 +201,7 @@ TEST(CasChannel, SmallSamplesThresholdAndWhatPredictUsed) {
     text += rows[0] + "\n" + rows[0] + "\n";
     write(dir / "s.csv", text);
     const std::string smp = " --samples " + (dir / "s.csv").string();
-    for (const std::string cmd : {"fit --scenario " + kPaper + smp, "predict --scenario " + kPaper + smp + q}) {
+    for (const std::string& cmd : {"fit --scenario " + kPaper + smp, "predict --scenario " + kPaper + smp + q}) {
       const auto r = run_command(kChannel + " " + cmd);
       if (n < 5) {
         EXPECT_EQ(r.status, 2) << cmd << "\n" << r.output;
@@ -263,7 +263,7 @@ TEST(CasChannel, SmallSamplesThresholdAndWhatPredictUsed) {
   r = run_command(kChannel + " predict --base-station 15,15 --noise-db -80 --threshold-db -58" + smp + q);
   ASSERT_EQ(r.status, 0) << r.output;
   EXPECT_EQ(p_of(r.output), p_default);
-  for (const std::string bad : {" fit" + smp, " fit --base-station 15" + smp, " fit --base-station 15,15 --scenario " +
+  for (const std::string& bad : {" fit" + smp, " fit --base-station 15" + smp, " fit --base-station 15,15 --scenario " +
                                     kPaper + smp, " fit --scenario " + kPaper + " --cell-m 1" + smp}) {
     r = run_command(kChannel + bad);
     EXPECT_EQ(r.status, 2) << bad << "\n" << r.output;
