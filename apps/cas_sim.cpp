@@ -137,9 +137,8 @@ int run_single(const cas::Scenario& s, const std::string& out_dir, const std::op
     if (maps) files.push_back({writer.dir() / "field.csv", cas::channel_field_csv(g, sim.emulator().field())});
     return files;
   });
-  // run.mcap (docs/watching.md), written after summary.json: its fsync then
-  // never waits for the recording's data. The live stream gets the same
-  // messages.
+  // run.mcap (docs/watching.md), renamed into place after summary.json (a
+  // held file: no fsync of its own). The live stream gets the same messages.
   // Stepped overlapped (below), the recording is made on the base station's
   // thread whenever it would wait for the robots, by a worker of its own
   // once the robots' thread is done (a core is free), and what is left

@@ -400,24 +400,18 @@ void RunRecorder::release() {
   if (!defer_ || released_) return;
   released_ = true;
   queued_bytes_ = 0;
-  if (worker_.joinable()) {  // request_worker's: it ends the file after the last step
+  // The steps kept, then the file's end (its summary, the write of a held
+  // file), on the worker: request_worker's if it runs, else one started
+  // now. finish() joins, then renames; record_step refuses from now on.
+  {
     std::lock_guard<std::mutex> lock(queue_mutex_);
     end_in_worker_ = true;
     done_ = true;
-    queue_cv_.notify_one();
-    return;
   }
-  // The steps kept, then the file's end (its summary, the write of a held
-  // file): finish() joins, then renames. The queue is this thread's alone
-  // from now on (record_step refuses).
-  worker_ = std::thread([this] {
-    try {
-      for (; !queue_.empty(); queue_.pop_front()) write_step(queue_.front());
-      if (keep_file_) writer_.finish();
-    } catch (...) {
-      worker_error_ = std::current_exception();
-    }
-  });
+  if (worker_.joinable())
+    queue_cv_.notify_one();
+  else
+    worker_ = std::thread([this] { work(); });
 }
 
 void RunRecorder::work() {

@@ -189,7 +189,7 @@ class RunRecorder {
   bool defer_ = false;            // steps kept for write_pending / release / finish
   bool released_ = false;         // release() called: the queue is its thread's
   std::atomic<bool> worker_wanted_{false};  // request_worker()
-  bool end_in_worker_ = false;    // released with request_worker's thread running: it ends the file
+  bool end_in_worker_ = false;    // released: the worker ends the file after the last step
   std::size_t queued_bytes_ = 0;  // deferred: the inputs kept (about)
   std::size_t defer_bytes_ = kDeferBytes;
   bool done_ = false;
