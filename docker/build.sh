@@ -4,10 +4,12 @@
 # The Dockerfile's build stage runs it; `docker/check.sh --build` runs it on a
 # staged copy of exactly the files the Dockerfile copies, so the two cannot
 # drift apart. Tests and benchmarks are off: they need GTest/benchmark and
-# sources the image does not copy.
+# sources the image does not copy. A unity build (CMAKE_UNITY_BUILD): the
+# image is built from scratch each time its sources change, and one translation
+# unit per target compiles in about two thirds of the time of one per file.
 set -eu
 src=${1:-/opt/cas}
-cmake -S "$src" -B "$src/build" -DCMAKE_BUILD_TYPE=Release \
+cmake -S "$src" -B "$src/build" -DCMAKE_BUILD_TYPE=Release -DCMAKE_UNITY_BUILD=ON \
   -DCAS_BUILD_TESTS=OFF -DCAS_BUILD_BENCH=OFF -DCAS_BUILD_DDS=ON -DCAS_BUILD_PYTHON=OFF
 cmake --build "$src/build" -j"${CAS_JOBS:-$(nproc)}" \
   --target cas_sim cas_channel robot_agent channel_emulator base_station

@@ -154,8 +154,12 @@ if(CAS_SANITIZE_TESTS AND NOT CAS_SANITIZE)
   set(CAS_SANITIZE_TREE ${PROJECT_BINARY_DIR}/sanitize-tree CACHE PATH "where the sanitize tests build the sanitizer tree")
   set(CAS_SAN ${CMAKE_CURRENT_SOURCE_DIR}/sanitize)
   add_test(NAME sanitize_build COMMAND ${CAS_SAN}/tree.sh ${PROJECT_BINARY_DIR} ${CAS_SANITIZE_TREE})
-  set_tests_properties(sanitize_build PROPERTIES LABELS "sanitize;fuzz" TIMEOUT 3600 RUN_SERIAL TRUE
-                       FIXTURES_SETUP cas_sanitize_tree)
+  # The tree builds (this one, tsan_build, docker_setup's image) compile on every
+  # core: one at a time (RESOURCE_LOCK cas_compile), started first (COST), and
+  # beside the other tests rather than alone, which leaves the cores idle while
+  # the end-to-end cases wait on discovery and timers.
+  set_tests_properties(sanitize_build PROPERTIES LABELS "sanitize;fuzz" TIMEOUT 3600 RESOURCE_LOCK cas_compile
+                       COST 9000 FIXTURES_SETUP cas_sanitize_tree)
   # The leak suppressions (tests/sanitize/lsan.supp) in force, and only for what they name.
   add_test(NAME sanitize_lsan_suppression COMMAND ${CAS_SAN}/lsan_suppression.sh)
   set_tests_properties(sanitize_lsan_suppression PROPERTIES LABELS "sanitize;fuzz" TIMEOUT 120)
@@ -193,7 +197,8 @@ if(CAS_SANITIZE_TESTS AND NOT CAS_SANITIZE AND CAS_BUILD_DDS)
   set(CAS_TSAN_TREE ${PROJECT_BINARY_DIR}/tsan-tree CACHE PATH "where the tsan tests build the ThreadSanitizer tree")
   set(cas_tsan ${CMAKE_CURRENT_SOURCE_DIR}/sanitize)
   add_test(NAME tsan_build COMMAND ${cas_tsan}/tsan_tree.sh ${PROJECT_BINARY_DIR} ${CAS_TSAN_TREE})
-  set_tests_properties(tsan_build PROPERTIES LABELS tsan TIMEOUT 1800 RUN_SERIAL TRUE FIXTURES_SETUP cas_tsan_tree)
+  set_tests_properties(tsan_build PROPERTIES LABELS tsan TIMEOUT 1800 RESOURCE_LOCK cas_compile COST 8000
+                       FIXTURES_SETUP cas_tsan_tree)
   foreach(c dds_e2e:paper dds_e2e:kill_robot dds_e2e:malformed dds_e2e:interrupt fault_e2e:pause)
     string(REPLACE ":" ";" c "${c}")
     list(GET c 0 script)
@@ -219,7 +224,7 @@ endif()
 # private engine. Skipped (77) without an engine when not root.
 add_test(NAME docker_setup COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docker/docker_e2e.sh ${PROJECT_BINARY_DIR} setup)
 set_tests_properties(docker_setup PROPERTIES FIXTURES_SETUP docker LABELS docker TIMEOUT 2700 COST 10000
-                     SKIP_RETURN_CODE 77)
+                     RESOURCE_LOCK cas_compile SKIP_RETURN_CODE 77)
 foreach(case paper discovery kill team8 secure)
   add_test(NAME docker_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docker/docker_e2e.sh ${PROJECT_BINARY_DIR} ${case})
   set_tests_properties(docker_e2e_${case} PROPERTIES FIXTURES_REQUIRED docker LABELS docker TIMEOUT 400 RUN_SERIAL TRUE
