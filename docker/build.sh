@@ -5,8 +5,9 @@
 # staged copy of exactly the files the Dockerfile copies, so the two cannot
 # drift apart. Tests and benchmarks are off: they need GTest/benchmark and
 # sources the image does not copy. A unity build (CMAKE_UNITY_BUILD): the
-# image is built from scratch each time its sources change, and one translation
-# unit per target compiles in about two thirds of the time of one per file.
+# image's build starts from nothing each time its sources change, and fewer,
+# larger translation units parse the shared headers (Eigen, Fast DDS) fewer
+# times.
 set -eu
 src=${1:-/opt/cas}
 cmake -S "$src" -B "$src/build" -DCMAKE_BUILD_TYPE=Release -DCMAKE_UNITY_BUILD=ON \
