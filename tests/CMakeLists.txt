@@ -45,11 +45,15 @@ cas_test(test_run_recorder)
 
 # End-to-end tests of the distributed system (one DDS domain per case):
 # cas_e2e_cases(SCRIPT PREFIX LABELS TIMEOUT CASE...) registers PREFIX_CASE
-# as `e2e/SCRIPT BUILD CASE`, run alone (each case owns its domains).
+# as `e2e/SCRIPT BUILD CASE`. Each case owns its domains; the cases run one
+# at a time (RESOURCE_LOCK cas_e2e: a case's nodes time their peers), beside
+# the unit tests and the tree builds (their load is what the loaded rounds of
+# docs/testing.md run them under), not alone (RUN_SERIAL would leave a core
+# idle while a case waits on discovery and timers).
 function(cas_e2e_cases script prefix labels timeout)
   foreach(case ${ARGN})
     add_test(NAME ${prefix}_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e/${script} ${PROJECT_BINARY_DIR} ${case})
-    set_tests_properties(${prefix}_${case} PROPERTIES LABELS "${labels}" TIMEOUT ${timeout} RUN_SERIAL TRUE)
+    set_tests_properties(${prefix}_${case} PROPERTIES LABELS "${labels}" TIMEOUT ${timeout} RESOURCE_LOCK cas_e2e)
   endforeach()
 endfunction()
 if(CAS_BUILD_DDS)
@@ -159,7 +163,7 @@ if(CAS_SANITIZE_TESTS AND NOT CAS_SANITIZE)
   # beside the other tests rather than alone, which leaves the cores idle while
   # the end-to-end cases wait on discovery and timers.
   set_tests_properties(sanitize_build PROPERTIES LABELS "sanitize;fuzz" TIMEOUT 3600 RESOURCE_LOCK cas_compile
-                       COST 9000 FIXTURES_SETUP cas_sanitize_tree)
+                       COST 10000 FIXTURES_SETUP cas_sanitize_tree)
   # The leak suppressions (tests/sanitize/lsan.supp) in force, and only for what they name.
   add_test(NAME sanitize_lsan_suppression COMMAND ${CAS_SAN}/lsan_suppression.sh)
   set_tests_properties(sanitize_lsan_suppression PROPERTIES LABELS "sanitize;fuzz" TIMEOUT 120)
@@ -197,7 +201,7 @@ if(CAS_SANITIZE_TESTS AND NOT CAS_SANITIZE AND CAS_BUILD_DDS)
   set(CAS_TSAN_TREE ${PROJECT_BINARY_DIR}/tsan-tree CACHE PATH "where the tsan tests build the ThreadSanitizer tree")
   set(cas_tsan ${CMAKE_CURRENT_SOURCE_DIR}/sanitize)
   add_test(NAME tsan_build COMMAND ${cas_tsan}/tsan_tree.sh ${PROJECT_BINARY_DIR} ${CAS_TSAN_TREE})
-  set_tests_properties(tsan_build PROPERTIES LABELS tsan TIMEOUT 1800 RESOURCE_LOCK cas_compile COST 8000
+  set_tests_properties(tsan_build PROPERTIES LABELS tsan TIMEOUT 1800 RESOURCE_LOCK cas_compile COST 9000
                        FIXTURES_SETUP cas_tsan_tree)
   foreach(c dds_e2e:paper dds_e2e:kill_robot dds_e2e:malformed dds_e2e:interrupt fault_e2e:pause)
     string(REPLACE ":" ";" c "${c}")
@@ -223,7 +227,7 @@ endif()
 # runs against it; the cleanup removes what the cases made and stops a
 # private engine. Skipped (77) without an engine when not root.
 add_test(NAME docker_setup COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docker/docker_e2e.sh ${PROJECT_BINARY_DIR} setup)
-set_tests_properties(docker_setup PROPERTIES FIXTURES_SETUP docker LABELS docker TIMEOUT 2700 COST 10000
+set_tests_properties(docker_setup PROPERTIES FIXTURES_SETUP docker LABELS docker TIMEOUT 2700 COST 8000
                      RESOURCE_LOCK cas_compile SKIP_RETURN_CODE 77)
 foreach(case paper discovery kill team8 secure)
   add_test(NAME docker_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docker/docker_e2e.sh ${PROJECT_BINARY_DIR} ${case})
