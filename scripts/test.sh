@@ -16,7 +16,11 @@ cd "$build"
 report=$(mktemp -d "${TMPDIR:-/tmp}/cas_test_report_XXXX")
 trap 'rm -rf "$report"' EXIT
 rc=0
-ctest --output-on-failure -j"$(nproc)" --output-junit "$report/junit.xml" "$@" || rc=$?
+# A slot more than the cores: the tree builds (sanitize_build, then tsan_build)
+# and docker_setup's image build hold two slots for most of the run, and the
+# end-to-end cases (one at a time) and unit tests use the cores they leave
+# while waiting (docs/testing.md).
+ctest --output-on-failure -j"$(( $(nproc) + 1 ))" --output-junit "$report/junit.xml" "$@" || rc=$?
 if ctest --show-only=json-v1 "$@" >"$report/tests.json" 2>/dev/null && [ -s "$report/junit.xml" ]; then
   python3 "$here/scripts/test_report.py" "$report/junit.xml" "$report/tests.json" || true
 fi

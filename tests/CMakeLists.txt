@@ -158,10 +158,11 @@ if(CAS_SANITIZE_TESTS AND NOT CAS_SANITIZE)
   set(CAS_SANITIZE_TREE ${PROJECT_BINARY_DIR}/sanitize-tree CACHE PATH "where the sanitize tests build the sanitizer tree")
   set(CAS_SAN ${CMAKE_CURRENT_SOURCE_DIR}/sanitize)
   add_test(NAME sanitize_build COMMAND ${CAS_SAN}/tree.sh ${PROJECT_BINARY_DIR} ${CAS_SANITIZE_TREE})
-  # The tree builds (this one, tsan_build, docker_setup's image) compile on every
-  # core: one at a time (RESOURCE_LOCK cas_compile), started first (COST), and
-  # beside the other tests rather than alone, which leaves the cores idle while
-  # the end-to-end cases wait on discovery and timers.
+  # The tree builds (this one and tsan_build) compile on every core: one after
+  # the other (RESOURCE_LOCK cas_compile), started first (COST), beside the
+  # image build of docker_setup and the other tests rather than alone, which
+  # left the cores idle while the end-to-end cases waited on discovery and
+  # timers (scripts/test.sh gives ctest a slot more than the cores for it).
   set_tests_properties(sanitize_build PROPERTIES LABELS "sanitize;fuzz" TIMEOUT 3600 RESOURCE_LOCK cas_compile
                        COST 10000 FIXTURES_SETUP cas_sanitize_tree)
   # The leak suppressions (tests/sanitize/lsan.supp) in force, and only for what they name.
@@ -228,7 +229,7 @@ endif()
 # private engine. Skipped (77) without an engine when not root.
 add_test(NAME docker_setup COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docker/docker_e2e.sh ${PROJECT_BINARY_DIR} setup)
 set_tests_properties(docker_setup PROPERTIES FIXTURES_SETUP docker LABELS docker TIMEOUT 2700 COST 8000
-                     RESOURCE_LOCK cas_compile SKIP_RETURN_CODE 77)
+                     SKIP_RETURN_CODE 77)
 foreach(case paper discovery kill team8 secure)
   add_test(NAME docker_e2e_${case} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/docker/docker_e2e.sh ${PROJECT_BINARY_DIR} ${case})
   set_tests_properties(docker_e2e_${case} PROPERTIES FIXTURES_REQUIRED docker LABELS docker TIMEOUT 400 RUN_SERIAL TRUE
