@@ -40,6 +40,7 @@ BaseStation::BaseStation(const Scenario& s)
       snr_min_(std::pow(10.0, s.channel.snr_threshold_db / 10.0)),
       changed_stamp_(grid_.size(), 0),
       touched_stamp_(grid_.size(), 0),
+      snr_stamp_(grid_.size(), 0),
       scratch_stamp_(grid_.size(), 0),
       bounds_(MessageBounds::of(s)) {
   for (auto& r : robots_) r.slot.assign(grid_.size(), -1);
@@ -170,17 +171,25 @@ void BaseStation::fuse(std::uint32_t i, const DeliveredMap& m, std::vector<Cell>
   r.visited.swap(expected);
   // Eq. 9 for every cell of the map, a = 2 h z / sigma_th^2.
   const double scale = 2.0 * m.amplitude / noise_var_;
-  robot_snr_[i] = m.amplitude * m.amplitude / noise_var_;
+  const double snr = m.amplitude * m.amplitude / noise_var_;
+  // A noiseless link's SNR enters no cell's error probability (only that it
+  // is noiseless, error_probability.hpp): from one noiseless link to the
+  // next the robot's SNR-dependent cells keep their values.
+  const bool soft_link = robot_snr_[i] < kNoiselessSnr || snr < kNoiselessSnr;
+  robot_snr_[i] = snr;
   // A cell is touched (its fused decision recomputed) where its term changed,
-  // and where its error probability depends on the links' SNR. Elsewhere the
-  // fused sum is the same sum of the same doubles as before: where both
-  // log-sum-exps of eq. 9 saturate, its value does not depend on a.
+  // and where its error probability depends on this link's SNR (marked in
+  // snr_stamp_). Elsewhere the fused sum is the same sum of the same doubles
+  // as before: where both log-sum-exps of eq. 9 saturate, its value does not
+  // depend on a.
   std::size_t j = 0;
   for (const auto& run : m.cells)
     for (Cell c = run.start; c < run.start + run.length; ++c, ++j) {
       const auto s = static_cast<std::size_t>(r.slot[c]);
       const double v = log_lr_received(r.logs[s], r.sat[s], scale * static_cast<double>(m.soft[j]));
-      if (!same_bits(v, r.log_l[s]) || snr_dependent_[c]) mark(touched_stamp_, touched_list_, c);
+      const bool snr_changes = soft_link && snr_dependent_[c];
+      if (snr_changes) snr_stamp_[c] = stamp_;
+      if (!same_bits(v, r.log_l[s]) || snr_changes) mark(touched_stamp_, touched_list_, c);
       r.log_l[s] = v;
     }
   records_[i].kept_step = m.step;
@@ -242,7 +251,7 @@ StepStatus BaseStation::close_step() {
   // delivered to a cell whose value depends on the links' SNR.
   for (Cell c : changed_list_) update_error_probability(c);
   for (Cell c : touched_list_)
-    if (snr_dependent_[c] && changed_stamp_[c] != stamp_) update_error_probability(c);
+    if (snr_stamp_[c] == stamp_ && changed_stamp_[c] != stamp_) update_error_probability(c);
   const double n = static_cast<double>(grid_.size());
   st.error_probability = static_cast<double>(perr_sum_q_) / kFixedScale / n;
   st.error_probability_halfwidth = static_cast<double>(perr_hw_sum_q_) / kFixedScale / n;
@@ -431,6 +440,7 @@ void BaseStation::restore_state(std::string_view payload, const std::string& whe
   // Stamps only need to differ from the next step's.
   std::fill(changed_stamp_.begin(), changed_stamp_.end(), 0);
   std::fill(touched_stamp_.begin(), touched_stamp_.end(), 0);
+  std::fill(snr_stamp_.begin(), snr_stamp_.end(), 0);
   std::fill(scratch_stamp_.begin(), scratch_stamp_.end(), 0);
   stamp_ = 0;
 }

@@ -169,7 +169,8 @@ class BaseStation {
   double snr_min_;
   void update_error_probability(Cell c);
   std::int64_t mismatches_ = 0;
-  std::vector<std::uint32_t> changed_stamp_, touched_stamp_, scratch_stamp_;
+  // snr_stamp_: the cells whose error probability a link's SNR this step changes.
+  std::vector<std::uint32_t> changed_stamp_, touched_stamp_, snr_stamp_, scratch_stamp_;
   std::vector<PreparedTerm> ep_terms_;  // scratch of update_error_probability
   ErrorProbabilityMemo ep_memo_;        // the soft cells' results by term set
   std::vector<Cell> changed_list_, touched_list_;

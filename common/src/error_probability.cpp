@@ -58,7 +58,7 @@ BoxSums box_sums(const Gauss* g, int n) {
   return b;
 }
 // P(sum of g[0..n) > t), given their box sums.
-double p_above_in(const Gauss* g, int n, double t, const BoxSums& box);
+double p_above_in(const Gauss* g, int n, double t, const BoxSums& box, double tol = kQuadratureTol);
 
 // phi(z) P(rest > t - g_0(m + s z)): the integrand over robot 0's z (the
 // rest's box sums computed once per integral).
@@ -128,15 +128,15 @@ double kronrod(const Gauss* g, int n, double t, double a, double b, double tol) 
 // about s_other / s_outer in the outer z: with the lower-SNR link outside
 // that is wider than 1 and a few Kronrod panels suffice, where the other
 // order needs ten or more bisections to the 1e-10 of the sum of |K15 - G7|.
-double p_above(const Gauss* g, int n, double t) {
+double p_above(const Gauss* g, int n, double t, double tol) {
   if (n == 2 && g[0].s > g[1].s) {
     const Gauss swapped[2] = {g[1], g[0]};
-    return p_above_in(swapped, n, t, box_sums(swapped, n));
+    return p_above_in(swapped, n, t, box_sums(swapped, n), tol);
   }
-  return p_above_in(g, n, t, box_sums(g, n));
+  return p_above_in(g, n, t, box_sums(g, n), tol);
 }
 
-double p_above_in(const Gauss* g, int n, double t, const BoxSums& box) {
+double p_above_in(const Gauss* g, int n, double t, const BoxSums& box, double tol) {
   if (n == 0) return 0.0 > t ? 1.0 : 0.0;
   const double lo = box.lo, hi = box.hi;
   if (lo > t) return 1.0;
@@ -161,9 +161,14 @@ double p_above_in(const Gauss* g, int n, double t, const BoxSums& box) {
   };
   const double z_lo = z_at(t - rest_hi), z_hi = z_at(t - rest_lo);
   double p = q_function(z_hi) - q_function(kKappa);
-  if (z_hi > z_lo) p += kronrod(g, n, t, z_lo, z_hi, kQuadratureTol);
+  if (z_hi > z_lo) p += kronrod(g, n, t, z_lo, z_hi, tol);
   return std::clamp(p, 0.0, 1.0);
 }
+
+// A link at snr >= kNoiselessSnr counts as noiseless (error_probability.hpp).
+bool noiseless(const FusedTerm& f) { return f.snr >= kNoiselessSnr; }
+// Eq. 9's limit for bit b: the map's own log ratio, what a noiseless link delivers.
+double bit_value(const DetectionLogs& d, int b) { return b ? d.log_pd - d.log_pf : d.log_1m_pd - d.log_1m_pf; }
 
 Gauss gauss_of(const FusedTerm& f, int bit) {
   const double m = 2 * f.snr, s = 2 * std::sqrt(f.snr);
@@ -344,11 +349,17 @@ void grid_term(const PreparedTerm& pt, double h, bool snr_free, GridTerm& out, d
   for (int b = 0; b < 2; ++b) {
     run[b].clear();
     if (p.w1[b] == 0 && p.w0[b] == 0) continue;
-    tails += 2 * kTailMass * std::max(p.w1[b], p.w0[b]);
+    if (!std::isinf(pt.term.snr)) tails += 2 * kTailMass * std::max(p.w1[b], p.w0[b]);
     if (snr_free) {
       run[b].push_back({bin_of(p.lo[b]), {p.w1[b], p.w0[b], p.lo[b], p.hi[b]}});
       out.width = std::max(out.width, p.hi[b] - p.lo[b]);
       out.vmin = std::min(out.vmin, p.lo[b]), out.vmax = std::max(out.vmax, p.hi[b]);
+      continue;
+    }
+    if (std::isinf(pt.term.snr)) {  // a noiseless link (hard_terms): the bit's own value, exactly
+      const double v = bit_value(d, b);
+      out.vmin = std::min(out.vmin, v), out.vmax = std::max(out.vmax, v);
+      run[b].push_back({bin_of(v), {p.w1[b], p.w0[b], v, v}});
       continue;
     }
     const Gauss g = gauss_of(pt.term, b);
@@ -546,13 +557,19 @@ CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& all
     bool free = true;
     // Where the links' SNR leaves a term more open than a bin, the
     // SNR-dependent distributions can narrow the bracket.
-    if (r.hi - r.lo > 2 * kGridTolerance && open > h && snr_work * 16 <= kGridWork) {
+    const bool wide = r.hi - r.lo > 2 * kGridTolerance && open > h;
+    if (wide && snr_work * 16 <= kGridWork) {
       const GridResult s = grid_bracket(terms, prior, t, h, false);
       snr_work = s.work;
       if (s.hi - s.lo < r.hi - r.lo) r = s, free = false;
     }
-    if (r.hi - r.lo < best.hi - best.lo) best = r, out.snr_free = free;
+    const bool improved = r.hi - r.lo < best.hi - best.lo;
+    if (improved) best = r, out.snr_free = free;
     if (best.hi - best.lo <= 2 * kGridTolerance || free_work * 4 > kGridWork) break;
+    // The SNR-dependent grid's budget spent: the SNR-free one refines on
+    // only while it is the best bracket (on soft links its bins across t
+    // weigh e^w times their least mass, and finer bins do not narrow that).
+    if (wide && snr_work * 16 > kGridWork && !improved) break;
   }
   out.p = 0.5 * (best.lo + best.hi);
   out.halfwidth = 0.5 * (best.hi - best.lo);
@@ -561,6 +578,26 @@ CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& all
 }
 
 namespace {
+// The grid for a cell of 3+ soft links: its noiseless links (snr >=
+// kNoiselessSnr) enter as their bits' exact values (snr = inf in grid_term,
+// bounds of width 0), and the bracket widened by Q(9) for each of them (a
+// noiseless link errs less, and at most Q(sqrt snr) less: error_probability.hpp).
+CellErrorProbability grid_with_noiseless_links(const std::vector<PreparedTerm>& terms, double prior, double t) {
+  thread_local std::vector<PreparedTerm> reduced;
+  reduced.assign(terms.begin(), terms.end());
+  int fixed = 0;
+  for (PreparedTerm& pt : reduced) {
+    if (!noiseless(pt.term)) continue;
+    ++fixed;
+    pt.term.snr = std::numeric_limits<double>::infinity();
+    for (int b = 0; b < 2; ++b) pt.bounds.lo[b] = pt.bounds.hi[b] = bit_value(pt.term.logs, b);
+  }
+  CellErrorProbability out = grid_error_probability(reduced, prior, t);
+  const double widen = 0.5 * fixed * kTailMass;
+  out.p = std::min(out.p + widen, 1.0), out.halfwidth += widen;
+  return out;
+}
+
 // Over all snr >= snr_min, a with bit 1 stays above a_min = min over snr of
 // 2 snr - kappa 2 sqrt(snr) (and symmetrically below -a_min with bit 0).
 double a_min_of(double snr_min) {
@@ -612,10 +649,13 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
         present[b] = 0;
       } else if (p.w1[b] < kDropPattern && p.w0[b] < kDropPattern) {
         present[b] = 0;
+      } else if (noiseless(terms[0].term)) {
+        out.snr_free = false;
+        present[b] = bit_value(terms[0].term.logs, b) > t ? 1 : 0;
       } else {
         out.snr_free = false;
         const Gauss g = gauss_of(terms[0].term, b);
-        present[b] = p_above(&g, 1, t);
+        present[b] = p_above(&g, 1, t, kQuadratureTol);
       }
     }
     double err = 0;
@@ -657,12 +697,15 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
       return out;
     }
   }
-  // Depth-first over the bit patterns.
+  // Depth-first over the bit patterns. Beside the bounds over every snr >=
+  // snr_min (lo, hi) each frame carries them with the noiseless links at
+  // their bits' values (nlo, nhi): a pattern those decide needs no integral,
+  // and only its soft links are integrated, at t less the noiseless values.
   int bits[kMaxExactTerms] = {};
   double err = 0;
   struct Frame {
     int i;
-    double w1, w0, lo, hi;
+    double w1, w0, lo, hi, nlo, nhi, fixed;  // fixed: the noiseless links' values summed
   };
   bool soft = false;
   auto visit = [&](auto&& self, const Frame& f) -> void {
@@ -673,27 +716,48 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
         present = 1;
       } else if (f.hi <= t) {
         present = 0;
-      } else if (n > kMaxQuadratureTerms) {
-        soft = true;  // nested quadrature over 3+ robots costs exponentially: the grid instead
-        return;
+      } else if (f.nlo > t) {
+        out.snr_free = false;
+        present = 1;
+      } else if (f.nhi <= t) {
+        out.snr_free = false;
+        present = 0;
       } else {
         out.snr_free = false;
         thread_local std::vector<Gauss> g;
         g.clear();
-        for (int i = 0; i < n; ++i) g.push_back(gauss_of(terms[static_cast<std::size_t>(i)].term, bits[i]));
-        present = p_above(g.data(), n, t);
+        for (int i = 0; i < n; ++i)
+          if (!noiseless(terms[static_cast<std::size_t>(i)].term))
+            g.push_back(gauss_of(terms[static_cast<std::size_t>(i)].term, bits[i]));
+        // Nested quadrature over 3+ soft links costs exponentially, and over
+        // two beside a noiseless one it is done once for each of the
+        // latter's bits: the grid instead (≈ 4-12 us a cell against 50-100).
+        if (static_cast<int>(g.size()) > kMaxQuadratureTerms || (g.size() > 1 && n > kMaxQuadratureTerms)) {
+          soft = true;
+          return;
+        }
+        // The pattern's share of the error moves by at most its greater
+        // weight times the integral's error: the integral to kQuadratureTol
+        // over that weight (at most 1e-3), so the cell's error stays within
+        // kQuadratureTol per pattern.
+        const double weight = std::max(prior * f.w1, (1 - prior) * f.w0);
+        present = p_above(g.data(), static_cast<int>(g.size()), t - f.fixed, std::min(1e-3, kQuadratureTol / weight));
       }
       err += prior * f.w1 * (1 - present) + (1 - prior) * f.w0 * present;
       return;
     }
-    const TermBounds& p = terms[static_cast<std::size_t>(f.i)].bounds;
+    const PreparedTerm& pt = terms[static_cast<std::size_t>(f.i)];
+    const TermBounds& p = pt.bounds;
+    const bool fixed = noiseless(pt.term);
     for (int b = 0; b < 2; ++b) {
       bits[f.i] = b;
-      self(self, Frame{f.i + 1, f.w1 * p.w1[b], f.w0 * p.w0[b], f.lo + p.lo[b], f.hi + p.hi[b]});
+      const double v = bit_value(pt.term.logs, b);
+      self(self, Frame{f.i + 1, f.w1 * p.w1[b], f.w0 * p.w0[b], f.lo + p.lo[b], f.hi + p.hi[b],
+                       f.nlo + (fixed ? v : p.lo[b]), f.nhi + (fixed ? v : p.hi[b]), f.fixed + (fixed ? v : 0.0)});
     }
   };
-  visit(visit, Frame{0, 1.0, 1.0, 0.0, 0.0});
-  if (soft) return grid_error_probability(terms, prior, t);
+  visit(visit, Frame{0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0});
+  if (soft) return grid_with_noiseless_links(terms, prior, t);
   out.p = std::clamp(err, 0.0, 1.0);
   return out;
 }
@@ -726,12 +790,13 @@ void ErrorProbabilityMemo::clear() {
 
 CellErrorProbability ErrorProbabilityMemo::operator()(const std::vector<PreparedTerm>& terms, double prior, double t) {
   if (terms.size() < 2) return prepared_error_probability(terms, prior, t);
-  // The key: prior and t, then each term's four logs and its SNR (the bounds
-  // follow from them).
+  // The key: prior and t, then each term's four logs and its SNR, inf for a
+  // noiseless link (the bounds follow from them).
   scratch_.assign({prior, t});
   for (const PreparedTerm& pt : terms) {
     const DetectionLogs& d = pt.term.logs;
-    scratch_.insert(scratch_.end(), {d.log_pd, d.log_1m_pd, d.log_pf, d.log_1m_pf, pt.term.snr});
+    const double snr = noiseless(pt.term) ? std::numeric_limits<double>::infinity() : pt.term.snr;
+    scratch_.insert(scratch_.end(), {d.log_pd, d.log_1m_pd, d.log_pf, d.log_1m_pf, snr});
   }
   const std::size_t n = scratch_.size();
   const std::uint64_t h = hash_doubles(scratch_.data(), n);

@@ -15,11 +15,14 @@
 // robot: Q at the inverse of eq. 9 in closed form; more: a globally adaptive
 // Gauss-Kronrod (7/15) integral over the lower-SNR robot's a of the other's
 // probability, only between the two points where that probability leaves 0
-// and reaches 1, the part above in closed form; a cell of 3+ maps with such a pattern, whose nested quadrature
-// would cost exponentially, goes to the grid method below).
+// and reaches 1, the part above in closed form; noiseless links, below,
+// enter at their bits' values; a cell with a pattern left to 3+ soft links,
+// or to 2 beside a third map, whose nested quadrature would cost
+// exponentially, goes to the grid method below).
 // Absolute error per cell below 1e-9 (the box's tails: n Q(9) < 1e-18 per
-// robot; the dropped patterns; the quadrature's tolerance 1e-10, the sum of
-// its intervals' |K15 - G7|; 3e-14 measured against a long-double
+// robot; a noiseless link's Q(9); the dropped patterns; the quadrature's
+// tolerance 1e-10 per pattern, the sum of its intervals' |K15 - G7| times
+// the pattern's greater weight; 3e-14 measured against a long-double
 // integration).
 //
 // Beyond kMaxExactTerms maps (a large team's crowded cells) the 2^n patterns
@@ -32,6 +35,18 @@
 // products; then it is what the grid achieved (up to ~6e-8 at the kept SNRs
 // of 22 dB and up, up to ~1e-2 for 64 weak maps on 0 dB links), and the base
 // station reports the spatial average of the half-widths.
+//
+// Noiseless links: a link at snr >= kNoiselessSnr = 81 enters a pattern with
+// its bit's own value (eq. 9's limit, log(pi_d / pi_f) or log((1 - pi_d) /
+// (1 - pi_f))), as if the channel had no noise. The fused decision is the
+// MAP decision on what was received, so its error is the Bayes risk, which a
+// noisier link cannot lower (it is a garbling of the quieter one) and which
+// decoding that link's sign alone raises by at most its flip probability
+// Q(sqrt snr): the value with the link noiseless is within Q(9) = 1.1e-19
+// below the exact one, the box's own tail (kappa = 9). So only the soft links
+// (snr_min <= snr < 81) are integrated, a cell's value depends on their SNRs
+// and on which links are noiseless, not on a noiseless link's SNR, and the
+// base station recomputes such a cell when a soft link's map is delivered.
 //
 // Every link the base station keeps has snr >= snr_min (the threshold of eq.
 // 2). When every pattern is decided by the intervals g_i can take over all
@@ -66,6 +81,10 @@ struct CellErrorProbability {
   bool exact = true;
   double halfwidth = 0;
 };
+
+// From this SNR on a link counts as noiseless (kappa^2 of the box: its sign
+// flips with probability Q(9)).
+inline constexpr double kNoiselessSnr = 81.0;
 
 // Up to this many maps fused at a cell the error probability is the sum
 // over their bit patterns (2^n of them); beyond, the grid method.
@@ -107,8 +126,9 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
 CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& terms, double prior, double t);
 
 // prepared_error_probability is a pure function of its terms (each map's
-// pi_d, pi_f and its link's SNR, in the fusion's order; the bounds follow
-// from pi_d, pi_f and snr_min) for a given prior and t, and cells whose terms
+// pi_d, pi_f and its link's SNR, or only that the link is noiseless, in the
+// fusion's order; the bounds follow from pi_d, pi_f and snr_min) for a given
+// prior and t, and cells whose terms
 // are equal bit for bit recur: cells sensed from the same offsets of the same
 // robots' paths carry the same S, and a step's links share one SNR per robot.
 // The memo keeps the results of the costly cells (the soft ones: quadrature
