@@ -13,6 +13,7 @@
 #include <cstring>
 #include <vector>
 
+#include "cas/channel.hpp"
 #include "cas/detection.hpp"
 #include "cas/error_probability.hpp"
 #include "cas/fusion.hpp"
@@ -356,6 +357,149 @@ TEST(FusedErrorProbability, TwoSoftMapsOnUnequalLinksAgreeWithALongDoubleIntegra
     std::printf("prior %g snr %g %g S %g %g: long double %.6Le\n", w.prior, w.snr0, w.snr1, w.S0, w.S1, ref);
   }
   std::printf("worst difference %.2g\n", worst);
+}
+
+// Links at snr >= kNoiselessSnr = 81 enter as noiseless (their bits' values):
+// the Bayes risk with the link noiseless is at most Q(sqrt snr) <= Q(9) =
+// 1.1e-19 below the exact one. One map: against eq. 9's closed form at the
+// link's own SNR, in long double (P(g(a) > t | bit) = Q at the inverse of eq.
+// 9). Two maps: against the long double integration at both links' own SNRs,
+// one or both of them noiseless, at the edge (81) and far beyond (1e6), with
+// maps from uninformative to S = 400 (logs near -200: the log domain).
+TEST(FusedErrorProbability, NoiselessLinksAreTheExactValueWithinQ9) {
+  using LD = long double;
+  auto Q = [](LD x) { return 0.5L * std::erfc(x / std::sqrt(2.0L)); };
+  for (double prior : {0.5, 0.2, 0.9})
+    for (double S : {0.05, 3.0, 25.0, 400.0})
+      for (double snr : {81.0, 100.0, 1e6}) {
+        const double t = decision_threshold(prior);
+        const DetectionLogs d = detection_logs(S, t);
+        LD ref = 0;
+        for (int b = 0; b < 2; ++b) {
+          const LD w1 = std::exp(static_cast<LD>(b ? d.log_pd : d.log_1m_pd));
+          const LD w0 = std::exp(static_cast<LD>(b ? d.log_pf : d.log_1m_pf));
+          const LD top = static_cast<LD>(d.log_pd) - d.log_pf, bottom = static_cast<LD>(d.log_1m_pd) - d.log_1m_pf;
+          LD above;  // P(g(a) > t | bit b), a ~ N(+-2 snr, 4 snr)
+          if (t >= top) {
+            above = 0;
+          } else if (t <= bottom) {
+            above = 1;
+          } else {
+            const LD e = std::exp(static_cast<LD>(t));
+            const LD a = std::log(e * std::exp(static_cast<LD>(d.log_1m_pf)) - std::exp(static_cast<LD>(d.log_1m_pd))) -
+                         std::log(std::exp(static_cast<LD>(d.log_pd)) - e * std::exp(static_cast<LD>(d.log_pf)));
+            above = Q((a - (b ? 2 : -2) * static_cast<LD>(snr)) / (2 * std::sqrt(static_cast<LD>(snr))));
+          }
+          ref += prior * w1 * (1 - above) + (1 - prior) * w0 * above;
+        }
+        const CellErrorProbability e = fused_error_probability({{d, snr}}, prior, t, 4.0);
+        EXPECT_TRUE(e.exact);
+        EXPECT_NEAR(e.p, static_cast<double>(ref), 1e-15 + 1e-12 * e.p) << prior << " S " << S << " snr " << snr;
+      }
+  const struct {
+    double prior, snr0, snr1, S0, S1;
+  } twos[] = {{0.5, 81.0, 4.0, 4.76, 15.14},  {0.5, 4.0, 81.0, 4.76, 15.14},  {0.3, 100.0, 20.0, 18.56, 11.94},
+              {0.5, 81.0, 81.0, 2.0, 3.0},    {0.5, 1e6, 5.0, 400.0, 0.5},    {0.9, 90.0, 16.0, 8.0, 3.0},
+              {0.01, 85.0, 50.0, 1e-3, 2e-3}, {0.5, 200.0, 1e6, 200.0, 200.0}};
+  for (const auto& w : twos) {
+    const double t = decision_threshold(w.prior);
+    const DetectionLogs d[2] = {detection_logs(w.S0, t), detection_logs(w.S1, t)};
+    const long double ref = long_double_two_maps(w.prior, d, {w.snr0, w.snr1});
+    const CellErrorProbability e = fused_error_probability({{d[0], w.snr0}, {d[1], w.snr1}}, w.prior, t, 4.0);
+    EXPECT_TRUE(e.exact);
+    EXPECT_NEAR(e.p, static_cast<double>(ref), 1e-12) << w.prior << " snr " << w.snr0 << " " << w.snr1;
+  }
+}
+
+// Three maps, the grid's case before noiseless links: with one or two links
+// noiseless the sum over patterns is exact (one soft link: its closed form),
+// and lies inside the bracket the grid method computes at every link's own
+// SNR (grid_error_probability, no link taken for noiseless) widened by Q(9)
+// per noiseless link; with two or three soft links the grid serves, its
+// noiseless links at their bits' values, and both brackets overlap.
+TEST(FusedErrorProbability, ThreeMapsWithNoiselessLinksLieInTheGridsBracket) {
+  const double snr_min = 4.0;  // a 6 dB threshold
+  const double snrs[][3] = {{100, 400, 5},   {81, 81, 81},     {1e6, 90, 10},   {30, 200, 8},
+                            {5, 12, 300},    {4, 6, 50},        {150, 4.5, 1e4}, {81, 80.9, 500}};
+  const double Ss[][3] = {{4.76, 15.14, 2.0}, {18.56, 11.94, 40.05}, {0.5, 3.0, 9.0}, {200, 1.0, 30.0}};
+  for (double prior : {0.5, 0.3})
+    for (const auto& snr : snrs)
+      for (const auto& S : Ss) {
+        const double t = decision_threshold(prior);
+        std::vector<PreparedTerm> terms;
+        int noiseless = 0;
+        for (int i = 0; i < 3; ++i) {
+          const DetectionLogs d = detection_logs(S[i], t);
+          terms.push_back({{d, snr[i]}, term_bounds(d, snr_min)});
+          noiseless += snr[i] >= kNoiselessSnr;
+        }
+        const CellErrorProbability e = prepared_error_probability(terms, prior, t);
+        const CellErrorProbability g = grid_error_probability(terms, prior, t);
+        const double slack = 3e-19 + 1e-12;  // Q(9) per link, and the roundings
+        EXPECT_LE(std::abs(e.p - g.p), e.halfwidth + g.halfwidth + slack)
+            << prior << " snr " << snr[0] << " " << snr[1] << " " << snr[2] << " S " << S[0] << " " << S[1] << " " << S[2];
+        EXPECT_GE(e.p, 0.0);
+        EXPECT_LE(e.p, std::min(prior, 1 - prior) + 1e-12);
+        if (3 - noiseless <= 1) {
+          EXPECT_TRUE(e.exact) << snr[0] << " " << snr[1] << " " << snr[2];
+        }
+      }
+}
+
+// The value is continuous across kNoiselessSnr (a link at 80.99 is
+// integrated, at 81 it is noiseless), for one, two and three soft-edge maps.
+TEST(FusedErrorProbability, TheNoiselessEdgeIsContinuous) {
+  const double t = decision_threshold(0.5);
+  for (int n = 1; n <= 3; ++n)
+    for (double S : {1.0, 6.0, 30.0}) {
+      std::vector<FusedTerm> below, at;
+      for (int i = 0; i < n; ++i) {
+        const DetectionLogs d = detection_logs(S + i, t);
+        below.push_back({d, 80.99}), at.push_back({d, kNoiselessSnr});
+      }
+      const CellErrorProbability a = fused_error_probability(below, 0.5, t, 4.0), b = fused_error_probability(at, 0.5, t, 4.0);
+      EXPECT_NEAR(a.p, b.p, a.halfwidth + b.halfwidth + 1e-12) << n << " maps, S " << S;
+      EXPECT_TRUE(b.exact) << n;
+    }
+}
+
+// The base station recomputes a cell whose value depends on the links' SNR
+// only when a soft link (snr < kNoiselessSnr, before or after) delivers a
+// map there: every cell's value after every step is the value computed
+// afresh from the robots' information sums and their last kept links' SNRs,
+// bit for bit, at 6 and 12 dB (paper scenario, 40 steps).
+TEST(FusedErrorProbability, TheBaseStationsCellsAreTheirFreshValues) {
+  for (double db : {6.0, 12.0}) {
+    Scenario s = test::paper_scenario();
+    s.channel.snr_threshold_db = db;
+    s.steps = 40;
+    Simulation sim(s);
+    const double t = decision_threshold(s.prior), snr_min = std::pow(10.0, db / 10.0);
+    const double noise_var = LinkModel(s.channel).noise_variance();
+    std::vector<double> snr(s.robots.size(), 0.0);
+    long soft_cells = 0;
+    for (int k = 0; k < s.steps; ++k) {
+      sim.step();
+      BaseStation& bs = sim.base_station();
+      for (const TrajectoryRow& row : bs.last_rows())
+        if (row.connected) {
+          const double h = LinkModel::amplitude(row.power_db);
+          snr[row.robot] = h * h / noise_var;
+        }
+      const auto& stored = bs.error_probability_fixed();
+      for (Cell c = 0; c < stored.size(); ++c) {
+        std::vector<FusedTerm> terms;
+        for (std::uint32_t i = 0; i < s.robots.size(); ++i) {
+          const double S = bs.information_sum(i, c);
+          if (S > 0) terms.push_back({detection_logs(S, t), snr[i]});
+        }
+        const CellErrorProbability e = fused_error_probability(terms, s.prior, t, snr_min);
+        soft_cells += !e.snr_free;
+        ASSERT_EQ(stored[c], std::llround(e.p * BaseStation::kFixedScale)) << db << " dB, step " << k + 1 << ", cell " << c;
+      }
+    }
+    EXPECT_GT(soft_cells, 1000) << db;
+  }
 }
 
 // ErrorProbabilityMemo returns what prepared_error_probability computes, bit
