@@ -405,9 +405,10 @@ void BM_CrowdedCellWeak(benchmark::State& state) { crowded_cell(state, 0.5, 0.3)
 BENCHMARK(BM_CrowdedCellStrong)->Arg(9)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_CrowdedCellWeak)->Arg(9)->Arg(16)->Arg(32)->Arg(64)->Unit(benchmark::kMicrosecond);
 
-// One soft cell at a 6 dB threshold (cells of the paper run at 6 dB): two
-// maps, whose undecided patterns go to the quadrature, and three, which go
-// to the grid method.
+// One soft cell at a 6 dB threshold (cells of the paper run at 6 dB). Two
+// and three maps with one soft link (the others at snr >= 81, noiseless: a
+// closed form per pattern); two soft links (the quadrature); two and three
+// soft links among three maps (the grid method).
 void soft_cell(benchmark::State& state, const std::vector<double>& S, const std::vector<double>& snr) {
   const double prior = 0.5, t = cas::decision_threshold(prior), snr_min = 4.0;
   std::vector<cas::PreparedTerm> terms;
@@ -419,7 +420,13 @@ void soft_cell(benchmark::State& state, const std::vector<double>& S, const std:
 }
 void BM_SoftCellTwoMaps(benchmark::State& state) { soft_cell(state, {4.762, 15.14}, {89.39, 21.53}); }
 void BM_SoftCellThreeMaps(benchmark::State& state) { soft_cell(state, {18.56, 11.94, 40.05}, {365.1, 44.19, 994.9}); }
+void BM_SoftCellTwoSoftLinks(benchmark::State& state) { soft_cell(state, {4.762, 15.14}, {48.66, 21.53}); }
+void BM_SoftCellThreeMapsTwoSoft(benchmark::State& state) { soft_cell(state, {18.56, 11.94, 40.05}, {365.1, 44.19, 60.3}); }
+void BM_SoftCellThreeSoftLinks(benchmark::State& state) { soft_cell(state, {18.56, 11.94, 40.05}, {35.4, 44.19, 60.3}); }
 BENCHMARK(BM_SoftCellTwoMaps)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_SoftCellThreeMaps)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SoftCellTwoSoftLinks)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SoftCellThreeMapsTwoSoft)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_SoftCellThreeSoftLinks)->Unit(benchmark::kMicrosecond);
 
 BENCHMARK_MAIN();

@@ -8,7 +8,8 @@
 # ratio of the medians.
 #
 #   bench/bench_process.sh [BUILD_DIR [BASE_BUILD_DIR]]
-#   CAS_BENCH_REPS=N (default 21), CAS_BENCH_SCENARIO=FILE (default scenarios/paper.yaml)
+#   CAS_BENCH_REPS=N (default 21), CAS_BENCH_SCENARIO=FILE (default scenarios/paper.yaml),
+#   CAS_BENCH_ARGS="--set channel.snr_threshold_db=6" (more cas_sim flags, split at spaces)
 #
 # Prints one line per build (wall median, quartiles, CPU median) and one JSON
 # line.
@@ -32,7 +33,8 @@ for r in range(reps):
         shutil.rmtree(out, ignore_errors=True)
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
-        subprocess.run([b + "/apps/cas_sim", "--scenario", scenario, "--out", out, "--quiet"], check=True,
+        subprocess.run([b + "/apps/cas_sim", "--scenario", scenario, "--out", out, "--quiet"] +
+                       os.environ.get("CAS_BENCH_ARGS", "").split(), check=True,
                        stdout=subprocess.DEVNULL)
         wall[b].append(time.perf_counter() - t0)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
