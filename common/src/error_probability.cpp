@@ -57,8 +57,15 @@ BoxSums box_sums(const Gauss* g, int n) {
   for (int i = 0; i < n; ++i) b.lo += term(*g[i].d, g[i].m - kKappa * g[i].s), b.hi += term(*g[i].d, g[i].m + kKappa * g[i].s);
   return b;
 }
+// The z where g's term takes the value x, clipped to the box.
+double z_where(const Gauss& g, double x) {
+  const DetectionLogs& d = *g.d;
+  if (!(x > d.log_1m_pd - d.log_1m_pf)) return -kKappa;
+  if (!(x < d.log_pd - d.log_pf)) return kKappa;
+  return std::clamp((term_inverse(d, x) - g.m) / g.s, -kKappa, kKappa);
+}
 // P(sum of g[0..n) > t), given their box sums.
-double p_above_in(const Gauss* g, int n, double t, const BoxSums& box, double tol = kQuadratureTol);
+double p_above_in(const Gauss* g, int n, double t, const BoxSums& box);
 
 // phi(z) P(rest > t - g_0(m + s z)): the integrand over robot 0's z (the
 // rest's box sums computed once per integral).
@@ -86,23 +93,25 @@ constexpr int kMaxPanels = 256;
 struct Panel {
   double a, b, k, err;
 };
-Panel kronrod_panel(const Gauss* g, int n, double t, const BoxSums& rest, double a, double b) {
+template <class F>
+Panel kronrod_panel(const F& f, double a, double b) {
   const double c = 0.5 * (a + b), h = 0.5 * (b - a);
-  const double fc = integrand(g, n, t, c, rest);
+  const double fc = f(c);
   double k = kKronrodW[7] * fc, gs = kGaussW[3] * fc;
   for (int j = 0; j < 7; ++j) {
     const double x = h * kKronrodX[j];
-    const double f = integrand(g, n, t, c - x, rest) + integrand(g, n, t, c + x, rest);
-    k += kKronrodW[j] * f;
-    if (j % 2 == 1) gs += kGaussW[j / 2] * f;
+    const double fx = f(c - x) + f(c + x);
+    k += kKronrodW[j] * fx;
+    if (j % 2 == 1) gs += kGaussW[j / 2] * fx;
   }
   return {a, b, k * h, std::abs(k - gs) * h};
 }
-double kronrod(const Gauss* g, int n, double t, double a, double b, double tol) {
-  const BoxSums rest = box_sums(g + 1, n - 1);
+// The integral of f over [a, b] to tol.
+template <class F>
+double kronrod(const F& f, double a, double b, double tol) {
   Panel panels[kMaxPanels];
   int count = 1;
-  panels[0] = kronrod_panel(g, n, t, rest, a, b);
+  panels[0] = kronrod_panel(f, a, b);
   for (;;) {
     int worst = 0;
     double err = 0;
@@ -113,8 +122,8 @@ double kronrod(const Gauss* g, int n, double t, double a, double b, double tol) 
     if (err <= tol || count == kMaxPanels) break;
     const Panel p = panels[worst];
     const double m = 0.5 * (p.a + p.b);
-    panels[worst] = kronrod_panel(g, n, t, rest, p.a, m);
-    panels[count++] = kronrod_panel(g, n, t, rest, m, p.b);
+    panels[worst] = kronrod_panel(f, p.a, m);
+    panels[count++] = kronrod_panel(f, m, p.b);
   }
   // Summed in order of position, whatever the order of the splits.
   std::sort(panels, panels + count, [](const Panel& x, const Panel& y) { return x.a < y.a; });
@@ -122,21 +131,15 @@ double kronrod(const Gauss* g, int n, double t, double a, double b, double tol) 
   for (int i = 0; i < count; ++i) sum += panels[i].k;
   return sum;
 }
-
-// Two robots: the integral runs over the lower-SNR link's z (the smaller s).
-// The integrand's features are where the other's probability moves, over
-// about s_other / s_outer in the outer z: with the lower-SNR link outside
-// that is wider than 1 and a few Kronrod panels suffice, where the other
-// order needs ten or more bisections to the 1e-10 of the sum of |K15 - G7|.
-double p_above(const Gauss* g, int n, double t, double tol) {
-  if (n == 2 && g[0].s > g[1].s) {
-    const Gauss swapped[2] = {g[1], g[0]};
-    return p_above_in(swapped, n, t, box_sums(swapped, n), tol);
-  }
-  return p_above_in(g, n, t, box_sums(g, n), tol);
+// Over robot 0's z, the rest's probability (its box sums computed once).
+double kronrod(const Gauss* g, int n, double t, double a, double b, double tol) {
+  const BoxSums rest = box_sums(g + 1, n - 1);
+  return kronrod([&](double z) { return integrand(g, n, t, z, rest); }, a, b, tol);
 }
 
-double p_above_in(const Gauss* g, int n, double t, const BoxSums& box, double tol) {
+double p_above(const Gauss* g, int n, double t) { return p_above_in(g, n, t, box_sums(g, n)); }
+
+double p_above_in(const Gauss* g, int n, double t, const BoxSums& box) {
   if (n == 0) return 0.0 > t ? 1.0 : 0.0;
   const double lo = box.lo, hi = box.hi;
   if (lo > t) return 1.0;
@@ -152,16 +155,9 @@ double p_above_in(const Gauss* g, int n, double t, const BoxSums& box, double to
   // the integrand would be nearly a step, which adaptive Simpson misses by a
   // few 1e-9.)
   const double rest_lo = lo - term(*g->d, g->m - kKappa * g->s), rest_hi = hi - term(*g->d, g->m + kKappa * g->s);
-  const DetectionLogs& d0 = *g->d;
-  auto z_at = [&](double x) {  // z where g_0 = x, clipped to the box
-    const double top = d0.log_pd - d0.log_pf, bottom = d0.log_1m_pd - d0.log_1m_pf;
-    if (!(x > bottom)) return -kKappa;
-    if (!(x < top)) return kKappa;
-    return std::clamp((term_inverse(d0, x) - g->m) / g->s, -kKappa, kKappa);
-  };
-  const double z_lo = z_at(t - rest_hi), z_hi = z_at(t - rest_lo);
+  const double z_lo = z_where(*g, t - rest_hi), z_hi = z_where(*g, t - rest_lo);
   double p = q_function(z_hi) - q_function(kKappa);
-  if (z_hi > z_lo) p += kronrod(g, n, t, z_lo, z_hi, tol);
+  if (z_hi > z_lo) p += kronrod(g, n, t, z_lo, z_hi, kQuadratureTol);
   return std::clamp(p, 0.0, 1.0);
 }
 
@@ -625,6 +621,86 @@ CellErrorProbability fused_error_probability(const std::vector<FusedTerm>& terms
   return prepared_error_probability(prepared, prior, t);
 }
 
+namespace {
+// Two maps on soft links with a pattern the bounds leave open: over the
+// lower-SNR (outer) link's z, for each of its bits, the two patterns of the
+// other link's bits in one integral. (With the lower-SNR link outside, the
+// integrand's features, where the other's probability moves over about
+// s_inner / s_outer in z, are wider than 1 and a few Kronrod panels
+// suffice; the other order needs ten or more bisections.) They share the outer term and the
+// inverse of eq. 9 of the inner one at t - g_outer, and the integrand is
+// each pattern's probability of "present" times its share of the error,
+// (1 - pi0) w0 - pi0 w1, so its tolerance is the cell's: kQuadratureTol per
+// outer bit. Each pattern's own part is as p_above_in's: 0 below its z_lo,
+// 1 above its z_hi (the tail in closed form above the patterns' greatest).
+CellErrorProbability two_soft_links(const std::vector<PreparedTerm>& terms, double prior, double t) {
+  CellErrorProbability out;
+  out.snr_free = false;
+  const bool swap = gauss_of(terms[0].term, 1).s > gauss_of(terms[1].term, 1).s;
+  const FusedTerm &outer = terms[swap ? 1 : 0].term, &inner = terms[swap ? 0 : 1].term;
+  const TermBounds &p0 = terms[0].bounds, &p1 = terms[1].bounds;
+  double err = 0;
+  for (int bo = 0; bo < 2; ++bo) {
+    const Gauss go = gauss_of(outer, bo);
+    const double go_lo = term(*go.d, go.m - kKappa * go.s), go_hi = term(*go.d, go.m + kKappa * go.s);
+    struct Open {
+      Gauss g;
+      double lo, hi, share;  // the inner term at its box's ends; (1 - pi0) w0 - pi0 w1
+    };
+    Open open[2];
+    int count = 0;
+    double z_lo = kKappa, z_hi = -kKappa;
+    for (int bn = 0; bn < 2; ++bn) {
+      const int b0 = swap ? bn : bo, b1 = swap ? bo : bn;
+      const double w1 = p0.w1[b0] * p1.w1[b1], w0 = p0.w0[b0] * p1.w0[b1];
+      if (w1 < kDropPattern && w0 < kDropPattern) continue;
+      err += prior * w1;  // the error if "absent"; "present" adds its share
+      const double share = (1 - prior) * w0 - prior * w1;
+      if (p0.lo[b0] + p1.lo[b1] > t) {
+        err += share;
+        continue;
+      }
+      if (p0.hi[b0] + p1.hi[b1] <= t) continue;
+      const Gauss gi = gauss_of(inner, bn);
+      const double lo = term(*gi.d, gi.m - kKappa * gi.s), hi = term(*gi.d, gi.m + kKappa * gi.s);
+      if (go_lo + lo > t) {  // decided inside the links' own boxes
+        err += share;
+        continue;
+      }
+      if (go_hi + hi <= t) continue;
+      open[count++] = {gi, lo, hi, share};
+      z_lo = std::min(z_lo, z_where(go, t - hi)), z_hi = std::max(z_hi, z_where(go, t - lo));
+    }
+    if (count == 0) continue;
+    const double tail = q_function(z_hi) - q_function(kKappa);
+    for (int k = 0; k < count; ++k) err += open[k].share * tail;
+    if (!(z_hi > z_lo)) continue;
+    auto f = [&](double z) {
+      const double y = t - term(*go.d, go.m + go.s * z);
+      double a = 0, sum = 0;
+      bool inverted = false;
+      for (int k = 0; k < count; ++k) {
+        const Open& o = open[k];
+        double present;
+        if (o.lo > y) {
+          present = 1;
+        } else if (o.hi <= y) {
+          present = 0;
+        } else {
+          if (!inverted) a = term_inverse(inner.logs, y), inverted = true;
+          present = q_function((a - o.g.m) / o.g.s);
+        }
+        sum += o.share * present;
+      }
+      return kInvSqrt2Pi * std::exp(-0.5 * z * z) * sum;
+    };
+    err += kronrod(f, z_lo, z_hi, kQuadratureTol);
+  }
+  out.p = std::clamp(err, 0.0, 1.0);
+  return out;
+}
+}  // namespace
+
 CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>& terms, double prior, double t) {
   const int n = static_cast<int>(terms.size());
   CellErrorProbability out;
@@ -655,7 +731,7 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
       } else {
         out.snr_free = false;
         const Gauss g = gauss_of(terms[0].term, b);
-        present[b] = p_above(&g, 1, t, kQuadratureTol);
+        present[b] = p_above(&g, 1, t);
       }
     }
     double err = 0;
@@ -697,6 +773,7 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
       return out;
     }
   }
+  if (n == 2 && !noiseless(terms[0].term) && !noiseless(terms[1].term)) return two_soft_links(terms, prior, t);
   // Depth-first over the bit patterns. Beside the bounds over every snr >=
   // snr_min (lo, hi) each frame carries them with the noiseless links at
   // their bits' values (nlo, nhi): a pattern those decide needs no integral,
@@ -736,12 +813,7 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
           soft = true;
           return;
         }
-        // The pattern's share of the error moves by at most its greater
-        // weight times the integral's error: the integral to kQuadratureTol
-        // over that weight (at most 1e-3), so the cell's error stays within
-        // kQuadratureTol per pattern.
-        const double weight = std::max(prior * f.w1, (1 - prior) * f.w0);
-        present = p_above(g.data(), static_cast<int>(g.size()), t - f.fixed, std::min(1e-3, kQuadratureTol / weight));
+        present = p_above(g.data(), static_cast<int>(g.size()), t - f.fixed);
       }
       err += prior * f.w1 * (1 - present) + (1 - prior) * f.w0 * present;
       return;

@@ -21,9 +21,10 @@
 // exponentially, goes to the grid method below).
 // Absolute error per cell below 1e-9 (the box's tails: n Q(9) < 1e-18 per
 // robot; a noiseless link's Q(9); the dropped patterns; the quadrature's
-// tolerance 1e-10 per pattern, the sum of its intervals' |K15 - G7| times
-// the pattern's greater weight; 3e-14 measured against a long-double
-// integration).
+// tolerance 1e-10, the sum of its intervals' |K15 - G7|, per integral: for
+// two soft links one per bit of the outer link, its two patterns integrated
+// together, each times its share of the error; 1e-15 measured against a
+// long-double integration).
 //
 // Beyond kMaxExactTerms maps (a large team's crowded cells) the 2^n patterns
 // are too many: the distribution of the fused sum is convolved on a grid
