@@ -57,6 +57,13 @@ BoxSums box_sums(const Gauss* g, int n) {
   for (int i = 0; i < n; ++i) b.lo += term(*g[i].d, g[i].m - kKappa * g[i].s), b.hi += term(*g[i].d, g[i].m + kKappa * g[i].s);
   return b;
 }
+// The z where g's term takes the value x, clipped to the box.
+double z_where(const Gauss& g, double x) {
+  const DetectionLogs& d = *g.d;
+  if (!(x > d.log_1m_pd - d.log_1m_pf)) return -kKappa;
+  if (!(x < d.log_pd - d.log_pf)) return kKappa;
+  return std::clamp((term_inverse(d, x) - g.m) / g.s, -kKappa, kKappa);
+}
 // P(sum of g[0..n) > t), given their box sums.
 double p_above_in(const Gauss* g, int n, double t, const BoxSums& box);
 
@@ -86,23 +93,25 @@ constexpr int kMaxPanels = 256;
 struct Panel {
   double a, b, k, err;
 };
-Panel kronrod_panel(const Gauss* g, int n, double t, const BoxSums& rest, double a, double b) {
+template <class F>
+Panel kronrod_panel(const F& f, double a, double b) {
   const double c = 0.5 * (a + b), h = 0.5 * (b - a);
-  const double fc = integrand(g, n, t, c, rest);
+  const double fc = f(c);
   double k = kKronrodW[7] * fc, gs = kGaussW[3] * fc;
   for (int j = 0; j < 7; ++j) {
     const double x = h * kKronrodX[j];
-    const double f = integrand(g, n, t, c - x, rest) + integrand(g, n, t, c + x, rest);
-    k += kKronrodW[j] * f;
-    if (j % 2 == 1) gs += kGaussW[j / 2] * f;
+    const double fx = f(c - x) + f(c + x);
+    k += kKronrodW[j] * fx;
+    if (j % 2 == 1) gs += kGaussW[j / 2] * fx;
   }
   return {a, b, k * h, std::abs(k - gs) * h};
 }
-double kronrod(const Gauss* g, int n, double t, double a, double b, double tol) {
-  const BoxSums rest = box_sums(g + 1, n - 1);
+// The integral of f over [a, b] to tol.
+template <class F>
+double kronrod(const F& f, double a, double b, double tol) {
   Panel panels[kMaxPanels];
   int count = 1;
-  panels[0] = kronrod_panel(g, n, t, rest, a, b);
+  panels[0] = kronrod_panel(f, a, b);
   for (;;) {
     int worst = 0;
     double err = 0;
@@ -113,8 +122,8 @@ double kronrod(const Gauss* g, int n, double t, double a, double b, double tol) 
     if (err <= tol || count == kMaxPanels) break;
     const Panel p = panels[worst];
     const double m = 0.5 * (p.a + p.b);
-    panels[worst] = kronrod_panel(g, n, t, rest, p.a, m);
-    panels[count++] = kronrod_panel(g, n, t, rest, m, p.b);
+    panels[worst] = kronrod_panel(f, p.a, m);
+    panels[count++] = kronrod_panel(f, m, p.b);
   }
   // Summed in order of position, whatever the order of the splits.
   std::sort(panels, panels + count, [](const Panel& x, const Panel& y) { return x.a < y.a; });
@@ -122,19 +131,13 @@ double kronrod(const Gauss* g, int n, double t, double a, double b, double tol) 
   for (int i = 0; i < count; ++i) sum += panels[i].k;
   return sum;
 }
-
-// Two robots: the integral runs over the lower-SNR link's z (the smaller s).
-// The integrand's features are where the other's probability moves, over
-// about s_other / s_outer in the outer z: with the lower-SNR link outside
-// that is wider than 1 and a few Kronrod panels suffice, where the other
-// order needs ten or more bisections to the 1e-10 of the sum of |K15 - G7|.
-double p_above(const Gauss* g, int n, double t) {
-  if (n == 2 && g[0].s > g[1].s) {
-    const Gauss swapped[2] = {g[1], g[0]};
-    return p_above_in(swapped, n, t, box_sums(swapped, n));
-  }
-  return p_above_in(g, n, t, box_sums(g, n));
+// Over robot 0's z, the rest's probability (its box sums computed once).
+double kronrod(const Gauss* g, int n, double t, double a, double b, double tol) {
+  const BoxSums rest = box_sums(g + 1, n - 1);
+  return kronrod([&](double z) { return integrand(g, n, t, z, rest); }, a, b, tol);
 }
+
+double p_above(const Gauss* g, int n, double t) { return p_above_in(g, n, t, box_sums(g, n)); }
 
 double p_above_in(const Gauss* g, int n, double t, const BoxSums& box) {
   if (n == 0) return 0.0 > t ? 1.0 : 0.0;
@@ -152,18 +155,16 @@ double p_above_in(const Gauss* g, int n, double t, const BoxSums& box) {
   // the integrand would be nearly a step, which adaptive Simpson misses by a
   // few 1e-9.)
   const double rest_lo = lo - term(*g->d, g->m - kKappa * g->s), rest_hi = hi - term(*g->d, g->m + kKappa * g->s);
-  const DetectionLogs& d0 = *g->d;
-  auto z_at = [&](double x) {  // z where g_0 = x, clipped to the box
-    const double top = d0.log_pd - d0.log_pf, bottom = d0.log_1m_pd - d0.log_1m_pf;
-    if (!(x > bottom)) return -kKappa;
-    if (!(x < top)) return kKappa;
-    return std::clamp((term_inverse(d0, x) - g->m) / g->s, -kKappa, kKappa);
-  };
-  const double z_lo = z_at(t - rest_hi), z_hi = z_at(t - rest_lo);
+  const double z_lo = z_where(*g, t - rest_hi), z_hi = z_where(*g, t - rest_lo);
   double p = q_function(z_hi) - q_function(kKappa);
   if (z_hi > z_lo) p += kronrod(g, n, t, z_lo, z_hi, kQuadratureTol);
   return std::clamp(p, 0.0, 1.0);
 }
+
+// A link at snr >= kNoiselessSnr counts as noiseless (error_probability.hpp).
+bool noiseless(const FusedTerm& f) { return f.snr >= kNoiselessSnr; }
+// Eq. 9's limit for bit b: the map's own log ratio, what a noiseless link delivers.
+double bit_value(const DetectionLogs& d, int b) { return b ? d.log_pd - d.log_pf : d.log_1m_pd - d.log_1m_pf; }
 
 Gauss gauss_of(const FusedTerm& f, int bit) {
   const double m = 2 * f.snr, s = 2 * std::sqrt(f.snr);
@@ -344,11 +345,17 @@ void grid_term(const PreparedTerm& pt, double h, bool snr_free, GridTerm& out, d
   for (int b = 0; b < 2; ++b) {
     run[b].clear();
     if (p.w1[b] == 0 && p.w0[b] == 0) continue;
-    tails += 2 * kTailMass * std::max(p.w1[b], p.w0[b]);
+    if (!std::isinf(pt.term.snr)) tails += 2 * kTailMass * std::max(p.w1[b], p.w0[b]);
     if (snr_free) {
       run[b].push_back({bin_of(p.lo[b]), {p.w1[b], p.w0[b], p.lo[b], p.hi[b]}});
       out.width = std::max(out.width, p.hi[b] - p.lo[b]);
       out.vmin = std::min(out.vmin, p.lo[b]), out.vmax = std::max(out.vmax, p.hi[b]);
+      continue;
+    }
+    if (std::isinf(pt.term.snr)) {  // a noiseless link (hard_terms): the bit's own value, exactly
+      const double v = bit_value(d, b);
+      out.vmin = std::min(out.vmin, v), out.vmax = std::max(out.vmax, v);
+      run[b].push_back({bin_of(v), {p.w1[b], p.w0[b], v, v}});
       continue;
     }
     const Gauss g = gauss_of(pt.term, b);
@@ -546,13 +553,19 @@ CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& all
     bool free = true;
     // Where the links' SNR leaves a term more open than a bin, the
     // SNR-dependent distributions can narrow the bracket.
-    if (r.hi - r.lo > 2 * kGridTolerance && open > h && snr_work * 16 <= kGridWork) {
+    const bool wide = r.hi - r.lo > 2 * kGridTolerance && open > h;
+    if (wide && snr_work * 16 <= kGridWork) {
       const GridResult s = grid_bracket(terms, prior, t, h, false);
       snr_work = s.work;
       if (s.hi - s.lo < r.hi - r.lo) r = s, free = false;
     }
-    if (r.hi - r.lo < best.hi - best.lo) best = r, out.snr_free = free;
+    const bool improved = r.hi - r.lo < best.hi - best.lo;
+    if (improved) best = r, out.snr_free = free;
     if (best.hi - best.lo <= 2 * kGridTolerance || free_work * 4 > kGridWork) break;
+    // The SNR-dependent grid's budget spent: the SNR-free one refines on
+    // only while it is the best bracket (on soft links its bins across t
+    // weigh e^w times their least mass, and finer bins do not narrow that).
+    if (wide && snr_work * 16 > kGridWork && !improved) break;
   }
   out.p = 0.5 * (best.lo + best.hi);
   out.halfwidth = 0.5 * (best.hi - best.lo);
@@ -561,6 +574,26 @@ CellErrorProbability grid_error_probability(const std::vector<PreparedTerm>& all
 }
 
 namespace {
+// The grid for a cell of 3+ soft links: its noiseless links (snr >=
+// kNoiselessSnr) enter as their bits' exact values (snr = inf in grid_term,
+// bounds of width 0), and the bracket widened by Q(9) for each of them (a
+// noiseless link errs less, and at most Q(sqrt snr) less: error_probability.hpp).
+CellErrorProbability grid_with_noiseless_links(const std::vector<PreparedTerm>& terms, double prior, double t) {
+  thread_local std::vector<PreparedTerm> reduced;
+  reduced.assign(terms.begin(), terms.end());
+  int fixed = 0;
+  for (PreparedTerm& pt : reduced) {
+    if (!noiseless(pt.term)) continue;
+    ++fixed;
+    pt.term.snr = std::numeric_limits<double>::infinity();
+    for (int b = 0; b < 2; ++b) pt.bounds.lo[b] = pt.bounds.hi[b] = bit_value(pt.term.logs, b);
+  }
+  CellErrorProbability out = grid_error_probability(reduced, prior, t);
+  const double widen = 0.5 * fixed * kTailMass;
+  out.p = std::min(out.p + widen, 1.0), out.halfwidth += widen;
+  return out;
+}
+
 // Over all snr >= snr_min, a with bit 1 stays above a_min = min over snr of
 // 2 snr - kappa 2 sqrt(snr) (and symmetrically below -a_min with bit 0).
 double a_min_of(double snr_min) {
@@ -588,6 +621,86 @@ CellErrorProbability fused_error_probability(const std::vector<FusedTerm>& terms
   return prepared_error_probability(prepared, prior, t);
 }
 
+namespace {
+// Two maps on soft links with a pattern the bounds leave open: over the
+// lower-SNR (outer) link's z, for each of its bits, the two patterns of the
+// other link's bits in one integral. (With the lower-SNR link outside, the
+// integrand's features, where the other's probability moves over about
+// s_inner / s_outer in z, are wider than 1 and a few Kronrod panels
+// suffice; the other order needs ten or more bisections.) They share the outer term and the
+// inverse of eq. 9 of the inner one at t - g_outer, and the integrand is
+// each pattern's probability of "present" times its share of the error,
+// (1 - pi0) w0 - pi0 w1, so its tolerance is the cell's: kQuadratureTol per
+// outer bit. Each pattern's own part is as p_above_in's: 0 below its z_lo,
+// 1 above its z_hi (the tail in closed form above the patterns' greatest).
+CellErrorProbability two_soft_links(const std::vector<PreparedTerm>& terms, double prior, double t) {
+  CellErrorProbability out;
+  out.snr_free = false;
+  const bool swap = gauss_of(terms[0].term, 1).s > gauss_of(terms[1].term, 1).s;
+  const FusedTerm &outer = terms[swap ? 1 : 0].term, &inner = terms[swap ? 0 : 1].term;
+  const TermBounds &p0 = terms[0].bounds, &p1 = terms[1].bounds;
+  double err = 0;
+  for (int bo = 0; bo < 2; ++bo) {
+    const Gauss go = gauss_of(outer, bo);
+    const double go_lo = term(*go.d, go.m - kKappa * go.s), go_hi = term(*go.d, go.m + kKappa * go.s);
+    struct Open {
+      Gauss g;
+      double lo, hi, share;  // the inner term at its box's ends; (1 - pi0) w0 - pi0 w1
+    };
+    Open open[2];
+    int count = 0;
+    double z_lo = kKappa, z_hi = -kKappa;
+    for (int bn = 0; bn < 2; ++bn) {
+      const int b0 = swap ? bn : bo, b1 = swap ? bo : bn;
+      const double w1 = p0.w1[b0] * p1.w1[b1], w0 = p0.w0[b0] * p1.w0[b1];
+      if (w1 < kDropPattern && w0 < kDropPattern) continue;
+      err += prior * w1;  // the error if "absent"; "present" adds its share
+      const double share = (1 - prior) * w0 - prior * w1;
+      if (p0.lo[b0] + p1.lo[b1] > t) {
+        err += share;
+        continue;
+      }
+      if (p0.hi[b0] + p1.hi[b1] <= t) continue;
+      const Gauss gi = gauss_of(inner, bn);
+      const double lo = term(*gi.d, gi.m - kKappa * gi.s), hi = term(*gi.d, gi.m + kKappa * gi.s);
+      if (go_lo + lo > t) {  // decided inside the links' own boxes
+        err += share;
+        continue;
+      }
+      if (go_hi + hi <= t) continue;
+      open[count++] = {gi, lo, hi, share};
+      z_lo = std::min(z_lo, z_where(go, t - hi)), z_hi = std::max(z_hi, z_where(go, t - lo));
+    }
+    if (count == 0) continue;
+    const double tail = q_function(z_hi) - q_function(kKappa);
+    for (int k = 0; k < count; ++k) err += open[k].share * tail;
+    if (!(z_hi > z_lo)) continue;
+    auto f = [&](double z) {
+      const double y = t - term(*go.d, go.m + go.s * z);
+      double a = 0, sum = 0;
+      bool inverted = false;
+      for (int k = 0; k < count; ++k) {
+        const Open& o = open[k];
+        double present;
+        if (o.lo > y) {
+          present = 1;
+        } else if (o.hi <= y) {
+          present = 0;
+        } else {
+          if (!inverted) a = term_inverse(inner.logs, y), inverted = true;
+          present = q_function((a - o.g.m) / o.g.s);
+        }
+        sum += o.share * present;
+      }
+      return kInvSqrt2Pi * std::exp(-0.5 * z * z) * sum;
+    };
+    err += kronrod(f, z_lo, z_hi, kQuadratureTol);
+  }
+  out.p = std::clamp(err, 0.0, 1.0);
+  return out;
+}
+}  // namespace
+
 CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>& terms, double prior, double t) {
   const int n = static_cast<int>(terms.size());
   CellErrorProbability out;
@@ -612,6 +725,9 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
         present[b] = 0;
       } else if (p.w1[b] < kDropPattern && p.w0[b] < kDropPattern) {
         present[b] = 0;
+      } else if (noiseless(terms[0].term)) {
+        out.snr_free = false;
+        present[b] = bit_value(terms[0].term.logs, b) > t ? 1 : 0;
       } else {
         out.snr_free = false;
         const Gauss g = gauss_of(terms[0].term, b);
@@ -657,12 +773,16 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
       return out;
     }
   }
-  // Depth-first over the bit patterns.
+  if (n == 2 && !noiseless(terms[0].term) && !noiseless(terms[1].term)) return two_soft_links(terms, prior, t);
+  // Depth-first over the bit patterns. Beside the bounds over every snr >=
+  // snr_min (lo, hi) each frame carries them with the noiseless links at
+  // their bits' values (nlo, nhi): a pattern those decide needs no integral,
+  // and only its soft links are integrated, at t less the noiseless values.
   int bits[kMaxExactTerms] = {};
   double err = 0;
   struct Frame {
     int i;
-    double w1, w0, lo, hi;
+    double w1, w0, lo, hi, nlo, nhi, fixed;  // fixed: the noiseless links' values summed
   };
   bool soft = false;
   auto visit = [&](auto&& self, const Frame& f) -> void {
@@ -673,27 +793,43 @@ CellErrorProbability prepared_error_probability(const std::vector<PreparedTerm>&
         present = 1;
       } else if (f.hi <= t) {
         present = 0;
-      } else if (n > kMaxQuadratureTerms) {
-        soft = true;  // nested quadrature over 3+ robots costs exponentially: the grid instead
-        return;
+      } else if (f.nlo > t) {
+        out.snr_free = false;
+        present = 1;
+      } else if (f.nhi <= t) {
+        out.snr_free = false;
+        present = 0;
       } else {
         out.snr_free = false;
         thread_local std::vector<Gauss> g;
         g.clear();
-        for (int i = 0; i < n; ++i) g.push_back(gauss_of(terms[static_cast<std::size_t>(i)].term, bits[i]));
-        present = p_above(g.data(), n, t);
+        for (int i = 0; i < n; ++i)
+          if (!noiseless(terms[static_cast<std::size_t>(i)].term))
+            g.push_back(gauss_of(terms[static_cast<std::size_t>(i)].term, bits[i]));
+        // Nested quadrature over 3+ soft links costs exponentially, and over
+        // two beside a noiseless one it is done once for each of the
+        // latter's bits: the grid instead (≈ 4-12 us a cell against 50-100).
+        if (static_cast<int>(g.size()) > kMaxQuadratureTerms || (g.size() > 1 && n > kMaxQuadratureTerms)) {
+          soft = true;
+          return;
+        }
+        present = p_above(g.data(), static_cast<int>(g.size()), t - f.fixed);
       }
       err += prior * f.w1 * (1 - present) + (1 - prior) * f.w0 * present;
       return;
     }
-    const TermBounds& p = terms[static_cast<std::size_t>(f.i)].bounds;
+    const PreparedTerm& pt = terms[static_cast<std::size_t>(f.i)];
+    const TermBounds& p = pt.bounds;
+    const bool fixed = noiseless(pt.term);
     for (int b = 0; b < 2; ++b) {
       bits[f.i] = b;
-      self(self, Frame{f.i + 1, f.w1 * p.w1[b], f.w0 * p.w0[b], f.lo + p.lo[b], f.hi + p.hi[b]});
+      const double v = bit_value(pt.term.logs, b);
+      self(self, Frame{f.i + 1, f.w1 * p.w1[b], f.w0 * p.w0[b], f.lo + p.lo[b], f.hi + p.hi[b],
+                       f.nlo + (fixed ? v : p.lo[b]), f.nhi + (fixed ? v : p.hi[b]), f.fixed + (fixed ? v : 0.0)});
     }
   };
-  visit(visit, Frame{0, 1.0, 1.0, 0.0, 0.0});
-  if (soft) return grid_error_probability(terms, prior, t);
+  visit(visit, Frame{0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0});
+  if (soft) return grid_with_noiseless_links(terms, prior, t);
   out.p = std::clamp(err, 0.0, 1.0);
   return out;
 }
@@ -726,12 +862,13 @@ void ErrorProbabilityMemo::clear() {
 
 CellErrorProbability ErrorProbabilityMemo::operator()(const std::vector<PreparedTerm>& terms, double prior, double t) {
   if (terms.size() < 2) return prepared_error_probability(terms, prior, t);
-  // The key: prior and t, then each term's four logs and its SNR (the bounds
-  // follow from them).
+  // The key: prior and t, then each term's four logs and its SNR, inf for a
+  // noiseless link (the bounds follow from them).
   scratch_.assign({prior, t});
   for (const PreparedTerm& pt : terms) {
     const DetectionLogs& d = pt.term.logs;
-    scratch_.insert(scratch_.end(), {d.log_pd, d.log_1m_pd, d.log_pf, d.log_1m_pf, pt.term.snr});
+    const double snr = noiseless(pt.term) ? std::numeric_limits<double>::infinity() : pt.term.snr;
+    scratch_.insert(scratch_.end(), {d.log_pd, d.log_1m_pd, d.log_pf, d.log_1m_pf, snr});
   }
   const std::size_t n = scratch_.size();
   const std::uint64_t h = hash_doubles(scratch_.data(), n);
