@@ -120,6 +120,14 @@ InformationTable::InformationTable(double t) : t_(t) {
   // Beyond the table the slope tends to 1/16 from above; a 1 % margin covers
   // the sampling of the interpolant's slope.
   max_slope_ = 1.01 * std::max(max_slope_, dIdS(kMax));
+  // slope_bound: each interval's largest slope (exact for a cubic, in S's
+  // units), the largest from each interval on, the formula's beyond.
+  envelope_.resize(cubic_.size() + 1);
+  envelope_.back() = 1.01 * dIdS(kMax);
+  for (std::size_t k = cubic_.size(); k-- > 0;) {
+    const double h = k < kLow ? 1.0 / kLow : std::ldexp(1.0, static_cast<int>(k - kLow) / kPerOctave) / kPerOctave;
+    envelope_[k] = std::max(envelope_[k + 1], cubic_[k].max_slope() / h);
+  }
 }
 
 void InformationTable::increments(double s, const double* w, std::size_t n, double base, double* out) const {

@@ -3,11 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <stdexcept>
 #include <string>
 
 #include "cas/channel.hpp"
+#include "cas/simd.hpp"
 
 namespace cas {
 
@@ -31,6 +33,33 @@ LocalErrorTerm::LocalErrorTerm(double prior) : prior_(prior), p0_(local_error_pr
     const double va = exact(a * a), vb = exact(b * b), da = slope(a) * h, db = slope(b) * h;
     cubic_[static_cast<std::size_t>(k)] = HermiteCubic::of(va, vb, da, db);
   }
+  // drop_bound: each interval's largest fall rate (the negated cubic's
+  // largest slope), the largest from each interval on; 0 beyond.
+  fall_.assign(kIntervals + 1, 0.0);
+  for (std::size_t k = kIntervals; k-- > 0;) {
+    const HermiteCubic& c = cubic_[k];
+    fall_[k] = std::max(fall_[k + 1], HermiteCubic{-c.c0, -c.c1, -c.c2, -c.c3}.max_slope());
+  }
+}
+
+void LocalErrorTerm::drop_bounds(const double* S, const double* e_S, std::size_t n, double w_max, double* p,
+                                 double* q) const {
+  for (std::size_t i = 0; i < n; ++i) {
+    const double r = std::sqrt(S[i]), u = r * kPerUnit;
+    const double D = u < kIntervals ? fall_[static_cast<std::size_t>(u)] : fall_.back();
+    if (!(D > 0)) {
+      p[i] = 0.0, q[i] = 1.0;
+      continue;
+    }
+    const double k = (std::sqrt(S[i] + w_max) - r) / w_max;
+    p[i] = kPerUnit * D / k, q[i] = 2 * r / k;  // D 64 w / (2 r + k w)
+  }
+  (void)e_S;
+}
+
+void BhattacharyyaTerm::drop_bounds(const double* S, const double* e_S, std::size_t n, double, double* p,
+                                    double* q) const {
+  for (std::size_t i = 0; i < n; ++i) p[i] = 2 * e_S[i], q[i] = 2 / table_->slope_bound(S[i]);
 }
 
 double expected_delivered_steps(const double* lambda, int d, int h, int T, long long return_steps) {
@@ -66,6 +95,32 @@ HorizonPlanner::HorizonPlanner(const Scenario& s, const Grid& g, std::uint32_t r
       measured_(g.size(), -1) {
   if (cfg_.steps < 1 || cfg_.steps > kMaxDepth) throw std::invalid_argument("planner.horizon.steps must be in 1..16");
   for (const auto& d : disk_) disk_r_ = std::max({disk_r_, std::abs(d.dx), std::abs(d.dy)});
+  for (const auto& d : disk_) w_max_ = std::max(w_max_, d.weight);
+  // The disk's rows (disk_ is row-major), each padded to bound_width_
+  // entries around its centre.
+  for (std::size_t j = 0; j < disk_.size();) {
+    std::size_t k = j;
+    while (k < disk_.size() && disk_[k].dy == disk_[j].dy) ++k;
+    bound_width_ = std::max(bound_width_, static_cast<int>((k - j + 3) / 4 * 4));
+    j = k;
+  }
+  for (std::size_t j = 0; j < disk_.size();) {
+    std::size_t k = j;
+    while (k < disk_.size() && disk_[k].dy == disk_[j].dy) ++k;
+    const int len = static_cast<int>(k - j), dx0 = disk_[j].dx - (bound_width_ - len) / 2;
+    bound_rows_.push_back({dx0, disk_[j].dy});
+    pad_ = std::max({pad_, -disk_r_ - dx0, dx0 + bound_width_ - 1 - disk_r_});
+    for (int x = 0; x < bound_width_; ++x) {
+      const int dx = dx0 + x;
+      const bool in = dx >= disk_[j].dx && dx <= disk_[k - 1].dx;
+      bound_w_.push_back(in ? disk_[j + static_cast<std::size_t>(dx - disk_[j].dx)].weight : 0.0);
+      std::uint64_t all = in ? ~std::uint64_t{0} : 0;
+      double mask;
+      std::memcpy(&mask, &all, sizeof mask);
+      bound_mask_.push_back(mask);
+    }
+    j = k;
+  }
   const int side = 2 * disk_r_ + 1;
   stencil_.assign(static_cast<std::size_t>(side) * side, 0.0);
   for (const auto& d : disk_) stencil_[(d.dy + disk_r_) * side + (d.dx + disk_r_)] = d.weight;
@@ -82,6 +137,11 @@ HorizonPlanner::HorizonPlanner(const Scenario& s, const Grid& g, std::uint32_t r
   const std::size_t b = std::min<std::size_t>(static_cast<std::size_t>(cfg_.branching), ring.size());
   for (std::size_t k = 0; k < b; ++k) moves_.push_back(ring[k * ring.size() / b]);
   for (const auto& m : moves_) move_r_ = std::max({move_r_, std::abs(m.dx), std::abs(m.dy)});
+  std::vector<std::pair<int, int>> steps;
+  for (const auto& m : moves_) steps.emplace_back(m.dx, m.dy);
+  move_shape_ = shape_of(steps, move_r_);
+  return_memo_.assign(g.size(), 0);
+  return_stamp_.assign(g.size(), 0);
 
   // Every memo slot starts as the entry of S = +0 (a true one).
   const double zero = 0.0;
@@ -151,6 +211,12 @@ long long HorizonPlanner::return_steps(Cell c) const {
   return steps_to(std::sqrt(best));
 }
 
+// return_steps of a cell during a plan, once per cell and plan.
+long long HorizonPlanner::plan_return_steps(Cell c) {
+  if (return_stamp_[c] != plan_) return_stamp_[c] = plan_, return_memo_[c] = return_steps(c);
+  return return_memo_[c];
+}
+
 namespace {
 std::uint64_t bits_of(double v) {
   std::uint64_t b;
@@ -172,13 +238,27 @@ inline double HorizonPlanner::e_of(double S) const {
   return slot.first == bits ? slot.second : e_fill(slot, bits, S);
 }
 
-// The parent's s_P on the square of cells within reach + disk_r of `centre`
-// (its last pose; the current cell at the root): S plus the stencil of every
-// pose whose square covers the cell, in path order (zeros included, as
-// path_gain adds them), so that s_P(x) is path_gain's s bit for bit.
-void HorizonPlanner::build_patch(const Node& parent, Cell centre, int reach) {
-  const int R = reach + disk_r_, side = 2 * R + 1, st = 2 * disk_r_ + 1;
-  Patch& p = patch_;
+// The rows of the square of side 2 (reach + disk_r + pad) + 1 that the disks
+// around the given offsets (children of the square's centre) cover.
+HorizonPlanner::Shape HorizonPlanner::shape_of(const std::vector<std::pair<int, int>>& children, int reach) const {
+  const int R = reach + disk_r_ + pad_;
+  Shape shape{reach, std::vector<std::pair<int, int>>(static_cast<std::size_t>(2 * R + 1), {1, 0})};
+  for (const auto& [ox, oy] : children)
+    for (const auto& d : disk_) {
+      auto& row = shape.rows[static_cast<std::size_t>(R + oy + d.dy)];
+      if (row.first > row.second) row = {R + ox + d.dx, R + ox + d.dx};
+      row.first = std::min(row.first, R + ox + d.dx), row.second = std::max(row.second, R + ox + d.dx);
+    }
+  return shape;
+}
+
+// The parent's s_P on the square of cells within reach + disk_r (+ pad) of
+// `centre` (its last pose; the current cell at the root): S plus the stencil
+// of every pose whose square covers the cell, in path order (zeros included,
+// as path_gain adds them), so that s_P(x) is path_gain's s bit for bit; then
+// e(s_P), F and the drop bounds, on the cells of the shape.
+void HorizonPlanner::build_patch(Patch& p, const Node& parent, Cell centre, const Shape& shape) {
+  const int R = shape.reach + disk_r_ + pad_, side = 2 * R + 1, st = 2 * disk_r_ + 1;
   p.x0 = grid_.ix(centre) - R, p.y0 = grid_.iy(centre) - R;
   if (side != p.side) {
     p.side = side;
@@ -186,28 +266,42 @@ void HorizonPlanner::build_patch(const Node& parent, Cell centre, int reach) {
     for (const auto& d : disk_) p.offset.push_back(static_cast<std::ptrdiff_t>(d.dy) * side + d.dx);
   }
   const std::size_t n = static_cast<std::size_t>(side) * side;
-  p.s.assign(n, 0.0);
-  p.e.assign(n, std::numeric_limits<double>::quiet_NaN());
-  p.F.resize(n);
+  for (auto* v : {&p.s, &p.e, &p.F, &p.cap, &p.p, &p.q}) v->resize(n);
   const auto& S = *S_;
-  for (int y = std::max(0, -p.y0); y < std::min(side, grid_.ny() - p.y0); ++y)
-    for (int x = std::max(0, -p.x0); x < std::min(side, grid_.nx() - p.x0); ++x)
-      p.s[static_cast<std::size_t>(y) * side + x] = S[grid_.index(p.x0 + x, p.y0 + y)];
+  for (int y = 0; y < side; ++y) {
+    const auto [lo, hi] = shape.rows[static_cast<std::size_t>(y)];
+    const bool row_in = p.y0 + y >= 0 && p.y0 + y < grid_.ny();
+    for (int x = lo; x <= hi; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * side + x;
+      const bool in = row_in && p.x0 + x >= 0 && p.x0 + x < grid_.nx();
+      p.s[i] = in ? S[grid_.index(p.x0 + x, p.y0 + y)] : 0.0;
+      if (!in) p.cap[i] = 0.0, p.p[i] = 0.0, p.q[i] = 1.0;
+    }
+  }
   for (int k = 0; k < parent.depth; ++k) {
     const int px = grid_.ix(parent.path[k]) - p.x0, py = grid_.iy(parent.path[k]) - p.y0;
     for (int y = std::max(0, py - disk_r_); y <= std::min(side - 1, py + disk_r_); ++y)
       for (int x = std::max(0, px - disk_r_); x <= std::min(side - 1, px + disk_r_); ++x)
         p.s[static_cast<std::size_t>(y) * side + x] += stencil_[(y - py + disk_r_) * st + (x - px + disk_r_)];
   }
+  for (int y = std::max(0, -p.y0); y < std::min(side, grid_.ny() - p.y0); ++y) {
+    const int lo = std::max(shape.rows[static_cast<std::size_t>(y)].first, -p.x0);
+    const int hi = std::min(shape.rows[static_cast<std::size_t>(y)].second, grid_.nx() - p.x0 - 1);
+    if (lo > hi) continue;
+    const std::size_t i0 = static_cast<std::size_t>(y) * side + lo, m = static_cast<std::size_t>(hi - lo + 1);
+    const Cell c0 = grid_.index(p.x0 + lo, p.y0 + y);
+    for (std::size_t i = 0; i < m; ++i) p.e[i0 + i] = e_of(p.s[i0 + i]), p.F[i0 + i] = others_factor(c0 + i);
+    error_->drop_bounds(&p.s[i0], &p.e[i0], m, w_max_, &p.p[i0], &p.q[i0]);
+    for (std::size_t i = i0; i < i0 + m; ++i) p.cap[i] = p.F[i] * p.e[i], p.p[i] *= p.F[i];
+  }
 }
 
 // path_gain from the patch of the parent (build_patch): the same terms,
 // F(x) (e(s) - e(s + w)), summed in the same order. The memo's slots of a
 // disk's arguments are fetched first, together: the lookups are what costs.
-double HorizonPlanner::path_gain_fast(Cell c) {
+double HorizonPlanner::path_gain_fast(const Patch& p, Cell c) {
   const int cx = grid_.ix(c), cy = grid_.iy(c);
   const bool inside = cx >= disk_r_ && cy >= disk_r_ && cx + disk_r_ < grid_.nx() && cy + disk_r_ < grid_.ny();
-  Patch& p = patch_;
   const std::ptrdiff_t base = static_cast<std::ptrdiff_t>(cy - p.y0) * p.side + (cx - p.x0);
   const std::size_t n = disk_.size();
   args_.resize(n);
@@ -226,15 +320,101 @@ double HorizonPlanner::path_gain_fast(Cell c) {
   for (std::size_t j = 0; j < n; ++j) {
     if (!slots_[j]) continue;
     const auto i = static_cast<std::size_t>(base + p.offset[j]);
-    if (std::isnan(p.e[i])) {
-      p.e[i] = e_of(p.s[i]);
-      p.F[i] = others_factor(grid_.index(cx + disk_[j].dx, cy + disk_[j].dy));
-    }
     const std::uint64_t bits = bits_of(args_[j]);
     const double e_next = slots_[j]->first == bits ? slots_[j]->second : e_fill(*slots_[j], bits, args_[j]);
     gain += p.F[i] * (p.e[i] - e_next);
   }
   return gain;
+}
+
+// An upper bound on path_gain_fast(p, c): the terms' drop bounds, a margin
+// for the rounding of both sums.
+double HorizonPlanner::gain_bound(const Patch& p, Cell c) const {
+  const std::ptrdiff_t base = static_cast<std::ptrdiff_t>(grid_.iy(c) - p.y0) * p.side + (grid_.ix(c) - p.x0);
+  double bound = 0.0;
+#if defined(CAS_AVX2_PATH)
+  if (avx2_paths()) {
+    bound = gain_bound_avx2(p, base);
+  } else
+#endif
+  {
+    for (std::size_t j = 0; j < disk_.size(); ++j) {
+      const auto i = static_cast<std::size_t>(base + p.offset[j]);
+      const double w = disk_[j].weight;
+      bound += std::min(p.cap[i], p.p[i] * w / (p.q[i] + w));
+    }
+  }
+  return bound * (1 + 1e-9) + static_cast<double>(disk_.size()) * MapErrorTerm::kDropSlack;
+}
+
+#if defined(CAS_AVX2_PATH)
+// The same terms, four a vector over the padded rows (a padding lane masked
+// to 0 whatever the patch holds there), summed in another order: within the
+// margin.
+__attribute__((target("avx2"))) double HorizonPlanner::gain_bound_avx2(const Patch& p, std::ptrdiff_t base) const {
+  __m256d sum = _mm256_setzero_pd();
+  const double* w = bound_w_.data();
+  const double* mask = bound_mask_.data();
+  for (const BoundRow& r : bound_rows_) {
+    const std::ptrdiff_t row = base + static_cast<std::ptrdiff_t>(r.dy) * p.side + r.dx0;
+    for (int x = 0; x < bound_width_; x += 4, w += 4, mask += 4) {
+      const __m256d wv = _mm256_loadu_pd(w);
+      const __m256d t = _mm256_min_pd(_mm256_loadu_pd(&p.cap[static_cast<std::size_t>(row + x)]),
+                                      _mm256_div_pd(_mm256_mul_pd(_mm256_loadu_pd(&p.p[static_cast<std::size_t>(row + x)]), wv),
+                                                    _mm256_add_pd(_mm256_loadu_pd(&p.q[static_cast<std::size_t>(row + x)]), wv)));
+      sum = _mm256_add_pd(sum, _mm256_and_pd(t, _mm256_loadu_pd(mask)));
+    }
+  }
+  alignas(32) double lanes[4];
+  _mm256_store_pd(lanes, sum);
+  return (lanes[0] + lanes[1]) + (lanes[2] + lanes[3]);
+}
+#endif
+
+// The children of a level carry bounds of their gains and scores (score() is
+// monotone in the last gain). In order of bound, the best first, a child's
+// exact gain and score are computed until every child left is bounded below
+// the width-th best exact score among the end cells seen (below the best one
+// at the last level, where only the best path counts), which it then cannot
+// reach; those are dropped, the others keep their generation order. The
+// level's selection then keeps what it would have kept of all the children:
+// a dropped child ends below the width-th best end cell, beats no kept path
+// to its cell, and ties none.
+void HorizonPlanner::settle_gains(int d, bool last, std::size_t width) {
+  const std::size_t n = next_.size();
+  const bool all = !last && n <= width;  // every child is kept
+  order_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) order_[i] = i;
+  std::stable_sort(order_.begin(), order_.end(),
+                   [&](std::size_t a, std::size_t b) { return next_[a].score > next_[b].score; });
+  std::vector<char> exact(n, 0);
+  kept_.clear();
+  double theta = -std::numeric_limits<double>::infinity();
+  for (std::size_t i : order_) {
+    Node& c = next_[i];
+    if (!all && c.score < theta) break;
+    c.gain[d - 1] = path_gain_fast(patches_[owner_[i]], c.path[d - 1]);
+    c.score = score(c);
+    exact[i] = 1;
+    if (all) continue;
+    if (last) {
+      theta = std::max(theta, c.score);
+      continue;
+    }
+    auto it = std::find_if(kept_.begin(), kept_.end(), [&](const auto& k) { return k.first == c.path[d - 1]; });
+    if (it == kept_.end()) kept_.emplace_back(c.path[d - 1], c.score);
+    else it->second = std::max(it->second, c.score);
+    if (kept_.size() >= width) {
+      top_.clear();
+      for (const auto& k : kept_) top_.push_back(k.second);
+      std::nth_element(top_.begin(), top_.begin() + (width - 1), top_.end(), std::greater<>());
+      theta = top_[width - 1];
+    }
+  }
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    if (exact[i]) next_[m++] = next_[i];
+  next_.resize(m);
 }
 
 // G_h of the path that extends `parent` by c: the error the disk around c
@@ -264,8 +444,8 @@ double HorizonPlanner::path_gain(const Node& parent, Cell c) const {
   return gain;
 }
 
-double HorizonPlanner::score(const Node& n) const {
-  const long long r = return_steps(n.path[n.depth - 1]);
+double HorizonPlanner::score(const Node& n) {
+  const long long r = plan_return_steps(n.path[n.depth - 1]);
   double v = 0.0;
   for (int h = 1; h <= n.depth; ++h) {
     const double g = n.gain[h - 1] + (h == 1 ? backlog_ : 0.0);
@@ -328,6 +508,7 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
   const int depth = std::min(cfg_.steps, T_);
   backlog_ = backlog(in);
   lambda_cache_.clear();
+  if (++plan_ == 0) std::fill(return_stamp_.begin(), return_stamp_.end(), 0), plan_ = 1;
 
   // Rendezvous cells that can be the nearest to any cell the search reaches
   // (triangle inequality: within d_near + 2 * reach of the current cell).
@@ -351,15 +532,24 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
     root_reach = std::max({root_reach, std::abs(grid_.ix(c) - grid_.ix(in.current)),
                            std::abs(grid_.iy(c) - grid_.iy(in.current))});
   const std::size_t width = static_cast<std::size_t>(cfg_.beam_width);
+  if (!reference_) {
+    std::vector<std::pair<int, int>> offsets;
+    for (Cell c : *in.candidates)
+      offsets.emplace_back(grid_.ix(c) - grid_.ix(in.current), grid_.iy(c) - grid_.iy(in.current));
+    root_shape_ = shape_of(offsets, root_reach);
+  }
   std::vector<Cell> cells;
   Node root;
   level_.assign(1, root);
   for (int d = 1; d <= depth; ++d) {
     next_.clear();
     cells.clear();
-    for (const Node& parent : level_) {
-      if (!reference_) build_patch(parent, d == 1 ? in.current : parent.path[d - 2], d == 1 ? root_reach : move_r_);
+    owner_.clear();
+    if (!reference_ && patches_.size() < level_.size()) patches_.resize(level_.size());
+    for (std::size_t pi = 0; pi < level_.size(); ++pi) {
+      const Node& parent = level_[pi];
       const Cell from = d == 1 ? in.current : parent.path[d - 2];
+      if (!reference_) build_patch(patches_[pi], parent, from, d == 1 ? root_shape_ : move_shape_);
       const int fx = grid_.ix(from), fy = grid_.iy(from);
       const std::size_t n_moves = d == 1 ? in.candidates->size() : moves_.size();
       for (std::size_t m = 0; m < n_moves; ++m) {
@@ -372,10 +562,11 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
         }
         Node child = parent;
         child.path[d - 1] = c;
-        child.gain[d - 1] = reference_ ? path_gain(parent, c) : path_gain_fast(c);
+        child.gain[d - 1] = reference_ ? path_gain(parent, c) : gain_bound(patches_[pi], c);
         child.depth = d;
         if (d == 1) child.first = m;
         next_.push_back(child);
+        owner_.push_back(static_cast<std::uint32_t>(pi));
         cells.push_back(c);
       }
     }
@@ -384,6 +575,7 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
       n.lambda[d - 1] = lambda_of(n.path[d - 1]);
       n.score = score(n);
     }
+    if (!reference_) settle_gains(d, d == depth, width);
     if (next_.size() > width) {
       // The best path per end cell (the first generated on ties), then the best `width`.
       std::unordered_map<Cell, std::size_t> best;

@@ -6,6 +6,7 @@
 // "information"); t = log((1 - pi0) / pi0) the decision threshold of eq. 4/6.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -83,6 +84,17 @@ struct HermiteCubic {
     return {va, da, 3 * (vb - va) - 2 * da - db, 2 * (va - vb) + da + db};
   }
   double operator()(double f) const { return c0 + f * (c1 + f * (c2 + f * c3)); }
+  // The largest dp/df on f in [0, 1] (p' is a quadratic: its ends or its
+  // vertex), raised by a margin above the rounding of the coefficients' sums.
+  double max_slope() const {
+    auto slope = [this](double f) { return c1 + f * (2 * c2 + 3 * c3 * f); };
+    double hi = std::max(slope(0.0), slope(1.0));
+    if (c3 != 0) {
+      const double f = -c2 / (3 * c3);
+      if (f > 0 && f < 1) hi = std::max(hi, slope(f));
+    }
+    return hi + 1e-9 * (std::abs(c1) + 2 * std::abs(c2) + 3 * std::abs(c3));
+  }
 };
 
 // I(S) by cubic Hermite interpolation on a table in S itself: 256 intervals
@@ -104,11 +116,9 @@ class InformationTable {
     if (S >= kMax) return information(S, t_);
     std::uint64_t bits;
     std::memcpy(&bits, &S, sizeof bits);
-    const int e = static_cast<int>(bits >> 52) - 1023;           // S in [2^e, 2^(e+1))
     const std::uint64_t m = bits & ((std::uint64_t{1} << 52) - 1);  // (S / 2^e - 1) * 2^52
-    const int k = kLow + e * kPerOctave + static_cast<int>(m >> (52 - kOctaveBits));
     const double f = static_cast<double>(m & ((std::uint64_t{1} << (52 - kOctaveBits)) - 1)) * kFracScale;
-    return eval(cubic_[k], f);
+    return eval(cubic_[octave_interval(bits)], f);
   }
   // out[i] = (*this)(s + w[i]) - base for i < n, bit for bit: four at a time
   // with AVX2 where the processor has it (the same IEEE operations in each
@@ -119,6 +129,14 @@ class InformationTable {
   // An upper bound on dI/dS over S >= 0 (of the table and of the exact
   // function), with a margin: I(S + w) - I(S) <= w * max_slope().
   double max_slope() const { return max_slope_; }
+  // An upper bound on dI/dS over [S, infinity) (the table's intervals from
+  // S's on, and the exact function beyond): I(S + w) - I(S) <= w *
+  // slope_bound(S) + 1e-8 for w >= 0, as operator() computes both (the 1e-8
+  // covers rounding and the join of the table and the formula at 4096).
+  double slope_bound(double S) const {
+    if (!(S >= 0)) return std::numeric_limits<double>::infinity();
+    return S < kMax ? envelope_[interval(S)] : envelope_.back();
+  }
 
  private:
   static constexpr int kLow = 256;        // intervals on [0, 1)
@@ -129,10 +147,24 @@ class InformationTable {
   static constexpr double kFracScale = 1.0 / static_cast<double>(std::uint64_t{1} << (52 - kOctaveBits));
   using Cubic = HermiteCubic;  // one per interval, Horner evaluation
   static double eval(const Cubic& c, double f) { return c(f); }
+  // The interval of S in [1, kMax) from its bits: the octave e (S in [2^e,
+  // 2^(e+1))) and the top mantissa bits.
+  static int octave_interval(std::uint64_t bits) {
+    const int e = static_cast<int>(bits >> 52) - 1023;
+    return kLow + e * kPerOctave + static_cast<int>((bits & ((std::uint64_t{1} << 52) - 1)) >> (52 - kOctaveBits));
+  }
+  // The interval of S in [0, kMax).
+  static int interval(double S) {
+    if (S < 1.0) return static_cast<int>(S * kLow);
+    std::uint64_t bits;
+    std::memcpy(&bits, &S, sizeof bits);
+    return octave_interval(bits);
+  }
   void increments_avx2(double s, const double* w, std::size_t n, double base, double* out) const;
   double t_;
   std::vector<Cubic> cubic_;
   double max_slope_ = 0.0;
+  std::vector<double> envelope_;  // per interval: the largest slope from it on; last: beyond kMax
 };
 
 // One cell of the sensing disk: offset and its information weight A^2/sigma^2.

@@ -68,15 +68,29 @@ namespace cas {
 // decreasing in S. The seam where an exact error probability would go.
 class MapErrorTerm {
  public:
+  // How far e can fall from S: for 0 <= w <= w_max, e(S) - e(S + w) <=
+  // min(e(S), p w / (q + w)) + kDropSlack (p >= 0, q >= 0), with both values
+  // as operator() computes them (rounding, the joins of a table and its
+  // formula included). The planner's search drops a child whose bound
+  // cannot be kept.
+  static constexpr double kDropSlack = 2e-8;
+
   virtual ~MapErrorTerm() = default;
   virtual double operator()(double S) const = 0;
+  // p[i], q[i] of S[i] (S[i] >= 0, e_S[i] = (*this)(S[i])) for i < n; w_max > 0.
+  virtual void drop_bounds(const double* S, const double* e_S, std::size_t n, double w_max, double* p,
+                           double* q) const = 0;
 };
 
-// Eq. 10-11 with s = 1/2: B(S) = exp(-I(S)).
+// Eq. 10-11 with s = 1/2: B(S) = exp(-I(S)). Its drop bound: I rises by at
+// most y = w M over [S, S + w] (M = the table's slope_bound(S)), so B falls
+// by at most B(S) (1 - e^-y) <= B(S) 2y / (2 + y) = 2 B(S) w / (2 / M + w).
 class BhattacharyyaTerm final : public MapErrorTerm {
  public:
   explicit BhattacharyyaTerm(std::shared_ptr<const InformationTable> table) : table_(std::move(table)) {}
   double operator()(double S) const override { return std::exp(-(*table_)(S)); }
+  void drop_bounds(const double* S, const double* e_S, std::size_t n, double w_max, double* p,
+                   double* q) const override;
 
  private:
   std::shared_ptr<const InformationTable> table_;
@@ -92,6 +106,12 @@ class BhattacharyyaTerm final : public MapErrorTerm {
 // sqrt(S) cusp at 0), 64 intervals per unit of u up to S = 4096, the formula
 // beyond: absolute error below 5e-9 (tested), a lookup a few times cheaper
 // than the two erfc of the formula.
+//
+// Its drop bound: in v = 64 sqrt(S) the interpolant falls by at most D per
+// unit (D = the largest fall rate of the cubics from S's interval on; the
+// formula beyond u = 64 is below 1e-200), and v rises over [S, S + w] by
+// 64 w / (sqrt(S + w) + sqrt(S)) <= 64 w / (2 sqrt(S) + k w), k = (sqrt(S +
+// w_max) - sqrt(S)) / w_max (sqrt is concave: above its chord).
 class LocalErrorTerm final : public MapErrorTerm {
  public:
   explicit LocalErrorTerm(double prior);
@@ -102,11 +122,14 @@ class LocalErrorTerm final : public MapErrorTerm {
     return cubic_[static_cast<std::size_t>(k)](u - k);
   }
   double exact(double S) const { return local_error_probability(S, prior_) / p0_; }
+  void drop_bounds(const double* S, const double* e_S, std::size_t n, double w_max, double* p,
+                   double* q) const override;
 
  private:
   static constexpr int kPerUnit = 64, kIntervals = 64 * 64;  // u up to 64: S up to 4096
   double prior_, p0_;
   std::vector<HermiteCubic> cubic_;
+  std::vector<double> fall_;  // per interval: the largest fall rate from it on; last: beyond
 };
 
 // E_h above: the expected number of the steps h..T (1-based, relative to the
@@ -158,10 +181,20 @@ class HorizonPlanner final : public Planner {
   // What a parent's poses c_1..c_{h-1} (none at the root) put on the square
   // its children's disks can reach: s_P(x) = S(x) plus their stencils added
   // in path order, as path_gain adds them; e(s_P(x)) and F(x) once needed.
+  // Only the cells its children's disks can reach are filled (a Shape); on
+  // them also the bound of a term, F(x) (e(s) - e(s + w)) <= min(cap, p w /
+  // (q + w)) + slack (MapErrorTerm::drop_bounds times F; 0 off the grid).
   struct Patch {
     int x0 = 0, y0 = 0, side = 0;
-    std::vector<double> s, e, F;         // e: NaN until computed (F with it)
+    std::vector<double> s, e, F, cap, p, q;
     std::vector<std::ptrdiff_t> offset;  // disk entry -> offset in the square (for `side`)
+  };
+  // The cells of a patch that the disks of children within `reach` (the
+  // moves, or a plan's candidates) cover: per row of the square, the
+  // columns [lo, hi] (lo > hi: none).
+  struct Shape {
+    int reach = 0;
+    std::vector<std::pair<int, int>> rows;
   };
   // e(S), memoised by the bits of S (e is pure: the value is the one e
   // computes). Direct-mapped: a collision only recomputes.
@@ -174,10 +207,15 @@ class HorizonPlanner final : public Planner {
   }
   double e_of(double S) const;
   double e_fill(std::pair<std::uint64_t, double>& slot, std::uint64_t bits, double S) const;
-  void build_patch(const Node& parent, Cell centre, int reach);
-  double path_gain_fast(Cell c);
+  Shape shape_of(const std::vector<std::pair<int, int>>& children, int reach) const;
+  void build_patch(Patch& p, const Node& parent, Cell centre, const Shape& shape);
+  double path_gain_fast(const Patch& p, Cell c);
+  double gain_bound(const Patch& p, Cell c) const;
+  double gain_bound_avx2(const Patch& p, std::ptrdiff_t base) const;  // defined where CAS_AVX2_PATH is
+  long long plan_return_steps(Cell c);
+  void settle_gains(int d, bool last, std::size_t width);
   double path_gain(const Node& parent, Cell c) const;
-  double score(const Node& n) const;
+  double score(const Node& n);
   void predict_lambdas(const PlanInput& in, const std::vector<Cell>& cells);
   double backlog(const PlanInput& in) const;
   long long steps_to(double distance_m) const;
@@ -200,8 +238,20 @@ class HorizonPlanner final : public Planner {
   std::vector<Cell> connected_;          // cells measured connected, in order of discovery
   bool reference_ = false;
   int move_r_ = 0;                       // the expansion moves' reach in cells (Chebyshev)
+  double w_max_ = 0.0;                   // the disk's largest weight
+  // The disk by rows padded to a multiple of four entries (gain_bound's
+  // vectors): row r starts at (dx0, dy); its weights, and lane masks (all
+  // bits set on a disk cell, none on padding); patches have pad_ more cells
+  // a side for the padding.
+  struct BoundRow {
+    int dx0, dy;
+  };
+  std::vector<BoundRow> bound_rows_;
+  int bound_width_ = 0, pad_ = 0;
+  std::vector<double> bound_w_, bound_mask_;
+  Shape move_shape_, root_shape_;
   mutable ErrorMemo memo_;
-  Patch patch_;
+  std::vector<Patch> patches_;           // one per parent of the level being expanded
   std::vector<double> args_;  // path_gain_fast's s + w per disk entry, and their memo slots
   std::vector<std::pair<std::uint64_t, double>*> slots_;
 
@@ -214,6 +264,13 @@ class HorizonPlanner final : public Planner {
   std::vector<Cell> query_;
   std::vector<double> query_out_;
   std::vector<Node> level_, next_;
+  std::vector<std::uint32_t> owner_;  // next_[i]'s parent in level_ (its patch)
+  std::vector<std::size_t> order_;
+  std::vector<std::pair<Cell, double>> kept_;  // settle_gains: the best exact score per end cell
+  std::vector<double> top_;
+  std::vector<long long> return_memo_;  // per cell, valid where return_stamp_ is plan_
+  std::vector<std::uint32_t> return_stamp_;
+  std::uint32_t plan_ = 0;
   std::vector<Cell> last_path_;
   double last_value_ = 0.0;
 };
