@@ -128,6 +128,7 @@ InformationTable::InformationTable(double t) : t_(t) {
     const double h = k < kLow ? 1.0 / kLow : std::ldexp(1.0, static_cast<int>(k - kLow) / kPerOctave) / kPerOctave;
     envelope_[k] = std::max(envelope_[k + 1], cubic_[k].max_slope() / h);
   }
+  for (double m : envelope_) inverse_envelope_.push_back(1.0 / m);
 }
 
 void InformationTable::increments(double s, const double* w, std::size_t n, double base, double* out) const {

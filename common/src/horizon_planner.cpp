@@ -59,7 +59,8 @@ void LocalErrorTerm::drop_bounds(const double* S, const double* e_S, std::size_t
 
 void BhattacharyyaTerm::drop_bounds(const double* S, const double* e_S, std::size_t n, double, double* p,
                                     double* q) const {
-  for (std::size_t i = 0; i < n; ++i) p[i] = 2 * e_S[i], q[i] = 2 / table_->slope_bound(S[i]);
+  const InformationTable& table = *table_;
+  for (std::size_t i = 0; i < n; ++i) p[i] = 2 * e_S[i], q[i] = 2 * table.inverse_slope_bound(S[i]);
 }
 
 double expected_delivered_steps(const double* lambda, int d, int h, int T, long long return_steps) {
@@ -108,7 +109,7 @@ HorizonPlanner::HorizonPlanner(const Scenario& s, const Grid& g, std::uint32_t r
     std::size_t k = j;
     while (k < disk_.size() && disk_[k].dy == disk_[j].dy) ++k;
     const int len = static_cast<int>(k - j), dx0 = disk_[j].dx - (bound_width_ - len) / 2;
-    bound_rows_.push_back({dx0, disk_[j].dy});
+    bound_rows_.push_back({dx0, disk_[j].dy, disk_[j].dx, disk_[k - 1].dx});
     pad_ = std::max({pad_, -disk_r_ - dx0, dx0 + bound_width_ - 1 - disk_r_});
     for (int x = 0; x < bound_width_; ++x) {
       const int dx = dx0 + x;
@@ -142,6 +143,8 @@ HorizonPlanner::HorizonPlanner(const Scenario& s, const Grid& g, std::uint32_t r
   move_shape_ = shape_of(steps, move_r_);
   return_memo_.assign(g.size(), 0);
   return_stamp_.assign(g.size(), 0);
+  nearest2_.assign(g.size(), std::numeric_limits<double>::infinity());
+  nearest_seen_.assign(g.size(), 0);
 
   // Every memo slot starts as the entry of S = +0 (a true one).
   const double zero = 0.0;
@@ -211,10 +214,22 @@ long long HorizonPlanner::return_steps(Cell c) const {
   return steps_to(std::sqrt(best));
 }
 
-// return_steps of a cell during a plan, once per cell and plan.
+// return_steps of a cell during a plan, once per cell and plan. The fast
+// path keeps, per cell, the nearest squared distance to the connected cells
+// seen so far and adds the newer ones: the minimum over all of them is the
+// one over the plan's rendezvous cells (those left out are farther than the
+// nearest, the same squared distances bit for bit).
 long long HorizonPlanner::plan_return_steps(Cell c) {
-  if (return_stamp_[c] != plan_) return_stamp_[c] = plan_, return_memo_[c] = return_steps(c);
-  return return_memo_[c];
+  if (return_stamp_[c] == plan_) return return_memo_[c];
+  return_stamp_[c] = plan_;
+  if (reference_ || connected_.empty()) return return_memo_[c] = return_steps(c);
+  const Point2 p = grid_.centre(c);
+  double& best = nearest2_[c];
+  for (std::uint32_t& k = nearest_seen_[c]; k < connected_.size(); ++k) {
+    const Point2 q = grid_.centre(connected_[k]);
+    best = std::min(best, (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]));
+  }
+  return return_memo_[c] = steps_to(std::sqrt(best));
 }
 
 namespace {
@@ -244,10 +259,11 @@ HorizonPlanner::Shape HorizonPlanner::shape_of(const std::vector<std::pair<int, 
   const int R = reach + disk_r_ + pad_;
   Shape shape{reach, std::vector<std::pair<int, int>>(static_cast<std::size_t>(2 * R + 1), {1, 0})};
   for (const auto& [ox, oy] : children)
-    for (const auto& d : disk_) {
-      auto& row = shape.rows[static_cast<std::size_t>(R + oy + d.dy)];
-      if (row.first > row.second) row = {R + ox + d.dx, R + ox + d.dx};
-      row.first = std::min(row.first, R + ox + d.dx), row.second = std::max(row.second, R + ox + d.dx);
+    for (const BoundRow& r : bound_rows_) {
+      auto& row = shape.rows[static_cast<std::size_t>(R + oy + r.dy)];
+      const int lo = R + ox + r.lo, hi = R + ox + r.hi;
+      if (row.first > row.second) row = {lo, hi};
+      row.first = std::min(row.first, lo), row.second = std::max(row.second, hi);
     }
   return shape;
 }
@@ -267,32 +283,62 @@ void HorizonPlanner::build_patch(Patch& p, const Node& parent, Cell centre, cons
   }
   const std::size_t n = static_cast<std::size_t>(side) * side;
   for (auto* v : {&p.s, &p.e, &p.F, &p.cap, &p.p, &p.q}) v->resize(n);
-  const auto& S = *S_;
-  for (int y = 0; y < side; ++y) {
+  double* __restrict s = p.s.data();
+  double* __restrict e = p.e.data();
+  double* __restrict F = p.F.data();
+  double* __restrict cap = p.cap.data();
+  double* __restrict bp = p.p.data();
+  double* __restrict bq = p.q.data();
+  const double* S = S_->data();
+  const int nx = grid_.nx(), ny = grid_.ny();
+  // The shape's columns of row y on the grid: [a, b].
+  auto on_grid = [&](int y, int& a, int& b) {
     const auto [lo, hi] = shape.rows[static_cast<std::size_t>(y)];
-    const bool row_in = p.y0 + y >= 0 && p.y0 + y < grid_.ny();
-    for (int x = lo; x <= hi; ++x) {
-      const std::size_t i = static_cast<std::size_t>(y) * side + x;
-      const bool in = row_in && p.x0 + x >= 0 && p.x0 + x < grid_.nx();
-      p.s[i] = in ? S[grid_.index(p.x0 + x, p.y0 + y)] : 0.0;
-      if (!in) p.cap[i] = 0.0, p.p[i] = 0.0, p.q[i] = 1.0;
-    }
+    const bool row_in = p.y0 + y >= 0 && p.y0 + y < ny;
+    a = row_in ? std::max(lo, -p.x0) : hi + 1, b = row_in ? std::min(hi, nx - 1 - p.x0) : hi;
+    return lo <= hi;
+  };
+  for (int y = 0; y < side; ++y) {
+    int a, b;
+    if (!on_grid(y, a, b)) continue;
+    const auto [lo, hi] = shape.rows[static_cast<std::size_t>(y)];
+    const std::size_t row = static_cast<std::size_t>(y) * side;
+    for (int x = lo; x <= hi; ++x)
+      if (x < a || x > b) s[row + x] = 0.0, cap[row + x] = 0.0, bp[row + x] = 0.0, bq[row + x] = 1.0;
+    if (a > b) continue;
+    const std::ptrdiff_t g = static_cast<std::ptrdiff_t>(p.y0 + y) * nx + p.x0;
+    for (int x = a; x <= b; ++x) s[row + x] = S[g + x];
   }
   for (int k = 0; k < parent.depth; ++k) {
     const int px = grid_.ix(parent.path[k]) - p.x0, py = grid_.iy(parent.path[k]) - p.y0;
-    for (int y = std::max(0, py - disk_r_); y <= std::min(side - 1, py + disk_r_); ++y)
-      for (int x = std::max(0, px - disk_r_); x <= std::min(side - 1, px + disk_r_); ++x)
-        p.s[static_cast<std::size_t>(y) * side + x] += stencil_[(y - py + disk_r_) * st + (x - px + disk_r_)];
+    const int x_lo = std::max(0, px - disk_r_), x_hi = std::min(side - 1, px + disk_r_);
+    for (int y = std::max(0, py - disk_r_); y <= std::min(side - 1, py + disk_r_); ++y) {
+      double* __restrict row = s + static_cast<std::size_t>(y) * side;
+      const double* w = stencil_.data() + (static_cast<std::ptrdiff_t>(y - py + disk_r_) * st + disk_r_ - px);
+      for (int x = x_lo; x <= x_hi; ++x) row[x] += w[x];
+    }
   }
-  for (int y = std::max(0, -p.y0); y < std::min(side, grid_.ny() - p.y0); ++y) {
-    const int lo = std::max(shape.rows[static_cast<std::size_t>(y)].first, -p.x0);
-    const int hi = std::min(shape.rows[static_cast<std::size_t>(y)].second, grid_.nx() - p.x0 - 1);
-    if (lo > hi) continue;
-    const std::size_t i0 = static_cast<std::size_t>(y) * side + lo, m = static_cast<std::size_t>(hi - lo + 1);
-    const Cell c0 = grid_.index(p.x0 + lo, p.y0 + y);
-    for (std::size_t i = 0; i < m; ++i) p.e[i0 + i] = e_of(p.s[i0 + i]), p.F[i0 + i] = others_factor(c0 + i);
-    error_->drop_bounds(&p.s[i0], &p.e[i0], m, w_max_, &p.p[i0], &p.q[i0]);
-    for (std::size_t i = i0; i < i0 + m; ++i) p.cap[i] = p.F[i] * p.e[i], p.p[i] *= p.F[i];
+  const bool territory = !mine_.empty(), peers = !peer_e_.empty();
+  for (int y = 0; y < side; ++y) {
+    int a, b;
+    if (!on_grid(y, a, b) || a > b) continue;
+    const std::size_t i0 = static_cast<std::size_t>(y) * side + a, m = static_cast<std::size_t>(b - a + 1);
+    const Cell c0 = grid_.index(p.x0 + a, p.y0 + y);
+    // The row's memo slots first, together (the lookups are what costs), then e and F.
+    slots_.resize(m);
+    for (std::size_t i = 0; i < m; ++i) {
+      slots_[i] = &memo_.slot[memo_index(bits_of(s[i0 + i]))];
+      __builtin_prefetch(slots_[i]);
+    }
+    for (std::size_t i = 0; i < m; ++i) {
+      const std::uint64_t bits = bits_of(s[i0 + i]);
+      e[i0 + i] = slots_[i]->first == bits ? slots_[i]->second : e_fill(*slots_[i], bits, s[i0 + i]);
+    }
+    for (std::size_t i = 0; i < m; ++i) F[i0 + i] = territory && !mine_[c0 + i] ? cfg_.territory_weight : 1.0;
+    if (peers)
+      for (std::size_t i = 0; i < m; ++i) F[i0 + i] *= peer_e_[c0 + i];
+    error_->drop_bounds(s + i0, e + i0, m, w_max_, bp + i0, bq + i0);
+    for (std::size_t i = i0; i < i0 + m; ++i) cap[i] = F[i] * e[i], bp[i] *= F[i];
   }
 }
 
@@ -355,13 +401,14 @@ __attribute__((target("avx2"))) double HorizonPlanner::gain_bound_avx2(const Pat
   __m256d sum = _mm256_setzero_pd();
   const double* w = bound_w_.data();
   const double* mask = bound_mask_.data();
+  const double *cap = p.cap.data() + base, *pp = p.p.data() + base, *q = p.q.data() + base;
   for (const BoundRow& r : bound_rows_) {
-    const std::ptrdiff_t row = base + static_cast<std::ptrdiff_t>(r.dy) * p.side + r.dx0;
+    const std::ptrdiff_t row = static_cast<std::ptrdiff_t>(r.dy) * p.side + r.dx0;
     for (int x = 0; x < bound_width_; x += 4, w += 4, mask += 4) {
       const __m256d wv = _mm256_loadu_pd(w);
-      const __m256d t = _mm256_min_pd(_mm256_loadu_pd(&p.cap[static_cast<std::size_t>(row + x)]),
-                                      _mm256_div_pd(_mm256_mul_pd(_mm256_loadu_pd(&p.p[static_cast<std::size_t>(row + x)]), wv),
-                                                    _mm256_add_pd(_mm256_loadu_pd(&p.q[static_cast<std::size_t>(row + x)]), wv)));
+      const __m256d t = _mm256_min_pd(_mm256_loadu_pd(cap + row + x),
+                                      _mm256_div_pd(_mm256_mul_pd(_mm256_loadu_pd(pp + row + x), wv),
+                                                    _mm256_add_pd(_mm256_loadu_pd(q + row + x), wv)));
       sum = _mm256_add_pd(sum, _mm256_and_pd(t, _mm256_loadu_pd(mask)));
     }
   }
@@ -372,15 +419,19 @@ __attribute__((target("avx2"))) double HorizonPlanner::gain_bound_avx2(const Pat
 #endif
 
 // The children of a level carry bounds of their gains and scores (score() is
-// monotone in the last gain). In order of bound, the best first, a child's
-// exact gain and score are computed until every child left is bounded below
-// the width-th best exact score among the end cells seen (below the best one
-// at the last level, where only the best path counts), which it then cannot
-// reach; those are dropped, the others keep their generation order. The
-// level's selection then keeps what it would have kept of all the children:
-// a dropped child ends below the width-th best end cell, beats no kept path
-// to its cell, and ties none.
-void HorizonPlanner::settle_gains(int d, bool last, std::size_t width) {
+// monotone in the last gain, and in the last lambda while every gain is >= 0,
+// so an unpredicted lambda is bounded by 1). In order of bound, the best
+// first, a child's lambda is predicted (with the next few children's that
+// can still be kept: one call), its bound rescored, then its exact gain and
+// score computed, until every child left is bounded below the width-th best
+// exact score among the end cells seen (below the best one at the last
+// level, where only the best path counts), which it then cannot reach; those
+// are dropped, the others keep their generation order. The level's selection
+// then keeps what it would have kept of all the children: a dropped child
+// ends below the width-th best end cell, beats no kept path to its cell, and
+// ties none. Predictions are per cell (the predictor's lanes are
+// independent), so which cells are asked together changes no value.
+void HorizonPlanner::settle_gains(const PlanInput& in, int d, bool last, std::size_t width) {
   const std::size_t n = next_.size();
   const bool all = !last && n <= width;  // every child is kept
   order_.resize(n);
@@ -390,10 +441,33 @@ void HorizonPlanner::settle_gains(int d, bool last, std::size_t width) {
   std::vector<char> exact(n, 0);
   kept_.clear();
   double theta = -std::numeric_limits<double>::infinity();
-  for (std::size_t i : order_) {
+  auto predicted = [&](Cell c) { return measured_[c] >= 0 || lambda_cache_.count(c) > 0; };
+  if (all) {
+    batch_.clear();
+    for (const Node& c : next_) batch_.push_back(c.path[d - 1]);
+    predict_lambdas(in, batch_);
+  }
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t i = order_[k];
     Node& c = next_[i];
     if (!all && c.score < theta) break;
-    c.gain[d - 1] = path_gain_fast(patches_[owner_[i]], c.path[d - 1]);
+    const Cell cell = c.path[d - 1];
+    if (!predicted(cell)) {
+      batch_.assign(1, cell);
+      for (std::size_t j = k + 1; j < n && batch_.size() < kLambdaBatch; ++j) {
+        const Node& o = next_[order_[j]];
+        if (o.score < theta) break;
+        const Cell oc = o.path[d - 1];
+        if (!predicted(oc) && std::find(batch_.begin(), batch_.end(), oc) == batch_.end()) batch_.push_back(oc);
+      }
+      predict_lambdas(in, batch_);
+    }
+    if (c.lambda[d - 1] != lambda_of(cell)) {
+      c.lambda[d - 1] = lambda_of(cell);
+      c.score = score(c);
+      if (!all && c.score < theta) continue;
+    }
+    c.gain[d - 1] = path_gain_fast(patches_[owner_[i]], cell);
     c.score = score(c);
     exact[i] = 1;
     if (all) continue;
@@ -401,12 +475,12 @@ void HorizonPlanner::settle_gains(int d, bool last, std::size_t width) {
       theta = std::max(theta, c.score);
       continue;
     }
-    auto it = std::find_if(kept_.begin(), kept_.end(), [&](const auto& k) { return k.first == c.path[d - 1]; });
-    if (it == kept_.end()) kept_.emplace_back(c.path[d - 1], c.score);
+    auto it = std::find_if(kept_.begin(), kept_.end(), [&](const auto& e) { return e.first == cell; });
+    if (it == kept_.end()) kept_.emplace_back(cell, c.score);
     else it->second = std::max(it->second, c.score);
     if (kept_.size() >= width) {
       top_.clear();
-      for (const auto& k : kept_) top_.push_back(k.second);
+      for (const auto& e : kept_) top_.push_back(e.second);
       std::nth_element(top_.begin(), top_.begin() + (width - 1), top_.end(), std::greater<>());
       theta = top_[width - 1];
     }
@@ -415,6 +489,20 @@ void HorizonPlanner::settle_gains(int d, bool last, std::size_t width) {
   for (std::size_t i = 0; i < n; ++i)
     if (exact[i]) next_[m++] = next_[i];
   next_.resize(m);
+}
+
+// The connection probability a plan uses for c: measured, predicted, or
+// (lambda_bound) 1 where it is not predicted yet.
+double HorizonPlanner::lambda_of(Cell c) const {
+  if (measured_[c] >= 0) return measured_[c];
+  const auto it = lambda_cache_.find(c);
+  if (it == lambda_cache_.end()) throw std::logic_error("horizon planner: no prediction for a cell");
+  return it->second;
+}
+double HorizonPlanner::lambda_bound(Cell c) const {
+  if (measured_[c] >= 0) return measured_[c];
+  const auto it = lambda_cache_.find(c);
+  return it == lambda_cache_.end() ? 1.0 : it->second;
 }
 
 // G_h of the path that extends `parent` by c: the error the disk around c
@@ -523,10 +611,6 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
       if (dist[k] <= limit) rendezvous_.push_back(connected_[k]);
   }
 
-  auto lambda_of = [&](Cell c) {
-    const auto known = known_connection(c);
-    return known ? *known : lambda_cache_.at(c);
-  };
   int root_reach = 0;  // of the candidates from the current cell (Chebyshev)
   for (Cell c : *in.candidates)
     root_reach = std::max({root_reach, std::abs(grid_.ix(c) - grid_.ix(in.current)),
@@ -570,12 +654,19 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
         cells.push_back(c);
       }
     }
-    predict_lambdas(in, cells);
+    // The fast path predicts lambda only where settle_gains needs it, if
+    // score() is monotone in it: every gain of the parents >= 0 (the
+    // children's bounds are).
+    bool lazy = !reference_;
+    for (const Node& parent : level_)
+      for (int h = 1; h < d; ++h) lazy = lazy && parent.gain[h - 1] + (h == 1 ? backlog_ : 0.0) >= 0;
+    lazy = lazy && (d > 1 || backlog_ >= 0);
+    if (!lazy) predict_lambdas(in, cells);
     for (Node& n : next_) {
-      n.lambda[d - 1] = lambda_of(n.path[d - 1]);
+      n.lambda[d - 1] = lazy ? lambda_bound(n.path[d - 1]) : lambda_of(n.path[d - 1]);
       n.score = score(n);
     }
-    if (!reference_) settle_gains(d, d == depth, width);
+    if (!reference_) settle_gains(in, d, d == depth, width);
     if (next_.size() > width) {
       // The best path per end cell (the first generated on ties), then the best `width`.
       std::unordered_map<Cell, std::size_t> best;

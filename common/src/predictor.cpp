@@ -4,6 +4,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 #if defined(__SSE2__)
@@ -464,18 +465,12 @@ void ChannelPredictor::predict_global(const std::vector<Point2>& queries, std::v
   }
 }
 
-void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Point2>& queries,
-                                     std::vector<Prediction>& out) {
-  // Kriging on the K nearest samples with one lower Cholesky factor L of U_K
-  // and one forward substitution per query: with v = L^-1 phi, w = L^-1 (Y -
-  // Gamma theta^) and Gw = L^-1 Gamma, the mean term phi^T U^-1 (Y - Gamma
-  // theta^) is v^T w, phi^T U^-1 phi is |v|^2 and Gamma^T U^-1 phi is Gw^T v.
-  // Plain loops on the predictor's own buffers: at K = 24 and 49 queries the
-  // blocked solves of a general library spend most of their time in set-up.
+// predict_local's neighbourhood of `anchor`, the lower Cholesky factor L of
+// its covariance and the rows [L^-1 1, L^-1 g, L^-1 res] (ensure_table first).
+void ChannelPredictor::factor_local(const Point2& anchor) {
   buckets_.nearest(anchor, static_cast<std::size_t>(cfg_.neighbourhood), pos_, local_ids_);
   const std::size_t K = local_ids_.size();
   const double xi2 = p_.xi_db * p_.xi_db, omega2 = p_.omega_db * p_.omega_db;
-  ensure_table();
   local_L_.assign(K * K, 0.0);
   local_inv_diag_.resize(K);
   local_w_.resize(3 * K);  // rows of [L^-1 1, L^-1 g, L^-1 res], interleaved
@@ -503,7 +498,30 @@ void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Poi
     local_w_[3 * r + 1] = w1 * local_inv_diag_[r];
     local_w_[3 * r + 2] = w2 * local_inv_diag_[r];
   }
-  const double sill = xi2 + omega2;
+}
+
+void ChannelPredictor::predict_local(const Point2& anchor, const std::vector<Point2>& queries,
+                                     std::vector<Prediction>& out) {
+  // Kriging on the K nearest samples with one lower Cholesky factor L of U_K
+  // and one forward substitution per query: with v = L^-1 phi, w = L^-1 (Y -
+  // Gamma theta^) and Gw = L^-1 Gamma, the mean term phi^T U^-1 (Y - Gamma
+  // theta^) is v^T w, phi^T U^-1 phi is |v|^2 and Gamma^T U^-1 phi is Gw^T v.
+  // Plain loops on the predictor's own buffers: at K = 24 and 49 queries the
+  // blocked solves of a general library spend most of their time in set-up.
+  //
+  // The neighbourhood, L and the w rows depend on the samples (generation_),
+  // the anchor and the parameters only: a planner asks with the same ones
+  // once per depth of its search, and they are kept until one changes.
+  ensure_table();
+  const std::array<double, 7> key{anchor[0], anchor[1], p_.xi_db, p_.omega_db, p_.beta_m, theta0_, theta1_};
+  if (local_generation_ != generation_ || std::memcmp(key.data(), local_key_.data(), sizeof key) != 0) {
+    local_generation_ = ~std::uint64_t{0};  // no factor while it is being made (factor_local can throw)
+    factor_local(anchor);
+    local_generation_ = generation_, local_key_ = key;
+  }
+  const std::size_t K = local_ids_.size();
+  const double* L = local_L_.data();
+  const double sill = p_.xi_db * p_.xi_db + p_.omega_db * p_.omega_db;
   // Queries in blocks of kLanes, interleaved (v[r * kLanes + j]): each row
   // of L is read once per block, and the lanes are independent sums (each
   // still in the order t = 0, 1, ...), two at a time with SSE2 where there is

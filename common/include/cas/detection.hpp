@@ -137,6 +137,10 @@ class InformationTable {
     if (!(S >= 0)) return std::numeric_limits<double>::infinity();
     return S < kMax ? envelope_[interval(S)] : envelope_.back();
   }
+  // 1 / slope_bound(S), rounded (for S >= 0).
+  double inverse_slope_bound(double S) const {
+    return S < kMax ? inverse_envelope_[interval(S)] : inverse_envelope_.back();
+  }
 
  private:
   static constexpr int kLow = 256;        // intervals on [0, 1)
@@ -165,6 +169,7 @@ class InformationTable {
   std::vector<Cubic> cubic_;
   double max_slope_ = 0.0;
   std::vector<double> envelope_;  // per interval: the largest slope from it on; last: beyond kMax
+  std::vector<double> inverse_envelope_;
 };
 
 // One cell of the sensing disk: offset and its information weight A^2/sigma^2.

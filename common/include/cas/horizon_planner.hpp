@@ -213,7 +213,10 @@ class HorizonPlanner final : public Planner {
   double gain_bound(const Patch& p, Cell c) const;
   double gain_bound_avx2(const Patch& p, std::ptrdiff_t base) const;  // defined where CAS_AVX2_PATH is
   long long plan_return_steps(Cell c);
-  void settle_gains(int d, bool last, std::size_t width);
+  void settle_gains(const PlanInput& in, int d, bool last, std::size_t width);
+  double lambda_of(Cell c) const;
+  double lambda_bound(Cell c) const;
+  static constexpr std::size_t kLambdaBatch = 8;  // cells a prediction call of settle_gains asks at most
   double path_gain(const Node& parent, Cell c) const;
   double score(const Node& n);
   void predict_lambdas(const PlanInput& in, const std::vector<Cell>& cells);
@@ -240,11 +243,11 @@ class HorizonPlanner final : public Planner {
   int move_r_ = 0;                       // the expansion moves' reach in cells (Chebyshev)
   double w_max_ = 0.0;                   // the disk's largest weight
   // The disk by rows padded to a multiple of four entries (gain_bound's
-  // vectors): row r starts at (dx0, dy); its weights, and lane masks (all
-  // bits set on a disk cell, none on padding); patches have pad_ more cells
-  // a side for the padding.
+  // vectors): row r starts at (dx0, dy) and holds the disk's [lo, hi]; its
+  // weights, and lane masks (all bits set on a disk cell, none on padding);
+  // patches have pad_ more cells a side for the padding.
   struct BoundRow {
-    int dx0, dy;
+    int dx0, dy, lo, hi;
   };
   std::vector<BoundRow> bound_rows_;
   int bound_width_ = 0, pad_ = 0;
@@ -268,9 +271,12 @@ class HorizonPlanner final : public Planner {
   std::vector<std::size_t> order_;
   std::vector<std::pair<Cell, double>> kept_;  // settle_gains: the best exact score per end cell
   std::vector<double> top_;
+  std::vector<Cell> batch_;
   std::vector<long long> return_memo_;  // per cell, valid where return_stamp_ is plan_
   std::vector<std::uint32_t> return_stamp_;
   std::uint32_t plan_ = 0;
+  std::vector<double> nearest2_;             // per cell: the nearest of connected_[0, nearest_seen_), squared
+  std::vector<std::uint32_t> nearest_seen_;
   std::vector<Cell> last_path_;
   double last_value_ = 0.0;
 };

@@ -173,6 +173,7 @@ class ChannelPredictor {
   double cov_off_grid(const Site& a, const Site& b) const;
   void predict_global(const std::vector<Point2>& queries, std::vector<Prediction>& out);
   void predict_local(const Point2& anchor, const std::vector<Point2>& queries, std::vector<Prediction>& out);
+  void factor_local(const Point2& anchor);
   // predict_local's forward substitution of a block of 8 queries, its lanes
   // in AVX2 registers (the same doubles as the scalar loop): fills V and the
   // four sums per lane (acc[0..8) |v|^2, [8..16) and [16..24) Gw, [24..32)
@@ -225,6 +226,10 @@ class ChannelPredictor {
   // Scratch of predict_local (kept: a robot predicts every step).
   std::vector<std::uint32_t> local_ids_;
   std::vector<double> local_L_, local_inv_diag_, local_w_, local_v_;
+  // What the factor above was made for: generation_, the anchor, xi, omega,
+  // beta, theta (by their bits).
+  std::uint64_t local_generation_ = ~std::uint64_t{0};
+  std::array<double, 7> local_key_{};
   double theta0_ = 0, theta1_ = 0, d00_ = 0, d01_ = 0, d11_ = 0;
 };
 
