@@ -545,24 +545,46 @@ double HorizonPlanner::score(const Node& n) {
 }
 
 // The backlog: e(S_kept) - e(S_now) over the cells the undelivered poses sensed.
-double HorizonPlanner::backlog(const PlanInput& in) const {
+// The reference sorts the poses' (cell, weight) pairs by cell; the fast path
+// adds each cell's weights in the same order (pose order) into a dense array
+// and sorts only the cells: the same sums, cell by cell in the same order.
+double HorizonPlanner::backlog(const PlanInput& in) {
   if (!in.undelivered_poses || in.undelivered_poses->empty()) return 0.0;
-  std::vector<std::pair<Cell, double>> added;
-  for (Cell p : *in.undelivered_poses) {
-    const int px = grid_.ix(p), py = grid_.iy(p);
-    for (const auto& d : disk_)
-      if (grid_.contains(px + d.dx, py + d.dy)) added.emplace_back(grid_.index(px + d.dx, py + d.dy), d.weight);
-  }
-  std::stable_sort(added.begin(), added.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   const auto& S = *S_;
   double total = 0.0;
-  for (std::size_t i = 0; i < added.size();) {
-    const Cell c = added[i].first;
-    double w = 0.0;
-    for (; i < added.size() && added[i].first == c; ++i) w += added[i].second;
+  auto add = [&](Cell c, double w) {
     const double kept = std::max(0.0, S[c] - w), now = S[c];
     total += others_factor(c) * ((reference_ ? (*error_)(kept) : e_of(kept)) - (reference_ ? (*error_)(now) : e_of(now)));
+  };
+  if (reference_) {
+    std::vector<std::pair<Cell, double>> added;
+    for (Cell p : *in.undelivered_poses) {
+      const int px = grid_.ix(p), py = grid_.iy(p);
+      for (const auto& d : disk_)
+        if (grid_.contains(px + d.dx, py + d.dy)) added.emplace_back(grid_.index(px + d.dx, py + d.dy), d.weight);
+    }
+    std::stable_sort(added.begin(), added.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (std::size_t i = 0; i < added.size();) {
+      const Cell c = added[i].first;
+      double w = 0.0;
+      for (; i < added.size() && added[i].first == c; ++i) w += added[i].second;
+      add(c, w);
+    }
+    return total;
   }
+  if (sensed_.empty()) sensed_.assign(grid_.size(), 0.0), sensed_stamp_.assign(grid_.size(), 0);
+  touched_.clear();
+  for (Cell p : *in.undelivered_poses) {
+    const int px = grid_.ix(p), py = grid_.iy(p);
+    for (const auto& d : disk_) {
+      if (!grid_.contains(px + d.dx, py + d.dy)) continue;
+      const Cell c = grid_.index(px + d.dx, py + d.dy);
+      if (sensed_stamp_[c] != plan_) sensed_stamp_[c] = plan_, sensed_[c] = 0.0, touched_.push_back(c);
+      sensed_[c] += d.weight;
+    }
+  }
+  std::sort(touched_.begin(), touched_.end());
+  for (Cell c : touched_) add(c, sensed_[c]);
   return total;
 }
 
@@ -594,9 +616,12 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
   } clear{S_};
   T_ = static_cast<int>(in.steps_total - in.step) + 1;  // >= 1: the step is in the run (checked above)
   const int depth = std::min(cfg_.steps, T_);
-  backlog_ = backlog(in);
   lambda_cache_.clear();
-  if (++plan_ == 0) std::fill(return_stamp_.begin(), return_stamp_.end(), 0), plan_ = 1;
+  if (++plan_ == 0) {
+    std::fill(return_stamp_.begin(), return_stamp_.end(), 0), std::fill(sensed_stamp_.begin(), sensed_stamp_.end(), 0);
+    plan_ = 1;
+  }
+  backlog_ = backlog(in);
 
   // Rendezvous cells that can be the nearest to any cell the search reaches
   // (triangle inequality: within d_near + 2 * reach of the current cell).

@@ -220,7 +220,7 @@ class HorizonPlanner final : public Planner {
   double path_gain(const Node& parent, Cell c) const;
   double score(const Node& n);
   void predict_lambdas(const PlanInput& in, const std::vector<Cell>& cells);
-  double backlog(const PlanInput& in) const;
+  double backlog(const PlanInput& in);
   long long steps_to(double distance_m) const;
 
   HorizonConfig cfg_;
@@ -272,6 +272,9 @@ class HorizonPlanner final : public Planner {
   std::vector<std::pair<Cell, double>> kept_;  // settle_gains: the best exact score per end cell
   std::vector<double> top_;
   std::vector<Cell> batch_;
+  std::vector<double> sensed_;  // backlog: the undelivered poses' weight per cell, valid where sensed_stamp_ is plan_
+  std::vector<std::uint32_t> sensed_stamp_;
+  std::vector<Cell> touched_;
   std::vector<long long> return_memo_;  // per cell, valid where return_stamp_ is plan_
   std::vector<std::uint32_t> return_stamp_;
   std::uint32_t plan_ = 0;
