@@ -12,6 +12,7 @@
 #include "cas/channel.hpp"
 #include "cas/detection.hpp"
 #include "cas/horizon_planner.hpp"
+#include "cas/rng.hpp"
 #include "channel_emulator.hpp"
 #include "simulation.hpp"
 #include "test_util.hpp"
@@ -424,6 +425,62 @@ TEST(HorizonPlanner, LocalErrorTermIsEq8Normalised) {
     EXPECT_LT(worst, 5e-9) << prior;  // 2.6e-9 at pi0 = 0.2, where P_e is steep near S = 0
   }
   EXPECT_NEAR(LocalErrorTerm(0.5)(25.0), 2 * q_function(2.5), 1e-10);
+}
+
+// The drop bounds behind the search's pruning (settle_gains): e(S) - e(S +
+// w) <= min(e(S), p w / (q + w)) + kDropSlack for both terms, at S = 0, on
+// and around the tables' knots, at their joins to the formulas (S = 1 and
+// 4096 for the information table, 4096 for eq. 8's) and beyond, for w up to
+// w_max (25: the paper's disk centre) and at several priors; and the bound is
+// tight where the drop is steep (within 2x for the bound objective, where
+// 2y / (2 + y) is close to 1 - e^-y).
+TEST(HorizonPlanner, DropBoundsHold) {
+  const double w_max = 25.0;
+  Rng rng(11, Purpose::sensing);
+  std::vector<double> points{0.0, 1e-300, 1e-9, 0.5, 1.0 - 1e-16, 1.0, 1.0 + 1e-15, 2.0, 4095.99, 4096.0, 4200.0, 1e5};
+  for (int k = 0; k <= 256; ++k) points.push_back(k / 256.0);
+  for (int e = 0; e < 12; ++e)
+    for (int k = 0; k < 128; k += 7) points.push_back(std::ldexp(1.0 + k / 128.0, e));
+  for (int k = 0; k < 4096; k += 13) points.push_back((k / 64.0) * (k / 64.0));
+  const std::size_t fixed = points.size();
+  for (int i = 0; i < 20000; ++i) points.push_back(i % 2 ? 4500 * rng.uniform() * rng.uniform() : 2 * rng.uniform());
+  for (double prior : {0.5, 0.1, 0.9, 0.01}) {
+    const BhattacharyyaTerm b(InformationTable::shared(decision_threshold(prior)));
+    const LocalErrorTerm l(prior);
+    for (const MapErrorTerm* e : {static_cast<const MapErrorTerm*>(&b), static_cast<const MapErrorTerm*>(&l)}) {
+      double tightest = 0;
+      for (std::size_t i = 0; i < points.size(); ++i) {
+        const double S = points[i], eS = (*e)(S);
+        double p, q;
+        e->drop_bounds(&S, &eS, 1, w_max, &p, &q);
+        ASSERT_GE(p, 0) << S;
+        ASSERT_GE(q, 0) << S;
+        for (double w : {0.0, 1e-9, 0.01, 0.5, 4.5, 10.0, w_max, w_max * rng.uniform()}) {
+          const double drop = eS - (*e)(S + w), bound = std::min(eS, p * w / (q + w));
+          ASSERT_LE(drop, bound + MapErrorTerm::kDropSlack) << "prior " << prior << " S " << S << " w " << w;
+          if (i < fixed && drop > 1e-3) tightest = std::max(tightest, drop / bound);
+        }
+      }
+      if (e == &b) {
+        EXPECT_GT(tightest, 0.5) << prior;
+      }
+    }
+  }
+}
+
+// The information table's slope bound: I(S + w) - I(S) <= w slope_bound(S)
+// + 1e-8 (rounding, and the join to the formula at 4096), across the table.
+TEST(HorizonPlanner, InformationSlopeBoundHolds) {
+  for (double prior : {0.5, 0.2, 0.9}) {
+    const auto table = InformationTable::shared(decision_threshold(prior));
+    Rng rng(12, Purpose::sensing);
+    for (int i = 0; i < 100000; ++i) {
+      const double S = i % 3 == 0 ? rng.uniform() : 5000 * rng.uniform() * rng.uniform(), w = 30 * rng.uniform();
+      ASSERT_LE((*table)(S + w) - (*table)(S), w * table->slope_bound(S) + 1e-8) << prior << " " << S << " " << w;
+      ASSERT_LE(table->slope_bound(S), table->max_slope()) << S;
+      ASSERT_NEAR(table->inverse_slope_bound(S) * table->slope_bound(S), 1.0, 1e-15);
+    }
+  }
 }
 
 TEST(HorizonPlanner, SettingsAreValidatedByKey) {

@@ -9,6 +9,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 #include <optional>
 #include <vector>
@@ -537,6 +538,49 @@ TEST(ChannelPredictor, HeldOutErrorAndCalibration) {
 
 // ---------------------------------------------------------------------------
 // Samples
+
+// predict_local keeps its neighbourhood and factor while the samples, the
+// anchor and the parameters stay (a planner asks once per depth of its
+// search): the answers are those of a twin that refactors at every call (a
+// call at another anchor in between), bit for bit, through repeated and
+// alternating anchors, new samples and a refit of the estimated parameters.
+TEST(ChannelPredictor, KeptLocalFactorIsTheFreshOne) {
+  const Field f(paper_like(12));
+  AssessmentConfig cfg;
+  cfg.max_trend_samples = 40;  // theta stays after 40: a sample then changes only the samples (generation)
+  ChannelPredictor kept(f.grid, f.pl, cfg, std::nullopt), fresh(f.grid, f.pl, cfg, std::nullopt);
+  const Samples smp = draw(f, 120, 13);
+  std::vector<Point2> q;
+  for (int k = 0; k < 11; ++k) q.push_back(f.grid.centre(f.grid.index(3 + 4 * k, 50 - 3 * k)));
+  const Point2 a = f.grid.centre(f.grid.index(20, 20)), b = f.grid.centre(f.grid.index(40, 45));
+  const Point2 elsewhere = f.grid.centre(f.grid.index(1, 58));
+  std::size_t next = 0;
+  auto add = [&](std::size_t n) {
+    for (; n > 0; --n, ++next) kept.add_sample(smp.cells[next], smp.y[next]), fresh.add_sample(smp.cells[next], smp.y[next]);
+  };
+  add(60);
+  int compared = 0;
+  for (const auto& [anchor, more] : std::vector<std::pair<Point2, std::size_t>>{
+           {a, 0}, {a, 0}, {b, 0}, {a, 0}, {a, 1}, {a, 0}, {a, 99}, {b, 20}, {b, 0}, {a, 0}}) {
+    if (more == 99) {  // a sample beside the anchor, no refit (61 < 1.25 x 60): the neighbourhood changes
+      const Cell near = f.grid.index(21, 21);
+      ASSERT_TRUE(kept.add_sample(near, -50.0) && fresh.add_sample(near, -50.0));
+    } else {
+      add(more);
+    }
+    std::vector<Prediction> got, want, scratch;
+    kept.predict(anchor, q, got);
+    fresh.predict(elsewhere, {elsewhere}, scratch);
+    fresh.predict(anchor, q, want);
+    ASSERT_EQ(got.size(), want.size());
+    for (std::size_t i = 0; i < got.size(); ++i, ++compared) {
+      EXPECT_EQ(std::memcmp(&got[i].mean_db, &want[i].mean_db, sizeof(double)), 0) << i;
+      EXPECT_EQ(std::memcmp(&got[i].std_db, &want[i].std_db, sizeof(double)), 0) << i;
+    }
+  }
+  EXPECT_EQ(compared, 110);
+  EXPECT_GT(kept.size(), static_cast<std::size_t>(cfg.neighbourhood));  // the neighbourhood mode
+}
 
 TEST(ChannelPredictor, AddSampleDedupesACell) {
   const Field f(paper_like(10));
