@@ -5,6 +5,7 @@
 #include <cstring>
 #include <functional>
 #include <limits>
+#include <map>
 #include <stdexcept>
 #include <string>
 
@@ -89,6 +90,7 @@ HorizonPlanner::HorizonPlanner(const Scenario& s, const Grid& g, std::uint32_t r
       d_max_m_(s.motion.d_max_m),
       power_threshold_db_(LinkModel(s.channel).power_threshold_db()),
       base_m_(s.base_station.position_m),
+      prior_(s.prior),
       error_(s.planner.horizon.objective == "error_probability"
                  ? std::unique_ptr<MapErrorTerm>(std::make_unique<LocalErrorTerm>(s.prior))
                  : std::make_unique<BhattacharyyaTerm>(InformationTable::shared(decision_threshold(s.prior)))),
@@ -146,11 +148,6 @@ HorizonPlanner::HorizonPlanner(const Scenario& s, const Grid& g, std::uint32_t r
   nearest2_.assign(g.size(), std::numeric_limits<double>::infinity());
   nearest_seen_.assign(g.size(), 0);
 
-  // Every memo slot starts as the entry of S = +0 (a true one).
-  const double zero = 0.0;
-  std::uint64_t zero_bits;
-  std::memcpy(&zero_bits, &zero, sizeof zero_bits);
-  memo_.slot.assign(std::size_t{1} << ErrorMemo::kBits, {zero_bits, (*error_)(zero)});
 
   // Territories: the cells whose nearest start (ties to the lower id) is ours.
   if (robots_ > 1 && cfg_.territory_weight < 1.0) {
@@ -232,6 +229,23 @@ long long HorizonPlanner::plan_return_steps(Cell c) {
   return return_memo_[c] = steps_to(std::sqrt(best));
 }
 
+// The memo of e for the planners of this thread with the same error term
+// (objective and prior: e is a function of S alone), one table for all of a
+// run's robots: they plan one after another and meet the same sums, and one
+// table stays in the cache where eight would not. Every slot starts as the
+// entry of S = +0 (a true one).
+HorizonPlanner::ErrorMemo& HorizonPlanner::thread_memo() const {
+  thread_local std::map<std::pair<std::string, double>, ErrorMemo> memos;
+  ErrorMemo& m = memos[{cfg_.objective, prior_}];
+  if (m.slot.empty()) {
+    const double zero = 0.0;
+    std::uint64_t zero_bits;
+    std::memcpy(&zero_bits, &zero, sizeof zero_bits);
+    m.slot.assign(std::size_t{1} << ErrorMemo::kBits, {zero_bits, (*error_)(zero)});
+  }
+  return m;
+}
+
 namespace {
 std::uint64_t bits_of(double v) {
   std::uint64_t b;
@@ -249,7 +263,7 @@ __attribute__((noinline)) double HorizonPlanner::e_fill(std::pair<std::uint64_t,
 
 inline double HorizonPlanner::e_of(double S) const {
   const std::uint64_t bits = bits_of(S);
-  auto& slot = memo_.slot[memo_index(bits)];
+  auto& slot = memo_->slot[memo_index(bits)];
   return slot.first == bits ? slot.second : e_fill(slot, bits, S);
 }
 
@@ -327,7 +341,7 @@ void HorizonPlanner::build_patch(Patch& p, const Node& parent, Cell centre, cons
     // The row's memo slots first, together (the lookups are what costs), then e and F.
     slots_.resize(m);
     for (std::size_t i = 0; i < m; ++i) {
-      slots_[i] = &memo_.slot[memo_index(bits_of(s[i0 + i]))];
+      slots_[i] = &memo_->slot[memo_index(bits_of(s[i0 + i]))];
       __builtin_prefetch(slots_[i]);
     }
     for (std::size_t i = 0; i < m; ++i) {
@@ -359,7 +373,7 @@ double HorizonPlanner::path_gain_fast(const Patch& p, Cell c) {
       continue;
     }
     const double a = args_[j] = p.s[static_cast<std::size_t>(base + p.offset[j])] + d.weight;
-    slots_[j] = &memo_.slot[memo_index(bits_of(a))];
+    slots_[j] = &memo_->slot[memo_index(bits_of(a))];
     __builtin_prefetch(slots_[j]);
   }
   double gain = 0.0;
@@ -584,7 +598,19 @@ double HorizonPlanner::backlog(const PlanInput& in) {
     }
   }
   std::sort(touched_.begin(), touched_.end());
-  for (Cell c : touched_) add(c, sensed_[c]);
+  // A cell's term, F (e(S - w) - e(S)), is kept while its S, w and F are
+  // (by their bits): most of the backlog's cells are the same from plan to plan.
+  if (kept_term_.empty()) kept_term_.assign(grid_.size(), {~std::uint64_t{0}, 0, 0, 0.0});
+  for (Cell c : touched_) {
+    KeptTerm& k = kept_term_[c];
+    const double F = others_factor(c);
+    const std::uint64_t sb = bits_of(S[c]), wb = bits_of(sensed_[c]), fb = bits_of(F);
+    if (k.S != sb || k.w != wb || k.F != fb) {
+      const double kept = std::max(0.0, S[c] - sensed_[c]);
+      k = {sb, wb, fb, F * (e_of(kept) - e_of(S[c]))};
+    }
+    total += k.term;
+  }
   return total;
 }
 
@@ -621,6 +647,7 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
     std::fill(return_stamp_.begin(), return_stamp_.end(), 0), std::fill(sensed_stamp_.begin(), sensed_stamp_.end(), 0);
     plan_ = 1;
   }
+  memo_ = &thread_memo();
   backlog_ = backlog(in);
 
   // Rendezvous cells that can be the nearest to any cell the search reaches

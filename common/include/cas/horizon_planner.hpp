@@ -205,6 +205,7 @@ class HorizonPlanner final : public Planner {
   static std::size_t memo_index(std::uint64_t bits) {
     return static_cast<std::size_t>((bits * 0x9E3779B97F4A7C15ull) >> (64 - ErrorMemo::kBits));
   }
+  ErrorMemo& thread_memo() const;
   double e_of(double S) const;
   double e_fill(std::pair<std::uint64_t, double>& slot, std::uint64_t bits, double S) const;
   Shape shape_of(const std::vector<std::pair<int, int>>& children, int reach) const;
@@ -230,6 +231,7 @@ class HorizonPlanner final : public Planner {
   bool share_;
   double d_max_m_, power_threshold_db_;
   Point2 base_m_;
+  double prior_;
   std::unique_ptr<MapErrorTerm> error_;
   std::vector<DiskCell> disk_;
   int disk_r_ = 0;                   // disk radius in cells (Chebyshev)
@@ -253,7 +255,7 @@ class HorizonPlanner final : public Planner {
   int bound_width_ = 0, pad_ = 0;
   std::vector<double> bound_w_, bound_mask_;
   Shape move_shape_, root_shape_;
-  mutable ErrorMemo memo_;
+  ErrorMemo* memo_ = nullptr;  // thread_memo(), set by choose()
   std::vector<Patch> patches_;           // one per parent of the level being expanded
   std::vector<double> args_;  // path_gain_fast's s + w per disk entry, and their memo slots
   std::vector<std::pair<std::uint64_t, double>*> slots_;
@@ -275,6 +277,11 @@ class HorizonPlanner final : public Planner {
   std::vector<double> sensed_;  // backlog: the undelivered poses' weight per cell, valid where sensed_stamp_ is plan_
   std::vector<std::uint32_t> sensed_stamp_;
   std::vector<Cell> touched_;
+  struct KeptTerm {
+    std::uint64_t S, w, F;  // bits
+    double term;
+  };
+  std::vector<KeptTerm> kept_term_;  // backlog's terms per cell
   std::vector<long long> return_memo_;  // per cell, valid where return_stamp_ is plan_
   std::vector<std::uint32_t> return_stamp_;
   std::uint32_t plan_ = 0;
