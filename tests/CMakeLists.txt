@@ -29,6 +29,7 @@ cas_test(test_predictor)
 cas_test(test_estimator)
 cas_test(test_estimator_tracks LABEL calibration)
 cas_test(test_point_buckets)
+cas_test(test_cell_pages)
 # Configuration, planning, roles, whole runs, command lines
 cas_test(test_config)
 cas_test(test_planner)

@@ -143,10 +143,13 @@ HorizonPlanner::HorizonPlanner(const Scenario& s, const Grid& g, std::uint32_t r
   std::vector<std::pair<int, int>> steps;
   for (const auto& m : moves_) steps.emplace_back(m.dx, m.dy);
   move_shape_ = shape_of(steps, move_r_);
-  return_memo_.assign(g.size(), 0);
-  return_stamp_.assign(g.size(), 0);
-  nearest2_.assign(g.size(), std::numeric_limits<double>::infinity());
-  nearest_seen_.assign(g.size(), 0);
+  return_memo_ = CellPages<long long>(g.size(), 0);
+  return_stamp_ = CellPages<std::uint32_t>(g.size(), 0);
+  nearest2_ = CellPages<double>(g.size(), std::numeric_limits<double>::infinity());
+  nearest_seen_ = CellPages<std::uint32_t>(g.size(), 0);
+  sensed_ = CellPages<double>(g.size(), 0.0);
+  sensed_stamp_ = CellPages<std::uint32_t>(g.size(), 0);
+  kept_term_ = CellPages<KeptTerm>(g.size(), {~std::uint64_t{0}, 0, 0, 0.0});
 
 
   // Territories: the cells whose nearest start (ties to the lower id) is ours.
@@ -586,7 +589,6 @@ double HorizonPlanner::backlog(const PlanInput& in) {
     }
     return total;
   }
-  if (sensed_.empty()) sensed_.assign(grid_.size(), 0.0), sensed_stamp_.assign(grid_.size(), 0);
   touched_.clear();
   for (Cell p : *in.undelivered_poses) {
     const int px = grid_.ix(p), py = grid_.iy(p);
@@ -600,7 +602,6 @@ double HorizonPlanner::backlog(const PlanInput& in) {
   std::sort(touched_.begin(), touched_.end());
   // A cell's term, F (e(S - w) - e(S)), is kept while its S, w and F are
   // (by their bits): most of the backlog's cells are the same from plan to plan.
-  if (kept_term_.empty()) kept_term_.assign(grid_.size(), {~std::uint64_t{0}, 0, 0, 0.0});
   for (Cell c : touched_) {
     KeptTerm& k = kept_term_[c];
     const double F = others_factor(c);
@@ -644,7 +645,7 @@ std::size_t HorizonPlanner::choose(const PlanInput& in) {
   const int depth = std::min(cfg_.steps, T_);
   lambda_cache_.clear();
   if (++plan_ == 0) {
-    std::fill(return_stamp_.begin(), return_stamp_.end(), 0), std::fill(sensed_stamp_.begin(), sensed_stamp_.end(), 0);
+    return_stamp_.reset(), sensed_stamp_.reset();
     plan_ = 1;
   }
   memo_ = &thread_memo();

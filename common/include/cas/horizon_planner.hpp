@@ -56,6 +56,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "cas/cell_pages.hpp"
 #include "cas/config.hpp"
 #include "cas/detection.hpp"
 #include "cas/grid.hpp"
@@ -274,19 +275,23 @@ class HorizonPlanner final : public Planner {
   std::vector<std::pair<Cell, double>> kept_;  // settle_gains: the best exact score per end cell
   std::vector<double> top_;
   std::vector<Cell> batch_;
-  std::vector<double> sensed_;  // backlog: the undelivered poses' weight per cell, valid where sensed_stamp_ is plan_
-  std::vector<std::uint32_t> sensed_stamp_;
+  // Per cell (on the pages the robot touches): the backlog's weight of the
+  // undelivered poses, valid where sensed_stamp_ is plan_, and its kept terms;
+  // return_steps of the plan, valid where return_stamp_ is plan_; the nearest
+  // squared distance to connected_[0, nearest_seen_).
+  CellPages<double> sensed_;
+  CellPages<std::uint32_t> sensed_stamp_;
   std::vector<Cell> touched_;
   struct KeptTerm {
     std::uint64_t S, w, F;  // bits
     double term;
   };
-  std::vector<KeptTerm> kept_term_;  // backlog's terms per cell
-  std::vector<long long> return_memo_;  // per cell, valid where return_stamp_ is plan_
-  std::vector<std::uint32_t> return_stamp_;
+  CellPages<KeptTerm> kept_term_;
+  CellPages<long long> return_memo_;
+  CellPages<std::uint32_t> return_stamp_;
   std::uint32_t plan_ = 0;
-  std::vector<double> nearest2_;             // per cell: the nearest of connected_[0, nearest_seen_), squared
-  std::vector<std::uint32_t> nearest_seen_;
+  CellPages<double> nearest2_;
+  CellPages<std::uint32_t> nearest_seen_;
   std::vector<Cell> last_path_;
   double last_value_ = 0.0;
 };
