@@ -38,14 +38,17 @@
 // cell, then the beam_width best (ties to the first generated). With a beam
 // wider than the tree the search is exhaustive (tested against brute force).
 //
-// Cost: a plan scores some 570 paths of a 113-cell disk each (the paper's
+// Cost: a plan scores some 570 paths of a 109-cell disk each (the paper's
 // settings), two e() a cell by the definition. The planner computes the same
-// numbers in the same order, cheaper: each parent's poses are added into one
-// patch of s_P around its last pose for all its children, and e is memoised by
-// the bits of its argument across plans (consecutive plans, and the paths of a
-// plan, meet the same sums again: some 94% of the lookups hit on the paper
-// run). The definition stays as use_reference_gains(); a test compares the
-// two bit for bit on whole runs.
+// numbers in the same order for the paths it keeps, and skips the others:
+// each parent's poses are added into one patch of s_P around its last pose
+// (with e(s_P) and a bound of each cell's term, MapErrorTerm::drop_bounds);
+// every child is scored first with a bound of its gain (and lambda <= 1
+// while unpredicted), and exact gains, predictions and scores are computed
+// best bound first until no child left can be kept (settle_gains: 13-20 % of
+// the children on the paper run). e is memoised by the bits of its argument
+// (one table a thread and error term). The definition stays as
+// use_reference_gains(); a test compares the two bit for bit on whole runs.
 #pragma once
 
 #include <array>
