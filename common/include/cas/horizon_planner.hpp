@@ -38,14 +38,17 @@
 // cell, then the beam_width best (ties to the first generated). With a beam
 // wider than the tree the search is exhaustive (tested against brute force).
 //
-// Cost: a plan scores some 570 paths of a 113-cell disk each (the paper's
+// Cost: a plan scores some 570 paths of a 109-cell disk each (the paper's
 // settings), two e() a cell by the definition. The planner computes the same
-// numbers in the same order, cheaper: each parent's poses are added into one
-// patch of s_P around its last pose for all its children, and e is memoised by
-// the bits of its argument across plans (consecutive plans, and the paths of a
-// plan, meet the same sums again: some 94% of the lookups hit on the paper
-// run). The definition stays as use_reference_gains(); a test compares the
-// two bit for bit on whole runs.
+// numbers in the same order for the paths it keeps, and skips the others:
+// each parent's poses are added into one patch of s_P around its last pose
+// (with e(s_P) and a bound of each cell's term, MapErrorTerm::drop_bounds);
+// every child is scored first with a bound of its gain (and lambda <= 1
+// while unpredicted), and exact gains, predictions and scores are computed
+// best bound first until no child left can be kept (settle_gains: 13-20 % of
+// the children on the paper run). e is memoised by the bits of its argument
+// (one table a thread and error term). The definition stays as
+// use_reference_gains(); a test compares the two bit for bit on whole runs.
 #pragma once
 
 #include <array>
@@ -56,6 +59,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "cas/cell_pages.hpp"
 #include "cas/config.hpp"
 #include "cas/detection.hpp"
 #include "cas/grid.hpp"
@@ -68,15 +72,29 @@ namespace cas {
 // decreasing in S. The seam where an exact error probability would go.
 class MapErrorTerm {
  public:
+  // How far e can fall from S: for 0 <= w <= w_max, e(S) - e(S + w) <=
+  // min(e(S), p w / (q + w)) + kDropSlack (p >= 0, q >= 0), with both values
+  // as operator() computes them (rounding, the joins of a table and its
+  // formula included). The planner's search drops a child whose bound
+  // cannot be kept.
+  static constexpr double kDropSlack = 2e-8;
+
   virtual ~MapErrorTerm() = default;
   virtual double operator()(double S) const = 0;
+  // p[i], q[i] of S[i] (S[i] >= 0, e_S[i] = (*this)(S[i])) for i < n; w_max > 0.
+  virtual void drop_bounds(const double* S, const double* e_S, std::size_t n, double w_max, double* p,
+                           double* q) const = 0;
 };
 
-// Eq. 10-11 with s = 1/2: B(S) = exp(-I(S)).
+// Eq. 10-11 with s = 1/2: B(S) = exp(-I(S)). Its drop bound: I rises by at
+// most y = w M over [S, S + w] (M = the table's slope_bound(S)), so B falls
+// by at most B(S) (1 - e^-y) <= B(S) 2y / (2 + y) = 2 B(S) w / (2 / M + w).
 class BhattacharyyaTerm final : public MapErrorTerm {
  public:
   explicit BhattacharyyaTerm(std::shared_ptr<const InformationTable> table) : table_(std::move(table)) {}
   double operator()(double S) const override { return std::exp(-(*table_)(S)); }
+  void drop_bounds(const double* S, const double* e_S, std::size_t n, double w_max, double* p,
+                   double* q) const override;
 
  private:
   std::shared_ptr<const InformationTable> table_;
@@ -92,6 +110,12 @@ class BhattacharyyaTerm final : public MapErrorTerm {
 // sqrt(S) cusp at 0), 64 intervals per unit of u up to S = 4096, the formula
 // beyond: absolute error below 5e-9 (tested), a lookup a few times cheaper
 // than the two erfc of the formula.
+//
+// Its drop bound: in v = 64 sqrt(S) the interpolant falls by at most D per
+// unit (D = the largest fall rate of the cubics from S's interval on; the
+// formula beyond u = 64 is below 1e-200), and v rises over [S, S + w] by
+// 64 w / (sqrt(S + w) + sqrt(S)) <= 64 w / (2 sqrt(S) + k w), k = (sqrt(S +
+// w_max) - sqrt(S)) / w_max (sqrt is concave: above its chord).
 class LocalErrorTerm final : public MapErrorTerm {
  public:
   explicit LocalErrorTerm(double prior);
@@ -102,11 +126,14 @@ class LocalErrorTerm final : public MapErrorTerm {
     return cubic_[static_cast<std::size_t>(k)](u - k);
   }
   double exact(double S) const { return local_error_probability(S, prior_) / p0_; }
+  void drop_bounds(const double* S, const double* e_S, std::size_t n, double w_max, double* p,
+                   double* q) const override;
 
  private:
   static constexpr int kPerUnit = 64, kIntervals = 64 * 64;  // u up to 64: S up to 4096
   double prior_, p0_;
   std::vector<HermiteCubic> cubic_;
+  std::vector<double> fall_;  // per interval: the largest fall rate from it on; last: beyond
 };
 
 // E_h above: the expected number of the steps h..T (1-based, relative to the
@@ -158,10 +185,20 @@ class HorizonPlanner final : public Planner {
   // What a parent's poses c_1..c_{h-1} (none at the root) put on the square
   // its children's disks can reach: s_P(x) = S(x) plus their stencils added
   // in path order, as path_gain adds them; e(s_P(x)) and F(x) once needed.
+  // Only the cells its children's disks can reach are filled (a Shape); on
+  // them also the bound of a term, F(x) (e(s) - e(s + w)) <= min(cap, p w /
+  // (q + w)) + slack (MapErrorTerm::drop_bounds times F; 0 off the grid).
   struct Patch {
     int x0 = 0, y0 = 0, side = 0;
-    std::vector<double> s, e, F;         // e: NaN until computed (F with it)
+    std::vector<double> s, e, F, cap, p, q;
     std::vector<std::ptrdiff_t> offset;  // disk entry -> offset in the square (for `side`)
+  };
+  // The cells of a patch that the disks of children within `reach` (the
+  // moves, or a plan's candidates) cover: per row of the square, the
+  // columns [lo, hi] (lo > hi: none).
+  struct Shape {
+    int reach = 0;
+    std::vector<std::pair<int, int>> rows;
   };
   // e(S), memoised by the bits of S (e is pure: the value is the one e
   // computes). Direct-mapped: a collision only recomputes.
@@ -172,14 +209,23 @@ class HorizonPlanner final : public Planner {
   static std::size_t memo_index(std::uint64_t bits) {
     return static_cast<std::size_t>((bits * 0x9E3779B97F4A7C15ull) >> (64 - ErrorMemo::kBits));
   }
+  ErrorMemo& thread_memo() const;
   double e_of(double S) const;
   double e_fill(std::pair<std::uint64_t, double>& slot, std::uint64_t bits, double S) const;
-  void build_patch(const Node& parent, Cell centre, int reach);
-  double path_gain_fast(Cell c);
+  Shape shape_of(const std::vector<std::pair<int, int>>& children, int reach) const;
+  void build_patch(Patch& p, const Node& parent, Cell centre, const Shape& shape);
+  double path_gain_fast(const Patch& p, Cell c);
+  double gain_bound(const Patch& p, Cell c) const;
+  double gain_bound_avx2(const Patch& p, std::ptrdiff_t base) const;  // defined where CAS_AVX2_PATH is
+  long long plan_return_steps(Cell c);
+  void settle_gains(const PlanInput& in, int d, bool last, std::size_t width);
+  double lambda_of(Cell c) const;
+  double lambda_bound(Cell c) const;
+  static constexpr std::size_t kLambdaBatch = 8;  // cells a prediction call of settle_gains asks at most
   double path_gain(const Node& parent, Cell c) const;
-  double score(const Node& n) const;
+  double score(const Node& n);
   void predict_lambdas(const PlanInput& in, const std::vector<Cell>& cells);
-  double backlog(const PlanInput& in) const;
+  double backlog(const PlanInput& in);
   long long steps_to(double distance_m) const;
 
   HorizonConfig cfg_;
@@ -189,6 +235,7 @@ class HorizonPlanner final : public Planner {
   bool share_;
   double d_max_m_, power_threshold_db_;
   Point2 base_m_;
+  double prior_;
   std::unique_ptr<MapErrorTerm> error_;
   std::vector<DiskCell> disk_;
   int disk_r_ = 0;                   // disk radius in cells (Chebyshev)
@@ -200,8 +247,20 @@ class HorizonPlanner final : public Planner {
   std::vector<Cell> connected_;          // cells measured connected, in order of discovery
   bool reference_ = false;
   int move_r_ = 0;                       // the expansion moves' reach in cells (Chebyshev)
-  mutable ErrorMemo memo_;
-  Patch patch_;
+  double w_max_ = 0.0;                   // the disk's largest weight
+  // The disk by rows padded to a multiple of four entries (gain_bound's
+  // vectors): row r starts at (dx0, dy) and holds the disk's [lo, hi]; its
+  // weights, and lane masks (all bits set on a disk cell, none on padding);
+  // patches have pad_ more cells a side for the padding.
+  struct BoundRow {
+    int dx0, dy, lo, hi;
+  };
+  std::vector<BoundRow> bound_rows_;
+  int bound_width_ = 0, pad_ = 0;
+  std::vector<double> bound_w_, bound_mask_;
+  Shape move_shape_, root_shape_;
+  ErrorMemo* memo_ = nullptr;  // thread_memo(), set by choose()
+  std::vector<Patch> patches_;           // one per parent of the level being expanded
   std::vector<double> args_;  // path_gain_fast's s + w per disk entry, and their memo slots
   std::vector<std::pair<std::uint64_t, double>*> slots_;
 
@@ -214,6 +273,28 @@ class HorizonPlanner final : public Planner {
   std::vector<Cell> query_;
   std::vector<double> query_out_;
   std::vector<Node> level_, next_;
+  std::vector<std::uint32_t> owner_;  // next_[i]'s parent in level_ (its patch)
+  std::vector<std::size_t> order_;
+  std::vector<std::pair<Cell, double>> kept_;  // settle_gains: the best exact score per end cell
+  std::vector<double> top_;
+  std::vector<Cell> batch_;
+  // Per cell (on the pages the robot touches): the backlog's weight of the
+  // undelivered poses, valid where sensed_stamp_ is plan_, and its kept terms;
+  // return_steps of the plan, valid where return_stamp_ is plan_; the nearest
+  // squared distance to connected_[0, nearest_seen_).
+  CellPages<double> sensed_;
+  CellPages<std::uint32_t> sensed_stamp_;
+  std::vector<Cell> touched_;
+  struct KeptTerm {
+    std::uint64_t S, w, F;  // bits
+    double term;
+  };
+  CellPages<KeptTerm> kept_term_;
+  CellPages<long long> return_memo_;
+  CellPages<std::uint32_t> return_stamp_;
+  std::uint32_t plan_ = 0;
+  CellPages<double> nearest2_;
+  CellPages<std::uint32_t> nearest_seen_;
   std::vector<Cell> last_path_;
   double last_value_ = 0.0;
 };
