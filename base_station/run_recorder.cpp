@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
+#include <tuple>
 #include <utility>
 
 #include "cas/run_id.hpp"
@@ -168,7 +169,7 @@ std::uint32_t RunRecorder::keyframe_period(const Scenario& s) {
 }
 
 RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, mcap::Writer w,
-                         RecordingSink* sink, bool keep_file, bool declare_now)
+                         RecordingSink* sink, bool keep_file)
     : dir_(dir),
       s_(s),
       grid_(s.workspace),
@@ -180,10 +181,6 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
       seen_(grid_.size(), 0),
       sink_(sink),
       keep_file_(keep_file) {
-  if (declare_now) declare();
-}
-
-void RunRecorder::declare() {
   auto& m = writer_;
   const auto grid = m.add_schema("foxglove.Grid", "jsonschema", grid_schema());
   const auto scene = m.add_schema("foxglove.SceneUpdate", "jsonschema", scene_schema());
@@ -209,7 +206,7 @@ void RunRecorder::declare() {
   ch_.robots = channel(scene, "foxglove.SceneUpdate", scene_s, "/robots", Keep::kLast);
   ch_.metrics = channel(metrics, "cas.Metrics", metrics_schema(), "/metrics", Keep::kHistory);
   ch_.log = channel(log, "foxglove.Log", log_schema(), "/log", Keep::kHistory);
-  m.add_metadata("scenario", {{"yaml", resolved_yaml(s_)}, {"step_period_ns", std::to_string(kStepPeriodNs)}});
+  m.add_metadata("scenario", {{"yaml", resolved_yaml(s)}, {"step_period_ns", std::to_string(kStepPeriodNs)}});
   if (sink_) sink_->channels(sink_channels_);
 }
 
@@ -218,21 +215,18 @@ void RunRecorder::emit(std::uint16_t channel, std::uint64_t t_ns, std::string_vi
   if (sink_) sink_->message(channel, t_ns, data);
 }
 
-std::vector<double> RunRecorder::field_power(const ChannelField& field) const {
-  std::vector<double> power(grid_.size());
-  for (Cell c = 0; c < grid_.size(); ++c) power[c] = field.power_db(c);
-  return power;
-}
-
-void RunRecorder::emit_static(const std::vector<double>& power, const std::vector<std::uint8_t>& truth, bool to_file) {
+void RunRecorder::emit_static(const ChannelField& field, const BaseStation& bs, bool to_file) {
   const Scenario& s = s_;
   const double pth = s.channel.noise_db + s.channel.snr_threshold_db;
+  std::vector<double> power(grid_.size());
   std::vector<std::uint8_t> connected(grid_.size());
-  for (Cell c = 0; c < grid_.size(); ++c)
+  for (Cell c = 0; c < grid_.size(); ++c) {
+    power[c] = field.power_db(c);
     connected[c] = power[c] > pth ? 1 : 0;  // the emulator's rule: kept iff P > P_TH
+  }
   emit(ch_.power, 0, grid_json(0, floats(as_floats(power)), 4, kFloat32, "power_db"), to_file);
   emit(ch_.connected, 0, grid_json(0, bytes(connected), 1, kUint8, "connected"), to_file);
-  emit(ch_.truth, 0, grid_json(0, bytes(truth), 1, kUint8, "target"), to_file);
+  emit(ch_.truth, 0, grid_json(0, bytes(bs.ground_truth()), 1, kUint8, "target"), to_file);
   const auto& b = s.base_station.position_m;
   emit(ch_.base, 0,
        R"({"deletions":[],"entities":[)" +
@@ -262,28 +256,13 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
             // alone (summary.json records the version).
             return mcap::Writer(dir / (std::string(kFileName) + ".part"), "", "cas", streamed);
           }(),
-          sink, keep_file, /*declare_now=*/streamed || worker || !defer || sink != nullptr) {
+          sink, keep_file) {
+  emit_static(field, bs, true);
   // Held (cas_sim, studies): the steps' messages are made on a thread of
   // their own, in order, while the run goes on.
   held_ = !streamed;
-  defer_ = held_ && !worker && defer;
-  if (defer_ && !sink_) {
-    // Deferred, the file's start (schemas, channels, the scenario, the
-    // static channels) is made with the first step's messages, off the
-    // run's path: only the static channels' inputs are copied now (the
-    // field and the targets do not change, but the base station does).
-    start_ = std::make_unique<Start>(Start{field_power(field), bs.ground_truth()});
-    return;
-  }
-  emit_static(field_power(field), bs.ground_truth(), true);
   if (held_ && worker) worker_ = std::thread([this] { work(); });
-}
-
-void RunRecorder::start_file() {
-  if (!start_) return;
-  declare();
-  emit_static(start_->power, start_->truth, true);
-  start_.reset();
+  defer_ = held_ && !worker && defer;
 }
 
 RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs,
@@ -297,7 +276,7 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
         if (!std::filesystem::exists(part, ec) && std::filesystem::exists(done, ec))
           std::filesystem::rename(done, part);
         return mcap::Writer::resume(part, last_step * kStepPeriodNs);
-      }(), sink, keep_file, /*declare_now=*/true) {
+      }(), sink, keep_file) {
   if (writer_.end_time() != last_step * kStepPeriodNs)
     throw std::runtime_error(fmt::format("cannot resume {}: it records up to step {}, the checkpoint needs step {}",
                                          (dir / kFileName).string() + ".part", writer_.end_time() / kStepPeriodNs,
@@ -305,7 +284,7 @@ RunRecorder::RunRecorder(const std::filesystem::path& dir, const Scenario& s, co
   if (sink_) {
     // A late joiner of a restarted base station: the static channels and
     // the maps as the checkpoint holds them, to the stream only.
-    if (field) emit_static(field_power(*field), bs.ground_truth(), false);
+    if (field) emit_static(*field, bs, false);
     const std::uint64_t t = last_step * kStepPeriodNs;
     sink_->keyframe();
     emit(ch_.fused, t, grid_json(t, bytes(bs.fused_decisions()), 1, kUint8, "target"), false);
@@ -334,24 +313,46 @@ std::string RunRecorder::log_json(std::uint64_t t_ns, const std::string& line) {
 void RunRecorder::log(std::uint64_t t_ns, const std::string& line) { emit(ch_.log, t_ns, log_json(t_ns, line)); }
 
 void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool flush) {
-  // What the step's messages need, copied from the base station now: the
-  // values of the cells the step can have changed (the base station's two
-  // lists; the thread that writes the step compares them with what the
-  // recording last gave) and, at step 1, every period_ steps and the last,
-  // the whole maps in the base station's fixed point. The messages are made
-  // here (streamed), by the worker thread (held) or later (deferred).
-  Step step{st, bs.last_rows(), bs.records(), bs.mean_error_bound(), bs.mean_empirical_error(), {}, {}};
+  // What the step's messages need, taken from the base station now; the
+  // messages are made here (streamed) or by the worker thread (held).
+  Step step{st, bs.last_rows(), bs.records(), bs.mean_error_bound(), bs.mean_empirical_error(), {}, {}, {}, {}, {}};
+  // The maps: what changed since the last step (as float32), and the whole
+  // maps at step 1, every period_ steps and the last.
   const std::uint32_t k = st.step;
   const auto& fused = bs.fused_decisions();
   const auto& bound_q = bs.error_bound_fixed();
   const auto& perr_q = bs.error_probability_fixed();
-  const auto& fused_list = bs.cells_fused_last_step();
-  const auto& sums_list = bs.cells_with_new_sums_last_step();
-  step.looked.reserve(fused_list.size() + sums_list.size());
-  for (const auto* list : {&fused_list, &sums_list})
-    for (const Cell c : *list) step.looked.push_back({c, fused[c], bound_q[c], perr_q[c]});
+  // Only the cells the step can have changed (the base station's lists),
+  // each compared with what the recording last gave: the changed ones in
+  // cell order.
+  // (A cell on both lists is looked at once: seen_ holds the step that
+  // last looked at it. Only the changed cells are sorted.)
+  std::vector<std::uint32_t> changed;
+  for (const auto* list : {&bs.cells_fused_last_step(), &bs.cells_with_new_sums_last_step()})
+    for (const Cell c : *list) {
+      if (seen_[c] == k) continue;
+      seen_[c] = k;
+      if (fused[c] != fused_[c] || bound_q[c] != bound_[c] || perr_q[c] != perr_[c]) changed.push_back(c);
+    }
+  std::sort(changed.begin(), changed.end());
+  const std::uint32_t count = static_cast<std::uint32_t>(changed.size());
+  step.cells.assign(count * 4, '\0');
+  step.fused.assign(count, '\0');
+  step.bound.assign(count * 4, '\0');
+  step.perr.assign(count * 4, '\0');
+  for (std::uint32_t i = 0; i < count; ++i) {
+    // The values as error_bound_map() and error_probability_map() give them, as float32.
+    const Cell c = changed[i];
+    const auto b = static_cast<float>(static_cast<double>(bound_q[c]) / BaseStation::kFixedScale);
+    const auto p = static_cast<float>(static_cast<double>(perr_q[c]) / BaseStation::kFixedScale);
+    std::memcpy(&step.cells[4 * i], &changed[i], 4);
+    step.fused[i] = static_cast<char>(fused[c]);
+    std::memcpy(&step.bound[4 * i], &b, 4);
+    std::memcpy(&step.perr[4 * i], &p, 4);
+    fused_[c] = fused[c], bound_[c] = bound_q[c], perr_[c] = perr_q[c];
+  }
   if (k == 1 || k == static_cast<std::uint32_t>(s_.steps) || k % period_ == 0)
-    step.whole = Step::Whole{fused, bound_q, perr_q};
+    step.whole = {bytes(fused), floats(as_floats(bs.error_bound_map())), floats(as_floats(bs.error_probability_map()))};
   if (released_) throw std::logic_error("RunRecorder::record_step after release()");
   if (defer_ && !worker_.joinable() && worker_wanted_.load()) {
     // From now on a thread of the recorder's own makes the steps kept and
@@ -362,9 +363,9 @@ void RunRecorder::record_step(const StepStatus& st, const BaseStation& bs, bool 
   if (defer_ && !worker_.joinable()) {
     // Kept, in order; past the budget, made now (after those kept).
     const std::size_t n = step.rows.size() * sizeof(TrajectoryRow) + step.records.size() * sizeof(RobotRecord) +
-                          step.looked.size() * sizeof(Step::Looked) +
-                          (step.whole ? step.whole->fused.size() + step.whole->bound.size() * sizeof(std::int64_t) +
-                                            step.whole->perr.size() * sizeof(std::int64_t)
+                          step.cells.size() + step.fused.size() + step.bound.size() + step.perr.size() +
+                          (step.whole ? std::get<0>(*step.whole).size() + std::get<1>(*step.whole).size() +
+                                            std::get<2>(*step.whole).size()
                                       : 0);
     if (queued_bytes_ + n <= defer_bytes_) {
       queued_bytes_ += n;
@@ -430,7 +431,6 @@ void RunRecorder::work() {
     }
     try {
       if (end) {
-        start_file();
         if (keep_file_) writer_.finish();
         return;
       }
@@ -466,50 +466,20 @@ RunRecorder::~RunRecorder() {
 }
 
 void RunRecorder::write_step(const Step& step) {
-  start_file();
   const StepStatus& st = step.status;
   const std::uint32_t k = st.step;
   const std::uint64_t t = k * kStepPeriodNs;
   const std::uint32_t steps = static_cast<std::uint32_t>(s_.steps);
-  // The changes: each cell the step looked at (a cell on both of the base
-  // station's lists once: seen_ holds the step that last looked at it)
-  // compared with what the recording last gave; the changed ones in cell
-  // order, with the values as error_bound_map() and
-  // error_probability_map() give them, as float32.
-  std::vector<const Step::Looked*> changed;
-  changed.reserve(step.looked.size());
-  for (const auto& v : step.looked) {
-    if (seen_[v.cell] == k) continue;
-    seen_[v.cell] = k;
-    if (v.fused != fused_[v.cell] || v.bound != bound_[v.cell] || v.perr != perr_[v.cell]) changed.push_back(&v);
-  }
-  std::sort(changed.begin(), changed.end(), [](const auto* a, const auto* b) { return a->cell < b->cell; });
-  const std::uint32_t count = static_cast<std::uint32_t>(changed.size());
-  std::string cells(count * 4, '\0'), fused(count, '\0'), bound(count * 4, '\0'), perr(count * 4, '\0');
-  for (std::uint32_t i = 0; i < count; ++i) {
-    const Step::Looked& v = *changed[i];
-    const auto b = static_cast<float>(static_cast<double>(v.bound) / BaseStation::kFixedScale);
-    const auto p = static_cast<float>(static_cast<double>(v.perr) / BaseStation::kFixedScale);
-    std::memcpy(&cells[4 * i], &v.cell, 4);
-    fused[i] = static_cast<char>(v.fused);
-    std::memcpy(&bound[4 * i], &b, 4);
-    std::memcpy(&perr[4 * i], &p, 4);
-    fused_[v.cell] = v.fused, bound_[v.cell] = v.bound, perr_[v.cell] = v.perr;
-  }
+  const std::uint32_t count = static_cast<std::uint32_t>(step.fused.size());
   emit(ch_.changes, t,
                 fmt::format(R"({{"timestamp":{},"step":{},"count":{},"cells":"{}","fused":"{}","error_bound":"{}","error_probability":"{}"}})",
-                            stamp(t), k, count, base64(cells), base64(fused), base64(bound),
-                            base64(perr)));
+                            stamp(t), k, count, base64(step.cells), base64(step.fused), base64(step.bound),
+                            base64(step.perr)));
   if (step.whole) {
-    const auto as_map = [](const std::vector<std::int64_t>& q) {
-      std::vector<double> out(q.size());
-      for (std::size_t c = 0; c < q.size(); ++c) out[c] = static_cast<double>(q[c]) / BaseStation::kFixedScale;
-      return floats(as_floats(out));
-    };
     if (sink_) sink_->keyframe();
-    emit(ch_.fused, t, grid_json(t, bytes(step.whole->fused), 1, kUint8, "target"));
-    emit(ch_.bound, t, grid_json(t, as_map(step.whole->bound), 4, kFloat32, "error_bound"));
-    emit(ch_.perr, t, grid_json(t, as_map(step.whole->perr), 4, kFloat32, "error_probability"));
+    emit(ch_.fused, t, grid_json(t, std::get<0>(*step.whole), 1, kUint8, "target"));
+    emit(ch_.bound, t, grid_json(t, std::get<1>(*step.whole), 4, kFloat32, "error_bound"));
+    emit(ch_.perr, t, grid_json(t, std::get<2>(*step.whole), 4, kFloat32, "error_probability"));
   }
   // The robots: where each sensed and transmitted, connected or not, its
   // sensing disk, and its link to the base station coloured by the power
@@ -575,7 +545,6 @@ void RunRecorder::finish() {
   if (worker_error_) std::rethrow_exception(worker_error_);
   while (write_pending()) {
   }
-  start_file();
   const auto part = dir_ / (std::string(kFileName) + ".part");
   std::error_code ec;
   if (!keep_file_) {  // streamed only

@@ -34,12 +34,12 @@
 #include <deque>
 #include <exception>
 #include <filesystem>
-#include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "base_station.hpp"
@@ -96,10 +96,7 @@ class RunRecorder {
   // spare), or with `defer` keeps them (up to kDeferBytes of the steps'
   // inputs; past that, it makes them) for write_pending(), release() or
   // finish() to make: cas_sim's base-station thread when it would wait for
-  // the robots, and then the outputs' fsyncs. Deferred without a sink, the
-  // file's start (schemas, channels, the scenario, the static channels) is
-  // made with the first step's messages too: the constructor copies only
-  // the field's power per cell and the targets.
+  // the robots, and then the outputs' fsyncs.
   // `sink` (optional, outlives the recorder) gets every message too; with
   // `keep_file` false run.mcap is not kept (a live stream without a
   // recording: --no-record with --live).
@@ -152,38 +149,18 @@ class RunRecorder {
     std::uint16_t power, connected, truth, base, fused, bound, perr, changes, robots, metrics, log;
   };
   RunRecorder(const std::filesystem::path& dir, const Scenario& s, const BaseStation& bs, mcap::Writer w,
-              RecordingSink* sink, bool keep_file, bool declare_now);
-  // The schemas, channels and the scenario's metadata (the sink's channels).
-  void declare();
-  // A message to the file and the sink; the static channels (t = 0) from
-  // the field's power per cell and the targets.
+              RecordingSink* sink, bool keep_file);
+  // A message to the file and the sink; the static channels (t = 0).
   void emit(std::uint16_t channel, std::uint64_t t_ns, std::string_view data, bool to_file = true);
-  std::vector<double> field_power(const ChannelField& field) const;
-  void emit_static(const std::vector<double>& power, const std::vector<std::uint8_t>& truth, bool to_file);
-  // Deferred: the file's start, made by the first thread that writes (a
-  // step's messages, or the end of a file with none).
-  struct Start {
-    std::vector<double> power;
-    std::vector<std::uint8_t> truth;
-  };
-  void start_file();
+  void emit_static(const ChannelField& field, const BaseStation& bs, bool to_file);
   // A step's inputs, taken from the base station by record_step.
   struct Step {
-    struct Looked {  // a cell the step can have changed, its values after it
-      Cell cell;
-      std::uint8_t fused;
-      std::int64_t bound, perr;  // the base station's fixed point
-    };
-    struct Whole {  // the whole maps, when due
-      std::vector<std::uint8_t> fused;
-      std::vector<std::int64_t> bound, perr;
-    };
     StepStatus status;
     std::vector<TrajectoryRow> rows;
     std::vector<RobotRecord> records;
     double mean_bound = 0, mean_error = 0;
-    std::vector<Looked> looked;
-    std::optional<Whole> whole;
+    std::string cells, fused, bound, perr;  // the changes: uint32 cells, uint8, float32, float32
+    std::optional<std::tuple<std::string, std::string, std::string>> whole;  // the whole maps, when due
   };
   void write_step(const Step& step);  // the step's messages and its chunk
   void work();                        // the worker thread
@@ -200,8 +177,7 @@ class RunRecorder {
   mcap::Writer writer_;
   Channels ch_{};
   // The maps as the recording last gave them (the changes are against
-  // these), the bound and error probability in the base station's fixed
-  // point; only the thread that writes the steps uses them.
+  // these), the bound and error probability in the base station's fixed point.
   std::vector<std::uint8_t> fused_;
   std::vector<std::int64_t> bound_, perr_;
   std::vector<std::uint32_t> seen_;  // per cell, the last step whose changes looked at it
@@ -223,7 +199,6 @@ class RunRecorder {
   RecordingSink* sink_ = nullptr;
   bool keep_file_ = true;
   std::vector<SinkChannel> sink_channels_;
-  std::unique_ptr<Start> start_;  // deferred: the file's start, until made
 };
 
 }  // namespace cas
