@@ -155,7 +155,12 @@ snapshot_shm() {
 abnormal=0
 cleanup() {
   local rc=$? p i
-  trap - EXIT INT TERM
+  # A second INT or TERM must not end the clean-up half way (its default
+  # action would leave the nodes running): GNU timeout, for one, signals the
+  # script and then its whole process group, so the script gets it twice.
+  # The clean-up is bounded (3 s, then SIGKILL).
+  trap - EXIT
+  trap '' INT TERM
   for p in "${pids[@]}"; do kill -0 "$p" 2>/dev/null && { abnormal=1; kill -TERM "$p" 2>/dev/null; }; done
   # A node stops within a second of SIGTERM; then it is killed.
   for ((i = 0; i < 300; i++)); do

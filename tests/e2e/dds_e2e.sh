@@ -120,13 +120,21 @@ case "$case_name" in
     ;;
   interrupt)  # Ctrl-C on run_local.sh: every process stops, no shared memory is left
     d=174
-    rc=0
+    rc=0 t0=$EPOCHREALTIME
     timeout -s INT 4 "$src/scripts/run_local.sh" "$paper" --domain $d --set steps=100000 --out "$work/dds" \
       --build-dir "$build" >/dev/null 2>"$work/run.log" || rc=$?
+    took="run_local.sh exited $rc after $(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.2f", b - a }') s"
     [ "$rc" -ne 0 ] || fail "run_local.sh exited 0 when interrupted"
     grep -q "interrupted" "$work/run.log" || fail "no message: $(cat "$work/run.log")"
     sleep 0.5
-    if pgrep -f -- "--domain $d" >/dev/null; then fail "processes left: $(pgrep -fa -- "--domain $d")"; fi
+    if pgrep -f -- "--domain $d" >/dev/null; then
+      # What the processes were doing, and whether they end on their own
+      # (run_local.sh should have waited for them): for the diagnosis.
+      left=$(ps -o pid,pgid,stat,etimes,args -p "$(pgrep -d, -f -- "--domain $d")" 2>&1)
+      gone="still running 5 s later"
+      for _ in $(seq 50); do pgrep -f -- "--domain $d" >/dev/null || { gone="gone within 5 s"; break; }; sleep 0.1; done
+      fail "processes left ($took; $gone):"$'\n'"$left"
+    fi
     # The run's own Discovery Server stops with it.
     port=$(sed -nE 's/.*UDPv4:\[127\.0\.0\.1\]:([0-9]+).*/\1/p' "$work/dds/logs/discovery_server.log")
     [ -n "$port" ] || fail "no discovery server was started: $(cat "$work/dds/logs/discovery_server.log")"
